@@ -1,0 +1,7 @@
+//! One module per subcommand: each has `Args` (clap) and `run(Args) -> anyhow::Result<()>`.
+pub mod bag;
+pub mod evaluate;
+pub mod figures;
+pub mod optimize;
+pub mod run;
+pub mod simulate;

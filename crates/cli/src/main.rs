@@ -1,0 +1,49 @@
+//! `cogmap`: the command-line front of cogmap. Each subcommand lives in `cmd/<name>.rs`.
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+mod cmd;
+
+/// cogmap: brain-inspired SLAM (Zeng, Li & Si) with HD and grid cells, offline and on ROS 1.
+#[derive(Debug, Parser)]
+#[command(name = "cogmap", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Render a synthetic iRat-like bag (camera, odometry, overhead ground truth).
+    Simulate(cmd::simulate::Args),
+    /// Run the SLAM pipeline offline on a bag (makes the default synthetic bag if none is given).
+    Run(cmd::run::Args),
+    /// Evaluate a run directory or a recorded bag: ATE, loop-closure precision, phase coherence.
+    Evaluate(cmd::evaluate::Args),
+    /// Make the paper's firing-rate figures for a bag (runs what it needs).
+    Figures(cmd::figures::Args),
+    /// Optimise a pose graph from a g2o file or the last TopologicalMap in a bag.
+    Optimize(cmd::optimize::Args),
+    /// Inspect and check bags.
+    #[command(subcommand)]
+    Bag(cmd::bag::Command),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Run(a) => cmd::run::run(a),
+        Command::Evaluate(a) => cmd::evaluate::run(a),
+        Command::Figures(a) => cmd::figures::run(a),
+        Command::Optimize(a) => cmd::optimize::run(a),
+        Command::Bag(c) => cmd::bag::run(c),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("cogmap: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

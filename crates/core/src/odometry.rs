@@ -1,0 +1,128 @@
+use crate::Stamp;
+use serde::{Deserialize, Serialize};
+
+/// One odometry sample: the only fields OpenRatSLAM reads from `nav_msgs/Odometry`
+/// (`header.stamp`, `twist.twist.linear.x`, `twist.twist.angular.z`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Odometry {
+    /// Header stamp.
+    pub stamp: Stamp,
+    /// Forward speed `v`, m/s.
+    pub v: f64,
+    /// Yaw rate `ω`, rad/s (counter-clockwise positive).
+    pub omega: f64,
+}
+
+impl Odometry {
+    /// A sample at `stamp` with forward speed `v` (m/s) and yaw rate `omega` (rad/s).
+    pub fn new(stamp: Stamp, v: f64, omega: f64) -> Self {
+        Odometry { stamp, v, omega }
+    }
+}
+
+/// Why an odometry sample was not integrated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OdometryRejection {
+    /// The stamp is not later than the previous accepted stamp; the sample is ignored and the clock
+    /// keeps the previous stamp.
+    NotIncreasing {
+        /// The previous stamp.
+        previous: Stamp,
+    },
+    /// `v` or `ω` is NaN or infinite; the clock advances to this stamp, so the interval is lost
+    /// (treated as no motion) rather than poisoning every phase with NaN.
+    NonFinite,
+    /// More than [`OdometryClock::max_gap_s`] since the previous sample; the clock advances to this
+    /// stamp without integrating, since a constant twist over a long gap is not a motion estimate.
+    Gap {
+        /// The gap, seconds.
+        seconds: f64,
+    },
+}
+
+/// What one odometry sample means for an integrator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OdomStep {
+    /// The first sample: it only stores the time (as OpenRatSLAM does).
+    First,
+    /// Integrate `v` and `ω` over `dt` seconds (`dt` = stamp difference, never an assumed rate).
+    Move {
+        /// Seconds since the previous accepted sample, `> 0`.
+        dt: f64,
+        /// Forward speed, m/s.
+        v: f64,
+        /// Yaw rate, rad/s.
+        omega: f64,
+    },
+    /// The sample was not integrated.
+    Rejected(OdometryRejection),
+}
+
+/// Turns header stamps into `Δt`, the one place that decides what a bad stamp or twist means.
+///
+/// Both the attractor network and the experience map own one, fed the same stream, so they agree.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OdometryClock {
+    /// Longest interval integrated as one step, seconds (default: `2.0`). Longer gaps are
+    /// [`OdometryRejection::Gap`].
+    pub max_gap_s: f64,
+    previous: Option<Stamp>,
+}
+
+impl Default for OdometryClock {
+    fn default() -> Self {
+        OdometryClock { max_gap_s: 2.0, previous: None }
+    }
+}
+
+impl OdometryClock {
+    /// A clock that integrates intervals up to `max_gap_s` seconds.
+    pub fn new(max_gap_s: f64) -> Self {
+        OdometryClock { max_gap_s, previous: None }
+    }
+
+    /// The stamp of the last accepted sample.
+    pub fn previous(&self) -> Option<Stamp> {
+        self.previous
+    }
+
+    /// Classifies `odo` and advances the clock.
+    pub fn step(&mut self, odo: &Odometry) -> OdomStep {
+        let Some(prev) = self.previous else {
+            self.previous = Some(odo.stamp);
+            return OdomStep::First;
+        };
+        if odo.stamp <= prev {
+            return OdomStep::Rejected(OdometryRejection::NotIncreasing { previous: prev });
+        }
+        self.previous = Some(odo.stamp);
+        if !odo.v.is_finite() || !odo.omega.is_finite() {
+            return OdomStep::Rejected(OdometryRejection::NonFinite);
+        }
+        let dt = odo.stamp.seconds_since(prev);
+        if dt > self.max_gap_s {
+            return OdomStep::Rejected(OdometryRejection::Gap { seconds: dt });
+        }
+        OdomStep::Move { dt, v: odo.v, omega: odo.omega }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    fn o(t: f64, v: f64) -> Odometry {
+        Odometry::new(Stamp::from_secs_f64(t), v, 0.0)
+    }
+    #[test]
+    fn classifies_bad_samples() {
+        let mut c = OdometryClock::new(2.0);
+        assert_eq!(c.step(&o(10.0, 0.1)), OdomStep::First);
+        assert!(matches!(c.step(&o(10.05, 0.1)), OdomStep::Move { dt, .. } if (dt - 0.05).abs() < 1e-9));
+        assert!(matches!(c.step(&o(10.0, 0.1)), OdomStep::Rejected(OdometryRejection::NotIncreasing { .. })));
+        assert_eq!(c.step(&o(10.1, f64::NAN)), OdomStep::Rejected(OdometryRejection::NonFinite));
+        assert!(
+            matches!(c.step(&o(15.0, 0.1)), OdomStep::Rejected(OdometryRejection::Gap { seconds }) if (seconds - 4.9).abs() < 1e-9)
+        );
+        assert!(matches!(c.step(&o(15.05, 0.1)), OdomStep::Move { dt, .. } if (dt - 0.05).abs() < 1e-9));
+    }
+}

@@ -1,0 +1,1 @@
+//! Experience map: topological-metric graph optimised by Huber-robust non-linear least squares.

@@ -1,0 +1,1 @@
+//! cogmap's rosrust nodes: thin adapters over the algorithm crates.

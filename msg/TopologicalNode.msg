@@ -1,0 +1,2 @@
+uint32 id
+geometry_msgs/Pose pose

@@ -16,6 +16,7 @@ rosrust::rosmsg_include!(
     cogmap / TopologicalMap,
     cogmap / ExperienceCorrection,
     cogmap / MapCorrection,
+    cogmap / ExperiencePhases,
     std_msgs / Header,
     sensor_msgs / CompressedImage,
     sensor_msgs / Image,

@@ -1,0 +1,326 @@
+//! The attractor: HD ring + grid torus, views, experiences, and phase correction.
+use crate::correction::phase_offset;
+use crate::{CorrectionReport, Experience, Network, Params, ParamsError, Phases, TemplateLink};
+use cogmap_core::angle::{signed_delta, wrap_2pi};
+use cogmap_core::{
+    ActionKind, MapCorrection, OdomStep, Odometry, OdometryClock, OdometryRejection, TopologicalAction, ViewTemplate,
+};
+use std::collections::BTreeMap;
+
+/// The Bayesian attractor network of Zeng et al. with OpenRatSLAM's experience decisions on its phases.
+///
+/// Feed it odometry ([`Attractor::on_odometry`]) and view templates ([`Attractor::on_view_template`]) in
+/// stamp order (odometry up to a template's stamp, then the template), and the experience map's
+/// corrections ([`Attractor::apply_correction`]) when they arrive.
+#[derive(Debug, Clone)]
+pub struct Attractor {
+    params: Params,
+    v_scale: f64,
+    theta_0: f64,
+    hd_cell_rad: f64,
+    clock: OdometryClock,
+    hd: Network,
+    grid: [Network; 2],
+    experiences: Vec<Experience>,
+    templates: BTreeMap<u32, TemplateLink>,
+    current_exp: Option<u32>,
+    current_vt: Option<u32>,
+}
+
+impl Attractor {
+    /// A network at the initial phases of `params`.
+    ///
+    /// # Panics
+    /// If `params` fails [`Params::validate`]; use [`Attractor::try_new`] for parameters from outside.
+    pub fn new(params: Params) -> Attractor {
+        match Attractor::try_new(params) {
+            Ok(a) => a,
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// A network at the initial phases of `params`.
+    ///
+    /// # Errors
+    /// [`ParamsError`] naming the first invalid parameter.
+    pub fn try_new(params: Params) -> Result<Attractor, ParamsError> {
+        params.validate()?;
+        let net = |phase| Network::new(phase, params.energy, params.weight_floor);
+        Ok(Attractor {
+            v_scale: params.v_scale(),
+            theta_0: params.theta_0(),
+            hd_cell_rad: params.hd_cell_size_deg.to_radians(),
+            clock: OdometryClock::new(params.max_odometry_gap_s),
+            hd: net(params.initial_hd_phase_rad),
+            grid: [net(params.initial_grid_phase_rad[0]), net(params.initial_grid_phase_rad[1])],
+            experiences: Vec::new(),
+            templates: BTreeMap::new(),
+            current_exp: None,
+            current_vt: None,
+            params,
+        })
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// One odometry sample: steps 1–3 and 5 of DESIGN §4, on the HD ring and on both grid axes:
+    /// global inhibition (Eq. (2) of Zeng et al.), mutual inhibition (Eq. (3)), path integration
+    /// (Eq. (4)) and the phase estimate with the familiarity decision (Eq. (6)).
+    ///
+    /// HD integrates `ω·Δt`. The grid integrates the velocity along the HD estimate `θ̂ = μ_inte` (after
+    /// this step's rotation, as the experience map does), turned into the map heading by `θ_0`:
+    /// ```text
+    /// Δφ = v_scale·R(θ_rot)·v·Δt·(cos(θ̂ + θ_0), sin(θ̂ + θ_0))
+    /// ```
+    /// `Δt` comes from the stamps ([`OdometryClock`]). Rejected samples (the first, stamps not
+    /// increasing, NaN/Inf twist, gaps above [`Params::max_odometry_gap_s`], or a motion so large that
+    /// a phase step would not be finite) change nothing and are returned for logging.
+    pub fn on_odometry(&mut self, odo: &Odometry) -> OdomStep {
+        let step = self.clock.step(odo);
+        let OdomStep::Move { dt, v, omega } = step else {
+            return step;
+        };
+        let d_hd = omega * dt;
+        let heading = wrap_2pi(self.hd.integrator.mu + d_hd) + self.theta_0;
+        let dist = v * dt * self.v_scale;
+        let (mx, my) = (dist * heading.cos(), dist * heading.sin());
+        let (s, c) = self.params.theta_rot_rad.sin_cos();
+        let d_grid = [c * mx - s * my, s * mx + c * my];
+        if !(d_hd.is_finite() && d_grid[0].is_finite() && d_grid[1].is_finite()) {
+            return OdomStep::Rejected(OdometryRejection::NonFinite);
+        }
+        let p = &self.params;
+        let [gx, gy] = &mut self.grid;
+        for (net, delta) in [(&mut self.hd, d_hd), (gx, d_grid[0]), (gy, d_grid[1])] {
+            net.global_inhibition(p.energy);
+            net.mutual_inhibition(p.delta_inte, p.delta_cali, p.weight_floor);
+            net.path_integrate(delta);
+            net.calibrate(p.familiarity_threshold_rad);
+        }
+        step
+    }
+
+    /// One view template (call it after all odometry with stamp ≤ `vt.stamp`): OpenRatSLAM's
+    /// `on_view_template` and `get_action` on the attractor's phases.
+    ///
+    /// 1. A new view is linked to the current phases. A familiar one, unless among the
+    ///    [`Params::vt_inject_min_age`] newest, injects (Eq. (5) of Zeng et al.) its linked (corrected)
+    ///    phases, HD plus `relative_rad`, with OpenRatSLAM's decay law
+    ///    `w = inject_weight·(30 − e^{1.2·decay})/30` (`decay += vt_active_decay` while the view stays
+    ///    current; every view's decay then relaxes by `pc_vt_restore` down to `vt_active_decay`).
+    /// 2. Phase estimate and familiarity decision (Eq. (6)).
+    /// 3. The experience decision: CREATE_NODE when the view has no experience, or when the phase
+    ///    distance `δ` to the current experience exceeds [`Params::exp_delta_pc_threshold`] (or the view
+    ///    changed) and no other experience of the view is within it; CREATE_EDGE (a loop closure) to the
+    ///    nearest experience of the view within it. `δ` uses the current (corrected) phases:
+    ///    ```text
+    ///    δ² = (d_grid/(v_scale·pc_cell_x_size))² + (d_HD/hd_cell_size)²
+    ///    ```
+    ///
+    /// Returns the action (stamp = `vt.stamp`; for the very first experience `src_id = dest_id = 0`), or
+    /// `None`. With [`Params::closed_loop`] off there is neither injection nor CREATE_EDGE.
+    pub fn on_view_template(&mut self, vt: &ViewTemplate) -> Option<TopologicalAction> {
+        let rel = if vt.relative_rad.is_finite() { vt.relative_rad } else { 0.0 };
+        let phases = self.phases();
+        let n_templates = self.templates.last_key_value().map_or(0, |(k, _)| u64::from(*k) + 1);
+        let p = &self.params;
+        match self.templates.get_mut(&vt.id) {
+            None => {
+                let link = TemplateLink {
+                    template_id: vt.id,
+                    experience_id: None,
+                    created: phases,
+                    corrected: phases,
+                    decay: p.vt_active_decay,
+                    experiences: Vec::new(),
+                };
+                self.templates.insert(vt.id, link);
+            }
+            Some(link) => {
+                if p.closed_loop && u64::from(vt.id) + u64::from(p.vt_inject_min_age) < n_templates {
+                    if self.current_vt == Some(vt.id) {
+                        link.decay += p.vt_active_decay;
+                    }
+                    let w = p.inject_weight * (30.0 - (1.2 * link.decay).exp()) / 30.0;
+                    if w > 0.0 {
+                        let target = link.corrected;
+                        self.hd.inject(wrap_2pi(target.hd + rel), w);
+                        self.grid[0].inject(target.grid[0], w);
+                        self.grid[1].inject(target.grid[1], w);
+                    }
+                }
+            }
+        }
+        for link in self.templates.values_mut() {
+            link.decay = (link.decay - p.pc_vt_restore).max(p.vt_active_decay);
+        }
+        let prev_vt = self.current_vt.replace(vt.id);
+        let [gx, gy] = &mut self.grid;
+        for net in [&mut self.hd, gx, gy] {
+            net.calibrate(p.familiarity_threshold_rad);
+        }
+        self.decide(vt, rel, prev_vt)
+    }
+
+    /// OpenRatSLAM's `PosecellNetwork::get_action` on the attractor's phases.
+    fn decide(&mut self, vt: &ViewTemplate, rel: f64, prev_vt: Option<u32>) -> Option<TopologicalAction> {
+        let now = self.phases();
+        let view_exps = self.templates.get(&vt.id).map(|l| l.experiences.clone()).unwrap_or_default();
+        let Some(current) = self.current_exp.filter(|_| !view_exps.is_empty()) else {
+            return Some(self.create_experience(vt, now, rel));
+        };
+        let threshold = self.params.exp_delta_pc_threshold;
+        let delta_current = self.delta_pc(&now, rel, current);
+        if !(delta_current > threshold || prev_vt != Some(vt.id)) {
+            return None;
+        }
+        let nearest = view_exps
+            .iter()
+            .filter(|&&id| id != current)
+            .map(|&id| (self.delta_pc(&now, rel, id), id))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        match nearest {
+            Some((delta, id)) if self.params.closed_loop && delta < threshold => {
+                self.current_exp = Some(id);
+                Some(TopologicalAction {
+                    stamp: vt.stamp,
+                    kind: ActionKind::CreateEdge,
+                    src_id: current,
+                    dest_id: id,
+                    relative_rad: rel,
+                })
+            }
+            // OpenRatSLAM: no experience of the view is close enough (or closed_loop is off)
+            _ => Some(self.create_experience(vt, now, rel)),
+        }
+    }
+
+    /// The phase distance `δ` (in cells) from the current phases (HD minus `rel`) to experience `id`'s
+    /// corrected phases.
+    fn delta_pc(&self, now: &Phases, rel: f64, id: u32) -> f64 {
+        let Some(exp) = self.experiences.get(id as usize) else {
+            return f64::INFINITY;
+        };
+        let d = exp.corrected.delta_to(now);
+        let d_grid = d.grid[0].hypot(d.grid[1]) / (self.v_scale * self.params.pc_cell_x_size);
+        let d_hd = signed_delta(rel, d.hd) / self.hd_cell_rad;
+        d_grid.hypot(d_hd)
+    }
+
+    fn create_experience(&mut self, vt: &ViewTemplate, now: Phases, rel: f64) -> TopologicalAction {
+        let id = self.experiences.len() as u32;
+        self.experiences.push(Experience {
+            id,
+            template_id: vt.id,
+            stamp: vt.stamp,
+            created: now,
+            corrected: now,
+        });
+        if let Some(link) = self.templates.get_mut(&vt.id) {
+            link.experiences.push(id);
+            link.experience_id.get_or_insert(id);
+        }
+        let src = self.current_exp.replace(id).unwrap_or(id);
+        TopologicalAction { stamp: vt.stamp, kind: ActionKind::CreateNode, src_id: src, dest_id: id, relative_rad: rel }
+    }
+
+    /// Rewrites every stored phase from the experience map's optimisation, with the HD and grid
+    /// correction equations (Eqs. (10), (11) of Zeng et al.; see [`crate::phase_offset`]):
+    /// ```text
+    /// θ_n = θ'_n + mod(θ_opt − θ_org, 2π),   φ_n = φ'_n + mod(v_scale·R(θ_rot)·(p_opt − p_org), 2π)
+    /// ```
+    /// always from the creation-time phases `θ'_n`, `φ'_n`, so applying a correction twice changes
+    /// nothing. Each view's linked phases take the offset of the experience created with it, so later
+    /// recalls inject corrected phases. Entries with unknown ids or non-finite poses are skipped and
+    /// counted.
+    ///
+    /// The network's current state: with [`Params::recalibrate_on_correction`] (default) both cells of
+    /// every network shift by the change of the current experience's corrected phases. The experience
+    /// map carries the robot along with its current experience when it optimises, so this keeps the
+    /// network where the map says the robot is, and experiences created before the next recall get
+    /// phases coherent with their (corrected) map positions. The shift is the change since the last
+    /// correction, so it is idempotent too.
+    pub fn apply_correction(&mut self, c: &MapCorrection) -> CorrectionReport {
+        let mut report = CorrectionReport::default();
+        let before = self.current_exp.and_then(|id| self.experiences.get(id as usize)).map(|e| e.corrected);
+        for entry in &c.entries {
+            let Some(exp) = self.experiences.get_mut(entry.id as usize) else {
+                report.unknown_ids += 1;
+                continue;
+            };
+            let Some(offset) = phase_offset(entry, self.v_scale, self.params.theta_rot_rad) else {
+                report.non_finite += 1;
+                continue;
+            };
+            exp.corrected = exp.created.shifted(&offset);
+            report.applied += 1;
+        }
+        for link in self.templates.values_mut() {
+            if let Some(exp) = link.experience_id.and_then(|id| self.experiences.get(id as usize)) {
+                link.corrected = link.created.shifted(&exp.created.delta_to(&exp.corrected));
+            }
+        }
+        let after = self.current_exp.and_then(|id| self.experiences.get(id as usize)).map(|e| e.corrected);
+        if let (Some(before), Some(after), true) = (before, after, self.params.recalibrate_on_correction) {
+            let shift = before.delta_to(&after);
+            self.hd.shift(shift.hd);
+            self.grid[0].shift(shift.grid[0]);
+            self.grid[1].shift(shift.grid[1]);
+            report.network_shift = shift;
+        }
+        report
+    }
+
+    /// Every experience, indexed by id.
+    pub fn experiences(&self) -> &[Experience] {
+        &self.experiences
+    }
+
+    /// The experience the robot is at.
+    pub fn current_experience(&self) -> Option<u32> {
+        self.current_exp
+    }
+
+    /// What view template `id` is linked to, if it has been seen.
+    pub fn template(&self, id: u32) -> Option<&TemplateLink> {
+        self.templates.get(&id)
+    }
+
+    /// Number of view templates seen.
+    pub fn template_count(&self) -> usize {
+        self.templates.len()
+    }
+
+    /// The HD ring.
+    pub fn hd(&self) -> &Network {
+        &self.hd
+    }
+
+    /// The grid torus, one ring per axis `[x, y]`.
+    pub fn grid(&self) -> [&Network; 2] {
+        [&self.grid[0], &self.grid[1]]
+    }
+
+    /// The current phase estimate: the integrator means, which carry the familiarity decision of
+    /// Eq. (6) (`μ_inte ← μ_cc` in a familiar place) and are robust to a conflicting cue (the
+    /// integrator cells "represent the head direction and position of the robot", Zeng et al. §2.1).
+    /// [`Network::estimate`] gives `μ_cc` itself.
+    pub fn phases(&self) -> Phases {
+        Phases { hd: self.hd.integrator.mu, grid: [self.grid[0].integrator.mu, self.grid[1].integrator.mu] }
+    }
+
+    /// Ring activity image for viewers: `2×n` grey values, row 0 the integrator and row 1 the
+    /// calibration cell, cell `k` at phase `2πk/n`; see [`crate::activity`].
+    pub fn hd_activity(&self, n: usize) -> Vec<u8> {
+        crate::activity::ring_image(&self.hd, n)
+    }
+
+    /// Torus activity image for viewers: `n×n` grey values, row `j` = `φy = 2πj/n`, column `i` =
+    /// `φx = 2πi/n`, each the larger of the integrator and calibration bumps; see [`crate::activity`].
+    pub fn grid_activity(&self, n: usize) -> Vec<u8> {
+        crate::activity::torus_image(&self.grid, n)
+    }
+}

@@ -1,0 +1,215 @@
+//! The attractor's parameters, one struct, `Default` = the iRat values.
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// Every constant of the Bayesian attractor network (Zeng et al., §2.1) and of OpenRatSLAM's experience
+/// decision (`PosecellNetwork::get_action`), named as in the paper or in OpenRatSLAM's config.
+///
+/// `Default` gives the iRat values. The defaults were checked on the drifting-loop scenario of
+/// `tests/scripted_loop.rs` (a 7 m loop driven five times with 3 % odometry scale error and a yaw-rate
+/// bias): loop closures on every lap after the first, and calibrated phases that stay within a few
+/// centimetres of the stored ones.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// Total neural activity energy `E` of global inhibition (Eq. (2) of Zeng et al.): after every step
+    /// `w_inte + w_cali = E`. It sets the integrator's weight against which an injection competes; with
+    /// `inject_weight = 400` one fresh injection holds ~78 % of the energy. Unit: 1/rad² (default: `100.0`).
+    pub energy: f64,
+    /// Mutual inhibition of the integrator by the calibration cell, `Δ_inte` (Eq. (3)): per odometry step
+    /// `w_inte ← w_inte − Δ_inte·w_cali`. Small, so that a strong cue barely weakens the integrator
+    /// (default: `0.002`).
+    pub delta_inte: f64,
+    /// Mutual inhibition of the calibration cell by the integrator, `Δ_cali` (Eq. (3)): per odometry step
+    /// `w_cali ← w_cali − Δ_cali·w_inte`. It sets how fast a cue fades once the view stops injecting:
+    /// with `E = 100` a full injection decays to the floor in about 20 steps (~1 s of iRat odometry)
+    /// (default: `0.2`).
+    pub delta_cali: f64,
+    /// Smallest weight either cell keeps after mutual inhibition, so that no weight reaches zero and every
+    /// weighted mean stays defined. Unit: 1/rad² (default: `0.001`).
+    pub weight_floor: f64,
+    /// Injected weight `1/σ²_inject` of a familiar view before OpenRatSLAM's decay law (Eq. (5); the analogue
+    /// of `pc_vt_inject_energy`): `w = inject_weight·(30 − e^{1.2·decay})/30`. 400 makes one recall
+    /// dominate the integrator (E = 100) so that a drift of up to ~2.2 rad is pulled back in one view,
+    /// yet it fades within a second. Unit: 1/rad² (default: `400.0`).
+    pub inject_weight: f64,
+    /// Familiarity threshold of the phase estimate (Eq. (6)): if `|μ_cc − μ_cali| < threshold` the robot is
+    /// in a familiar place and `μ_inte ← μ_cc`. Larger conflicts are ignored as cue conflicts. Unit: rad
+    /// (default: `0.5`).
+    pub familiarity_threshold_rad: f64,
+    /// Grid spacing `λ`: the distance that moves a grid phase once around its ring, so the velocity gain is
+    /// `v_scale = 2π/λ`. The paper shows 0.5, 1.0 and 1.5 m. Unit: m (default: `0.5`).
+    pub grid_spacing_m: f64,
+    /// Rotation `θ_rot` from the experience-map frame to the grid's neural frame (the `θ` of the paper's
+    /// grid correction). Path integration and phase correction use the same value. Unit: rad
+    /// (default: `0.0`).
+    pub theta_rot_rad: f64,
+    /// HD phase at start, `μ_inte = μ_cali`. Unit: rad (default: `0.0`).
+    pub initial_hd_phase_rad: f64,
+    /// Grid phases `(φx, φy)` at start: the grid cell at `(0, 0)` fires at the map origin, as in the
+    /// paper's Fig. 5. Unit: rad (default: `[0.0, 0.0]`).
+    pub initial_grid_phase_rad: [f64; 2],
+    /// The experience map's initial heading (OpenRatSLAM `exp_initial_em_deg`). The grid integrates along
+    /// `θ̂ + θ_0` with `θ_0 = exp_initial_em_deg − initial_hd_phase`, i.e. along the experience-map heading.
+    /// Unit: degrees (default: `140.0`, iRat).
+    pub exp_initial_em_deg: f64,
+    /// Experience threshold on the phase distance `δ` (OpenRatSLAM `exp_delta_pc_threshold`), in cells:
+    /// a new experience when `δ` to the current one exceeds it, a loop closure when an experience of the
+    /// view is within it (default: `2.0`).
+    pub exp_delta_pc_threshold: f64,
+    /// Size of one grid "cell" in the distance `δ` (OpenRatSLAM `pc_cell_x_size`): a grid-phase distance
+    /// `d` counts `d/(v_scale·pc_cell_x_size)` cells. Unit: m (default: `0.015`).
+    pub pc_cell_x_size: f64,
+    /// Size of one HD "cell" in the distance `δ` (OpenRatSLAM's 36 θ cells). Unit: degrees
+    /// (default: `10.0`).
+    pub hd_cell_size_deg: f64,
+    /// Decay added to a view each time it is seen again while current (OpenRatSLAM `vt_active_decay`),
+    /// and the floor of every view's decay; a view stops injecting once `decay ≥ ln 30/1.2 ≈ 2.83`
+    /// (default: `1.0`).
+    pub vt_active_decay: f64,
+    /// Decay removed from every view on every view template message (OpenRatSLAM `pc_vt_restore`)
+    /// (default: `0.05`).
+    pub pc_vt_restore: f64,
+    /// Number of newest view templates that never inject (OpenRatSLAM's hard-coded 10): a view injects
+    /// only if `id < n_templates − vt_inject_min_age` (default: `10`).
+    pub vt_inject_min_age: u32,
+    /// `false` gives the paper's "no closed loop" runs: no energy injection and no CREATE_EDGE, only path
+    /// integration and CREATE_NODE (default: `true`).
+    pub closed_loop: bool,
+    /// Shift the network's current state with the current experience when a [`MapCorrection`] moves it,
+    /// so that the network stays coherent with the robot's pose in the corrected map (see
+    /// [`crate::Attractor::apply_correction`]) (default: `true`).
+    ///
+    /// [`MapCorrection`]: cogmap_core::MapCorrection
+    pub recalibrate_on_correction: bool,
+    /// Longest odometry interval integrated as one step; longer gaps are skipped
+    /// ([`cogmap_core::OdometryRejection::Gap`]). Unit: s (default: `2.0`).
+    pub max_odometry_gap_s: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            energy: 100.0,
+            delta_inte: 0.002,
+            delta_cali: 0.2,
+            weight_floor: 1e-3,
+            inject_weight: 400.0,
+            familiarity_threshold_rad: 0.5,
+            grid_spacing_m: 0.5,
+            theta_rot_rad: 0.0,
+            initial_hd_phase_rad: 0.0,
+            initial_grid_phase_rad: [0.0, 0.0],
+            exp_initial_em_deg: 140.0,
+            exp_delta_pc_threshold: 2.0,
+            pc_cell_x_size: 0.015,
+            hd_cell_size_deg: 10.0,
+            vt_active_decay: 1.0,
+            pc_vt_restore: 0.05,
+            vt_inject_min_age: 10,
+            closed_loop: true,
+            recalibrate_on_correction: true,
+            max_odometry_gap_s: 2.0,
+        }
+    }
+}
+
+/// A parameter value the attractor cannot run with.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ParamsError {
+    /// The value is NaN, infinite, or outside its range.
+    #[error("attractor parameter `{key}` = {value} is invalid: must be {expected}")]
+    OutOfRange {
+        /// The field name, as in the YAML.
+        key: &'static str,
+        /// The rejected value.
+        value: f64,
+        /// What the value must be.
+        expected: &'static str,
+    },
+}
+
+impl Params {
+    /// The velocity gain `v_scale = 2π/λ` (rad of grid phase per metre).
+    pub fn v_scale(&self) -> f64 {
+        TAU / self.grid_spacing_m
+    }
+
+    /// The offset `θ_0 = exp_initial_em_deg − initial_hd_phase` (rad) between HD phase and map heading.
+    pub fn theta_0(&self) -> f64 {
+        self.exp_initial_em_deg.to_radians() - self.initial_hd_phase_rad
+    }
+
+    /// Checks every value.
+    ///
+    /// # Errors
+    /// [`ParamsError::OutOfRange`] naming the first invalid field.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        let positive = "finite and > 0";
+        let non_negative = "finite and >= 0";
+        let finite = "finite";
+        let checks: [(&'static str, f64, &'static str, bool); 19] = [
+            ("energy", self.energy, positive, self.energy > 0.0),
+            ("delta_inte", self.delta_inte, "in [0, 1)", (0.0..1.0).contains(&self.delta_inte)),
+            ("delta_cali", self.delta_cali, "in [0, 1)", (0.0..1.0).contains(&self.delta_cali)),
+            ("weight_floor", self.weight_floor, positive, self.weight_floor > 0.0),
+            ("inject_weight", self.inject_weight, non_negative, self.inject_weight >= 0.0),
+            (
+                "familiarity_threshold_rad",
+                self.familiarity_threshold_rad,
+                positive,
+                self.familiarity_threshold_rad > 0.0,
+            ),
+            ("grid_spacing_m", self.grid_spacing_m, positive, self.grid_spacing_m > 0.0),
+            ("theta_rot_rad", self.theta_rot_rad, finite, true),
+            ("initial_hd_phase_rad", self.initial_hd_phase_rad, finite, true),
+            ("initial_grid_phase_rad[0]", self.initial_grid_phase_rad[0], finite, true),
+            ("initial_grid_phase_rad[1]", self.initial_grid_phase_rad[1], finite, true),
+            ("exp_initial_em_deg", self.exp_initial_em_deg, finite, true),
+            ("exp_delta_pc_threshold", self.exp_delta_pc_threshold, positive, self.exp_delta_pc_threshold > 0.0),
+            ("pc_cell_x_size", self.pc_cell_x_size, positive, self.pc_cell_x_size > 0.0),
+            ("hd_cell_size_deg", self.hd_cell_size_deg, positive, self.hd_cell_size_deg > 0.0),
+            ("vt_active_decay", self.vt_active_decay, non_negative, self.vt_active_decay >= 0.0),
+            ("pc_vt_restore", self.pc_vt_restore, non_negative, self.pc_vt_restore >= 0.0),
+            ("max_odometry_gap_s", self.max_odometry_gap_s, positive, self.max_odometry_gap_s > 0.0),
+            ("v_scale (from grid_spacing_m)", self.v_scale(), positive, self.v_scale() > 0.0),
+        ];
+        for (key, value, expected, ok) in checks {
+            if !ok || !value.is_finite() {
+                return Err(ParamsError::OutOfRange { key, value, expected });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_derived_values_match() {
+        let p = Params::default();
+        assert_eq!(p.validate(), Ok(()));
+        assert!((p.v_scale() - 4.0 * std::f64::consts::PI).abs() < 1e-12);
+        assert!((p.theta_0() - 140f64.to_radians()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn invalid_values_name_the_key() {
+        let p = Params { grid_spacing_m: 0.0, ..Params::default() };
+        let e = p.validate().unwrap_err();
+        assert!(e.to_string().contains("grid_spacing_m"), "{e}");
+        let p = Params { energy: f64::NAN, ..Params::default() };
+        assert!(matches!(p.validate(), Err(ParamsError::OutOfRange { key: "energy", .. })));
+    }
+
+    #[test]
+    fn serde_defaults_and_unknown_keys() {
+        let p: Params = serde_json::from_str(r#"{"grid_spacing_m": 1.0}"#).unwrap();
+        assert_eq!(p.grid_spacing_m, 1.0);
+        assert_eq!(p.energy, 100.0);
+        assert!(serde_json::from_str::<Params>(r#"{"energy_typo": 1.0}"#).is_err());
+    }
+}

@@ -324,3 +324,209 @@ impl Attractor {
         crate::activity::torus_image(&self.grid, n)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cogmap_core::{CorrectionEntry, Pose2, Stamp};
+    use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+    fn odo(t: f64, v: f64, omega: f64) -> Odometry {
+        Odometry::new(Stamp::from_secs_f64(t), v, omega)
+    }
+    fn vt(t: f64, id: u32) -> ViewTemplate {
+        ViewTemplate { stamp: Stamp::from_secs_f64(t), id, relative_rad: 0.0 }
+    }
+    fn close(a: f64, b: f64, tol: f64) -> bool {
+        signed_delta(a, b).abs() < tol
+    }
+
+    #[test]
+    fn pure_path_integration_on_ring_and_torus_across_the_wrap() {
+        let params = Params { theta_rot_rad: 0.3, initial_grid_phase_rad: [6.0, 0.5], ..Params::default() };
+        let mut a = Attractor::new(params);
+        // 1 s turning at π/2 rad/s (20 Hz), then 1.3 m straight at 0.13 m/s for 10 s
+        let mut t = 0.0;
+        a.on_odometry(&odo(t, 0.0, 0.0));
+        for _ in 0..20 {
+            t += 0.05;
+            assert!(matches!(a.on_odometry(&odo(t, 0.0, FRAC_PI_2)), OdomStep::Move { .. }));
+        }
+        assert!(close(a.phases().hd, FRAC_PI_2, 1e-9), "{:?}", a.phases());
+        for _ in 0..200 {
+            t += 0.05;
+            a.on_odometry(&odo(t, 0.13, 0.0));
+        }
+        // map heading 140° + 90°; v_scale = 4π; neural = R(0.3)·p
+        let h = 140f64.to_radians() + FRAC_PI_2;
+        let (px, py) = (1.3 * h.cos(), 1.3 * h.sin());
+        let (s, c) = 0.3f64.sin_cos();
+        let k = 4.0 * PI;
+        let expect = [6.0 + k * (c * px - s * py), 0.5 + k * (s * px + c * py)];
+        let got = a.phases();
+        assert!(close(got.grid[0], expect[0], 1e-9) && close(got.grid[1], expect[1], 1e-9), "{got:?} {expect:?}");
+        assert!((0.0..TAU).contains(&got.grid[0]) && (0.0..TAU).contains(&got.grid[1]));
+        // both cells moved together, the network is at rest: energy E
+        for net in [a.hd(), a.grid()[0], a.grid()[1]] {
+            assert!(close(net.integrator.mu, net.calibration.mu, 1e-9));
+            assert!((net.integrator.w + net.calibration.w - 100.0).abs() < 0.5);
+        }
+        // the ring wraps too: 7 s at 1 rad/s is 7 rad ≡ 7 − 2π
+        let mut a = Attractor::new(Params::default());
+        a.on_odometry(&odo(0.0, 0.0, 0.0));
+        for i in 1..=140 {
+            a.on_odometry(&odo(i as f64 * 0.05, 0.0, 1.0));
+        }
+        assert!((a.phases().hd - (7.0 - TAU)).abs() < 1e-9, "{}", a.phases().hd);
+    }
+
+    #[test]
+    fn bad_odometry_never_makes_a_nan_phase() {
+        let mut a = Attractor::new(Params::default());
+        assert_eq!(a.on_odometry(&odo(1.0, 0.1, 0.1)), OdomStep::First);
+        a.on_odometry(&odo(1.05, 0.1, 0.1));
+        let before = a.phases();
+        let bad = [
+            odo(1.04, 0.1, 0.1),          // backwards
+            odo(1.10, f64::NAN, 0.1),     // NaN
+            odo(1.15, 0.1, f64::INFINITY), // Inf
+            odo(9.00, 0.1, 0.1),          // gap of 7.85 s
+        ];
+        for o in bad {
+            assert!(matches!(a.on_odometry(&o), OdomStep::Rejected(_)), "{o:?}");
+            assert_eq!(a.phases(), before);
+        }
+        assert!(matches!(a.on_odometry(&odo(9.10, 0.1, 0.1)), OdomStep::Move { .. }));
+        let mut v = vt(9.1, 0);
+        v.relative_rad = f64::NAN;
+        a.on_view_template(&v);
+        let p = a.phases();
+        assert!(p.hd.is_finite() && p.grid.iter().all(|g| g.is_finite()));
+        assert!((p.hd - before.hd - 0.01).abs() < 1e-9); // Δt = 9.10 − 9.00 s (the gap advanced the clock)
+        // finite inputs whose phase step overflows (an absurd grid spacing) are rejected too
+        let mut a = Attractor::new(Params { grid_spacing_m: 1e-300, ..Params::default() });
+        a.on_odometry(&odo(0.0, 0.0, 0.0));
+        let r = a.on_odometry(&odo(0.05, 1e10, 0.0));
+        assert_eq!(r, OdomStep::Rejected(OdometryRejection::NonFinite));
+        assert!(a.phases().grid.iter().all(|g| g.is_finite()));
+    }
+
+    /// Views 0..=11 along a line (0.1 m apart), then back at the start with view 0.
+    fn walk_and_return() -> (Attractor, Phases) {
+        let mut a = Attractor::new(Params::default());
+        let mut t = 0.0;
+        a.on_odometry(&odo(t, 0.0, 0.0));
+        for id in 0..12 {
+            a.on_view_template(&vt(t, id));
+            for _ in 0..10 {
+                t += 0.05;
+                a.on_odometry(&odo(t, 0.2, 0.0));
+            }
+        }
+        let start = a.template(0).map(|l| l.created).unwrap_or_default();
+        (a, start)
+    }
+
+    #[test]
+    fn injection_pulls_calibration_by_the_weighted_amount() {
+        let (mut a, start) = walk_and_return();
+        assert_eq!(a.template_count(), 12);
+        let cali = *a.grid()[0];
+        // id 0 < 12 − 10 injects with decay 1: w = 400·(30 − e^1.2)/30
+        let w = 400.0 * (30.0 - 1.2f64.exp()) / 30.0;
+        a.on_view_template(&vt(6.0, 0));
+        let after = a.grid()[0];
+        assert!((after.calibration.w - (cali.calibration.w + w)).abs() < 1e-9);
+        let expected_mu = cogmap_core::angle::fuse(cali.calibration.mu, cali.calibration.w, start.grid[0], w);
+        assert!((after.calibration.mu - expected_mu).abs() < 1e-12);
+        // the grid moved 2.4 m ≡ 0.8 turns; the gap 0.4π·|cos 140°| < 2.2 rad is pulled back (familiar):
+        // μ_inte ← μ_cc, the weighted mean with weights (w_inte, w_cali)
+        let mu_cc = cogmap_core::angle::fuse(cali.integrator.mu, cali.integrator.w, after.calibration.mu, after.calibration.w);
+        assert!((after.integrator.mu - mu_cc).abs() < 1e-12);
+        assert!(!close(after.integrator.mu, cali.integrator.mu, 0.1));
+        // view 2 (= 12 − 10) is among the 10 newest: no injection
+        let before = *a.hd();
+        a.on_view_template(&vt(6.1, 2));
+        assert_eq!(a.hd().calibration.w, before.calibration.w);
+    }
+
+    #[test]
+    fn decay_law_stops_a_lingering_view() {
+        let (mut a, _) = walk_and_return();
+        let mut weights = Vec::new();
+        for k in 0..4 {
+            let w0 = a.hd().calibration.w;
+            a.on_view_template(&vt(6.0 + 0.01 * k as f64, 0));
+            weights.push(a.hd().calibration.w - w0);
+        }
+        // decay 1 (restored to its floor 1 afterwards), then 1 + 1 = 2 (restored to 1.95), then 2.95:
+        // e^{1.2·2.95} = 34.5 > 30, no injection, and so on
+        let law = |d: f64| 400.0 * (30.0 - (1.2 * d).exp()) / 30.0;
+        assert!((weights[0] - law(1.0)).abs() < 1e-9, "{weights:?}");
+        assert!((weights[1] - law(2.0)).abs() < 1e-9, "{weights:?}");
+        assert_eq!(weights[2], 0.0);
+        assert_eq!(weights[3], 0.0);
+    }
+
+    #[test]
+    fn correction_is_idempotent_and_moves_templates_and_network() {
+        let (mut a, _) = walk_and_return();
+        let n = a.experiences().len();
+        assert!(n >= 12);
+        let current = a.current_experience().unwrap_or(0);
+        // the map moves every experience by (+0.1 m, 0) and turns it by −0.2 rad
+        let entries: Vec<CorrectionEntry> = (0..n as u32 + 2)
+            .map(|id| CorrectionEntry {
+                id,
+                created: Pose2::new(0.0, 0.0, 0.1),
+                optimised: Pose2::new(0.1, 0.0, -0.1),
+            })
+            .collect();
+        let c = MapCorrection { stamp: Stamp::default(), entries };
+        let before = a.phases();
+        let r1 = a.apply_correction(&c);
+        assert_eq!((r1.applied, r1.unknown_ids), (n, 2));
+        let once: Vec<Experience> = a.experiences().to_vec();
+        for e in &once {
+            let d = e.created.delta_to(&e.corrected);
+            assert!((d.hd + 0.2).abs() < 1e-9 && (d.grid[0] - 0.4 * PI).abs() < 1e-9 && d.grid[1].abs() < 1e-9);
+        }
+        // the network follows its current experience
+        let moved = before.delta_to(&a.phases());
+        assert!((moved.hd + 0.2).abs() < 1e-9 && (moved.grid[0] - 0.4 * PI).abs() < 1e-9, "{moved:?}");
+        assert_eq!(r1.network_shift, moved);
+        // the view linked to an experience injects its corrected phases
+        let link = a.template(0).cloned().unwrap_or_else(|| unreachable!());
+        let e0 = once[link.experience_id.unwrap_or(0) as usize];
+        assert_eq!(link.corrected, link.created.shifted(&e0.created.delta_to(&e0.corrected)));
+        // twice: nothing changes, not even the network
+        let state = a.phases();
+        let r2 = a.apply_correction(&c);
+        assert_eq!(a.experiences(), &once[..]);
+        assert_eq!(a.phases(), state);
+        assert_eq!(r2.network_shift, Phases::default());
+        // a second, different correction replaces the first (from the created phases, no accumulation)
+        let back = MapCorrection {
+            stamp: Stamp::default(),
+            entries: vec![CorrectionEntry { id: current, created: Pose2::default(), optimised: Pose2::default() }],
+        };
+        a.apply_correction(&back);
+        let e = a.experiences()[current as usize];
+        assert_eq!(e.corrected, e.created);
+        assert!(close(a.phases().grid[0], before.grid[0], 1e-9));
+    }
+
+    #[test]
+    fn activity_images_have_the_documented_sizes() {
+        let a = Attractor::new(Params::default());
+        assert_eq!(a.hd_activity(36).len(), 72);
+        assert_eq!(a.grid_activity(24).len(), 576);
+        assert_eq!(a.hd_activity(36)[0], 255); // integrator at phase 0 = cell 0
+    }
+
+    #[test]
+    fn try_new_rejects_invalid_params() {
+        let e = Attractor::try_new(Params { pc_cell_x_size: -1.0, ..Params::default() });
+        assert!(matches!(e, Err(ParamsError::OutOfRange { key: "pc_cell_x_size", .. })));
+    }
+}

@@ -1,0 +1,229 @@
+//! A scripted drifting loop: odometry and view templates of a robot driving a 7 m circular loop five
+//! times with biased odometry, revisiting the same views every lap. Checks determinism, loop closures on
+//! revisits and none on the first lap, that `closed_loop = false` never closes a loop, and that the
+//! corrected phases are globally coherent when a (here: perfect) map optimiser corrects the map at every
+//! loop closure.
+use cogmap_attractor::{Attractor, Experience, Params};
+use cogmap_core::angle::{signed_delta, weighted_circular_mean, wrap_pi};
+use cogmap_core::{
+    ActionKind, CorrectionEntry, MapCorrection, Odometry, Pose2, Stamp, TopologicalAction, ViewTemplate,
+};
+use std::f64::consts::TAU;
+
+const DT: f64 = 0.05; // odometry at 20 Hz
+const SPEED: f64 = 0.2; // m/s
+const LOOP_M: f64 = 7.0;
+const LAPS: usize = 5;
+const PLACE_M: f64 = 0.1; // one view template per 0.1 m of the loop: 70 views
+
+/// The experience map of OpenRatSLAM with a perfect optimiser: experiences are placed by odometry from
+/// the current experience, and every loop closure moves every experience to its true pose.
+struct MiniMap {
+    /// Each optimisation also translates the whole map by this much times (sin j, cos j), j = the
+    /// optimisation count: a solution that is right up to a gauge that moves, as a real one does.
+    gauge_m: f64,
+    optimisations: usize,
+    created: Vec<Pose2>,
+    truth: Vec<Pose2>,
+    current: Vec<Pose2>,
+    cur: usize,
+    accum: Pose2,
+}
+
+impl MiniMap {
+    fn on_odometry(&mut self, v: f64, omega: f64) {
+        self.accum.theta = wrap_pi(self.accum.theta + omega * DT);
+        self.accum.x += v * DT * self.accum.theta.cos();
+        self.accum.y += v * DT * self.accum.theta.sin();
+    }
+    fn set(&mut self, id: usize, rel: f64) {
+        self.cur = id;
+        let p = self.current[id];
+        self.accum = Pose2::new(0.0, 0.0, wrap_pi(p.theta + rel));
+    }
+    fn on_action(&mut self, a: &TopologicalAction, truth: Pose2) -> Option<MapCorrection> {
+        match a.kind {
+            ActionKind::CreateNode => {
+                let base = self.current.get(self.cur).copied().unwrap_or_default();
+                let p = Pose2::new(base.x + self.accum.x, base.y + self.accum.y, self.accum.theta);
+                self.created.push(p);
+                self.current.push(p);
+                self.truth.push(truth);
+                self.set(a.dest_id as usize, 0.0);
+                None
+            }
+            ActionKind::CreateEdge => {
+                self.optimisations += 1;
+                let j = self.optimisations as f64;
+                let (gx, gy) = (self.gauge_m * j.sin(), self.gauge_m * j.cos());
+                self.current = self.truth.iter().map(|p| Pose2::new(p.x + gx, p.y + gy, p.theta)).collect();
+                self.set(a.dest_id as usize, a.relative_rad);
+                let entries = (0..self.created.len())
+                    .map(|i| CorrectionEntry { id: i as u32, created: self.created[i], optimised: self.current[i] })
+                    .collect();
+                Some(MapCorrection { stamp: a.stamp, entries })
+            }
+            ActionKind::SetNode => None,
+        }
+    }
+}
+
+struct Run {
+    actions: Vec<TopologicalAction>,
+    edges_per_lap: [usize; LAPS],
+    experiences: Vec<Experience>,
+    truth: Vec<Pose2>,
+    wrong_closures: usize,
+}
+
+fn run(params: Params, correct: bool) -> Run {
+    run_with(params, correct, ODOM_ERROR, 0.0)
+}
+
+/// Odometry error: (scale of v, scale of ω, bias of ω in rad/s).
+const ODOM_ERROR: (f64, f64, f64) = (1.02, 0.99, -0.002);
+
+fn run_with(params: Params, correct: bool, (kv, kw, bw): (f64, f64, f64), gauge_m: f64) -> Run {
+    let mut a = Attractor::new(params);
+    let start = Pose2::new(0.0, 0.0, 140f64.to_radians()); // the map's initial heading
+    let mut truth = start;
+    let mut map = MiniMap { gauge_m, optimisations: 0, created: vec![], truth: vec![], current: vec![], cur: 0, accum: start };
+    let omega_true = TAU * SPEED / LOOP_M;
+    let (v_odo, omega_odo) = (kv * SPEED, kw * omega_true + bw);
+    let steps = (LAPS as f64 * LOOP_M / SPEED / DT).round() as usize;
+    let mut actions = Vec::new();
+    let mut edges_per_lap = [0; LAPS];
+    let mut wrong_closures = 0;
+    let mut true_at_exp: Vec<Pose2> = Vec::new();
+    a.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), v_odo, omega_odo));
+    for k in 1..=steps {
+        let t = k as f64 * DT;
+        truth.theta = wrap_pi(truth.theta + omega_true * DT);
+        truth.x += SPEED * DT * truth.theta.cos();
+        truth.y += SPEED * DT * truth.theta.sin();
+        a.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), v_odo, omega_odo));
+        map.on_odometry(v_odo, omega_odo);
+        if k % 2 != 0 {
+            continue; // views at 10 Hz
+        }
+        let s = (SPEED * t) % LOOP_M;
+        let id = ((s / PLACE_M) as u32).min((LOOP_M / PLACE_M) as u32 - 1);
+        let Some(act) = a.on_view_template(&ViewTemplate { stamp: Stamp::from_secs_f64(t), id, relative_rad: 0.0 })
+        else {
+            continue;
+        };
+        if act.kind == ActionKind::CreateNode {
+            true_at_exp.push(truth);
+        }
+        if act.kind == ActionKind::CreateEdge {
+            let lap = ((SPEED * t) / LOOP_M) as usize;
+            edges_per_lap[lap.min(LAPS - 1)] += 1;
+            let p = true_at_exp[act.dest_id as usize];
+            if (p.x - truth.x).hypot(p.y - truth.y) > 0.10 {
+                wrong_closures += 1;
+            }
+        }
+        let correction = map.on_action(&act, truth);
+        if let (Some(c), true) = (correction, correct) {
+            a.apply_correction(&c);
+        }
+        actions.push(act);
+    }
+    Run { actions, edges_per_lap, experiences: a.experiences().to_vec(), truth: true_at_exp, wrong_closures }
+}
+
+/// Circular RMS residual of `phase_n − gain·coordinate_n` about its circular mean (rad).
+fn coherence(samples: impl Iterator<Item = (f64, f64)>, gain: f64) -> f64 {
+    let r: Vec<f64> = samples.map(|(phase, coord)| wrap_pi(phase - gain * coord)).collect();
+    let c = weighted_circular_mean(r.iter().map(|&x| (x, 1.0))).unwrap_or(0.0);
+    (r.iter().map(|&x| signed_delta(c, x).powi(2)).sum::<f64>() / r.len() as f64).sqrt()
+}
+
+fn grid_coherence(run: &Run, corrected: bool) -> [f64; 2] {
+    let k = Params::default().v_scale();
+    let phases = |e: &Experience| if corrected { e.corrected } else { e.created };
+    [0, 1].map(|axis| {
+        let coord = |p: &Pose2| if axis == 0 { p.x } else { p.y };
+        coherence(run.experiences.iter().zip(&run.truth).map(|(e, p)| (phases(e).grid[axis], coord(p))), k)
+    })
+}
+
+fn hd_coherence(run: &Run, corrected: bool) -> f64 {
+    let phases = |e: &Experience| if corrected { e.corrected } else { e.created };
+    coherence(run.experiences.iter().zip(&run.truth).map(|(e, p)| (phases(e).hd, p.theta)), 1.0)
+}
+
+#[test]
+fn drifting_loop_closes_on_revisits_and_is_deterministic() {
+    let first = run(Params::default(), true);
+    let second = run(Params::default(), true);
+    assert_eq!(first.actions, second.actions);
+    let n_exp = first.experiences.len();
+    let edges: usize = first.edges_per_lap.iter().sum();
+    println!("experiences {n_exp}, CREATE_EDGE per lap {:?}, wrong {}", first.edges_per_lap, first.wrong_closures);
+    assert_eq!(first.edges_per_lap[0], 0, "no view is familiar on the first lap");
+    assert!(first.edges_per_lap[1..].iter().all(|&e| e >= 10), "{:?}", first.edges_per_lap);
+    assert_eq!(first.wrong_closures, 0);
+    // ids are 0, 1, 2, … in order
+    assert!(first.experiences.iter().enumerate().all(|(i, e)| e.id as usize == i));
+    // laps after the first mostly reuse experiences: far fewer than 5× the first lap's
+    let first_lap = first.actions.iter().take_while(|a| a.kind == ActionKind::CreateNode).count();
+    println!("first lap {first_lap} experiences; {edges} closures");
+    assert!(n_exp < 3 * first_lap, "{n_exp} vs {first_lap}");
+}
+
+#[test]
+fn corrected_phases_are_globally_coherent() {
+    let r = run(Params::default(), true);
+    let (g_anchored, g_global) = (grid_coherence(&r, false), grid_coherence(&r, true));
+    let (h_anchored, h_global) = (hd_coherence(&r, false), hd_coherence(&r, true));
+    println!("grid coherence anchored {g_anchored:?} → global {g_global:?}; HD {h_anchored:.3} → {h_global:.3} rad");
+    for axis in 0..2 {
+        assert!(g_global[axis] < 0.3, "{g_global:?}");
+        assert!(g_global[axis] < 0.5 * g_anchored[axis], "{g_anchored:?} {g_global:?}");
+    }
+    assert!(h_global < 0.5 * h_anchored && h_global < 0.05, "{h_anchored} {h_global}");
+}
+
+#[test]
+fn no_closed_loop_never_closes_a_loop() {
+    let r = run(Params { closed_loop: false, ..Params::default() }, true);
+    assert!(r.actions.iter().all(|a| a.kind == ActionKind::CreateNode));
+    assert_eq!(r.edges_per_lap, [0; LAPS]);
+    // pure path integration: the phases are exactly the odometric ones, coherent with the odometry,
+    // not with the truth; there are about as many experiences per lap as on the first
+    println!("no closed loop: {} experiences", r.experiences.len());
+    assert!(r.experiences.len() > 4 * r.actions.iter().filter(|a| a.stamp.secs_f64() < LOOP_M / SPEED).count());
+}
+
+#[test]
+#[ignore = "a parameter sweep for the report: cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture"]
+fn sweep_odometry_error() {
+    for err in [(1.02, 0.99, -0.002), (1.03, 0.97, -0.003), (1.05, 0.95, -0.005), (1.08, 0.92, -0.01)] {
+        for (recal, gauge) in [(true, 0.0), (true, 0.05), (false, 0.05)] {
+            let r = run_with(Params { recalibrate_on_correction: recal, ..Params::default() }, true, err, gauge);
+            println!(
+                "err {err:?} gauge {gauge} recalibrate {recal}: {} exps, edges {:?}, wrong {}, grid {:?} -> {:?}, hd {:.3} -> {:.3}",
+                r.experiences.len(),
+                r.edges_per_lap,
+                r.wrong_closures,
+                grid_coherence(&r, false),
+                grid_coherence(&r, true),
+                hd_coherence(&r, false),
+                hd_coherence(&r, true)
+            );
+        }
+    }
+}
+
+#[test]
+fn recalibrating_the_network_on_correction_keeps_coherence_when_the_map_moves() {
+    // every optimisation also shifts the whole map by up to 5 cm (a moving gauge)
+    let on = run_with(Params::default(), true, ODOM_ERROR, 0.05);
+    let off = run_with(Params { recalibrate_on_correction: false, ..Params::default() }, true, ODOM_ERROR, 0.05);
+    let (g_on, g_off) = (grid_coherence(&on, true), grid_coherence(&off, true));
+    println!("moving map: recalibrate {g_on:?} ({} exps), not {g_off:?} ({} exps)", on.experiences.len(), off.experiences.len());
+    assert!(g_on.iter().all(|&g| g < 0.15), "{g_on:?}");
+    assert!(g_off.iter().zip(&g_on).all(|(off, on)| *off > 2.0 * on), "{g_off:?} {g_on:?}");
+    assert!(on.experiences.len() < off.experiences.len());
+}

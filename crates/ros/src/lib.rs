@@ -1,1 +1,24 @@
-//! cogmap's rosrust nodes: thin adapters over the algorithm crates.
+//! # cogmap-ros
+//!
+//! cogmap's four ROS 1 nodes (rosrust) and the helpers they and the rostest nodes share. The nodes
+//! are thin adapters in the cartographer_ros sense: constants, conversions and wiring. All
+//! algorithm work happens in `cogmap-slam`'s stages, which the offline pipeline calls in the same
+//! order, so a ROS run and an offline run of one bag give the same map.
+//!
+//! - [`topics`]: every topic name (relative to `~topic_root`, default `irat_red`) and queue size;
+//! - [`params`]: `~` parameters into the crates' serde `Params`, errors naming the key;
+//! - [`node`]: start-up that waits for the master, subscriptions that only forward into one
+//!   channel, wait loops that stop on shutdown;
+//! - [`rostest`]: the JUnit writer behind every Rust rostest node (`--gtest_output=xml:PATH`).
+//!
+//! Binaries are named `cogmap-<node>`; roslaunch runs them through the launchers `nodes/<type>`.
+//!
+//! ```
+//! use cogmap_ros::topics::Topics;
+//! assert_eq!(Topics::new("irat_red").correction(), "irat_red/ExperienceMap/Correction");
+//! ```
+pub mod node;
+pub mod params;
+pub mod rostest;
+pub mod smoke;
+pub mod topics;

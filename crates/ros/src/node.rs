@@ -1,0 +1,115 @@
+//! The wiring every node shares: starting up against a master, subscriptions that only forward
+//! into one channel, and wait loops that stop on shutdown.
+//!
+//! rosrust runs each subscription's callback on its own thread. A cogmap node therefore never
+//! computes in a callback: [`forward`] sends the message (wrapped in the node's input enum) into
+//! one `mpsc` channel, and the node's single algorithm thread receives from it. A send on a
+//! closed channel (the algorithm thread has finished during shutdown) is ignored, not unwrapped.
+use rosrust::Message;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::Sender;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Connects to the master as node `name`, waiting for it instead of panicking as `rosrust::init`
+/// does (roslaunch starts nodes alongside the master; `rosrun` may be started first).
+pub fn init(name: &str) {
+    let mut warned = false;
+    while let Err(e) = rosrust::try_init(name) {
+        if !warned {
+            eprintln!(
+                "{name}: no ROS master at {} ({e}); waiting for it (start roscore)",
+                std::env::var("ROS_MASTER_URI").unwrap_or_else(|_| "http://localhost:11311".into())
+            );
+            warned = true;
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+}
+
+/// A subscription that forwards every message into the node's channel, counting them.
+pub struct Input {
+    topic: String,
+    received: Arc<AtomicU64>,
+    _subscriber: rosrust::Subscriber,
+}
+
+impl std::fmt::Debug for Input {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Input").field("topic", &self.topic).field("received", &self.received()).finish()
+    }
+}
+
+impl Input {
+    /// The resolved topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+    /// Messages received so far.
+    pub fn received(&self) -> u64 {
+        self.received.load(Ordering::Relaxed)
+    }
+    /// Publishers connected to this subscription.
+    pub fn publisher_count(&self) -> usize {
+        self._subscriber.publisher_count()
+    }
+}
+
+/// Subscribes to `topic` with an unbounded queue ([`crate::topics::INPUT_QUEUE`]); the callback
+/// only wraps the message with `wrap` and sends it into `tx`.
+///
+/// # Errors
+/// rosrust's error (bad name, master unreachable), with the topic.
+pub fn forward<T, E, F>(topic: &str, tx: &Sender<E>, wrap: F) -> anyhow::Result<Input>
+where
+    T: Message,
+    E: Send + 'static,
+    F: Fn(T) -> E + Send + Sync + 'static,
+{
+    let received = Arc::new(AtomicU64::new(0));
+    let (count, tx) = (Arc::clone(&received), tx.clone());
+    let sub = rosrust::subscribe(topic, crate::topics::INPUT_QUEUE, move |m: T| {
+        count.fetch_add(1, Ordering::Relaxed);
+        let _ = tx.send(wrap(m)); // closed = shutting down: nothing left to do with it
+    })
+    .map_err(|e| anyhow::anyhow!("cannot subscribe to {topic}: {e}"))?;
+    Ok(Input { topic: topic.to_string(), received, _subscriber: sub })
+}
+
+/// Advertises `topic` with an unbounded queue ([`crate::topics::OUTPUT_QUEUE`]).
+///
+/// # Errors
+/// rosrust's error, with the topic.
+pub fn publisher<T: Message>(topic: &str) -> anyhow::Result<rosrust::Publisher<T>> {
+    rosrust::publish(topic, crate::topics::OUTPUT_QUEUE).map_err(|e| anyhow::anyhow!("cannot advertise {topic}: {e}"))
+}
+
+/// Publishes `msg`, logging (not panicking on) a failure; returns whether it was sent. A header
+/// stamp of zero is filled in with `now` by rosrust; every cogmap message carries its data stamp.
+pub fn send<T: Message>(publisher: &rosrust::Publisher<T>, topic: &str, msg: T) -> bool {
+    match publisher.send(msg) {
+        Ok(()) => true,
+        Err(e) => {
+            rosrust::ros_warn!("publishing on {topic} failed: {e}");
+            false
+        }
+    }
+}
+
+/// Polls `done` every 10 ms until it is true (`Some(true)`), `timeout` passes (`Some(false)`) or
+/// the node is shut down (`None`).
+pub fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> Option<bool> {
+    let start = Instant::now();
+    loop {
+        if done() {
+            return Some(true);
+        }
+        if !rosrust::is_ok() {
+            return None;
+        }
+        if start.elapsed() >= timeout {
+            return Some(false);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}

@@ -33,9 +33,7 @@ pub fn torus_image(grid: &[Network; 2], n: usize) -> Vec<u8> {
         let py = TAU * j as f64 / n as f64;
         for i in 0..n {
             let px = TAU * i as f64 / n as f64;
-            let v = (0..2)
-                .map(|c| amp[c] / peak * cells[c][0].firing(px) * cells[c][1].firing(py))
-                .fold(0.0, f64::max);
+            let v = (0..2).map(|c| amp[c] / peak * cells[c][0].firing(px) * cells[c][1].firing(py)).fold(0.0, f64::max);
             out.push(grey(v));
         }
     }

@@ -168,7 +168,7 @@ impl Attractor {
     /// OpenRatSLAM's `PosecellNetwork::get_action` on the attractor's phases.
     fn decide(&mut self, vt: &ViewTemplate, rel: f64, prev_vt: Option<u32>) -> Option<TopologicalAction> {
         let now = self.phases();
-        let view_exps = self.templates.get(&vt.id).map(|l| l.experiences.clone()).unwrap_or_default();
+        let view_exps = self.templates.get(&vt.id).map_or(&[][..], |l| &l.experiences[..]);
         let Some(current) = self.current_exp.filter(|_| !view_exps.is_empty()) else {
             return Some(self.create_experience(vt, now, rel));
         };
@@ -212,13 +212,7 @@ impl Attractor {
 
     fn create_experience(&mut self, vt: &ViewTemplate, now: Phases, rel: f64) -> TopologicalAction {
         let id = self.experiences.len() as u32;
-        self.experiences.push(Experience {
-            id,
-            template_id: vt.id,
-            stamp: vt.stamp,
-            created: now,
-            corrected: now,
-        });
+        self.experiences.push(Experience { id, template_id: vt.id, stamp: vt.stamp, created: now, corrected: now });
         if let Some(link) = self.templates.get_mut(&vt.id) {
             link.experiences.push(id);
             link.experience_id.get_or_insert(id);
@@ -387,10 +381,10 @@ mod tests {
         a.on_odometry(&odo(1.05, 0.1, 0.1));
         let before = a.phases();
         let bad = [
-            odo(1.04, 0.1, 0.1),          // backwards
-            odo(1.10, f64::NAN, 0.1),     // NaN
+            odo(1.04, 0.1, 0.1),           // backwards
+            odo(1.10, f64::NAN, 0.1),      // NaN
             odo(1.15, 0.1, f64::INFINITY), // Inf
-            odo(9.00, 0.1, 0.1),          // gap of 7.85 s
+            odo(9.00, 0.1, 0.1),           // gap of 7.85 s
         ];
         for o in bad {
             assert!(matches!(a.on_odometry(&o), OdomStep::Rejected(_)), "{o:?}");
@@ -403,7 +397,7 @@ mod tests {
         let p = a.phases();
         assert!(p.hd.is_finite() && p.grid.iter().all(|g| g.is_finite()));
         assert!((p.hd - before.hd - 0.01).abs() < 1e-9); // Δt = 9.10 − 9.00 s (the gap advanced the clock)
-        // finite inputs whose phase step overflows (an absurd grid spacing) are rejected too
+                                                         // finite inputs whose phase step overflows (an absurd grid spacing) are rejected too
         let mut a = Attractor::new(Params { grid_spacing_m: 1e-300, ..Params::default() });
         a.on_odometry(&odo(0.0, 0.0, 0.0));
         let r = a.on_odometry(&odo(0.05, 1e10, 0.0));
@@ -441,7 +435,8 @@ mod tests {
         assert!((after.calibration.mu - expected_mu).abs() < 1e-12);
         // the grid moved 2.4 m ≡ 0.8 turns; the gap 0.4π·|cos 140°| < 2.2 rad is pulled back (familiar):
         // μ_inte ← μ_cc, the weighted mean with weights (w_inte, w_cali)
-        let mu_cc = cogmap_core::angle::fuse(cali.integrator.mu, cali.integrator.w, after.calibration.mu, after.calibration.w);
+        let mu_cc =
+            cogmap_core::angle::fuse(cali.integrator.mu, cali.integrator.w, after.calibration.mu, after.calibration.w);
         assert!((after.integrator.mu - mu_cc).abs() < 1e-12);
         assert!(!close(after.integrator.mu, cali.integrator.mu, 0.1));
         // view 2 (= 12 − 10) is among the 10 newest: no injection
@@ -476,11 +471,7 @@ mod tests {
         let current = a.current_experience().unwrap_or(0);
         // the map moves every experience by (+0.1 m, 0) and turns it by −0.2 rad
         let entries: Vec<CorrectionEntry> = (0..n as u32 + 2)
-            .map(|id| CorrectionEntry {
-                id,
-                created: Pose2::new(0.0, 0.0, 0.1),
-                optimised: Pose2::new(0.1, 0.0, -0.1),
-            })
+            .map(|id| CorrectionEntry { id, created: Pose2::new(0.0, 0.0, 0.1), optimised: Pose2::new(0.1, 0.0, -0.1) })
             .collect();
         let c = MapCorrection { stamp: Stamp::default(), entries };
         let before = a.phases();

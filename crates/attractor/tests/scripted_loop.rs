@@ -87,7 +87,8 @@ fn run_with(params: Params, correct: bool, (kv, kw, bw): (f64, f64, f64), gauge_
     let mut a = Attractor::new(params);
     let start = Pose2::new(0.0, 0.0, 140f64.to_radians()); // the map's initial heading
     let mut truth = start;
-    let mut map = MiniMap { gauge_m, optimisations: 0, created: vec![], truth: vec![], current: vec![], cur: 0, accum: start };
+    let mut map =
+        MiniMap { gauge_m, optimisations: 0, created: vec![], truth: vec![], current: vec![], cur: 0, accum: start };
     let omega_true = TAU * SPEED / LOOP_M;
     let (v_odo, omega_odo) = (kv * SPEED, kw * omega_true + bw);
     let steps = (LAPS as f64 * LOOP_M / SPEED / DT).round() as usize;
@@ -222,7 +223,11 @@ fn recalibrating_the_network_on_correction_keeps_coherence_when_the_map_moves() 
     let on = run_with(Params::default(), true, ODOM_ERROR, 0.05);
     let off = run_with(Params { recalibrate_on_correction: false, ..Params::default() }, true, ODOM_ERROR, 0.05);
     let (g_on, g_off) = (grid_coherence(&on, true), grid_coherence(&off, true));
-    println!("moving map: recalibrate {g_on:?} ({} exps), not {g_off:?} ({} exps)", on.experiences.len(), off.experiences.len());
+    println!(
+        "moving map: recalibrate {g_on:?} ({} exps), not {g_off:?} ({} exps)",
+        on.experiences.len(),
+        off.experiences.len()
+    );
     assert!(g_on.iter().all(|&g| g < 0.15), "{g_on:?}");
     assert!(g_off.iter().zip(&g_on).all(|(off, on)| *off > 2.0 * on), "{g_off:?} {g_on:?}");
     assert!(on.experiences.len() < off.experiences.len());

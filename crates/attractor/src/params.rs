@@ -5,10 +5,15 @@ use std::f64::consts::TAU;
 /// Every constant of the Bayesian attractor network (Zeng et al., §2.1) and of OpenRatSLAM's experience
 /// decision (`PosecellNetwork::get_action`), named as in the paper or in OpenRatSLAM's config.
 ///
-/// `Default` gives the iRat values. The defaults were checked on the drifting-loop scenario of
-/// `tests/scripted_loop.rs` (a 7 m loop driven five times with 3 % odometry scale error and a yaw-rate
-/// bias): loop closures on every lap after the first, and calibrated phases that stay within a few
-/// centimetres of the stored ones.
+/// `Default` gives the iRat values; the network constants are DESIGN §4's starting values. On the
+/// drifting loop of `tests/scripted_loop.rs` (a 7 m loop driven five times, 20 Hz odometry 2–8 % long
+/// with a 1–8 % yaw-rate error plus bias, one view per 0.1 m, a perfect optimiser that also moves the
+/// whole map by up to 5 cm at every loop closure) they close loops on every view change after the first
+/// lap with no false closure, and the corrected grid phases fit the true positions to 0.05–0.3 rad
+/// (4–25 mm at λ = 0.5 m) against 0.8–1.7 rad for the locally anchored ones. The sweep
+/// (`cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture`) shows what matters
+/// is the ratio `inject_weight/energy`: 100/100 doubles the residual, 1000/100 halves it on this
+/// clean loop (but would let a false recall dominate just as much).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {

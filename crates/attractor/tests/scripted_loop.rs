@@ -232,3 +232,39 @@ fn recalibrating_the_network_on_correction_keeps_coherence_when_the_map_moves() 
     assert!(g_off.iter().zip(&g_on).all(|(off, on)| *off > 2.0 * on), "{g_off:?} {g_on:?}");
     assert!(on.experiences.len() < off.experiences.len());
 }
+
+#[test]
+#[ignore = "a parameter sweep for the report: cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture"]
+fn sweep_parameters() {
+    let d = Params::default();
+    let variants: Vec<(&str, Params)> = vec![
+        ("default", d.clone()),
+        ("inject_weight 100", Params { inject_weight: 100.0, ..d.clone() }),
+        ("inject_weight 1000", Params { inject_weight: 1000.0, ..d.clone() }),
+        ("threshold 0.2", Params { familiarity_threshold_rad: 0.2, ..d.clone() }),
+        ("threshold 1.0", Params { familiarity_threshold_rad: 1.0, ..d.clone() }),
+        ("delta_cali 0.05", Params { delta_cali: 0.05, ..d.clone() }),
+        ("delta_cali 0.5", Params { delta_cali: 0.5, ..d.clone() }),
+        ("energy 30", Params { energy: 30.0, ..d.clone() }),
+        ("energy 300", Params { energy: 300.0, ..d.clone() }),
+        ("spacing 1.0", Params { grid_spacing_m: 1.0, ..d.clone() }),
+        ("spacing 1.5", Params { grid_spacing_m: 1.5, ..d.clone() }),
+    ];
+    for (name, p) in variants {
+        let r = run_with(p.clone(), true, (1.05, 0.95, -0.005), 0.05);
+        let k = p.v_scale();
+        let g = [0, 1].map(|axis| {
+            let c = |q: &Pose2| if axis == 0 { q.x } else { q.y };
+            coherence(r.experiences.iter().zip(&r.truth).map(|(e, q)| (e.corrected.grid[axis], c(q))), k)
+        });
+        println!(
+            "{name:20} {} exps, edges {:?}, wrong {}, global grid {:.3?} rad ({:.1?} mm), hd {:.3}",
+            r.experiences.len(),
+            r.edges_per_lap,
+            r.wrong_closures,
+            g,
+            g.map(|x| x / k * 1000.0),
+            hd_coherence(&r, true)
+        );
+    }
+}

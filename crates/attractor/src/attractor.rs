@@ -1,5 +1,6 @@
 //! The attractor: HD ring + grid torus, views, experiences, and phase correction.
 use crate::correction::phase_offset;
+use crate::network::calibrate_torus;
 use crate::{CorrectionReport, Experience, Network, Params, ParamsError, Phases, TemplateLink};
 use cogmap_core::angle::{signed_delta, wrap_2pi};
 use cogmap_core::{
@@ -98,8 +99,8 @@ impl Attractor {
             net.global_inhibition(p.energy);
             net.mutual_inhibition(p.delta_inte, p.delta_cali, p.weight_floor);
             net.path_integrate(delta);
-            net.calibrate(p.familiarity_threshold_rad);
         }
+        self.calibrate();
         step
     }
 
@@ -158,11 +159,15 @@ impl Attractor {
             link.decay = (link.decay - p.pc_vt_restore).max(p.vt_active_decay);
         }
         let prev_vt = self.current_vt.replace(vt.id);
-        let [gx, gy] = &mut self.grid;
-        for net in [&mut self.hd, gx, gy] {
-            net.calibrate(p.familiarity_threshold_rad);
-        }
+        self.calibrate();
         self.decide(vt, rel, prev_vt)
+    }
+
+    /// Step 5: the phase estimate and familiarity decision of Eq. (6), on the ring and on the torus.
+    fn calibrate(&mut self) {
+        let threshold = self.params.familiarity_threshold_rad;
+        self.hd.calibrate(threshold);
+        calibrate_torus(&mut self.grid, threshold);
     }
 
     /// OpenRatSLAM's `PosecellNetwork::get_action` on the attractor's phases.

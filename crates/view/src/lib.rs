@@ -1,1 +1,85 @@
-//! Local view cells: OpenRatSLAM's view template matching (image -> template id, relative_rad).
+//! # cogmap-view: local view cells
+//!
+//! The second node of the architecture (Zeng et al., §2; OpenRatSLAM's `ratslam_lv`): every camera image is
+//! turned into a small grey *view template* and compared with the templates learned so far; the answer is
+//! the id of the matching template, or a new id if the view is unfamiliar. cogmap reuses OpenRatSLAM's
+//! local view match exactly (`reference/openratslam.md` §1.4), with the iRat settings as [`Params::default`].
+//!
+//! ## Principal types
+//! - [`Params`]: OpenRatSLAM's `[ratslam]` `image_crop_*`, `template_*_size` and `vt_*` keys, same names.
+//! - [`LocalViewCells`]: the stored templates and the matcher. [`LocalViewCells::observe`] takes a decoded
+//!   [`Image`]; [`LocalViewCells::observe_compressed`] takes a `sensor_msgs/CompressedImage` payload and is the
+//!   fast path (JPEG decoded at reduced scale). Both return a [`ViewMatch`] `{ id, relative_rad, error, is_new }`.
+//!   [`LocalViewCells::side_by_side`] draws the view and its match for the viewer.
+//! - [`input`]: [`decode_compressed`] (JPEG, PNG) and [`from_raw`] (raw `bgr8`, `rgb8`, `bgra8`, `rgba8`,
+//!   `mono8`) into an [`Image`] (`Bgr` or `Mono` bytes).
+//! - [`reference::ReferenceCells`]: a literal `f64` transcription of OpenRatSLAM, the yardstick for tests and
+//!   benchmarks.
+//!
+//! ## The match, per image
+//! 1. Grey block means `v = Σ(B+G+R) / (3·255·bx·by)` over a `template_x_size × template_y_size` grid of
+//!    `bx × by` blocks (integer sizes, remainders dropped) inside the crop. iRat, 416×240: crop rows 0–149,
+//!    `bx = 6`, `by = 7`, so 360×140 pixels are used.
+//! 2. Optional global normalisation, 3. optional patch normalisation (both off for iRat).
+//! 4. Compare with every stored template whose mean is within `vt_match_threshold + 0.005`: mean absolute
+//!    difference of the central `X − 2·shift` columns over the shifts `−shift..=shift` (iRat: 52×20 pixels,
+//!    9 shifts), or over all circular offsets if panoramic (then `relative_rad = o/X·2π`).
+//! 5. Best error `≤ vt_match_threshold` (0.03): that template; otherwise a new template, ids 0, 1, 2, …
+//!
+//! ## Speed, and what it changes
+//! Templates are stored contiguously as one byte per pixel, `q = round(255·v)`, and compared as integer sums of
+//! absolute differences, stopping a sum once it exceeds the best so far (as OpenRatSLAM does). The mean
+//! pre-filter uses the unquantised means, so it is OpenRatSLAM's. Quantisation moves a match error by at most
+//! `1/255` in the worst case and by far less on real views (errors average over 1040 pixels); the test
+//! `tests/real_frames.rs` checks that the decisions equal the `f64` reference on the iRat frames.
+//! JPEG is decoded at `1/`[`LocalViewCells::jpeg_scale`] (2 for iRat) in the DCT domain; the test measures how
+//! far that template is from the full decode's.
+//!
+//! ## Deviations from OpenRatSLAM
+//! - The zeroing loop `for (unsigned int i; …)` of `convert_view_to_view_template` leaves `i` uninitialised,
+//!   so a previous frame can leak in (by about 1e-4); this crate zeroes every sum and does not reproduce it.
+//! - OpenRatSLAM reads any encoding other than `bgr8` as single-channel bytes; this crate converts `rgb8`,
+//!   `bgra8`, `rgba8` and rejects 16-bit and other encodings with an error (see [`input`]).
+//! - A flat patch in patch normalisation becomes 0.5 (OpenRatSLAM: `0/0 = NaN`, clipped to 1); an all-black
+//!   view under global normalisation stays black (OpenRatSLAM divides by zero).
+//! - The crop maximum `-1` is resolved per image (OpenRatSLAM fixes it at the first image's size).
+//!
+//! ## Example
+//! ```
+//! use cogmap_view::{Channels, Image, LocalViewCells, Params};
+//!
+//! // A 416×240 grey test card: vertical bars whose brightness depends on the column.
+//! let card = |offset: u32| {
+//!     let data = (0..240u32).flat_map(|_| (0..416u32).map(move |x| (((x + offset) / 13) * 37 % 256) as u8));
+//!     Image::new(416, 240, Channels::Mono, data.collect()).unwrap()
+//! };
+//! let mut cells = LocalViewCells::new(Params::default())?;
+//! let first = cells.observe(&card(0))?;
+//! assert_eq!((first.id, first.is_new), (0, true));
+//! // The same card moved by one template column (6 px) is recognised at a shift.
+//! let again = cells.observe(&card(6))?;
+//! assert_eq!((again.id, again.is_new), (0, false));
+//! assert!(again.error < 0.03);
+//! // A uniformly brighter scene is new.
+//! let bright = Image::new(416, 240, Channels::Mono, vec![230; 416 * 240])?;
+//! assert_eq!(cells.observe(&bright)?.id, 1);
+//! // The viewer image: view | match, 4× upscaled, bgr8.
+//! let picture = cells.side_by_side(4).unwrap();
+//! assert_eq!((picture.width(), picture.height()), (121 * 4, 80));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![deny(missing_docs)]
+
+mod cells;
+mod error;
+mod image;
+pub mod input;
+mod params;
+pub mod reference;
+mod template;
+
+pub use cells::{LocalViewCells, ViewMatch};
+pub use error::ViewError;
+pub use image::{Channels, Image};
+pub use input::{decode_compressed, from_raw, DecodeError};
+pub use params::Params;

@@ -1,0 +1,397 @@
+//! The local view cells: stored templates and the match of each new view against them
+//! (OpenRatSLAM `LocalViewMatch::on_image` and `compare`, `reference/openratslam.md` §1.4 steps 4–5).
+use std::f64::consts::TAU;
+
+use cogmap_core::{angle::wrap_pi, Stamp, ViewTemplate};
+
+use crate::input::{decode_compressed_scaled, ScaledImage};
+use crate::template::{self, Geometry};
+use crate::{Image, Params, ViewError};
+
+/// The answer for one image: OpenRatSLAM's `{current_id, relative_rad}` plus the match error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewMatch {
+    /// Template id: the matched template, or the new one (ids are 0, 1, 2, … in order of creation).
+    pub id: u32,
+    /// Rotation of the view relative to the matched template, radians in `(−π, π]`; always 0 unless
+    /// `vt_panoramic`, and 0 for a new template.
+    pub relative_rad: f64,
+    /// The best mean absolute difference found over all stored templates and shifts, grey levels in `[0, 1]`;
+    /// `f64::INFINITY` when no template was compared (none stored, or all skipped by the mean pre-filter).
+    pub error: f64,
+    /// Whether this view made a new template (`error > vt_match_threshold`).
+    pub is_new: bool,
+}
+
+impl ViewMatch {
+    /// The `ViewTemplate` message contents for an image stamped `stamp`.
+    pub fn to_view_template(&self, stamp: Stamp) -> ViewTemplate {
+        ViewTemplate { stamp, id: self.id, relative_rad: self.relative_rad }
+    }
+}
+
+/// Mean-difference margin of the pre-filter (OpenRatSLAM's `epsilon`).
+const PREFILTER_EPSILON: f64 = 0.005;
+
+/// Local view cells: every view template learned so far, and the matcher.
+///
+/// Templates are stored contiguously, one byte per template pixel (`round(255·v)`, see
+/// [`crate`] docs for why that keeps OpenRatSLAM's decisions), and compared by integer sums of absolute
+/// differences with OpenRatSLAM's early exit.
+#[derive(Debug, Clone)]
+pub struct LocalViewCells {
+    params: Params,
+    /// `X·Y` bytes per template, template after template.
+    templates: Vec<u8>,
+    /// `mean(v)` of each template, in `[0, 1]` (from the unquantised values, as in OpenRatSLAM).
+    means: Vec<f64>,
+    /// The latest view's template bytes (empty before the first image).
+    current: Vec<u8>,
+    last: Option<ViewMatch>,
+}
+
+impl LocalViewCells {
+    /// Local view cells with no templates.
+    ///
+    /// # Errors
+    /// [`ViewError::InvalidParam`] if [`Params::validate`] fails.
+    pub fn new(params: Params) -> Result<Self, ViewError> {
+        params.validate()?;
+        Ok(LocalViewCells { params, templates: Vec::new(), means: Vec::new(), current: Vec::new(), last: None })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    fn template_len(&self) -> usize {
+        self.params.template_x_size as usize * self.params.template_y_size as usize
+    }
+
+    /// Number of templates stored (the next new template gets this id).
+    pub fn template_count(&self) -> usize {
+        self.means.len()
+    }
+
+    /// Template `id`'s pixels, `round(255·v)` row-major `X × Y`.
+    pub fn template(&self, id: u32) -> Option<&[u8]> {
+        let n = self.template_len();
+        self.templates.get(id as usize * n..(id as usize + 1) * n)
+    }
+
+    /// The latest view's template pixels (`None` before the first image).
+    pub fn current_view(&self) -> Option<&[u8]> {
+        (!self.current.is_empty()).then_some(&self.current[..])
+    }
+
+    /// The answer for the latest image (`None` before the first image).
+    pub fn last_match(&self) -> Option<ViewMatch> {
+        self.last
+    }
+
+    /// Matches a full-size image (OpenRatSLAM `on_image`): builds its template, compares it with every stored
+    /// template and either names the best one or stores it as a new template.
+    ///
+    /// # Errors
+    /// [`ViewError::ImageSmallerThanCrop`], [`ViewError::CropSmallerThanTemplate`]; the state is unchanged.
+    pub fn observe(&mut self, image: &Image) -> Result<ViewMatch, ViewError> {
+        self.observe_at_scale(image, 1, image.width(), image.height())
+    }
+
+    /// Matches a possibly reduced-scale decode (see [`crate::input::decode_compressed_scaled`]); the crop and
+    /// blocks are those of the full-size image.
+    ///
+    /// # Errors
+    /// As [`LocalViewCells::observe`].
+    pub fn observe_scaled(&mut self, image: &ScaledImage) -> Result<ViewMatch, ViewError> {
+        self.observe_at_scale(&image.image, image.scale, image.full_width, image.full_height)
+    }
+
+    /// Decodes a `sensor_msgs/CompressedImage` payload and matches it: the fast path. JPEG is decoded at the
+    /// reduced scale [`LocalViewCells::jpeg_scale`], PNG at full size.
+    ///
+    /// # Errors
+    /// [`ViewError::Decode`] for empty, corrupt or unsupported data; otherwise as [`LocalViewCells::observe`].
+    pub fn observe_compressed(&mut self, format: &str, data: &[u8]) -> Result<ViewMatch, ViewError> {
+        let decoded = decode_compressed_scaled(format, data, |w, h| self.jpeg_scale(w, h))?;
+        self.observe_scaled(&decoded)
+    }
+
+    /// The JPEG decode scale for a `width × height` image: the largest of 1, 2, 4, 8 that is at most half the
+    /// smaller block side `min(bx, by)`, so that every block still spans at least 2×2 reduced pixels
+    /// (iRat, 416×240: `bx = 6`, `by = 7` → 2). 1 if the crop does not fit (the match then reports the error).
+    pub fn jpeg_scale(&self, width: u32, height: u32) -> u32 {
+        match Geometry::new(&self.params, width, height) {
+            Ok(g) => [8, 4, 2].into_iter().find(|&s| 2 * s <= g.bx.min(g.by)).unwrap_or(1),
+            Err(_) => 1,
+        }
+    }
+
+    fn observe_at_scale(&mut self, image: &Image, scale: u32, width: u32, height: u32) -> Result<ViewMatch, ViewError> {
+        let g = Geometry::new(&self.params, width, height)?;
+        let (values, mean) = template::build(image, scale, &self.params, &g)?;
+        let view = template::quantise(&values);
+        Ok(self.decide(view, mean))
+    }
+
+    /// Step 5: match if the best error ≤ `vt_match_threshold`, else store the view as template `n`.
+    fn decide(&mut self, view: Vec<u8>, mean: f64) -> ViewMatch {
+        let best = self.compare(&view, mean);
+        let error = best.map_or(f64::INFINITY, |b| b.error);
+        let m = match best {
+            Some(b) if b.error <= self.params.vt_match_threshold => {
+                ViewMatch { id: b.index as u32, relative_rad: b.relative_rad, error, is_new: false }
+            }
+            _ => {
+                let id = self.means.len() as u32;
+                self.templates.extend_from_slice(&view);
+                self.means.push(mean);
+                ViewMatch { id, relative_rad: 0.0, error, is_new: true }
+            }
+        };
+        self.current = view;
+        self.last = Some(m);
+        m
+    }
+
+    /// Step 4: the best (template, offset) for `view`, as OpenRatSLAM `compare`.
+    ///
+    /// Templates with `|mean(view) − mean(T)| > vt_match_threshold + 0.005` are skipped. With `s` =
+    /// `vt_shift_match`, non-panoramic:
+    ///
+    /// ```text
+    /// cdiff(T, o) = Σ_r Σ_{c=0}^{X−2s−1} |view[r][s+c] − T[r][o+c]|,   o = 0, step, …, ≤ 2s
+    /// error = min cdiff / (255 · (X − 2s) · Y)                         relative_rad = 0
+    /// ```
+    ///
+    /// i.e. the central `X − 2s` columns of the view against `T` shifted by `o − s ∈ [−s, s]`. Panoramic:
+    ///
+    /// ```text
+    /// cdiff(T, o) = Σ_r Σ_{c=0}^{X−1} |view[r][c] − T[r][(c+o) mod X]|,   o = 0, step, …, < X
+    /// error = min cdiff / (255 · X · Y)                                relative_rad = wrap_pi(o/X · 2π)
+    /// ```
+    ///
+    /// The sum over rows stops as soon as it exceeds the best so far (it can then not win); ties keep the
+    /// earlier template and offset (strict `<`), so the early exit never changes the answer.
+    fn compare(&self, view: &[u8], mean: f64) -> Option<Best> {
+        let p = &self.params;
+        let (x, y) = (p.template_x_size as usize, p.template_y_size as usize);
+        let step = p.vt_step_match as usize;
+        let n = x * y;
+        let prefilter = p.vt_match_threshold + PREFILTER_EPSILON;
+        let mut best_sad = u64::MAX;
+        let mut best: Option<(usize, usize)> = None;
+        let candidates =
+            self.templates.chunks_exact(n).zip(&self.means).enumerate().filter(|(_, (_, &m))| (mean - m).abs() <= prefilter);
+        if p.vt_panoramic {
+            for (index, (t, _)) in candidates {
+                for o in (0..x).step_by(step) {
+                    let mut cdiff = 0u64;
+                    for (vr, tr) in view.chunks_exact(x).zip(t.chunks_exact(x)) {
+                        cdiff += u64::from(sad(&vr[..x - o], &tr[o..]) + sad(&vr[x - o..], &tr[..o]));
+                        if cdiff > best_sad {
+                            break;
+                        }
+                    }
+                    if cdiff < best_sad {
+                        (best_sad, best) = (cdiff, Some((index, o)));
+                    }
+                }
+            }
+            let (index, o) = best?;
+            let error = best_sad as f64 / (255.0 * n as f64);
+            Some(Best { index, relative_rad: wrap_pi(o as f64 / x as f64 * TAU), error })
+        } else {
+            let s = p.vt_shift_match as usize;
+            let w = x - 2 * s;
+            for (index, (t, _)) in candidates {
+                for o in (0..=2 * s).step_by(step) {
+                    let mut cdiff = 0u64;
+                    for (vr, tr) in view.chunks_exact(x).zip(t.chunks_exact(x)) {
+                        cdiff += u64::from(sad(&vr[s..s + w], &tr[o..o + w]));
+                        if cdiff > best_sad {
+                            break;
+                        }
+                    }
+                    if cdiff < best_sad {
+                        (best_sad, best) = (cdiff, Some((index, o)));
+                    }
+                }
+            }
+            let (index, _) = best?;
+            let error = best_sad as f64 / (255.0 * (w * y) as f64);
+            Some(Best { index, relative_rad: 0.0, error })
+        }
+    }
+
+    /// A `bgr8` picture for the viewer (`LocalView/TemplateImage`): the latest view's template on the left and
+    /// the template it matched (itself, if new) on the right, each template pixel drawn as a `scale × scale`
+    /// grey square, separated by a `scale`-wide red column: `(2X + 1)·scale × Y·scale` pixels. `None` before
+    /// the first image; `scale` 0 is taken as 1.
+    pub fn side_by_side(&self, scale: u32) -> Option<Image> {
+        let last = self.last?;
+        let matched = self.template(last.id)?;
+        let (x, y, s) = (self.params.template_x_size, self.params.template_y_size, scale.max(1));
+        let mut img = Image::filled((2 * x + 1) * s, y * s, [0, 0, 255]);
+        let width = ((2 * x + 1) * s) as usize;
+        let (x, s) = (x as usize, s as usize);
+        let data = img.data_mut();
+        for (panel, t) in [(0, &self.current[..]), (x + 1, matched)] {
+            for (i, &q) in t.iter().enumerate() {
+                let (tx, ty) = (i % x, i / x);
+                for row in ty * s..(ty + 1) * s {
+                    let start = 3 * (row * width + (panel + tx) * s);
+                    data[start..start + 3 * s].fill(q);
+                }
+            }
+        }
+        Some(img)
+    }
+}
+
+/// The winner of [`LocalViewCells::compare`].
+#[derive(Debug, Clone, Copy)]
+struct Best {
+    index: usize,
+    relative_rad: f64,
+    error: f64,
+}
+
+/// Sum of absolute differences of two equally long byte rows (vectorised by the compiler: `psadbw`/`vpsadbw`
+/// on x86, `uabd`/`uadalp` on aarch64).
+#[inline]
+fn sad(a: &[u8], b: &[u8]) -> u32 {
+    a.iter().zip(b).map(|(&p, &q)| u32::from(p.abs_diff(q))).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Channels;
+    use std::f64::consts::PI;
+
+    /// A grey image whose template (with `bx = by = 1`) is exactly `f(c, r)`.
+    fn image(x: u32, y: u32, f: impl Fn(u32, u32) -> u8) -> Image {
+        let data = (0..y).flat_map(|r| (0..x).map(move |c| (c, r))).map(|(c, r)| f(c, r)).collect();
+        Image::new(x, y, Channels::Mono, data).unwrap()
+    }
+
+    fn small(shift: u32, panoramic: bool) -> Params {
+        Params {
+            image_crop_y_max: -1,
+            template_x_size: 12,
+            template_y_size: 2,
+            vt_shift_match: shift,
+            vt_panoramic: panoramic,
+            ..Params::default()
+        }
+    }
+
+    /// A 12-column ramp pattern with a bright stripe at column `at`.
+    fn stripe(at: u32) -> impl Fn(u32, u32) -> u8 {
+        move |c, r| if c == at { 200 } else { (10 * ((c + 12 - at) % 12) + r) as u8 }
+    }
+
+    #[test]
+    fn shifted_image_matches_the_template_with_hand_computed_error() {
+        let mut lv = LocalViewCells::new(small(2, false)).unwrap();
+        let first = lv.observe(&image(12, 2, |c, r| (20 * c + r) as u8)).unwrap();
+        assert_eq!((first.id, first.is_new, first.error), (0, true, f64::INFINITY));
+        // view = template rotated right by one column, plus 2 grey levels everywhere: the central 8 columns
+        // view[r][2+c] = T[r][1+c] + 2, so the best offset is o = 1 (shift −1) with error 2/255 = 0.00784
+        let m = lv.observe(&image(12, 2, |c, r| (20 * ((c + 11) % 12) + r + 2) as u8)).unwrap();
+        assert_eq!((m.id, m.is_new, m.relative_rad), (0, false, 0.0));
+        assert!((m.error - 2.0 / 255.0).abs() < 1e-12, "{}", m.error);
+        // shifted the other way by two: o = 4, error 0
+        let m = lv.observe(&image(12, 2, |c, r| (20 * ((c + 2) % 12) + r) as u8)).unwrap();
+        assert_eq!((m.id, m.is_new, m.error), (0, false, 0.0));
+        assert_eq!(lv.template_count(), 1);
+    }
+
+    #[test]
+    fn views_past_the_threshold_make_new_templates_with_consecutive_ids() {
+        let mut lv = LocalViewCells::new(small(2, false)).unwrap();
+        let ids: Vec<(u32, bool)> = [0u8, 60, 120, 60, 8, 180]
+            .iter()
+            .map(|&level| lv.observe(&image(12, 2, |_, _| level)).unwrap())
+            .map(|m| (m.id, m.is_new))
+            .collect();
+        // 8 vs 0: error 8/255 = 0.0314 > 0.03, so new; 60 again matches template 1
+        assert_eq!(ids, vec![(0, true), (1, true), (2, true), (1, false), (3, true), (4, true)]);
+        // 4 levels above 0 and below 8: 4/255 = 0.0157 to both, the earlier template (0) wins the tie
+        let m = lv.observe(&image(12, 2, |_, _| 4)).unwrap();
+        assert_eq!((m.id, m.is_new), (0, false));
+        assert!((m.error - 4.0 / 255.0).abs() < 1e-12);
+        // 7 levels below 60: 7/255 = 0.0275 ≤ 0.03
+        let m = lv.observe(&image(12, 2, |_, _| 53)).unwrap();
+        assert_eq!((m.id, m.is_new), (1, false));
+        assert!((m.error - 7.0 / 255.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn mean_prefilter_skips_templates() {
+        // T shifted by two columns of a ramp: error 0 at o = 4, but |Δmean| = 20/255 = 0.078 > 0.035
+        let mut lv = LocalViewCells::new(small(2, false)).unwrap();
+        lv.observe(&image(12, 2, |c, _| 20 + 10 * c as u8)).unwrap();
+        let m = lv.observe(&image(12, 2, |c, _| 40 + 10 * c as u8)).unwrap();
+        assert_eq!((m.id, m.is_new, m.error), (1, true, f64::INFINITY));
+        // without the ramp's mean change (rotated instead of shifted) the same shift matches
+        let m = lv.observe(&image(12, 2, |c, _| 20 + 10 * ((c + 2) % 12) as u8)).unwrap();
+        assert_eq!((m.id, m.is_new, m.error), (0, false, 0.0));
+    }
+
+    #[test]
+    fn panoramic_relative_rad_is_the_circular_offset() {
+        let mut lv = LocalViewCells::new(small(0, true)).unwrap();
+        lv.observe(&image(12, 2, stripe(0))).unwrap();
+        // view[c] = T[(c + o) mod 12] with the stripe at c = 12 − o; o = 3 → 3/12·2π = π/2
+        let m = lv.observe(&image(12, 2, stripe(9))).unwrap();
+        assert_eq!((m.id, m.is_new, m.error), (0, false, 0.0));
+        assert!((m.relative_rad - PI / 2.0).abs() < 1e-12, "{}", m.relative_rad);
+        // o = 9 → 3π/2, wrapped to −π/2; o = 6 → π exactly (kept, (−π, π])
+        let m = lv.observe(&image(12, 2, stripe(3))).unwrap();
+        assert!((m.relative_rad + PI / 2.0).abs() < 1e-12, "{}", m.relative_rad);
+        let m = lv.observe(&image(12, 2, stripe(6))).unwrap();
+        assert!((m.relative_rad - PI).abs() < 1e-12, "{}", m.relative_rad);
+        // with vt_step_match = 2 odd offsets are not tried: o = 3 is missed and the view is new
+        let mut lv = LocalViewCells::new(Params { vt_step_match: 2, ..small(0, true) }).unwrap();
+        lv.observe(&image(12, 2, stripe(0))).unwrap();
+        assert!(lv.observe(&image(12, 2, stripe(9))).unwrap().is_new);
+        assert!(!lv.observe(&image(12, 2, stripe(8))).unwrap().is_new);
+    }
+
+    #[test]
+    fn errors_leave_state_unchanged() {
+        let mut lv = LocalViewCells::new(Params::default()).unwrap();
+        let e = lv.observe(&image(416, 100, |_, _| 0)).unwrap_err().to_string();
+        assert!(e.contains("416×100") && e.contains("0..150"), "{e}");
+        assert_eq!((lv.template_count(), lv.last_match()), (0, None));
+        assert!(lv.side_by_side(4).is_none());
+        assert!(matches!(lv.observe_compressed("jpeg", b"not a jpeg"), Err(ViewError::Decode(_))));
+        assert!(LocalViewCells::new(Params { vt_step_match: 0, ..Params::default() }).is_err());
+    }
+
+    #[test]
+    fn side_by_side_draws_view_and_match() {
+        let mut lv = LocalViewCells::new(small(2, false)).unwrap();
+        lv.observe(&image(12, 2, |c, _| 10 * c as u8)).unwrap();
+        lv.observe(&image(12, 2, |c, _| 10 * c as u8 + 3)).unwrap();
+        let img = lv.side_by_side(4).unwrap();
+        assert_eq!((img.width(), img.height(), img.channels()), (100, 8, Channels::Bgr));
+        let px = |x: usize, y: usize| &img.data()[3 * (y * 100 + x)..3 * (y * 100 + x) + 3];
+        assert_eq!(px(4 * 5 + 1, 3), &[53, 53, 53]); // current view, column 5
+        assert_eq!(px(48, 0), &[0, 0, 255]); // separator
+        assert_eq!(px(52 + 4 * 5, 7), &[50, 50, 50]); // template 0, column 5
+    }
+
+    #[test]
+    fn irat_jpeg_scale() {
+        let lv = LocalViewCells::new(Params::default()).unwrap();
+        assert_eq!(lv.jpeg_scale(416, 240), 2);
+        assert_eq!(lv.jpeg_scale(100, 100), 1); // crop does not fit
+        let full = LocalViewCells::new(Params { image_crop_y_max: -1, ..Params::default() }).unwrap();
+        assert_eq!(full.jpeg_scale(1920, 1080), 8); // 32×54 blocks
+        assert_eq!(full.jpeg_scale(832, 480), 4); // 13×24 blocks
+    }
+}

@@ -1,0 +1,47 @@
+//! The local view cells' error type.
+use crate::DecodeError;
+
+/// Why an image could not be matched, or why parameters were refused.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ViewError {
+    /// A parameter value is out of range.
+    #[error("local view parameter `{key}`: {reason}")]
+    InvalidParam {
+        /// The OpenRatSLAM key, e.g. `vt_shift_match`.
+        key: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The image does not contain the crop `x ∈ [x_min, x_max)`, `y ∈ [y_min, y_max)`.
+    #[error("image {width}×{height} is smaller than the crop x {x_min}..{x_max}, y {y_min}..{y_max} (image_crop_* parameters)")]
+    ImageSmallerThanCrop {
+        /// Image width, pixels.
+        width: u32,
+        /// Image height, pixels.
+        height: u32,
+        /// Crop start column.
+        x_min: u32,
+        /// Crop end column (exclusive).
+        x_max: u32,
+        /// Crop start row.
+        y_min: u32,
+        /// Crop end row (exclusive).
+        y_max: u32,
+    },
+    /// The crop has fewer pixels than the template has blocks in one direction.
+    #[error("crop {crop_width}×{crop_height} is smaller than the template {template_x_size}×{template_y_size}")]
+    CropSmallerThanTemplate {
+        /// Crop width, pixels.
+        crop_width: u32,
+        /// Crop height, pixels.
+        crop_height: u32,
+        /// `template_x_size`.
+        template_x_size: u32,
+        /// `template_y_size`.
+        template_y_size: u32,
+    },
+    /// The compressed or raw image could not be decoded.
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+}

@@ -1,0 +1,371 @@
+//! Turning ROS image payloads into an [`Image`]: `sensor_msgs/CompressedImage` (JPEG, PNG) and raw
+//! `sensor_msgs/Image`.
+//!
+//! What OpenRatSLAM does: `main_lv.cpp` receives images through `image_transport` (the iRat launch file
+//! selects `compressed`), which decodes them into the encoding named in the format string. It then treats
+//! `encoding == "bgr8"` as colour and **any other encoding as single-channel**, reading `width·height` bytes;
+//! an `rgb8` image is therefore read as a wrong-sized grey image, and a `mono16` one as garbage. cogmap
+//! instead converts `rgb8`, `bgra8`, `rgba8` (and OpenCV's `8UC3`/`8UC1`) properly, takes `mono8` as grey,
+//! and rejects every other encoding (16-bit, float, Bayer, YUV) with [`DecodeError::UnsupportedEncoding`].
+//! Since the template uses `(B+G+R)/3`, channel order only matters for the viewer image.
+use crate::{Channels, Image};
+
+/// Why an image payload could not be decoded. Messages name the format or encoding and the sizes.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DecodeError {
+    /// The payload is empty.
+    #[error("compressed image (format {format:?}) has no data")]
+    Empty {
+        /// The message's format string.
+        format: String,
+    },
+    /// Neither the magic bytes nor the format string say JPEG or PNG.
+    #[error("compressed image format {format:?} is neither JPEG nor PNG (first bytes {magic:02x?}, {len} bytes)")]
+    UnknownFormat {
+        /// The message's format string.
+        format: String,
+        /// Up to the first 8 bytes of the payload.
+        magic: Vec<u8>,
+        /// Payload length, bytes.
+        len: usize,
+    },
+    /// The JPEG decoder failed (corrupt or truncated data).
+    #[error("JPEG image (format {format:?}, {len} bytes) is corrupt: {message}")]
+    Jpeg {
+        /// The message's format string.
+        format: String,
+        /// Payload length, bytes.
+        len: usize,
+        /// The decoder's message.
+        message: String,
+    },
+    /// The PNG decoder failed (corrupt or truncated data).
+    #[error("PNG image (format {format:?}, {len} bytes) is corrupt: {message}")]
+    Png {
+        /// The message's format string.
+        format: String,
+        /// Payload length, bytes.
+        len: usize,
+        /// The decoder's message.
+        message: String,
+    },
+    /// The compressed image decodes to a pixel format the view cells do not take (16-bit, CMYK).
+    #[error("compressed image (format {format:?}, {width}×{height}) has pixel format {pixel_format}; only 8-bit grey or colour is supported")]
+    UnsupportedPixelFormat {
+        /// The message's format string.
+        format: String,
+        /// The decoder's name for the pixel format.
+        pixel_format: String,
+        /// Width, pixels.
+        width: u32,
+        /// Height, pixels.
+        height: u32,
+    },
+    /// A raw image encoding other than `bgr8`, `rgb8`, `bgra8`, `rgba8`, `mono8`, `8UC1`, `8UC3`.
+    #[error("raw image encoding {encoding:?} is not supported (use bgr8, rgb8, bgra8, rgba8 or mono8)")]
+    UnsupportedEncoding {
+        /// The message's encoding string.
+        encoding: String,
+    },
+    /// Width, height, step and data length do not fit together.
+    #[error("{encoding} image {width}×{height} with {len} bytes: {reason}")]
+    Size {
+        /// The encoding (or pixel layout).
+        encoding: String,
+        /// Width, pixels.
+        width: u32,
+        /// Height, pixels.
+        height: u32,
+        /// Data length, bytes.
+        len: usize,
+        /// What does not fit.
+        reason: String,
+    },
+}
+
+/// The two compressed formats that `compressed_image_transport` produces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CompressedFormat {
+    /// JPEG (`"jpeg"`, `"bgr8; jpeg compressed bgr8"`, …).
+    Jpeg,
+    /// PNG (`"png"`, `"rgb8; png compressed rgb8"`, …).
+    Png,
+}
+
+const JPEG_MAGIC: &[u8] = &[0xFF, 0xD8, 0xFF];
+const PNG_MAGIC: &[u8] = &[0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
+
+/// Which decoder a `CompressedImage` needs.
+///
+/// The magic bytes decide when they are a JPEG (`FF D8 FF`) or PNG signature, since the data cannot be
+/// mislabelled; otherwise the format string decides (`"jpeg"`/`"jpg"` or `"png"` anywhere in it, case
+/// insensitive), so a truncated payload still gets the decoder's own error.
+///
+/// # Errors
+/// [`DecodeError::Empty`] or [`DecodeError::UnknownFormat`].
+pub fn compressed_format(format: &str, data: &[u8]) -> Result<CompressedFormat, DecodeError> {
+    if data.is_empty() {
+        return Err(DecodeError::Empty { format: format.to_owned() });
+    }
+    if data.starts_with(JPEG_MAGIC) {
+        return Ok(CompressedFormat::Jpeg);
+    }
+    if data.starts_with(PNG_MAGIC) {
+        return Ok(CompressedFormat::Png);
+    }
+    let f = format.to_ascii_lowercase();
+    if f.contains("jpeg") || f.contains("jpg") {
+        Ok(CompressedFormat::Jpeg)
+    } else if f.contains("png") {
+        Ok(CompressedFormat::Png)
+    } else {
+        Err(DecodeError::UnknownFormat {
+            format: format.to_owned(),
+            magic: data[..data.len().min(8)].to_vec(),
+            len: data.len(),
+        })
+    }
+}
+
+/// A decoded image that may be a reduced-scale version of the sent one.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ScaledImage {
+    /// The decoded pixels, `⌈full_width/scale⌉ × ⌈full_height/scale⌉`.
+    pub image: Image,
+    /// Reduction factor: 1, 2, 4 or 8. Pixel `(i, j)` stands for full-size pixels `[i·scale, (i+1)·scale)`
+    /// × `[j·scale, (j+1)·scale)`.
+    pub scale: u32,
+    /// Width of the full-size image, pixels.
+    pub full_width: u32,
+    /// Height of the full-size image, pixels.
+    pub full_height: u32,
+}
+
+/// Decodes a `sensor_msgs/CompressedImage` payload (JPEG or PNG) at full size.
+///
+/// Colour becomes [`Channels::Bgr`], grey [`Channels::Mono`] (alpha is dropped).
+///
+/// # Errors
+/// Empty, unknown or corrupt data, or a 16-bit/CMYK pixel format; never panics on bad data.
+pub fn decode_compressed(format: &str, data: &[u8]) -> Result<Image, DecodeError> {
+    decode_compressed_scaled(format, data, |_, _| 1).map(|s| s.image)
+}
+
+/// Decodes a `CompressedImage` payload, JPEG at a reduced scale chosen by `choose_scale(full_width,
+/// full_height)` (rounded down to 1, 2, 4 or 8).
+///
+/// A reduced JPEG decode keeps only the low-frequency `8/scale × 8/scale` DCT coefficients of each block
+/// (jpeg-decoder's `Decoder::scale`), which approximates the `scale × scale` box mean of the full decode at
+/// a fraction of the inverse-DCT and colour-conversion cost. PNG is always decoded at full size (`scale = 1`).
+///
+/// # Errors
+/// As [`decode_compressed`].
+pub fn decode_compressed_scaled(
+    format: &str,
+    data: &[u8],
+    choose_scale: impl FnOnce(u32, u32) -> u32,
+) -> Result<ScaledImage, DecodeError> {
+    match compressed_format(format, data)? {
+        CompressedFormat::Jpeg => decode_jpeg(format, data, choose_scale),
+        CompressedFormat::Png => {
+            let image = decode_png(format, data)?;
+            Ok(ScaledImage { full_width: image.width(), full_height: image.height(), image, scale: 1 })
+        }
+    }
+}
+
+fn decode_jpeg(
+    format: &str,
+    data: &[u8],
+    choose_scale: impl FnOnce(u32, u32) -> u32,
+) -> Result<ScaledImage, DecodeError> {
+    let jpeg_err = |e: jpeg_decoder::Error| DecodeError::Jpeg {
+        format: format.to_owned(),
+        len: data.len(),
+        message: e.to_string(),
+    };
+    let mut decoder = jpeg_decoder::Decoder::new(data);
+    decoder.read_info().map_err(jpeg_err)?;
+    let info = decoder
+        .info()
+        .ok_or_else(|| jpeg_err(jpeg_decoder::Error::Format("no frame header after read_info".into())))?;
+    let (full_width, full_height) = (u32::from(info.width), u32::from(info.height));
+    let channels = match info.pixel_format {
+        jpeg_decoder::PixelFormat::RGB24 => Channels::Bgr,
+        jpeg_decoder::PixelFormat::L8 => Channels::Mono,
+        other => {
+            return Err(DecodeError::UnsupportedPixelFormat {
+                format: format.to_owned(),
+                pixel_format: format!("{other:?}"),
+                width: full_width,
+                height: full_height,
+            })
+        }
+    };
+    let scale = match choose_scale(full_width, full_height) {
+        s if s >= 8 => 8,
+        s if s >= 4 => 4,
+        s if s >= 2 => 2,
+        _ => 1,
+    };
+    let (w, h) = if scale == 1 {
+        (full_width, full_height)
+    } else {
+        let (w, h) = decoder
+            .scale(full_width.div_ceil(scale) as u16, full_height.div_ceil(scale) as u16)
+            .map_err(jpeg_err)?;
+        (u32::from(w), u32::from(h))
+    };
+    if w != full_width.div_ceil(scale) || h != full_height.div_ceil(scale) {
+        return Err(DecodeError::Size {
+            encoding: format!("JPEG ({format:?}) at 1/{scale}"),
+            width: w,
+            height: h,
+            len: data.len(),
+            reason: format!("expected ⌈{full_width}/{scale}⌉×⌈{full_height}/{scale}⌉"),
+        });
+    }
+    let mut pixels = decoder.decode().map_err(jpeg_err)?;
+    if channels == Channels::Bgr {
+        for p in pixels.chunks_exact_mut(3) {
+            p.swap(0, 2);
+        }
+    }
+    let image = Image::new(w, h, channels, pixels)?;
+    Ok(ScaledImage { image, scale, full_width, full_height })
+}
+
+fn decode_png(format: &str, data: &[u8]) -> Result<Image, DecodeError> {
+    use image::DynamicImage as D;
+    let dynamic = image::load_from_memory_with_format(data, image::ImageFormat::Png).map_err(|e| DecodeError::Png {
+        format: format.to_owned(),
+        len: data.len(),
+        message: e.to_string(),
+    })?;
+    let (width, height) = (dynamic.width(), dynamic.height());
+    match dynamic {
+        D::ImageLuma8(g) => Image::new(width, height, Channels::Mono, g.into_raw()),
+        D::ImageLumaA8(g) => Image::new(width, height, Channels::Mono, g.into_raw().chunks_exact(2).map(|p| p[0]).collect()),
+        D::ImageRgb8(rgb) => Image::new(width, height, Channels::Bgr, rgb_to_bgr(&rgb.into_raw(), 3)),
+        D::ImageRgba8(rgba) => Image::new(width, height, Channels::Bgr, rgb_to_bgr(&rgba.into_raw(), 4)),
+        other => Err(DecodeError::UnsupportedPixelFormat {
+            format: format.to_owned(),
+            pixel_format: format!("{:?}", other.color()),
+            width,
+            height,
+        }),
+    }
+}
+
+/// `[r, g, b(, a)]` pixels → `[b, g, r]`.
+fn rgb_to_bgr(src: &[u8], bytes_per_pixel: usize) -> Vec<u8> {
+    src.chunks_exact(bytes_per_pixel).flat_map(|p| [p[2], p[1], p[0]]).collect()
+}
+
+/// A raw `sensor_msgs/Image` as an [`Image`], rows repacked without the `step` padding.
+///
+/// Supported encodings: `bgr8`, `rgb8`, `bgra8`, `rgba8` (→ [`Channels::Bgr`], alpha dropped), `mono8`
+/// (→ [`Channels::Mono`]), and OpenCV's `8UC3` (taken as BGR) and `8UC1`. See the module doc for how this
+/// differs from OpenRatSLAM.
+///
+/// # Errors
+/// [`DecodeError::UnsupportedEncoding`] for any other encoding (e.g. `mono16`), [`DecodeError::Size`] when
+/// `step < width·bytes_per_pixel`, a side is 0, or `data` is shorter than `step·(height−1) +
+/// width·bytes_per_pixel`.
+pub fn from_raw(encoding: &str, width: u32, height: u32, step: u32, data: &[u8]) -> Result<Image, DecodeError> {
+    // (bytes per pixel, channels, byte offsets of b, g, r within a pixel)
+    let (bpp, channels, bgr) = match encoding {
+        "bgr8" | "8UC3" => (3, Channels::Bgr, [0, 1, 2]),
+        "rgb8" => (3, Channels::Bgr, [2, 1, 0]),
+        "bgra8" => (4, Channels::Bgr, [0, 1, 2]),
+        "rgba8" => (4, Channels::Bgr, [2, 1, 0]),
+        "mono8" | "8UC1" => (1, Channels::Mono, [0, 0, 0]),
+        _ => return Err(DecodeError::UnsupportedEncoding { encoding: encoding.to_owned() }),
+    };
+    let size_err = |reason: String| DecodeError::Size {
+        encoding: encoding.to_owned(),
+        width,
+        height,
+        len: data.len(),
+        reason,
+    };
+    if width == 0 || height == 0 {
+        return Err(size_err("a side is 0".into()));
+    }
+    let row = u64::from(width) * bpp as u64;
+    if u64::from(step) < row {
+        return Err(size_err(format!("step {step} is less than width·{bpp} = {row}")));
+    }
+    let needed = u64::from(step) * u64::from(height - 1) + row;
+    if (data.len() as u64) < needed {
+        return Err(size_err(format!("step {step} needs at least {needed} bytes")));
+    }
+    let (row, step) = (row as usize, step as usize);
+    let mut out = Vec::with_capacity(width as usize * height as usize * channels.count());
+    for y in 0..height as usize {
+        let src = &data[y * step..y * step + row];
+        match channels {
+            Channels::Mono => out.extend_from_slice(src),
+            Channels::Bgr if bgr == [0, 1, 2] && bpp == 3 => out.extend_from_slice(src),
+            Channels::Bgr => out.extend(src.chunks_exact(bpp).flat_map(|p| [p[bgr[0]], p[bgr[1]], p[bgr[2]]])),
+        }
+    }
+    Image::new(width, height, channels, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn png_bytes(rgb: &[u8], w: u32, h: u32) -> Vec<u8> {
+        let mut out = std::io::Cursor::new(Vec::new());
+        image::RgbImage::from_raw(w, h, rgb.to_vec()).unwrap().write_to(&mut out, image::ImageFormat::Png).unwrap();
+        out.into_inner()
+    }
+
+    #[test]
+    fn raw_encodings_become_bgr_or_mono() {
+        // 2×1 rgb8 with a padded step of 8
+        let img = from_raw("rgb8", 2, 1, 8, &[10, 20, 30, 40, 50, 60, 0, 0]).unwrap();
+        assert_eq!((img.channels(), img.data()), (Channels::Bgr, &[30, 20, 10, 60, 50, 40][..]));
+        let img = from_raw("bgra8", 1, 2, 4, &[1, 2, 3, 255, 4, 5, 6, 255]).unwrap();
+        assert_eq!(img.data(), &[1, 2, 3, 4, 5, 6]);
+        let img = from_raw("mono8", 3, 2, 4, &[1, 2, 3, 9, 4, 5, 6]).unwrap();
+        assert_eq!((img.channels(), img.data()), (Channels::Mono, &[1, 2, 3, 4, 5, 6][..]));
+        let e = from_raw("mono16", 2, 2, 4, &[0; 8]).unwrap_err().to_string();
+        assert!(e.contains("mono16"), "{e}");
+        let e = from_raw("bgr8", 4, 2, 12, &[0; 20]).unwrap_err().to_string();
+        assert!(e.contains("4×2") && e.contains("24") && e.contains("20"), "{e}");
+        let e = from_raw("bgr8", 4, 2, 10, &[0; 24]).unwrap_err().to_string();
+        assert!(e.contains("step 10"), "{e}");
+    }
+
+    #[test]
+    fn png_round_trip_and_sniffing() {
+        let rgb = [255, 0, 0, 0, 255, 0, 0, 0, 255, 7, 8, 9];
+        let png = png_bytes(&rgb, 2, 2);
+        for format in ["png", "rgb8; png compressed rgb8", "", "jpeg"] {
+            let img = decode_compressed(format, &png).unwrap();
+            assert_eq!((img.width(), img.height(), img.channels()), (2, 2, Channels::Bgr));
+            assert_eq!(img.data(), &[0, 0, 255, 0, 255, 0, 255, 0, 0, 9, 8, 7]);
+        }
+    }
+
+    #[test]
+    fn corrupt_data_is_an_error_not_a_panic() {
+        assert!(matches!(decode_compressed("jpeg", &[]), Err(DecodeError::Empty { .. })));
+        let e = decode_compressed("bgr8; jpeg compressed bgr8", &[0xFF, 0xD8, 0xFF, 0xE0, 0, 1]).unwrap_err();
+        assert!(matches!(e, DecodeError::Jpeg { len: 6, .. }), "{e}");
+        let e = decode_compressed("tiff", &[1, 2, 3]).unwrap_err().to_string();
+        assert!(e.contains("tiff") && e.contains("3 bytes"), "{e}");
+        let png = png_bytes(&[1; 12], 2, 2);
+        let e = decode_compressed("png", &png[..png.len() / 2]).unwrap_err();
+        assert!(matches!(e, DecodeError::Png { .. }), "{e}");
+        // garbage after a JPEG magic, of several lengths
+        for n in [3, 10, 100, 1000] {
+            let data: Vec<u8> = JPEG_MAGIC.iter().copied().chain((0..n).map(|i| (i * 37 % 251) as u8)).collect();
+            assert!(decode_compressed("jpeg", &data).is_err());
+        }
+    }
+}

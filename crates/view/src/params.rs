@@ -1,0 +1,147 @@
+//! The local view cells' parameters: OpenRatSLAM's `[ratslam]` keys of the same names.
+use serde::{Deserialize, Serialize};
+
+use crate::ViewError;
+
+/// Parameters of the local view match, named exactly as OpenRatSLAM's config keys.
+///
+/// `Default` is the iRat configuration (`config_irataus.txt.in`) plus the code defaults it leaves in force
+/// (`reference/openratslam.md` §1.3). Crop bounds are in pixels of the full-resolution image; the crop is
+/// `x ∈ [image_crop_x_min, image_crop_x_max)`, `y ∈ [image_crop_y_min, image_crop_y_max)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// First image column of the crop, pixels (default: `0`).
+    pub image_crop_x_min: i32,
+    /// One past the last image column of the crop, pixels; `-1` means the image width (default: `-1`).
+    pub image_crop_x_max: i32,
+    /// First image row of the crop, pixels (default: `0`).
+    pub image_crop_y_min: i32,
+    /// One past the last image row of the crop, pixels; `-1` means the image height (default: `150`).
+    pub image_crop_y_max: i32,
+    /// Template width `X`, template pixels (blocks) (default: `60`).
+    pub template_x_size: u32,
+    /// Template height `Y`, template pixels (blocks) (default: `20`).
+    pub template_y_size: u32,
+    /// Largest horizontal shift tried when matching, template pixels; non-panoramic only (default: `4`).
+    pub vt_shift_match: u32,
+    /// Step between the shifts (offsets) tried, template pixels (default: `1`).
+    pub vt_step_match: u32,
+    /// Largest mean absolute difference (grey levels in `[0, 1]`) at which a view still matches a stored
+    /// template; above it a new template is made (default: `0.03`).
+    pub vt_match_threshold: f64,
+    /// Global normalisation target mean: if `> 0`, every template pixel becomes
+    /// `clip(v·vt_normalisation/mean(v), 0, 1)`; `0` is off (default: `0`).
+    pub vt_normalisation: f64,
+    /// Patch normalisation half-width `k`, template pixels: if `> 0`, each pixel is normalised by the mean and
+    /// standard deviation of its `(2k+1)²` neighbourhood; `0` is off (default: `0`).
+    pub vt_patch_normalise: u32,
+    /// Smallest patch standard deviation (grey levels in `[0, 1]`) that is normalised; flatter patches become
+    /// `0.5` (default: `0`).
+    pub vt_min_patch_normalisation_std: f64,
+    /// Panoramic images: match over all circular offsets and report the offset as `relative_rad`
+    /// (default: `false`).
+    pub vt_panoramic: bool,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            image_crop_x_min: 0,
+            image_crop_x_max: -1,
+            image_crop_y_min: 0,
+            image_crop_y_max: 150,
+            template_x_size: 60,
+            template_y_size: 20,
+            vt_shift_match: 4,
+            vt_step_match: 1,
+            vt_match_threshold: 0.03,
+            vt_normalisation: 0.0,
+            vt_patch_normalise: 0,
+            vt_min_patch_normalisation_std: 0.0,
+            vt_panoramic: false,
+        }
+    }
+}
+
+impl Params {
+    /// Checks the values that would make matching meaningless or index out of range.
+    ///
+    /// # Errors
+    /// [`ViewError::InvalidParam`] naming the first offending key.
+    pub fn validate(&self) -> Result<(), ViewError> {
+        let bad = |key: &'static str, reason: String| Err(ViewError::InvalidParam { key, reason });
+        if self.image_crop_x_min < 0 {
+            return bad("image_crop_x_min", format!("{} is negative", self.image_crop_x_min));
+        }
+        if self.image_crop_y_min < 0 {
+            return bad("image_crop_y_min", format!("{} is negative", self.image_crop_y_min));
+        }
+        for (key, max, min) in [
+            ("image_crop_x_max", self.image_crop_x_max, self.image_crop_x_min),
+            ("image_crop_y_max", self.image_crop_y_max, self.image_crop_y_min),
+        ] {
+            if max != -1 && max <= min {
+                return bad(key, format!("{max} is neither -1 nor greater than the crop minimum {min}"));
+            }
+        }
+        if self.template_x_size == 0 {
+            return bad("template_x_size", "must be at least 1".into());
+        }
+        if self.template_y_size == 0 {
+            return bad("template_y_size", "must be at least 1".into());
+        }
+        if self.vt_step_match == 0 {
+            return bad("vt_step_match", "must be at least 1".into());
+        }
+        if !self.vt_panoramic && 2 * u64::from(self.vt_shift_match) >= u64::from(self.template_x_size) {
+            return bad(
+                "vt_shift_match",
+                format!(
+                    "2·{} leaves no columns of a {}-wide template to compare",
+                    self.vt_shift_match, self.template_x_size
+                ),
+            );
+        }
+        if !(self.vt_match_threshold.is_finite() && self.vt_match_threshold >= 0.0) {
+            return bad("vt_match_threshold", format!("{} is not a finite value ≥ 0", self.vt_match_threshold));
+        }
+        if !(self.vt_normalisation.is_finite() && self.vt_normalisation >= 0.0) {
+            return bad("vt_normalisation", format!("{} is not a finite value ≥ 0", self.vt_normalisation));
+        }
+        if !(self.vt_min_patch_normalisation_std.is_finite() && self.vt_min_patch_normalisation_std >= 0.0) {
+            return bad(
+                "vt_min_patch_normalisation_std",
+                format!("{} is not a finite value ≥ 0", self.vt_min_patch_normalisation_std),
+            );
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_irat_and_unknown_keys_fail() {
+        let p: Params = serde_json::from_str(r#"{"vt_match_threshold": 0.05}"#).unwrap();
+        assert_eq!(p.vt_match_threshold, 0.05);
+        assert_eq!(p.image_crop_y_max, 150);
+        assert_eq!((p.template_x_size, p.template_y_size, p.vt_shift_match), (60, 20, 4));
+        let err = serde_json::from_str::<Params>(r#"{"vt_treshold": 0.05}"#).unwrap_err();
+        assert!(err.to_string().contains("vt_treshold"), "{err}");
+        assert!(Params::default().validate().is_ok());
+    }
+
+    #[test]
+    fn validation_names_the_key() {
+        let p = Params { vt_shift_match: 30, ..Params::default() };
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("vt_shift_match"), "{e}");
+        let p = Params { image_crop_y_max: 0, ..Params::default() };
+        assert!(p.validate().unwrap_err().to_string().contains("image_crop_y_max"));
+        // panoramic ignores the shift
+        assert!(Params { vt_shift_match: 30, vt_panoramic: true, ..Params::default() }.validate().is_ok());
+    }
+}

@@ -5,7 +5,7 @@ use std::f64::consts::TAU;
 use cogmap_core::{angle::wrap_pi, Stamp, ViewTemplate};
 
 use crate::input::{decode_compressed_scaled, ScaledImage};
-use crate::template::{self, Geometry};
+use crate::template::{self, Geometry, ONE};
 use crate::{Image, Params, ViewError};
 
 /// The answer for one image: OpenRatSLAM's `{current_id, relative_rad}` plus the match error.
@@ -35,18 +35,18 @@ const PREFILTER_EPSILON: f64 = 0.005;
 
 /// Local view cells: every view template learned so far, and the matcher.
 ///
-/// Templates are stored contiguously, one byte per template pixel (`round(255·v)`, see
+/// Templates are stored contiguously, one `u16` per template pixel (`round(65535·v)`, see the
 /// [`crate`] docs for why that keeps OpenRatSLAM's decisions), and compared by integer sums of absolute
 /// differences with OpenRatSLAM's early exit.
 #[derive(Debug, Clone)]
 pub struct LocalViewCells {
     params: Params,
-    /// `X·Y` bytes per template, template after template.
-    templates: Vec<u8>,
+    /// `X·Y` values `round(65535·v)` per template, template after template.
+    templates: Vec<u16>,
     /// `mean(v)` of each template, in `[0, 1]` (from the unquantised values, as in OpenRatSLAM).
     means: Vec<f64>,
-    /// The latest view's template bytes (empty before the first image).
-    current: Vec<u8>,
+    /// The latest view's template (empty before the first image).
+    current: Vec<u16>,
     last: Option<ViewMatch>,
 }
 
@@ -74,14 +74,14 @@ impl LocalViewCells {
         self.means.len()
     }
 
-    /// Template `id`'s pixels, `round(255·v)` row-major `X × Y`.
-    pub fn template(&self, id: u32) -> Option<&[u8]> {
+    /// Template `id`'s pixels, `round(65535·v)` row-major `X × Y`.
+    pub fn template(&self, id: u32) -> Option<&[u16]> {
         let n = self.template_len();
         self.templates.get(id as usize * n..(id as usize + 1) * n)
     }
 
-    /// The latest view's template pixels (`None` before the first image).
-    pub fn current_view(&self) -> Option<&[u8]> {
+    /// The latest view's template pixels, `round(65535·v)` (`None` before the first image).
+    pub fn current_view(&self) -> Option<&[u16]> {
         (!self.current.is_empty()).then_some(&self.current[..])
     }
 
@@ -128,6 +128,16 @@ impl LocalViewCells {
         }
     }
 
+    /// Steps 1–3 without matching: the template values in `[0, 1]` (row-major `X × Y`, before quantisation)
+    /// and their mean, for a full-size or reduced-scale image.
+    ///
+    /// # Errors
+    /// As [`LocalViewCells::observe`].
+    pub fn view_values(&self, image: &ScaledImage) -> Result<(Vec<f64>, f64), ViewError> {
+        let g = Geometry::new(&self.params, image.full_width, image.full_height)?;
+        template::build(&image.image, image.scale, &self.params, &g)
+    }
+
     fn observe_at_scale(&mut self, image: &Image, scale: u32, width: u32, height: u32) -> Result<ViewMatch, ViewError> {
         let g = Geometry::new(&self.params, width, height)?;
         let (values, mean) = template::build(image, scale, &self.params, &g)?;
@@ -136,7 +146,7 @@ impl LocalViewCells {
     }
 
     /// Step 5: match if the best error ≤ `vt_match_threshold`, else store the view as template `n`.
-    fn decide(&mut self, view: Vec<u8>, mean: f64) -> ViewMatch {
+    fn decide(&mut self, view: Vec<u16>, mean: f64) -> ViewMatch {
         let best = self.compare(&view, mean);
         let error = best.map_or(f64::INFINITY, |b| b.error);
         let m = match best {
@@ -162,19 +172,19 @@ impl LocalViewCells {
     ///
     /// ```text
     /// cdiff(T, o) = Σ_r Σ_{c=0}^{X−2s−1} |view[r][s+c] − T[r][o+c]|,   o = 0, step, …, ≤ 2s
-    /// error = min cdiff / (255 · (X − 2s) · Y)                         relative_rad = 0
+    /// error = min cdiff / (65535 · (X − 2s) · Y)                        relative_rad = 0
     /// ```
     ///
     /// i.e. the central `X − 2s` columns of the view against `T` shifted by `o − s ∈ [−s, s]`. Panoramic:
     ///
     /// ```text
     /// cdiff(T, o) = Σ_r Σ_{c=0}^{X−1} |view[r][c] − T[r][(c+o) mod X]|,   o = 0, step, …, < X
-    /// error = min cdiff / (255 · X · Y)                                relative_rad = wrap_pi(o/X · 2π)
+    /// error = min cdiff / (65535 · X · Y)                            relative_rad = wrap_pi(o/X · 2π)
     /// ```
     ///
     /// The sum over rows stops as soon as it exceeds the best so far (it can then not win); ties keep the
     /// earlier template and offset (strict `<`), so the early exit never changes the answer.
-    fn compare(&self, view: &[u8], mean: f64) -> Option<Best> {
+    fn compare(&self, view: &[u16], mean: f64) -> Option<Best> {
         let p = &self.params;
         let (x, y) = (p.template_x_size as usize, p.template_y_size as usize);
         let step = p.vt_step_match as usize;
@@ -200,7 +210,7 @@ impl LocalViewCells {
                 }
             }
             let (index, o) = best?;
-            let error = best_sad as f64 / (255.0 * n as f64);
+            let error = best_sad as f64 / (ONE * n as f64);
             Some(Best { index, relative_rad: wrap_pi(o as f64 / x as f64 * TAU), error })
         } else {
             let s = p.vt_shift_match as usize;
@@ -220,7 +230,7 @@ impl LocalViewCells {
                 }
             }
             let (index, _) = best?;
-            let error = best_sad as f64 / (255.0 * (w * y) as f64);
+            let error = best_sad as f64 / (ONE * (w * y) as f64);
             Some(Best { index, relative_rad: 0.0, error })
         }
     }
@@ -242,7 +252,7 @@ impl LocalViewCells {
                 let (tx, ty) = (i % x, i / x);
                 for row in ty * s..(ty + 1) * s {
                     let start = 3 * (row * width + (panel + tx) * s);
-                    data[start..start + 3 * s].fill(q);
+                    data[start..start + 3 * s].fill(((u32::from(q) + 128) / 257) as u8);
                 }
             }
         }
@@ -258,10 +268,10 @@ struct Best {
     error: f64,
 }
 
-/// Sum of absolute differences of two equally long byte rows (vectorised by the compiler: `psadbw`/`vpsadbw`
-/// on x86, `uabd`/`uadalp` on aarch64).
+/// Sum of absolute differences of two equally long rows (vectorised by the compiler; a row of 65535s fits
+/// `u32` up to 65537 columns).
 #[inline]
-fn sad(a: &[u8], b: &[u8]) -> u32 {
+fn sad(a: &[u16], b: &[u16]) -> u32 {
     a.iter().zip(b).map(|(&p, &q)| u32::from(p.abs_diff(q))).sum()
 }
 

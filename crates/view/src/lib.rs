@@ -81,5 +81,5 @@ mod template;
 pub use cells::{LocalViewCells, ViewMatch};
 pub use error::ViewError;
 pub use image::{Channels, Image};
-pub use input::{decode_compressed, from_raw, DecodeError};
+pub use input::{decode_compressed, from_raw, DecodeError, ScaledImage};
 pub use params::Params;

@@ -181,12 +181,17 @@ pub(crate) fn build(image: &Image, scale: u32, params: &Params, g: &Geometry) ->
     Ok((v, mean))
 }
 
-/// Quantises template values to bytes, `q = round(255 · v)`, the form templates are stored and compared in.
+/// Fixed-point unit of stored templates: `q = round(v · ONE)`.
+pub(crate) const ONE: f64 = 65535.0;
+
+/// Quantises template values to 16-bit fixed point, `q = round(65535 · v)`, the form templates are stored and
+/// compared in.
 ///
-/// The rounding error is at most `0.5/255 ≈ 0.002` per pixel and averages out over a template's 1040 compared
-/// pixels; see the crate doc for the measured effect on matching.
-pub(crate) fn quantise(v: &[f64]) -> Vec<u8> {
-    v.iter().map(|&x| (x.clamp(0.0, 1.0) * 255.0).round() as u8).collect()
+/// The rounding error is at most `0.5/65535 ≈ 7.6e-6` per pixel, so a match error moves by less than that
+/// (8-bit `round(255 · v)` moved best errors on the real frames by up to 2e-4 and flipped a decision at
+/// 0.02996 vs 0.03001; see `tests/real_frames.rs`).
+pub(crate) fn quantise(v: &[f64]) -> Vec<u16> {
+    v.iter().map(|&x| (x.clamp(0.0, 1.0) * ONE).round() as u16).collect()
 }
 
 #[cfg(test)]

@@ -1,0 +1,124 @@
+//! Phase coherence (DESIGN §6): how well the stored phases follow one affine map from position.
+//!
+//! A globally coherent grid code is `φ_n ≡ v_scale·R(θ_rot)·p_n + c (mod 2π)` for one offset `c`; a
+//! coherent HD code is `θ_n ≡ heading_n + c`. The residual of each experience is
+//! `r_n = wrap(φ_n − v_scale·R(θ_rot)·p_n − c)` with `c` the circular mean of `φ_n − v_scale·R(θ_rot)·p_n`,
+//! per axis; the coherence is the root mean square of `r_n`. 0 is perfectly coherent; phases that do
+//! not depend on position (uniform on the circle) give `π/√3 ≈ 1.81` rad.
+use crate::record::NeuralFrame;
+use cogmap_core::{angle, Pose2};
+use serde::{Deserialize, Serialize};
+
+/// Circular RMS residuals of one phase set against one set of positions, radians.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Coherence {
+    /// HD phase against heading.
+    pub hd_rad: f64,
+    /// Grid phase x against `(v_scale·R(θ_rot)·p)_x`.
+    pub grid_x_rad: f64,
+    /// Grid phase y against `(v_scale·R(θ_rot)·p)_y`.
+    pub grid_y_rad: f64,
+    /// Both grid axes together: `√((rms_x² + rms_y²)/2)`.
+    pub grid_rad: f64,
+    /// Experiences measured.
+    pub n: usize,
+}
+
+/// The circular RMS of `wrap(uᵢ − c)` with `c` the circular mean of `uᵢ`; `None` for no samples.
+pub fn circular_rms_about_mean(u: &[f64]) -> Option<f64> {
+    if u.is_empty() {
+        return None;
+    }
+    let c = angle::weighted_circular_mean(u.iter().map(|&a| (a, 1.0))).unwrap_or(0.0);
+    let ss: f64 = u.iter().map(|&a| angle::signed_delta(c, a).powi(2)).sum();
+    Some((ss / u.len() as f64).sqrt())
+}
+
+/// Coherence of HD phases `hd[n]` and grid phases `grid[n]` against poses `at[n]` (the same length;
+/// extra entries are ignored). `None` for no experiences.
+pub fn coherence(hd: &[f64], grid: &[[f64; 2]], at: &[Pose2], frame: &NeuralFrame) -> Option<Coherence> {
+    let n = hd.len().min(grid.len()).min(at.len());
+    if n == 0 {
+        return None;
+    }
+    let mut u_hd = Vec::with_capacity(n);
+    let (mut u_x, mut u_y) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for i in 0..n {
+        u_hd.push(hd[i] - at[i].theta);
+        let [px, py] = frame.phase_of(at[i].x, at[i].y);
+        u_x.push(grid[i][0] - px);
+        u_y.push(grid[i][1] - py);
+    }
+    let hd_rad = circular_rms_about_mean(&u_hd)?;
+    let grid_x_rad = circular_rms_about_mean(&u_x)?;
+    let grid_y_rad = circular_rms_about_mean(&u_y)?;
+    Some(Coherence {
+        hd_rad,
+        grid_x_rad,
+        grid_y_rad,
+        grid_rad: ((grid_x_rad.powi(2) + grid_y_rad.powi(2)) / 2.0).sqrt(),
+        n,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cogmap_core::angle::wrap_2pi;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use std::f64::consts::{PI, TAU};
+
+    const FRAME: NeuralFrame = NeuralFrame { grid_spacing_m: 0.5, theta_rot_rad: 0.3 };
+
+    fn poses(rng: &mut ChaCha8Rng, n: usize) -> Vec<Pose2> {
+        (0..n).map(|_| Pose2::new(rng.gen_range(-3.0..3.0), rng.gen_range(-2.0..2.0), rng.gen_range(-PI..PI))).collect()
+    }
+
+    #[test]
+    fn a_perfectly_coherent_field_has_zero_residual() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let at = poses(&mut rng, 500);
+        let hd: Vec<f64> = at.iter().map(|p| wrap_2pi(p.theta + 1.0)).collect();
+        let grid: Vec<[f64; 2]> = at
+            .iter()
+            .map(|p| {
+                let [a, b] = FRAME.phase_of(p.x, p.y);
+                [wrap_2pi(a + 2.0), wrap_2pi(b - 0.5)]
+            })
+            .collect();
+        let c = coherence(&hd, &grid, &at, &FRAME).unwrap();
+        assert!(c.hd_rad < 1e-9 && c.grid_rad < 1e-9, "{c:?}");
+        assert_eq!(c.n, 500);
+    }
+
+    #[test]
+    fn a_scrambled_field_has_the_uniform_residual() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let at = poses(&mut rng, 20_000);
+        let hd: Vec<f64> = at.iter().map(|_| rng.gen_range(0.0..TAU)).collect();
+        let grid: Vec<[f64; 2]> = at.iter().map(|_| [rng.gen_range(0.0..TAU), rng.gen_range(0.0..TAU)]).collect();
+        let c = coherence(&hd, &grid, &at, &FRAME).unwrap();
+        let uniform = PI / 3f64.sqrt();
+        for r in [c.hd_rad, c.grid_x_rad, c.grid_y_rad, c.grid_rad] {
+            assert!((r - uniform).abs() < 0.03, "{r} vs {uniform}");
+        }
+    }
+
+    #[test]
+    fn small_phase_noise_gives_its_standard_deviation() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let at = poses(&mut rng, 20_000);
+        let noise = rand_distr::Normal::new(0.0, 0.1).unwrap();
+        let hd: Vec<f64> = at.iter().map(|p| wrap_2pi(p.theta + rng.sample(noise))).collect();
+        let grid: Vec<[f64; 2]> = at
+            .iter()
+            .map(|p| {
+                let [a, b] = FRAME.phase_of(p.x, p.y);
+                [wrap_2pi(a + rng.sample(noise)), wrap_2pi(b + rng.sample(noise))]
+            })
+            .collect();
+        let c = coherence(&hd, &grid, &at, &FRAME).unwrap();
+        assert!((c.hd_rad - 0.1).abs() < 0.005 && (c.grid_rad - 0.1).abs() < 0.005, "{c:?}");
+    }
+}

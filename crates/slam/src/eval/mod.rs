@@ -1,0 +1,251 @@
+//! Evaluation of a run (DESIGN §6): ATE against ground truth, loop-closure precision and the
+//! coherence of the stored HD and grid phases.
+//!
+//! Every metric reads a [`RunRecord`]; [`evaluate`] computes all of them at once into an
+//! [`Evaluation`], which prints as text (`Display`) and serialises as JSON.
+mod align;
+mod ate;
+mod coherence;
+mod ground_truth;
+mod tum;
+
+pub use align::{umeyama, Alignment, Similarity2};
+pub use ate::{ate, AlignedAte, Ate, AteStats};
+pub use coherence::{circular_rms_about_mean, coherence, Coherence};
+pub use ground_truth::GroundTruth;
+pub use tum::to_tum;
+
+use crate::record::{ExperienceRecord, PhaseSet, RunRecord};
+use cogmap_core::{ActionKind, Pose2, Stamp};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::fmt;
+
+/// Evaluation settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalOptions {
+    /// A CREATE_EDGE is right when ground truth puts the robot, at the action's stamp, within this
+    /// distance of where the destination experience was created, metres (default: `0.10`).
+    pub loop_closure_tolerance_m: f64,
+    /// Longest interval between two ground-truth samples that interpolation bridges, seconds
+    /// (default: `1.0`); experiences created inside a longer gap are left out of ATE.
+    pub max_ground_truth_gap_s: f64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions { loop_closure_tolerance_m: 0.10, max_ground_truth_gap_s: 1.0 }
+    }
+}
+
+/// What was counted.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct EvalCounts {
+    /// Experiences in the map.
+    pub experiences: usize,
+    /// Links in the map.
+    pub links: usize,
+    /// Links that close a loop.
+    pub loop_closure_links: usize,
+    /// CREATE_NODE actions.
+    pub create_node: usize,
+    /// CREATE_EDGE actions.
+    pub create_edge: usize,
+    /// Experiences with stored phases.
+    pub with_phases: usize,
+    /// Ground-truth samples.
+    pub ground_truth_samples: usize,
+    /// Experiences with a ground-truth pose at their creation stamp.
+    pub matched_ground_truth: usize,
+}
+
+/// Loop-closure precision.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LoopClosures {
+    /// CREATE_EDGE actions.
+    pub total: usize,
+    /// Those with ground truth at both ends.
+    pub evaluated: usize,
+    /// Those whose two ends ground truth puts within the tolerance.
+    pub correct: usize,
+    /// `correct / evaluated` (`None` when nothing could be evaluated).
+    pub precision: Option<f64>,
+    /// The tolerance, metres.
+    pub tolerance_m: f64,
+}
+
+/// Coherence of the creation-time and the corrected phases against one set of positions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CoherencePair {
+    /// Phases at creation ("locally anchored").
+    pub created: Coherence,
+    /// Phases after the latest correction ("global").
+    pub corrected: Coherence,
+}
+
+impl CoherencePair {
+    /// `created / corrected` for the grid and HD residuals: how many times smaller the correction
+    /// made them.
+    pub fn improvement(&self) -> (f64, f64) {
+        (self.created.grid_rad / self.corrected.grid_rad, self.created.hd_rad / self.corrected.hd_rad)
+    }
+}
+
+/// Coherence against the optimised map and against the world.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CoherenceReport {
+    /// Against the optimised experience-map poses ("map coherence").
+    pub map: CoherencePair,
+    /// Against ground truth at creation, rigidly aligned into the map frame ("world coherence").
+    pub world: Option<CoherencePair>,
+}
+
+/// All metrics of one run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// What was counted.
+    pub counts: EvalCounts,
+    /// ATE of the optimised experience positions (`None` without ground truth).
+    pub ate: Option<Ate>,
+    /// ATE of the creation-time positions (the map before any optimisation touched them).
+    pub ate_created: Option<Ate>,
+    /// Loop-closure precision.
+    pub loop_closures: LoopClosures,
+    /// Phase coherence (`None` without phases or without the run's neural frame).
+    pub coherence: Option<CoherenceReport>,
+}
+
+/// The experiences that ground truth covers, with ground truth at their creation stamps.
+pub fn matched_ground_truth(record: &RunRecord, gt: &GroundTruth) -> Vec<(ExperienceRecord, Pose2)> {
+    record.experiences.iter().filter_map(|e| Some((*e, gt.at(e.stamp)?))).collect()
+}
+
+/// Computes every metric of `record`.
+pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
+    let gt = GroundTruth::new(&record.ground_truth, options.max_ground_truth_gap_s);
+    let matched = matched_ground_truth(record, &gt);
+    let gt_xy: Vec<[f64; 2]> = matched.iter().map(|(_, g)| [g.x, g.y]).collect();
+    let opt_xy: Vec<[f64; 2]> = matched.iter().map(|(e, _)| [e.pose.x, e.pose.y]).collect();
+    let created_xy: Vec<[f64; 2]> = matched.iter().map(|(e, _)| [e.created.x, e.created.y]).collect();
+    let ate_opt = ate(&opt_xy, &gt_xy);
+
+    let counts = EvalCounts {
+        experiences: record.experiences.len(),
+        links: record.links.len(),
+        loop_closure_links: record.links.iter().filter(|l| l.loop_closure).count(),
+        create_node: record.actions.iter().filter(|a| a.kind == ActionKind::CreateNode).count(),
+        create_edge: record.loop_closures(),
+        with_phases: record.phases.len(),
+        ground_truth_samples: gt.len(),
+        matched_ground_truth: matched.len(),
+    };
+    Evaluation {
+        counts,
+        ate: ate_opt,
+        ate_created: ate(&created_xy, &gt_xy),
+        loop_closures: loop_closures(record, &gt, options.loop_closure_tolerance_m),
+        coherence: coherence_report(record, &matched, ate_opt.map(|a| a.se2.transform)),
+    }
+}
+
+fn loop_closures(record: &RunRecord, gt: &GroundTruth, tolerance_m: f64) -> LoopClosures {
+    let created: HashMap<u32, Stamp> = record.experiences.iter().map(|e| (e.id, e.stamp)).collect();
+    let (mut total, mut evaluated, mut correct) = (0, 0, 0);
+    for a in record.actions.iter().filter(|a| a.kind == ActionKind::CreateEdge) {
+        total += 1;
+        let ends = created.get(&a.dest_id).and_then(|&t| Some((gt.at(a.stamp)?, gt.at(t)?)));
+        if let Some((now, then)) = ends {
+            evaluated += 1;
+            if (now.x - then.x).hypot(now.y - then.y) <= tolerance_m {
+                correct += 1;
+            }
+        }
+    }
+    let precision = (evaluated > 0).then(|| correct as f64 / evaluated as f64);
+    LoopClosures { total, evaluated, correct, precision, tolerance_m }
+}
+
+fn coherence_report(
+    record: &RunRecord,
+    matched: &[(ExperienceRecord, Pose2)],
+    se2: Option<Similarity2>,
+) -> Option<CoherenceReport> {
+    let frame = record.neural?;
+    let phases: HashMap<u32, _> = record.phases.iter().map(|p| (p.id, *p)).collect();
+    let pair = |at: &[(u32, Pose2)]| -> Option<CoherencePair> {
+        let (mut poses, mut rows) = (Vec::new(), Vec::new());
+        for (id, p) in at {
+            if let Some(ph) = phases.get(id) {
+                poses.push(*p);
+                rows.push(*ph);
+            }
+        }
+        let of = |set| {
+            let hd: Vec<f64> = rows.iter().map(|r| r.hd(set)).collect();
+            let grid: Vec<[f64; 2]> = rows.iter().map(|r| r.grid(set)).collect();
+            coherence(&hd, &grid, &poses, &frame)
+        };
+        Some(CoherencePair { created: of(PhaseSet::Created)?, corrected: of(PhaseSet::Corrected)? })
+    };
+    let map_poses: Vec<(u32, Pose2)> = record.experiences.iter().map(|e| (e.id, e.pose)).collect();
+    let map = pair(&map_poses)?;
+    let world = se2.and_then(|t| {
+        let into_map = t.inverse();
+        let world_poses: Vec<(u32, Pose2)> = matched.iter().map(|(e, g)| (e.id, into_map.apply_pose(*g))).collect();
+        pair(&world_poses)
+    });
+    Some(CoherenceReport { map, world })
+}
+
+impl fmt::Display for Evaluation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let c = &self.counts;
+        writeln!(
+            f,
+            "experiences {}  links {} ({} loop closures)  actions: {} CREATE_NODE, {} CREATE_EDGE",
+            c.experiences, c.links, c.loop_closure_links, c.create_node, c.create_edge
+        )?;
+        writeln!(f, "ground truth: {} samples, {} experiences matched", c.ground_truth_samples, c.matched_ground_truth)?;
+        let ate_line = |f: &mut fmt::Formatter<'_>, name: &str, a: &Option<Ate>| match a {
+            Some(a) => writeln!(
+                f,
+                "ATE {name}: SE(2) rmse {:.3} m (mean {:.3}, max {:.3}); Sim(2) rmse {:.3} m (scale {:.3})",
+                a.se2.stats.rmse, a.se2.stats.mean, a.se2.stats.max, a.sim2.stats.rmse, a.sim2.transform.scale
+            ),
+            None => writeln!(f, "ATE {name}: no ground truth"),
+        };
+        ate_line(f, "optimised", &self.ate)?;
+        ate_line(f, "at creation", &self.ate_created)?;
+        let l = &self.loop_closures;
+        match l.precision {
+            Some(p) => writeln!(
+                f,
+                "loop closures: {}/{} right within {:.2} m (precision {:.3}; {} without ground truth)",
+                l.correct,
+                l.evaluated,
+                l.tolerance_m,
+                p,
+                l.total - l.evaluated
+            )?,
+            None => writeln!(f, "loop closures: {} (none with ground truth at both ends)", l.total)?,
+        }
+        match &self.coherence {
+            Some(r) => {
+                let pair = |f: &mut fmt::Formatter<'_>, name: &str, p: &CoherencePair| {
+                    writeln!(
+                        f,
+                        "coherence vs {name} (n={}): grid {:.3} -> {:.3} rad, HD {:.3} -> {:.3} rad (created -> corrected)",
+                        p.corrected.n, p.created.grid_rad, p.corrected.grid_rad, p.created.hd_rad, p.corrected.hd_rad
+                    )
+                };
+                pair(f, "map", &r.map)?;
+                if let Some(w) = &r.world {
+                    pair(f, "world", w)?;
+                }
+                Ok(())
+            }
+            None => writeln!(f, "coherence: no phases recorded"),
+        }
+    }
+}

@@ -1,0 +1,260 @@
+//! Firing-rate maps and the paper's figures (Zeng et al., Figs. 2–6) plus the map against ground truth.
+//!
+//! A firing-rate map draws every experience at its (optimised) experience-map position, coloured
+//! with the jet colormap by the rate a chosen HD or grid cell would fire with at the experience's
+//! stored phase ([`Cell::rate`]). [`write_paper_figures`] makes the whole set from a few runs.
+mod plot;
+mod rate;
+
+pub use plot::{figure_size, render, Layout, Panel, Polyline};
+pub use rate::{grid_rate, hd_rate, jet, Cell, Tuning};
+
+use crate::eval::{umeyama, Alignment, GroundTruth};
+use crate::record::{PhaseSet, RunRecord, Snapshot};
+use crate::{ExperienceRecord, PhaseRecord};
+use std::collections::HashMap;
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+/// Why a figure could not be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FigureError {
+    /// plotters failed to draw.
+    #[error("drawing a figure: {0}")]
+    Draw(String),
+    /// The PNG could not be written.
+    #[error("writing {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+const LINK_GREY: [u8; 3] = [215, 215, 215];
+
+/// A firing-rate panel: `cell`'s rate at every experience of `experiences` that has phases, at the
+/// experience's pose, with the map's links in light grey beneath.
+pub fn rate_panel(
+    title: impl Into<String>,
+    experiences: &[ExperienceRecord],
+    phases: &[PhaseRecord],
+    links: Option<&[crate::LinkRecord]>,
+    cell: &Cell,
+    set: PhaseSet,
+    tuning: &Tuning,
+) -> Panel {
+    let at: HashMap<u32, [f64; 2]> = experiences.iter().map(|e| (e.id, [e.pose.x, e.pose.y])).collect();
+    let rates = phases.iter().filter_map(|p| Some((*at.get(&p.id)?, cell.rate(p.hd(set), p.grid(set), tuning)))).collect();
+    let mut segments = Vec::new();
+    for l in links.unwrap_or(&[]) {
+        if let (Some(a), Some(b)) = (at.get(&l.from), at.get(&l.to)) {
+            segments.extend([Some(*a), Some(*b), None]);
+        }
+    }
+    Panel {
+        title: title.into(),
+        rates,
+        lines: vec![Polyline { points: segments, rgb: LINK_GREY, label: None }],
+    }
+}
+
+fn record_panel(title: String, run: &RunRecord, cell: &Cell, set: PhaseSet, tuning: &Tuning) -> Panel {
+    rate_panel(title, &run.experiences, &run.phases, Some(&run.links), cell, set, tuning)
+}
+
+fn snapshot_panel(title: String, s: &Snapshot, cell: &Cell, tuning: &Tuning) -> Panel {
+    rate_panel(title, &s.experiences, &s.phases, None, cell, PhaseSet::Corrected, tuning)
+}
+
+/// Two panels of the map against ground truth: the creation-time poses (before any optimisation
+/// moved them) and the optimised poses, each rigidly aligned onto ground truth (Umeyama SE(2) on the
+/// experiences' creation stamps). `None` without ground truth.
+pub fn map_vs_ground_truth_panels(run: &RunRecord, max_gap_s: f64) -> Option<[Panel; 2]> {
+    let gt = GroundTruth::new(&run.ground_truth, max_gap_s);
+    let matched = crate::eval::matched_ground_truth(run, &gt);
+    let gt_xy: Vec<[f64; 2]> = matched.iter().map(|(_, g)| [g.x, g.y]).collect();
+    let truth = Polyline {
+        points: run.ground_truth.iter().map(|s| Some([s.pose.x, s.pose.y])).collect(),
+        rgb: [150, 150, 150],
+        label: Some("ground truth".into()),
+    };
+    let panel = |title: &str, pose: &dyn Fn(&ExperienceRecord) -> [f64; 2]| -> Option<Panel> {
+        let est: Vec<[f64; 2]> = matched.iter().map(|(e, _)| pose(e)).collect();
+        let t = umeyama(&est, &gt_xy, Alignment::Se2)?;
+        let at: HashMap<u32, [f64; 2]> = run.experiences.iter().map(|e| (e.id, t.apply(pose(e)))).collect();
+        let (mut odo, mut closures) = (Vec::new(), Vec::new());
+        for l in &run.links {
+            if let (Some(a), Some(b)) = (at.get(&l.from), at.get(&l.to)) {
+                let v = if l.loop_closure { &mut closures } else { &mut odo };
+                v.extend([Some(*a), Some(*b), None]);
+            }
+        }
+        Some(Panel {
+            title: title.into(),
+            rates: Vec::new(),
+            lines: vec![
+                truth.clone(),
+                Polyline { points: odo, rgb: [20, 60, 200], label: Some("experience map".into()) },
+                Polyline { points: closures, rgb: [220, 30, 30], label: Some("loop-closure links".into()) },
+            ],
+        })
+    };
+    Some([
+        panel("(A) before optimisation (poses at creation)", &|e| [e.created.x, e.created.y])?,
+        panel("(B) after optimisation", &|e| [e.pose.x, e.pose.y])?,
+    ])
+}
+
+/// The runs the paper's figures are drawn from.
+#[derive(Debug, Clone, Copy)]
+pub struct PaperRuns<'a> {
+    /// The closed-loop run at the default grid spacing (Figs. 2, 3B/D, 4, 5A, the map vs ground truth).
+    pub closed_loop: &'a RunRecord,
+    /// A run without loop closures (`closed_loop: false`; Fig. 3A/C).
+    pub open_loop: Option<&'a RunRecord>,
+    /// Closed-loop runs for Fig. 5, `(grid spacing m, run)` (the default spacing's run included).
+    pub spacings: &'a [(f64, &'a RunRecord)],
+    /// Snapshots of the closed-loop run at each quarter (Fig. 6).
+    pub quarters: &'a [Snapshot],
+}
+
+/// Writes the figure set into `dir` and returns the files written:
+/// `fig2_local_vs_global.png`, `fig3_no_loop_vs_closed_loop.png`, `fig4_phases.png`,
+/// `fig5_spacings.png`, `fig6_evolution.png`, `map_vs_ground_truth.png` (each one only when its runs
+/// are there).
+///
+/// # Errors
+/// The first [`FigureError`].
+pub fn write_paper_figures(dir: &Path, runs: &PaperRuns<'_>, tuning: &Tuning) -> Result<Vec<PathBuf>, FigureError> {
+    let mut written = Vec::new();
+    let mut out = |name: &str, title: &str, panels: &[Panel], cols: usize| -> Result<(), FigureError> {
+        let path = dir.join(name);
+        render(&path, title, panels, &Layout { cols, panel_px: (480, 420) })?;
+        written.push(path);
+        Ok(())
+    };
+    let run = runs.closed_loop;
+    let hd_0_pi = Cell::Hd(vec![0.0, PI]);
+    let grid_00 = Cell::Grid([0.0, 0.0]);
+    let p = |t: &str, r: &RunRecord, c: &Cell, s| record_panel(format!("{t} {} {}", c.name(), set_name(s)), r, c, s, tuning);
+
+    out(
+        "fig2_local_vs_global.png",
+        "Fig. 2: locally anchored vs globally coherent firing-rate maps",
+        &[
+            p("(A)", run, &hd_0_pi, PhaseSet::Created),
+            p("(B)", run, &hd_0_pi, PhaseSet::Corrected),
+            p("(C)", run, &grid_00, PhaseSet::Created),
+            p("(D)", run, &grid_00, PhaseSet::Corrected),
+        ],
+        2,
+    )?;
+
+    if let Some(open) = runs.open_loop {
+        let hd = Cell::Hd(vec![PI / 2.0, 1.5 * PI]);
+        let q = |t: &str, r: &RunRecord, c: &Cell, what: &str| {
+            record_panel(format!("{t} {} — {what}", c.name()), r, c, PhaseSet::Corrected, tuning)
+        };
+        out(
+            "fig3_no_loop_vs_closed_loop.png",
+            "Fig. 3: path integration without loop closure vs closed loop",
+            &[
+                q("(A)", open, &hd, "no loop closure"),
+                q("(B)", run, &hd, "closed loop"),
+                q("(C)", open, &grid_00, "no loop closure"),
+                q("(D)", run, &grid_00, "closed loop"),
+            ],
+            2,
+        )?;
+    }
+
+    let hd_prefs = [0.0, PI / 2.0, PI, 1.5 * PI];
+    let grid_prefs = [[0.0, 0.0], [PI / 2.0, PI / 2.0], [1.5 * PI, PI], [2.0 * PI, 1.5 * PI]];
+    let letters = ["(A)", "(B)", "(C)", "(D)", "(E)", "(F)", "(G)", "(H)"];
+    let mut fig4 = Vec::new();
+    for (i, (h, g)) in hd_prefs.iter().zip(grid_prefs).enumerate() {
+        fig4.push(p(letters[2 * i], run, &Cell::Hd(vec![*h]), PhaseSet::Corrected));
+        fig4.push(p(letters[2 * i + 1], run, &Cell::Grid(g), PhaseSet::Corrected));
+    }
+    out("fig4_phases.png", "Fig. 4: global HD and grid patterns at different phases", &fig4, 2)?;
+
+    if !runs.spacings.is_empty() {
+        let fig5: Vec<Panel> = runs
+            .spacings
+            .iter()
+            .zip(letters)
+            .map(|((lambda, r), l)| {
+                record_panel(format!("{l} grid (0, 0), spacing {lambda:.1} m"), r, &grid_00, PhaseSet::Corrected, tuning)
+            })
+            .collect();
+        out("fig5_spacings.png", "Fig. 5: global grid patterns with different grid spacings", &fig5, fig5.len())?;
+    }
+
+    if !runs.quarters.is_empty() {
+        let fig6: Vec<Panel> = runs
+            .quarters
+            .iter()
+            .zip(letters)
+            .map(|(s, l)| snapshot_panel(format!("{l} grid (0, 0) after {:.0}% of the run", 100.0 * s.fraction), s, &grid_00, tuning))
+            .collect();
+        out("fig6_evolution.png", "Fig. 6: evolution of the grid firing-rate map by quarter", &fig6, 2)?;
+    }
+
+    if let Some(panels) = map_vs_ground_truth_panels(run, 1.0) {
+        out("map_vs_ground_truth.png", "Experience map vs ground truth (aligned SE(2))", &panels, 2)?;
+    }
+    Ok(written)
+}
+
+fn set_name(s: PhaseSet) -> &'static str {
+    match s {
+        PhaseSet::Created => "— local (at creation)",
+        PhaseSet::Corrected => "— global (corrected)",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cogmap_core::{Pose2, Stamp};
+
+    #[test]
+    fn a_figure_is_a_png_of_the_stated_size() {
+        let dir = tempfile::tempdir().unwrap();
+        let experiences: Vec<ExperienceRecord> = (0..200)
+            .map(|i| {
+                let t = f64::from(i) * 0.05;
+                let pose = Pose2::new(t.cos() * 2.0, t.sin() * 1.5, t);
+                ExperienceRecord { id: i, stamp: Stamp(i64::from(i)), pose, created: pose }
+            })
+            .collect();
+        let frame = crate::NeuralFrame { grid_spacing_m: 0.5, theta_rot_rad: 0.0 };
+        let phases: Vec<PhaseRecord> = experiences
+            .iter()
+            .map(|e| {
+                let [a, b] = frame.phase_of(e.pose.x, e.pose.y);
+                let g = [cogmap_core::angle::wrap_2pi(a), cogmap_core::angle::wrap_2pi(b)];
+                PhaseRecord { id: e.id, hd_created: e.pose.theta, grid_created: g, hd_corrected: 0.0, grid_corrected: g }
+            })
+            .collect();
+        let panels: Vec<Panel> = [PhaseSet::Created, PhaseSet::Corrected, PhaseSet::Created]
+            .iter()
+            .map(|&s| rate_panel("t", &experiences, &phases, None, &Cell::Grid([0.0, 0.0]), s, &Tuning::default()))
+            .collect();
+        let layout = Layout { cols: 2, panel_px: (300, 260) };
+        let path = dir.path().join("f.png");
+        render(&path, "test", &panels, &layout).unwrap();
+        let img = image::open(&path).unwrap();
+        let expected = figure_size(3, &layout, true);
+        assert_eq!((img.width(), img.height()), expected);
+        assert_eq!(expected, (2 * 300 + 110, 2 * 260 + 40));
+        // The panels are drawn: some red peak and some dark-blue silent dots exist.
+        let rgb = img.to_rgb8();
+        let count = |c: [u8; 3]| rgb.pixels().filter(|p| p.0 == c).count();
+        assert!(count(jet(1.0)) > 0 || count(jet(0.99)) > 0);
+        assert!(count(jet(0.0)) > 20);
+    }
+}

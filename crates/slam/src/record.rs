@@ -1,0 +1,149 @@
+//! What a run leaves behind, in the plain form that evaluation, figures and the run directory share.
+//!
+//! A [`RunRecord`] is filled by the offline [`Pipeline`](crate::Pipeline), read back from a run
+//! directory ([`RunRecord::read_dir`]), or assembled by `cogmap evaluate --bag` from a recorded ROS run.
+use cogmap_core::{ActionKind, Pose2, Stamp, TopologicalAction};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// One experience of the experience map.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ExperienceRecord {
+    /// Experience id (0, 1, 2, … in order of creation).
+    pub id: u32,
+    /// Stamp of the action that created it (the view template's stamp).
+    pub stamp: Stamp,
+    /// Pose after the latest optimisation (`p_opt`, `θ_opt`).
+    pub pose: Pose2,
+    /// Pose at creation (`p_org`, `θ_org`): dead reckoning from the experience it was linked from.
+    pub created: Pose2,
+}
+
+/// One link of the experience map.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LinkRecord {
+    /// Experience the link starts at.
+    pub from: u32,
+    /// Experience the link ends at.
+    pub to: u32,
+    /// Odometric distance, metres.
+    pub d: f64,
+    /// Direction of `to` seen from `from`, in `from`'s frame, radians.
+    pub heading_rad: f64,
+    /// Heading change from `from` to `to`, radians.
+    pub facing_rad: f64,
+    /// Time the robot took along the link, seconds.
+    pub delta_time_s: f64,
+    /// `true` when the link closes a loop (made by a CREATE_EDGE).
+    pub loop_closure: bool,
+}
+
+/// The attractor network's stored phases of one experience, radians in `[0, 2π)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PhaseRecord {
+    /// Experience id.
+    pub id: u32,
+    /// HD phase at creation (`θ'_n`, "locally anchored").
+    pub hd_created: f64,
+    /// Grid phase `(φx', φy')` at creation.
+    pub grid_created: [f64; 2],
+    /// HD phase after the latest correction (`θ_n`, "global").
+    pub hd_corrected: f64,
+    /// Grid phase `(φx, φy)` after the latest correction.
+    pub grid_corrected: [f64; 2],
+}
+
+/// Which of an experience's two phase sets a figure or metric reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PhaseSet {
+    /// The phases at creation, anchored to local cues ("local" in Fig. 2 of Zeng et al.).
+    Created,
+    /// The phases after the latest map correction ("global").
+    Corrected,
+}
+
+impl PhaseRecord {
+    /// The HD phase of `set`.
+    pub fn hd(&self, set: PhaseSet) -> f64 {
+        match set {
+            PhaseSet::Created => self.hd_created,
+            PhaseSet::Corrected => self.hd_corrected,
+        }
+    }
+    /// The grid phase of `set`.
+    pub fn grid(&self, set: PhaseSet) -> [f64; 2] {
+        match set {
+            PhaseSet::Created => self.grid_created,
+            PhaseSet::Corrected => self.grid_corrected,
+        }
+    }
+}
+
+/// A ground-truth pose (`/overhead/pose`) at a stamp.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GroundTruthSample {
+    /// Header stamp.
+    pub stamp: Stamp,
+    /// Pose in the overhead camera's world frame.
+    pub pose: Pose2,
+}
+
+/// The map from experience-map position to grid phase that the run used: `v_scale·R(θ_rot)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NeuralFrame {
+    /// Grid spacing `λ = 2π / v_scale`, metres.
+    pub grid_spacing_m: f64,
+    /// Rotation `θ_rot` from the experience-map frame to the neural frame, radians.
+    pub theta_rot_rad: f64,
+}
+
+impl NeuralFrame {
+    /// `v_scale = 2π / λ`, radians of grid phase per metre.
+    pub fn v_scale(&self) -> f64 {
+        TAU / self.grid_spacing_m
+    }
+    /// The grid phase displacement `v_scale·R(θ_rot)·p` of a map displacement `p` (not wrapped).
+    pub fn phase_of(&self, x: f64, y: f64) -> [f64; 2] {
+        let (s, c) = self.theta_rot_rad.sin_cos();
+        let k = self.v_scale();
+        [k * (c * x - s * y), k * (s * x + c * y)]
+    }
+}
+
+/// The map and the stored phases at one moment of a run (Fig. 6 of Zeng et al. draws one per quarter).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// Bag time of the snapshot.
+    pub stamp: Stamp,
+    /// Fraction of the run's bag time elapsed, `(0, 1]`.
+    pub fraction: f64,
+    /// Experiences with their poses at that moment.
+    pub experiences: Vec<ExperienceRecord>,
+    /// Stored phases at that moment.
+    pub phases: Vec<PhaseRecord>,
+}
+
+/// Everything a run leaves for evaluation and figures.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Experiences in id order.
+    pub experiences: Vec<ExperienceRecord>,
+    /// Links in creation order.
+    pub links: Vec<LinkRecord>,
+    /// Stored phases in id order (empty when the run did not record them).
+    pub phases: Vec<PhaseRecord>,
+    /// Every action the attractor emitted, in order.
+    pub actions: Vec<TopologicalAction>,
+    /// Ground truth in stamp order (empty when the bag has none).
+    pub ground_truth: Vec<GroundTruthSample>,
+    /// The run's grid spacing and rotation (`None` when unknown, e.g. a bag from another system).
+    pub neural: Option<NeuralFrame>,
+}
+
+impl RunRecord {
+    /// The number of CREATE_EDGE actions (loop closures).
+    pub fn loop_closures(&self) -> usize {
+        self.actions.iter().filter(|a| a.kind == ActionKind::CreateEdge).count()
+    }
+}

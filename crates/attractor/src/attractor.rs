@@ -1,6 +1,6 @@
 //! The attractor: HD ring + grid torus, views, experiences, and phase correction.
 use crate::correction::phase_offset;
-use crate::network::calibrate_torus;
+use crate::network::familiar_torus;
 use crate::{CorrectionReport, Experience, Network, Params, ParamsError, Phases, TemplateLink};
 use cogmap_core::angle::{signed_delta, wrap_2pi};
 use cogmap_core::{
@@ -163,11 +163,21 @@ impl Attractor {
         self.decide(vt, rel, prev_vt)
     }
 
-    /// Step 5: the phase estimate and familiarity decision of Eq. (6), on the ring and on the torus.
+    /// Step 5: the phase estimate and familiarity decision of Eq. (6), on the ring and on the torus;
+    /// with [`Params::familiarity_joint`] the place is familiar only if it is for both.
     fn calibrate(&mut self) {
         let threshold = self.params.familiarity_threshold_rad;
-        self.hd.calibrate(threshold);
-        calibrate_torus(&mut self.grid, threshold);
+        let hd = self.hd.familiar(threshold);
+        let grid = familiar_torus(&self.grid, threshold);
+        let accept = !self.params.familiarity_joint || (hd.is_some() && grid.is_some());
+        let (absorb, floor) = (self.params.familiar_absorbs_calibration, self.params.weight_floor);
+        if let (Some(mu_cc), true) = (hd, accept) {
+            self.hd.accept(mu_cc, absorb, floor);
+        }
+        if let (Some(mu_cc), true) = (grid, accept) {
+            self.grid[0].accept(mu_cc[0], absorb, floor);
+            self.grid[1].accept(mu_cc[1], absorb, floor);
+        }
     }
 
     /// OpenRatSLAM's `PosecellNetwork::get_action` on the attractor's phases.
@@ -410,14 +420,16 @@ mod tests {
         assert!(a.phases().grid.iter().all(|g| g.is_finite()));
     }
 
-    /// Views 0..=11 along a line (0.1 m apart), then back at the start with view 0.
-    fn walk_and_return() -> (Attractor, Phases) {
-        let mut a = Attractor::new(Params::default());
+    /// Views 0..=11 along a straight line, `spacing_m` apart, at 0.2 m/s (20 Hz odometry); returns the
+    /// attractor and view 0's linked phases.
+    fn walk(params: Params, spacing_m: f64) -> (Attractor, Phases) {
+        let mut a = Attractor::new(params);
         let mut t = 0.0;
         a.on_odometry(&odo(t, 0.0, 0.0));
+        let steps = (spacing_m / 0.2 / 0.05).round() as usize;
         for id in 0..12 {
             a.on_view_template(&vt(t, id));
-            for _ in 0..10 {
+            for _ in 0..steps {
                 t += 0.05;
                 a.on_odometry(&odo(t, 0.2, 0.0));
             }
@@ -426,28 +438,65 @@ mod tests {
         (a, start)
     }
 
+    fn walk_and_return() -> (Attractor, Phases) {
+        walk(Params::default(), 0.1)
+    }
+
     #[test]
     fn injection_pulls_calibration_by_the_weighted_amount() {
-        let (mut a, start) = walk_and_return();
+        // Eq. (5) alone: per-network decisions, no absorption
+        let params = Params { familiarity_joint: false, familiar_absorbs_calibration: false, ..Params::default() };
+        let (mut a, start) = walk(params, 0.1);
         assert_eq!(a.template_count(), 12);
-        let cali = *a.grid()[0];
-        // id 0 < 12 − 10 injects with decay 1: w = 400·(30 − e^1.2)/30
-        let w = 400.0 * (30.0 - 1.2f64.exp()) / 30.0;
+        let before = *a.grid()[0];
+        // id 0 < 12 − 10 injects with decay 1: w = inject_weight·(30 − e^1.2)/30
+        let w = a.params().inject_weight * (30.0 - 1.2f64.exp()) / 30.0;
         a.on_view_template(&vt(6.0, 0));
         let after = a.grid()[0];
-        assert!((after.calibration.w - (cali.calibration.w + w)).abs() < 1e-9);
-        let expected_mu = cogmap_core::angle::fuse(cali.calibration.mu, cali.calibration.w, start.grid[0], w);
+        assert!((after.calibration.w - (before.calibration.w + w)).abs() < 1e-9);
+        let expected_mu = cogmap_core::angle::fuse(before.calibration.mu, before.calibration.w, start.grid[0], w);
         assert!((after.calibration.mu - expected_mu).abs() < 1e-12);
-        // the grid moved 2.4 m ≡ 0.8 turns; the gap 0.4π·|cos 140°| < 2.2 rad is pulled back (familiar):
-        // μ_inte ← μ_cc, the weighted mean with weights (w_inte, w_cali)
-        let mu_cc =
-            cogmap_core::angle::fuse(cali.integrator.mu, cali.integrator.w, after.calibration.mu, after.calibration.w);
-        assert!((after.integrator.mu - mu_cc).abs() < 1e-12);
-        assert!(!close(after.integrator.mu, cali.integrator.mu, 0.1));
+        // 2.4 m away the x gap is 2.03 rad: μ_cc ends 2.03·w_inte/(w_inte + w_cali) from μ_cali, more
+        // than the threshold: a cue conflict, the integrator stays
+        let mu_cc = after.estimate();
+        assert!(signed_delta(mu_cc, after.calibration.mu).abs() > 0.5);
+        assert_eq!(after.integrator.mu, before.integrator.mu);
         // view 2 (= 12 − 10) is among the 10 newest: no injection
-        let before = *a.hd();
+        let hd = *a.hd();
         a.on_view_template(&vt(6.1, 2));
-        assert_eq!(a.hd().calibration.w, before.calibration.w);
+        assert_eq!(a.hd().calibration.w, hd.calibration.w);
+    }
+
+    #[test]
+    fn familiar_recall_moves_the_integrator_and_is_absorbed() {
+        // views 0.5 m apart = one grid spacing along the map's x axis (initial heading 0): back at view
+        // 0's grid phase, then 12 mm further
+        let (mut a, start) = walk(Params { exp_initial_em_deg: 0.0, ..Params::default() }, 0.5);
+        let t = 12.0 * 0.5 / 0.2;
+        a.on_odometry(&odo(t + 0.06, 0.2, 0.0));
+        let before = a.grid().map(|n| *n);
+        let gap = [0, 1].map(|i| signed_delta(before[i].integrator.mu, start.grid[i]));
+        assert!((gap[0].hypot(gap[1]) - 0.012 * 4.0 * PI).abs() < 1e-6, "{gap:?}");
+        a.on_view_template(&vt(t + 0.06, 0));
+        let w = a.params().inject_weight * (30.0 - 1.2f64.exp()) / 30.0;
+        let floor = a.params().weight_floor;
+        for (i, net) in a.grid().iter().enumerate() {
+            // the calibration cell took the recall (Eq. (5)), μ_cc (Eq. (6)) is within the threshold,
+            // so the integrator takes μ_cc and the calibration cell's evidence
+            let w_cali = before[i].calibration.w + w;
+            let mu_cali = cogmap_core::angle::fuse(before[i].calibration.mu, before[i].calibration.w, start.grid[i], w);
+            let mu_cc = cogmap_core::angle::fuse(before[i].integrator.mu, before[i].integrator.w, mu_cali, w_cali);
+            assert!((net.integrator.mu - mu_cc).abs() < 1e-12);
+            assert!((net.integrator.w - (before[i].integrator.w + w_cali - floor)).abs() < 1e-9);
+            assert_eq!(net.calibration.w, floor);
+        }
+        // x (the only axis with a gap) is pulled w/(w_inte + w) of the way back (≈ 0.47)
+        let pulled = signed_delta(before[0].integrator.mu, a.grid()[0].integrator.mu) / gap[0];
+        assert!((pulled - w / (before[0].integrator.w + w)).abs() < 0.01, "{pulled}");
+        {}
+        // the next odometry step's global inhibition restores w_inte + w_cali = E
+        a.on_odometry(&odo(t + 0.11, 0.0, 0.0));
+        assert!((a.grid()[0].integrator.w + a.grid()[0].calibration.w - 100.0).abs() < 0.5);
     }
 
     #[test]
@@ -461,7 +510,8 @@ mod tests {
         }
         // decay 1 (restored to its floor 1 afterwards), then 1 + 1 = 2 (restored to 1.95), then 2.95:
         // e^{1.2·2.95} = 34.5 > 30, no injection, and so on
-        let law = |d: f64| 400.0 * (30.0 - (1.2 * d).exp()) / 30.0;
+        let inject = a.params().inject_weight;
+        let law = |d: f64| inject * (30.0 - (1.2 * d).exp()) / 30.0;
         assert!((weights[0] - law(1.0)).abs() < 1e-9, "{weights:?}");
         assert!((weights[1] - law(2.0)).abs() < 1e-9, "{weights:?}");
         assert_eq!(weights[2], 0.0);

@@ -60,5 +60,5 @@ mod params;
 pub use attractor::Attractor;
 pub use correction::{phase_offset, CorrectionReport};
 pub use experience::{Experience, Phases, TemplateLink};
-pub use network::{calibrate_torus, Cell, Network};
+pub use network::{calibrate_torus, familiar_torus, Cell, Network};
 pub use params::{Params, ParamsError};

@@ -88,15 +88,33 @@ impl Network {
         fuse(self.integrator.mu, self.integrator.w, self.calibration.mu, self.calibration.w)
     }
 
+    /// The familiarity test of Eq. (6) of Zeng et al.: `Some(μ_cc)` if `|μ_cc − μ_cali| < threshold`
+    /// (wrapped), i.e. the robot is in a familiar place, else `None`.
+    pub fn familiar(&self, threshold: f64) -> Option<f64> {
+        let mu_cc = self.estimate();
+        (signed_delta(mu_cc, self.calibration.mu).abs() < threshold).then_some(mu_cc)
+    }
+
     /// The familiarity decision of Eq. (6) of Zeng et al.: if `|μ_cc − μ_cali| < threshold` (wrapped),
     /// the robot is in a familiar place and `μ_inte ← μ_cc`. Returns whether it was.
     pub fn calibrate(&mut self, threshold: f64) -> bool {
-        let mu_cc = self.estimate();
-        let familiar = signed_delta(mu_cc, self.calibration.mu).abs() < threshold;
-        if familiar {
+        let familiar = self.familiar(threshold);
+        if let Some(mu_cc) = familiar {
             self.integrator.mu = mu_cc;
         }
-        familiar
+        familiar.is_some()
+    }
+
+    /// The assignment of Eq. (6) in a familiar place: `μ_inte ← μ_cc`. With `absorb`, the integrator
+    /// also takes the calibration cell's evidence (`w_inte ← w_inte + w_cali − floor`,
+    /// `w_cali ← floor`, `μ_cali ← μ_cc`), the Bayesian update of the fused estimate; see
+    /// [`crate::Params::familiar_absorbs_calibration`].
+    pub fn accept(&mut self, mu_cc: f64, absorb: bool, floor: f64) {
+        self.integrator.mu = mu_cc;
+        if absorb {
+            self.integrator.w += (self.calibration.w - floor).max(0.0);
+            self.calibration = Cell { mu: mu_cc, w: floor.min(self.calibration.w) };
+        }
     }
 
     /// Shifts both means by `delta` rad (the network following a corrected map).
@@ -111,14 +129,20 @@ impl Network {
 /// axis, so that a cue is never accepted along one axis and rejected along the other. Returns whether
 /// it was familiar.
 pub fn calibrate_torus(grid: &mut [Network; 2], threshold: f64) -> bool {
-    let mu_cc = [grid[0].estimate(), grid[1].estimate()];
-    let gap = [0, 1].map(|i| signed_delta(mu_cc[i], grid[i].calibration.mu));
-    let familiar = gap[0].hypot(gap[1]) < threshold;
-    if familiar {
+    let familiar = familiar_torus(grid, threshold);
+    if let Some(mu_cc) = familiar {
         grid[0].integrator.mu = mu_cc[0];
         grid[1].integrator.mu = mu_cc[1];
     }
-    familiar
+    familiar.is_some()
+}
+
+/// The familiarity test of [`calibrate_torus`] without the assignment: `Some([μ_cc,x, μ_cc,y])` if
+/// the torus distance `‖μ_cc − μ_cali‖` is below `threshold`.
+pub fn familiar_torus(grid: &[Network; 2], threshold: f64) -> Option<[f64; 2]> {
+    let mu_cc = [grid[0].estimate(), grid[1].estimate()];
+    let gap = [0, 1].map(|i| signed_delta(mu_cc[i], grid[i].calibration.mu));
+    (gap[0].hypot(gap[1]) < threshold).then_some(mu_cc)
 }
 
 #[cfg(test)]

@@ -5,21 +5,21 @@ use std::f64::consts::TAU;
 /// Every constant of the Bayesian attractor network (Zeng et al., §2.1) and of OpenRatSLAM's experience
 /// decision (`PosecellNetwork::get_action`), named as in the paper or in OpenRatSLAM's config.
 ///
-/// `Default` gives the iRat values; the network constants are DESIGN §4's starting values. On the
-/// drifting loop of `tests/scripted_loop.rs` (a 7 m loop driven five times, 20 Hz odometry 2–8 % long
-/// with a 1–8 % yaw-rate error plus bias, one view per 0.1 m, a perfect optimiser that also moves the
-/// whole map by up to 5 cm at every loop closure) they close loops on every view change after the first
-/// lap with no false closure, and the corrected grid phases fit the true positions to 0.05–0.3 rad
-/// (4–25 mm at λ = 0.5 m) against 0.8–1.7 rad for the locally anchored ones. The sweep
-/// (`cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture`) shows what matters
-/// is the ratio `inject_weight/energy`: 100/100 doubles the residual, 1000/100 halves it on this
-/// clean loop (but would let a false recall dominate just as much).
+/// `Default` gives the iRat values; the network constants start from DESIGN §4 and were tuned on the
+/// drifting loop of `tests/scripted_loop.rs`: a 7 m loop driven five times with 20 Hz odometry that is
+/// 2–8 % long with a 1–8 % yaw-rate error plus bias, one view per 0.1 m (10 Hz), 0–5 % of views
+/// recalled at a wrong place, and a perfect optimiser that also moves the whole map by up to 5 cm at
+/// every loop closure. With the defaults every lap after the first closes loops (~190 CREATE_EDGE per
+/// lap, none on the first, none false), and the corrected grid phases fit the true positions to
+/// 0.003–0.5 rad (0.2–40 mm at λ = 0.5 m) against 0.8–1.7 rad for the locally anchored phases
+/// (HD: ≤ 0.09 rad). The sweep is
+/// `cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
     /// Total neural activity energy `E` of global inhibition (Eq. (2) of Zeng et al.): after every step
-    /// `w_inte + w_cali = E`. It sets the integrator's weight against which an injection competes; with
-    /// `inject_weight = 400` one fresh injection holds ~78 % of the energy. Unit: 1/rad² (default: `100.0`).
+    /// `w_inte + w_cali = E`. It sets the integrator's weight against which an injection competes; only
+    /// the ratio `inject_weight/energy` matters. Unit: 1/rad² (default: `100.0`).
     pub energy: f64,
     /// Mutual inhibition of the integrator by the calibration cell, `Δ_inte` (Eq. (3)): per odometry step
     /// `w_inte ← w_inte − Δ_inte·w_cali`. Small, so that a strong cue barely weakens the integrator
@@ -27,21 +27,38 @@ pub struct Params {
     pub delta_inte: f64,
     /// Mutual inhibition of the calibration cell by the integrator, `Δ_cali` (Eq. (3)): per odometry step
     /// `w_cali ← w_cali − Δ_cali·w_inte`. It sets how fast a cue fades once the view stops injecting:
-    /// with `E = 100` a full injection decays to the floor in about 20 steps (~1 s of iRat odometry)
-    /// (default: `0.2`).
+    /// with `E = 100` a rejected cue of weight 100 decays to the floor in about 10 steps (~0.5 s of iRat
+    /// odometry) (default: `0.2`).
     pub delta_cali: f64,
     /// Smallest weight either cell keeps after mutual inhibition, so that no weight reaches zero and every
     /// weighted mean stays defined. Unit: 1/rad² (default: `0.001`).
     pub weight_floor: f64,
     /// Injected weight `1/σ²_inject` of a familiar view before OpenRatSLAM's decay law (Eq. (5); the analogue
-    /// of `pc_vt_inject_energy`): `w = inject_weight·(30 − e^{1.2·decay})/30`. 400 makes one recall
-    /// dominate the integrator (E = 100) so that a drift of up to ~2.2 rad is pulled back in one view,
-    /// yet it fades within a second. Unit: 1/rad² (default: `400.0`).
+    /// of `pc_vt_inject_energy`): `w = inject_weight·(30 − e^{1.2·decay})/30`. Equal to `energy`, a fresh
+    /// recall pulls the estimate about halfway (w/(E + w) ≈ 0.47) and is accepted for conflicts up to
+    /// `threshold·(1 + w/E)` ≈ 1 rad. DESIGN §4 starts from 400: on the drifting loop that is as
+    /// coherent without false recalls, but with 2–5 % of views recalled at the wrong place a single
+    /// recall then pulls the network far enough for a false loop closure (18–37 per run, against none
+    /// with 100). Unit: 1/rad² (default: `100.0`).
     pub inject_weight: f64,
     /// Familiarity threshold of the phase estimate (Eq. (6)): if `|μ_cc − μ_cali| < threshold` the robot is
-    /// in a familiar place and `μ_inte ← μ_cc`. Larger conflicts are ignored as cue conflicts. Unit: rad
-    /// (default: `0.5`).
+    /// in a familiar place and `μ_inte ← μ_cc`. Larger conflicts are ignored as cue conflicts; since
+    /// `|μ_cc − μ_cali| = gap·w_inte/(w_inte + w_cali)`, a fresh recall is accepted for a gap up to
+    /// `threshold·(1 + inject_weight/energy)` (≈ 1 rad with the defaults; on the torus the gap is the
+    /// torus distance). Unit: rad (default: `0.5`).
     pub familiarity_threshold_rad: f64,
+    /// One familiarity decision for the place: the integrators take `μ_cc` only when the HD ring and
+    /// the grid torus both pass the threshold, so that a view whose heading contradicts the ring cannot
+    /// drag the torus to an aliased grid phase (a 0.5 m grid repeats every 0.5 m) and vice versa.
+    /// `false` decides per network, as the paper writes Eq. (6) (default: `true`).
+    pub familiarity_joint: bool,
+    /// In a familiar place the integrator absorbs the calibration cell's evidence along with its
+    /// phase (see [`crate::Network::accept`]). Without it, Eqs. (2)–(3) have an absorbing state: once
+    /// `w_cali/w_inte` exceeds `√(Δ_cali/Δ_inte)` (10 with the defaults; two fresh recalls 0.1 s apart
+    /// do it) the integrator is pinned at the floor for good, every later view is "familiar" and the
+    /// familiarity threshold never rejects a conflicting cue. `false` is the paper's Eq. (6) as written
+    /// (default: `true`).
+    pub familiar_absorbs_calibration: bool,
     /// Grid spacing `λ`: the distance that moves a grid phase once around its ring, so the velocity gain is
     /// `v_scale = 2π/λ`. The paper shows 0.5, 1.0 and 1.5 m. Unit: m (default: `0.5`).
     pub grid_spacing_m: f64,
@@ -99,8 +116,10 @@ impl Default for Params {
             delta_inte: 0.002,
             delta_cali: 0.2,
             weight_floor: 1e-3,
-            inject_weight: 400.0,
+            inject_weight: 100.0,
             familiarity_threshold_rad: 0.5,
+            familiarity_joint: true,
+            familiar_absorbs_calibration: true,
             grid_spacing_m: 0.5,
             theta_rot_rad: 0.0,
             initial_hd_phase_rad: 0.0,

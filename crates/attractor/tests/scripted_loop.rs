@@ -74,16 +74,36 @@ struct Run {
     experiences: Vec<Experience>,
     truth: Vec<Pose2>,
     wrong_closures: usize,
+    /// Smallest integrator weight of the HD ring and of the grid torus over the run.
+    min_w_inte: [f64; 2],
 }
 
 fn run(params: Params, correct: bool) -> Run {
-    run_with(params, correct, ODOM_ERROR, 0.0)
+    run_with(params, correct, &Scenario::default())
 }
 
 /// Odometry error: (scale of v, scale of ω, bias of ω in rad/s).
 const ODOM_ERROR: (f64, f64, f64) = (1.02, 0.99, -0.002);
 
-fn run_with(params: Params, correct: bool, (kv, kw, bw): (f64, f64, f64), gauge_m: f64) -> Run {
+/// What goes wrong in a run.
+struct Scenario {
+    /// (scale of v, scale of ω, bias of ω in rad/s).
+    odom_error: (f64, f64, f64),
+    /// See [`MiniMap::gauge_m`].
+    gauge_m: f64,
+    /// After the first lap, this many of 1000 views report a template of another place.
+    false_recalls_per_mille: u64,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario { odom_error: ODOM_ERROR, gauge_m: 0.0, false_recalls_per_mille: 0 }
+    }
+}
+
+fn run_with(params: Params, correct: bool, sc: &Scenario) -> Run {
+    let ((kv, kw, bw), gauge_m) = (sc.odom_error, sc.gauge_m);
+    let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
     let mut a = Attractor::new(params);
     let start = Pose2::new(0.0, 0.0, 140f64.to_radians()); // the map's initial heading
     let mut truth = start;
@@ -95,6 +115,7 @@ fn run_with(params: Params, correct: bool, (kv, kw, bw): (f64, f64, f64), gauge_
     let mut actions = Vec::new();
     let mut edges_per_lap = [0; LAPS];
     let mut wrong_closures = 0;
+    let mut min_w_inte = [f64::INFINITY; 2];
     let mut true_at_exp: Vec<Pose2> = Vec::new();
     a.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), v_odo, omega_odo));
     for k in 1..=steps {
@@ -103,12 +124,19 @@ fn run_with(params: Params, correct: bool, (kv, kw, bw): (f64, f64, f64), gauge_
         truth.x += SPEED * DT * truth.theta.cos();
         truth.y += SPEED * DT * truth.theta.sin();
         a.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), v_odo, omega_odo));
+        min_w_inte[0] = min_w_inte[0].min(a.hd().integrator.w);
+        min_w_inte[1] = min_w_inte[1].min(a.grid()[0].integrator.w);
         map.on_odometry(v_odo, omega_odo);
         if k % 2 != 0 {
             continue; // views at 10 Hz
         }
         let s = (SPEED * t) % LOOP_M;
-        let id = ((s / PLACE_M) as u32).min((LOOP_M / PLACE_M) as u32 - 1);
+        let n_views = (LOOP_M / PLACE_M) as u32;
+        let mut id = ((s / PLACE_M) as u32).min(n_views - 1);
+        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        if SPEED * t > LOOP_M && (rng >> 33) % 1000 < sc.false_recalls_per_mille {
+            id = (id + n_views / 4 + ((rng >> 20) % u64::from(n_views / 2)) as u32) % n_views;
+        }
         let Some(act) = a.on_view_template(&ViewTemplate { stamp: Stamp::from_secs_f64(t), id, relative_rad: 0.0 })
         else {
             continue;
@@ -130,7 +158,14 @@ fn run_with(params: Params, correct: bool, (kv, kw, bw): (f64, f64, f64), gauge_
         }
         actions.push(act);
     }
-    Run { actions, edges_per_lap, experiences: a.experiences().to_vec(), truth: true_at_exp, wrong_closures }
+    Run {
+        actions,
+        edges_per_lap,
+        experiences: a.experiences().to_vec(),
+        truth: true_at_exp,
+        wrong_closures,
+        min_w_inte,
+    }
 }
 
 /// Circular RMS residual of `phase_n − gain·coordinate_n` about its circular mean (rad).
@@ -202,7 +237,8 @@ fn no_closed_loop_never_closes_a_loop() {
 fn sweep_odometry_error() {
     for err in [(1.02, 0.99, -0.002), (1.03, 0.97, -0.003), (1.05, 0.95, -0.005), (1.08, 0.92, -0.01)] {
         for (recal, gauge) in [(true, 0.0), (true, 0.05), (false, 0.05)] {
-            let r = run_with(Params { recalibrate_on_correction: recal, ..Params::default() }, true, err, gauge);
+            let sc = Scenario { odom_error: err, gauge_m: gauge, ..Scenario::default() };
+            let r = run_with(Params { recalibrate_on_correction: recal, ..Params::default() }, true, &sc);
             println!(
                 "err {err:?} gauge {gauge} recalibrate {recal}: {} exps, edges {:?}, wrong {}, grid {:?} -> {:?}, hd {:.3} -> {:.3}",
                 r.experiences.len(),
@@ -220,8 +256,9 @@ fn sweep_odometry_error() {
 #[test]
 fn recalibrating_the_network_on_correction_keeps_coherence_when_the_map_moves() {
     // every optimisation also shifts the whole map by up to 5 cm (a moving gauge)
-    let on = run_with(Params::default(), true, ODOM_ERROR, 0.05);
-    let off = run_with(Params { recalibrate_on_correction: false, ..Params::default() }, true, ODOM_ERROR, 0.05);
+    let sc = Scenario { gauge_m: 0.05, ..Scenario::default() };
+    let on = run_with(Params::default(), true, &sc);
+    let off = run_with(Params { recalibrate_on_correction: false, ..Params::default() }, true, &sc);
     let (g_on, g_off) = (grid_coherence(&on, true), grid_coherence(&off, true));
     println!(
         "moving map: recalibrate {g_on:?} ({} exps), not {g_off:?} ({} exps)",
@@ -250,15 +287,16 @@ fn sweep_parameters() {
         ("spacing 1.0", Params { grid_spacing_m: 1.0, ..d.clone() }),
         ("spacing 1.5", Params { grid_spacing_m: 1.5, ..d.clone() }),
     ];
-    for (name, p) in variants {
-        let r = run_with(p.clone(), true, (1.05, 0.95, -0.005), 0.05);
+    for ((name, p), false_recalls) in variants.into_iter().flat_map(|v| [(v.clone(), 0), (v, 50)]) {
+        let sc = Scenario { odom_error: (1.05, 0.95, -0.005), gauge_m: 0.05, false_recalls_per_mille: false_recalls };
+        let r = run_with(p.clone(), true, &sc);
         let k = p.v_scale();
         let g = [0, 1].map(|axis| {
             let c = |q: &Pose2| if axis == 0 { q.x } else { q.y };
             coherence(r.experiences.iter().zip(&r.truth).map(|(e, q)| (e.corrected.grid[axis], c(q))), k)
         });
         println!(
-            "{name:20} {} exps, edges {:?}, wrong {}, global grid {:.3?} rad ({:.1?} mm), hd {:.3}",
+            "{name:20} false {false_recalls:2}‰: {} exps, edges {:?}, wrong {}, global grid {:.3?} rad ({:.1?} mm), hd {:.3}",
             r.experiences.len(),
             r.edges_per_lap,
             r.wrong_closures,
@@ -267,4 +305,72 @@ fn sweep_parameters() {
             hd_coherence(&r, true)
         );
     }
+}
+#[test]
+#[ignore = "a parameter sweep for the report: cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture"]
+fn sweep_injection_threshold_and_decision() {
+    for w in [100.0, 200.0, 400.0] {
+        for thr in [0.2, 0.5] {
+            for (joint, absorb) in [(false, false), (true, false), (false, true), (true, true)] {
+                for f in [0u64, 20, 50] {
+                    for err in [(1.02, 0.99, -0.002), (1.05, 0.95, -0.005), (1.08, 0.92, -0.01)] {
+                        let sc = Scenario { odom_error: err, gauge_m: 0.05, false_recalls_per_mille: f };
+                        let p = Params {
+                            inject_weight: w,
+                            familiarity_threshold_rad: thr,
+                            familiarity_joint: joint,
+                            familiar_absorbs_calibration: absorb,
+                            ..Params::default()
+                        };
+                        let r = run_with(p, true, &sc);
+                        println!(
+                            "w {w:3} thr {thr} joint {joint:5} absorb {absorb:5} false {f:2}‰ odo {:.2}: {} exps, \
+                             edges {:?}, wrong {}, grid {:.3?}, hd {:.3}, min w_inte {:.3?}",
+                            err.0,
+                            r.experiences.len(),
+                            r.edges_per_lap,
+                            r.wrong_closures,
+                            grid_coherence(&r, true),
+                            hd_coherence(&r, true),
+                            r.min_w_inte
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn false_recalls_make_no_false_loop_closure() {
+    let sc = Scenario { odom_error: (1.05, 0.95, -0.005), gauge_m: 0.05, false_recalls_per_mille: 50 };
+    let r = run_with(Params::default(), true, &sc);
+    let (g, h) = (grid_coherence(&r, true), hd_coherence(&r, true));
+    println!(
+        "5 % false recalls: {} exps, edges {:?}, wrong {}, grid {g:.3?}, hd {h:.3}",
+        r.experiences.len(),
+        r.edges_per_lap,
+        r.wrong_closures
+    );
+    assert_eq!(r.wrong_closures, 0);
+    assert!(r.edges_per_lap[1..].iter().all(|&e| e >= 100), "{:?}", r.edges_per_lap);
+    assert!(g.iter().all(|&g| g < 0.7) && h < 0.15, "{g:?} {h}");
+    // the paper's Eq. (6) without absorption and DESIGN's injection weight: false closures
+    let literal = Params {
+        inject_weight: 400.0,
+        familiar_absorbs_calibration: false,
+        familiarity_joint: false,
+        ..Params::default()
+    };
+    assert!(run_with(literal, true, &sc).wrong_closures >= 10);
+}
+
+#[test]
+fn integrator_keeps_its_weight() {
+    //! Regression: with Eqs. (2)–(3) as written, two fresh recalls 0.1 s apart push w_cali/w_inte past
+    //! √(Δ_cali/Δ_inte) = 10 and the integrator stays pinned at the weight floor for the rest of the run.
+    let r = run(Params::default(), true);
+    assert!(r.min_w_inte.iter().all(|&w| w > 10.0), "{:?}", r.min_w_inte);
+    let literal = run(Params { familiar_absorbs_calibration: false, ..Params::default() }, true);
+    assert!(literal.min_w_inte.iter().all(|&w| w <= 1e-3 + 1e-12), "{:?}", literal.min_w_inte);
 }

@@ -69,7 +69,9 @@ impl Attractor {
 
     /// One odometry sample: steps 1–3 and 5 of DESIGN §4, on the HD ring and on both grid axes:
     /// global inhibition (Eq. (2) of Zeng et al.), mutual inhibition (Eq. (3)), path integration
-    /// (Eq. (4)) and the phase estimate with the familiarity decision (Eq. (6)).
+    /// (Eq. (4)) and the phase estimate with the familiarity decision (Eq. (6); one decision for ring and
+    /// torus with [`Params::familiarity_joint`], the evidence absorbed with
+    /// [`Params::familiar_absorbs_calibration`]).
     ///
     /// HD integrates `ω·Δt`. The grid integrates the velocity along the HD estimate `θ̂ = μ_inte` (after
     /// this step's rotation, as the experience map does), turned into the map heading by `θ_0`:
@@ -123,6 +125,10 @@ impl Attractor {
     ///
     /// Returns the action (stamp = `vt.stamp`; for the very first experience `src_id = dest_id = 0`), or
     /// `None`. With [`Params::closed_loop`] off there is neither injection nor CREATE_EDGE.
+    ///
+    /// OpenRatSLAM decides after the next odometry sample following a template; deciding here, on the
+    /// template, ties each action to the template's stamp and makes the result independent of the
+    /// interleaving.
     pub fn on_view_template(&mut self, vt: &ViewTemplate) -> Option<TopologicalAction> {
         let rel = if vt.relative_rad.is_finite() { vt.relative_rad } else { 0.0 };
         let phases = self.phases();

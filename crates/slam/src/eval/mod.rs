@@ -121,6 +121,18 @@ pub fn matched_ground_truth(record: &RunRecord, gt: &GroundTruth) -> Vec<(Experi
     record.experiences.iter().filter_map(|e| Some((*e, gt.at(e.stamp)?))).collect()
 }
 
+/// The optimised experience trajectory and ground truth at the same stamps (the experiences' creation
+/// stamps, in stamp order), as TUM files `(estimate, ground truth)`: exactly the pairs [`evaluate`]
+/// measures, so `evo_ape tum gt.tum est.tum --align` reproduces [`Evaluation::ate`].
+pub fn tum_trajectories(record: &RunRecord, options: &EvalOptions) -> (String, String) {
+    let gt = GroundTruth::new(&record.ground_truth, options.max_ground_truth_gap_s);
+    let mut matched = matched_ground_truth(record, &gt);
+    matched.sort_by_key(|(e, _)| e.stamp);
+    let est: Vec<(Stamp, Pose2)> = matched.iter().map(|(e, _)| (e.stamp, e.pose)).collect();
+    let truth: Vec<(Stamp, Pose2)> = matched.iter().map(|(e, g)| (e.stamp, *g)).collect();
+    (to_tum(&est), to_tum(&truth))
+}
+
 /// Computes every metric of `record`.
 pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
     let gt = GroundTruth::new(&record.ground_truth, options.max_ground_truth_gap_s);

@@ -1,0 +1,231 @@
+//! [`PoseGraph`]: experiences as SE(2) poses and links as relative-pose constraints, the form both back
+//! ends and the g2o files work on.
+use crate::error::MapError;
+use crate::params::Loss;
+use cogmap_core::{angle, Pose2};
+
+/// A relative-pose constraint `e_ij` from pose `from` to pose `to`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Edge {
+    /// Index (into [`PoseGraph::poses`]) of the pose the constraint starts at, `i`.
+    pub from: usize,
+    /// Index of the pose it ends at, `j`.
+    pub to: usize,
+    /// The measured displacement in the frame of `from` (`x, y` = `d·(cos h, sin h)`, metres) and the
+    /// heading change (`θ` = OpenRatSLAM's `facing_rad`, radians).
+    pub delta: Pose2,
+    /// Information matrix `Ω` (symmetric, positive semi-definite) of the world-frame residual.
+    pub information: [[f64; 3]; 3],
+}
+
+impl Edge {
+    /// The residual of Eq. (15) of Zeng et al., in its world-frame form:
+    ///
+    /// ```text
+    /// f = [ x_j − x_i − d·cos(θ_i + h),  y_j − y_i − d·sin(θ_i + h),  wrap(θ_j − θ_i − facing) ]
+    /// ```
+    ///
+    /// with `d·(cos h, sin h) = (delta.x, delta.y)`, so `d·cos(θ_i + h) = cos θ_i·δx − sin θ_i·δy`.
+    pub fn residual(&self, pi: &Pose2, pj: &Pose2) -> [f64; 3] {
+        let (s, c) = pi.theta.sin_cos();
+        let tx = c * self.delta.x - s * self.delta.y;
+        let ty = s * self.delta.x + c * self.delta.y;
+        [pj.x - pi.x - tx, pj.y - pi.y - ty, angle::wrap_pi(pj.theta - pi.theta - self.delta.theta)]
+    }
+
+    /// The squared weighted residual norm `s = fᵀ Ω f`.
+    pub fn squared_norm(&self, f: &[f64; 3]) -> f64 {
+        let o = &self.information;
+        let mut s = 0.0;
+        for a in 0..3 {
+            for b in 0..3 {
+                s += f[a] * o[a][b] * f[b];
+            }
+        }
+        s
+    }
+}
+
+/// A planar pose graph: the standalone problem the solver works on, without the experience map.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PoseGraph {
+    /// Vertex poses, world frame.
+    pub poses: Vec<Pose2>,
+    /// Vertex ids as written to g2o (`ids[k]` is the id of `poses[k]`); empty means `0, 1, 2, …`.
+    pub ids: Vec<u32>,
+    /// Constraints.
+    pub edges: Vec<Edge>,
+    /// Index of the pose held fixed (the gauge); `0` by default, set by g2o's `FIX`.
+    pub fixed: usize,
+}
+
+impl PoseGraph {
+    /// The id of pose `k` (its g2o vertex id).
+    pub fn id(&self, k: usize) -> u32 {
+        self.ids.get(k).copied().unwrap_or(k as u32)
+    }
+
+    /// Checks that every edge names existing poses and every number is finite.
+    ///
+    /// # Errors
+    /// [`MapError::Graph`] naming the edge or pose.
+    pub fn validate(&self) -> Result<(), MapError> {
+        let n = self.poses.len();
+        if !self.ids.is_empty() && self.ids.len() != n {
+            return Err(MapError::Graph(format!("{} ids for {} poses", self.ids.len(), n)));
+        }
+        if n > 0 && self.fixed >= n {
+            return Err(MapError::Graph(format!("fixed pose {} of {}", self.fixed, n)));
+        }
+        for (k, p) in self.poses.iter().enumerate() {
+            if !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite()) {
+                return Err(MapError::Graph(format!("pose {} is not finite: {p:?}", self.id(k))));
+            }
+        }
+        for (k, e) in self.edges.iter().enumerate() {
+            if e.from >= n || e.to >= n {
+                return Err(MapError::Graph(format!("edge {k} joins {} and {}, but there are {n} poses", e.from, e.to)));
+            }
+            let finite = [e.delta.x, e.delta.y, e.delta.theta].iter().all(|v| v.is_finite())
+                && e.information.iter().flatten().all(|v| v.is_finite());
+            if !finite {
+                return Err(MapError::Graph(format!("edge {k} ({} → {}) has a non-finite value", e.from, e.to)));
+            }
+        }
+        Ok(())
+    }
+
+    /// The objective of Eq. (14) of Zeng et al., `½ Σ ρ(‖f_ij‖²_Ω)`, at the current poses.
+    pub fn cost(&self, loss: Loss) -> f64 {
+        cost_of(&self.poses, &self.edges, loss)
+    }
+
+    /// Position RMSE against `truth` (same length) after the least-squares SE(2) alignment of the
+    /// positions (Umeyama without scale); metres.
+    pub fn aligned_rmse(&self, truth: &[Pose2]) -> f64 {
+        aligned_rmse(&self.poses, truth)
+    }
+}
+
+/// `½ Σ ρ(fᵀΩf)` over `edges` at `poses`.
+pub(crate) fn cost_of(poses: &[Pose2], edges: &[Edge], loss: Loss) -> f64 {
+    0.5 * edges
+        .iter()
+        .map(|e| {
+            let f = e.residual(&poses[e.from], &poses[e.to]);
+            loss.eval(e.squared_norm(&f)).0
+        })
+        .sum::<f64>()
+}
+
+/// Position RMSE of `est` against `truth` after the best rigid SE(2) alignment of `est` onto `truth`.
+pub fn aligned_rmse(est: &[Pose2], truth: &[Pose2]) -> f64 {
+    let n = est.len().min(truth.len());
+    if n == 0 {
+        return 0.0;
+    }
+    let nf = n as f64;
+    let (mut ex, mut ey, mut tx, mut ty) = (0.0, 0.0, 0.0, 0.0);
+    for k in 0..n {
+        ex += est[k].x;
+        ey += est[k].y;
+        tx += truth[k].x;
+        ty += truth[k].y;
+    }
+    let (ex, ey, tx, ty) = (ex / nf, ey / nf, tx / nf, ty / nf);
+    // rotation maximising Σ (R a)·b: atan2(Σ a×b, Σ a·b)
+    let (mut sc, mut ss) = (0.0, 0.0);
+    for k in 0..n {
+        let (ax, ay) = (est[k].x - ex, est[k].y - ey);
+        let (bx, by) = (truth[k].x - tx, truth[k].y - ty);
+        sc += ax * bx + ay * by;
+        ss += ax * by - ay * bx;
+    }
+    let (s, c) = ss.atan2(sc).sin_cos();
+    let mut sum = 0.0;
+    for k in 0..n {
+        let (ax, ay) = (est[k].x - ex, est[k].y - ey);
+        let dx = c * ax - s * ay - (truth[k].x - tx);
+        let dy = s * ax + c * ay - (truth[k].y - ty);
+        sum += dx * dx + dy * dy;
+    }
+    (sum / nf).sqrt()
+}
+
+/// OpenRatSLAM's graph relaxation (`ExperienceMap::iterate`): `loops` passes; each pass visits the
+/// experiences in id order and, for each, its outgoing links in creation order, and moves both ends
+/// towards agreement:
+///
+/// ```text
+/// l       = p_from + d·(cos(θ_from + h), sin(θ_from + h))
+/// p_from += (p_to − l)·c,   p_to −= (p_to − l)·c
+/// δθ      = signed_delta(θ_from + facing, θ_to)
+/// θ_from  = wrap(θ_from + δθ·c),   θ_to = wrap(θ_to − δθ·c)
+/// ```
+///
+/// with `c = correction` (`exp_correction`). No pose is held fixed, as in OpenRatSLAM.
+pub fn relax(graph: &mut PoseGraph, loops: usize, correction: f64) {
+    let mut order: Vec<usize> = (0..graph.edges.len()).collect();
+    order.sort_by_key(|&k| graph.edges[k].from); // stable: creation order within one experience
+    relax_in_order(&mut graph.poses, &graph.edges, &order, loops, correction);
+}
+
+pub(crate) fn relax_in_order(poses: &mut [Pose2], edges: &[Edge], order: &[usize], loops: usize, c: f64) {
+    for _ in 0..loops {
+        for &k in order {
+            let e = &edges[k];
+            let from = poses[e.from];
+            let (s, co) = from.theta.sin_cos();
+            let lx = from.x + co * e.delta.x - s * e.delta.y;
+            let ly = from.y + s * e.delta.x + co * e.delta.y;
+            let to = poses[e.to];
+            let (dx, dy) = ((to.x - lx) * c, (to.y - ly) * c);
+            poses[e.from].x += dx;
+            poses[e.from].y += dy;
+            poses[e.to].x -= dx;
+            poses[e.to].y -= dy;
+            let from_th = poses[e.from].theta;
+            let to_th = poses[e.to].theta;
+            let df = angle::signed_delta(from_th + e.delta.theta, to_th);
+            poses[e.from].theta = angle::wrap_pi(from_th + df * c);
+            poses[e.to].theta = angle::wrap_pi(poses[e.to].theta - df * c);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn residual_is_zero_for_a_consistent_pair() {
+        let pi = Pose2::new(1.0, 2.0, 0.5);
+        let (s, c) = 0.5f64.sin_cos();
+        // move 0.3 forward and 0.1 left in i's frame, turn by 0.2
+        let pj = Pose2::new(1.0 + 0.3 * c - 0.1 * s, 2.0 + 0.3 * s + 0.1 * c, 0.7);
+        let e = Edge { from: 0, to: 1, delta: Pose2::new(0.3, 0.1, 0.2), information: [[1.0, 0.0, 0.0]; 3] };
+        let f = e.residual(&pi, &pj);
+        assert!(f.iter().all(|v| v.abs() < 1e-12), "{f:?}");
+    }
+
+    #[test]
+    fn relaxation_satisfies_a_single_link_in_one_step() {
+        let mut g = PoseGraph {
+            poses: vec![Pose2::new(0.0, 0.0, 0.0), Pose2::new(2.0, 0.0, 0.4)],
+            edges: vec![Edge { from: 0, to: 1, delta: Pose2::new(1.0, 0.0, 0.0), information: [[0.0; 3]; 3] }],
+            ..Default::default()
+        };
+        relax(&mut g, 1, 0.5);
+        // both ends move half the 1 m error and half the 0.4 rad error
+        assert!((g.poses[0].x - 0.5).abs() < 1e-12 && (g.poses[1].x - 1.5).abs() < 1e-12);
+        assert!((g.poses[0].theta - 0.2).abs() < 1e-12 && (g.poses[1].theta - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn aligned_rmse_ignores_a_rigid_motion() {
+        let truth: Vec<Pose2> = (0..5).map(|k| Pose2::new(k as f64, (k * k) as f64 * 0.1, 0.0)).collect();
+        let (s, c) = 1.0f64.sin_cos();
+        let est: Vec<Pose2> = truth.iter().map(|p| Pose2::new(c * p.x - s * p.y + 3.0, s * p.x + c * p.y - 1.0, 0.0)).collect();
+        assert!(aligned_rmse(&est, &truth) < 1e-12);
+    }
+}

@@ -1,0 +1,386 @@
+//! [`ExperienceMap`]: experiences, links from accumulated odometry (OpenRatSLAM's `ExperienceMap`), and
+//! the optimisation after every loop closure.
+use crate::error::{MapError, MapWarning};
+use crate::graph::{relax_in_order, Edge, PoseGraph};
+use crate::params::{Backend, Params};
+use crate::solve::{SolveReport, Solver, Termination};
+use cogmap_core::{
+    angle, ActionKind, CorrectionEntry, MapCorrection, OdomStep, Odometry, OdometryClock, Pose2, Stamp,
+    TopologicalAction,
+};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// An experience `e_i = (x_i, y_i, θ_i)`: a node of the map.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Experience {
+    /// Id: its index in [`ExperienceMap::experiences`] (0, 1, 2, … in order of creation).
+    pub id: u32,
+    /// Current pose (after the latest optimisation), world frame, `θ` in `(−π, π]`.
+    pub pose: Pose2,
+    /// Pose at creation (`p_org`, `θ_org` of Zeng et al. §2.3).
+    pub created: Pose2,
+    /// Stamp of the action that created it.
+    pub stamp: Stamp,
+}
+
+/// A link `e_ij`: the odometry accumulated from experience `from` until the switch to `to`, in the frame
+/// of `from` (OpenRatSLAM's `Link`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Link {
+    /// Experience the link starts at, `i`.
+    pub from: u32,
+    /// Experience the link ends at, `j`.
+    pub to: u32,
+    /// Distance travelled (straight line), metres: `d = |(Δx, Δy)|`.
+    pub d: f64,
+    /// Direction of the displacement relative to `θ_from`, radians: `signed_delta(θ_from, atan2(Δy, Δx))`.
+    pub heading_rad: f64,
+    /// Heading change, radians: `signed_delta(θ_from, wrap(facing + relative_rad))`.
+    pub facing_rad: f64,
+    /// Odometry time accumulated since `from` became current, seconds.
+    pub delta_time_s: f64,
+    /// `true` for a `CREATE_EDGE` link (a loop closure), `false` for a `CREATE_NODE` link.
+    pub loop_closure: bool,
+}
+
+impl Link {
+    /// The link as a pose-graph constraint: displacement `d·(cos h, sin h)` and rotation `facing`.
+    pub fn delta(&self) -> Pose2 {
+        let (s, c) = self.heading_rad.sin_cos();
+        Pose2::new(self.d * c, self.d * s, self.facing_rad)
+    }
+}
+
+/// OpenRatSLAM's odometry accumulators (`accum_delta_x`, `accum_delta_y`, `accum_delta_facing`,
+/// `accum_delta_time_s`): the motion since the current experience, in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Accumulator {
+    /// Δx since the current experience, metres (world frame).
+    pub x: f64,
+    /// Δy since the current experience, metres.
+    pub y: f64,
+    /// Absolute heading of the robot, radians in `(−π, π]`.
+    pub facing: f64,
+    /// Seconds of odometry since the current experience.
+    pub time_s: f64,
+}
+
+/// The experience map: a topological-metric graph built from `TopologicalAction`s and odometry, optimised
+/// after every loop closure by Huber-robust least squares (or OpenRatSLAM's relaxation).
+#[derive(Debug)]
+pub struct ExperienceMap {
+    params: Params,
+    pub(crate) experiences: Vec<Experience>,
+    pub(crate) links: Vec<Link>,
+    /// Outgoing links of each experience (indices into `links`), OpenRatSLAM's `links_from`.
+    links_from: Vec<Vec<usize>>,
+    pub(crate) current: Option<u32>,
+    pub(crate) accum: Accumulator,
+    pub(crate) clock: OdometryClock,
+    last_solve: Option<SolveReport>,
+    warnings: Vec<MapWarning>,
+    solver: Solver,
+}
+
+fn kind_name(kind: ActionKind) -> &'static str {
+    match kind {
+        ActionKind::CreateNode => "CREATE_NODE",
+        ActionKind::CreateEdge => "CREATE_EDGE",
+        ActionKind::SetNode => "SET_NODE",
+    }
+}
+
+impl ExperienceMap {
+    /// An empty map; the odometry accumulator starts at `(0, 0)` facing `exp_initial_em_deg`.
+    pub fn new(params: Params) -> ExperienceMap {
+        let accum = Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(params.exp_initial_em_deg.to_radians()), time_s: 0.0 };
+        let clock = OdometryClock::new(params.max_odometry_gap_s);
+        ExperienceMap {
+            params,
+            experiences: Vec::new(),
+            links: Vec::new(),
+            links_from: Vec::new(),
+            current: None,
+            accum,
+            clock,
+            last_solve: None,
+            warnings: Vec::new(),
+            solver: Solver::new(),
+        }
+    }
+
+    /// Rebuilds a map from saved state (checked by the caller).
+    pub(crate) fn from_parts(
+        params: Params,
+        experiences: Vec<Experience>,
+        links: Vec<Link>,
+        current: Option<u32>,
+        accum: Accumulator,
+        mut clock: OdometryClock,
+    ) -> ExperienceMap {
+        let mut links_from = vec![Vec::new(); experiences.len()];
+        for (k, l) in links.iter().enumerate() {
+            links_from[l.from as usize].push(k);
+        }
+        clock.max_gap_s = params.max_odometry_gap_s;
+        ExperienceMap { experiences, links, links_from, current, accum, clock, ..ExperienceMap::new(params) }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// Integrates one odometry sample into the accumulators (OpenRatSLAM `on_odo`), `Δt` from the stamps:
+    ///
+    /// ```text
+    /// facing ← wrap(facing + ω·Δt);  x += v·Δt·cos(facing);  y += v·Δt·sin(facing);  t += Δt
+    /// ```
+    ///
+    /// Returns what the clock made of the sample (rejected samples change nothing).
+    pub fn on_odometry(&mut self, odo: &Odometry) -> OdomStep {
+        let step = self.clock.step(odo);
+        if let OdomStep::Move { dt, v, omega } = step {
+            let a = &mut self.accum;
+            a.facing = angle::wrap_pi(a.facing + omega * dt);
+            a.x += v * dt * a.facing.cos();
+            a.y += v * dt * a.facing.sin();
+            a.time_s += dt;
+        }
+        step
+    }
+
+    /// Applies one action of the attractor network (OpenRatSLAM `action_callback`), then corrects the map:
+    ///
+    /// - `CREATE_NODE`: appends experience `len()` at the current experience's pose plus the accumulated
+    ///   displacement, heading `facing` (the first at the accumulated pose itself), links the current
+    ///   experience to it, and makes it current. `dest_id` is not used (OpenRatSLAM appends too); a
+    ///   `dest_id` other than the appended id is recorded as [`MapWarning::IdMismatch`].
+    /// - `CREATE_EDGE`: links `src_id → dest_id` with `relative_rad` added to the facing (unless a link
+    ///   between the two exists in either direction), makes `dest_id` current, and optimises.
+    /// - `SET_NODE`: makes `dest_id` current.
+    ///
+    /// Making an experience current (when it is not already) resets the accumulators to `(0, 0)`, facing
+    /// `θ_dest + relative_rad`, time 0. With [`Backend::HuberLm`] the map is optimised after every
+    /// `CREATE_EDGE`; with [`Backend::Relaxation`] it is relaxed after every action, as OpenRatSLAM does.
+    ///
+    /// Returns `Some(correction)` after every `CREATE_EDGE` (even when no pose moved), `None` otherwise.
+    ///
+    /// # Errors
+    /// [`MapError::EmptyMap`] for `CREATE_EDGE`/`SET_NODE` before any experience and
+    /// [`MapError::UnknownExperience`] for an id the map does not have; the map is then unchanged.
+    pub fn on_action(&mut self, action: &TopologicalAction) -> Result<Option<MapCorrection>, MapError> {
+        let kind = kind_name(action.kind);
+        if action.kind != ActionKind::CreateNode {
+            if self.experiences.is_empty() {
+                return Err(MapError::EmptyMap { kind });
+            }
+            let count = self.experiences.len();
+            for (field, id) in [("src_id", action.src_id), ("dest_id", action.dest_id)] {
+                let needed = field == "dest_id" || action.kind == ActionKind::CreateEdge;
+                if needed && id as usize >= count {
+                    return Err(MapError::UnknownExperience { kind, field, id, count });
+                }
+            }
+        }
+        match action.kind {
+            ActionKind::CreateNode => {
+                let id = self.experiences.len() as u32;
+                if action.dest_id != id {
+                    self.warnings.push(MapWarning::IdMismatch { sent: action.dest_id, appended: id });
+                }
+                if let Some(cur) = self.current {
+                    if action.src_id != cur {
+                        self.warnings.push(MapWarning::SourceNotCurrent { src_id: action.src_id, current: Some(cur) });
+                    }
+                }
+                let base = self.current.map(|c| self.experiences[c as usize].pose);
+                let (bx, by) = base.map_or((0.0, 0.0), |p| (p.x, p.y));
+                let pose = Pose2::new(bx + self.accum.x, by + self.accum.y, angle::wrap_pi(self.accum.facing));
+                self.experiences.push(Experience { id, pose, created: pose, stamp: action.stamp });
+                self.links_from.push(Vec::new());
+                if let Some(cur) = self.current {
+                    self.create_link(cur, id, 0.0, false);
+                }
+                self.set_experience(id, 0.0);
+                if self.params.backend == Backend::Relaxation {
+                    self.relax();
+                }
+                Ok(None)
+            }
+            ActionKind::CreateEdge => {
+                if self.current != Some(action.src_id) {
+                    self.warnings.push(MapWarning::SourceNotCurrent { src_id: action.src_id, current: self.current });
+                }
+                self.create_link(action.src_id, action.dest_id, action.relative_rad, true);
+                self.set_experience(action.dest_id, action.relative_rad);
+                self.optimise();
+                Ok(Some(self.correction(action.stamp)))
+            }
+            ActionKind::SetNode => {
+                self.set_experience(action.dest_id, action.relative_rad);
+                if self.params.backend == Backend::Relaxation {
+                    self.relax();
+                }
+                Ok(None)
+            }
+        }
+    }
+
+    /// OpenRatSLAM `on_create_link`: a link from `from` to `to` from the accumulators; skipped when a
+    /// link between the two exists in either direction. Returns whether a link was made.
+    fn create_link(&mut self, from: u32, to: u32, relative_rad: f64, loop_closure: bool) -> bool {
+        let exists = |a: u32, b: u32| self.links_from[a as usize].iter().any(|&k| self.links[k].to == b);
+        if exists(from, to) || exists(to, from) {
+            return false;
+        }
+        let th_from = self.experiences[from as usize].pose.theta;
+        let a = self.accum;
+        self.links.push(Link {
+            from,
+            to,
+            d: a.x.hypot(a.y),
+            heading_rad: angle::signed_delta(th_from, a.y.atan2(a.x)),
+            facing_rad: angle::signed_delta(th_from, angle::wrap_pi(a.facing + relative_rad)),
+            delta_time_s: a.time_s,
+            loop_closure,
+        });
+        self.links_from[from as usize].push(self.links.len() - 1);
+        true
+    }
+
+    /// OpenRatSLAM `on_set_experience`: makes `id` current and resets the accumulators, unless it is
+    /// current already.
+    fn set_experience(&mut self, id: u32, relative_rad: f64) {
+        if self.current == Some(id) {
+            return;
+        }
+        self.current = Some(id);
+        let th = self.experiences[id as usize].pose.theta;
+        self.accum = Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(th + relative_rad), time_s: 0.0 };
+    }
+
+    /// The map as a pose graph: experience poses, link constraints with `Ω = diag(w_xy, w_xy, w_θ)`,
+    /// experience 0 fixed.
+    pub fn pose_graph(&self) -> PoseGraph {
+        let information = self.params.information();
+        PoseGraph {
+            poses: self.experiences.iter().map(|e| e.pose).collect(),
+            ids: Vec::new(),
+            edges: self
+                .links
+                .iter()
+                .map(|l| Edge { from: l.from as usize, to: l.to as usize, delta: l.delta(), information })
+                .collect(),
+            fixed: 0,
+        }
+    }
+
+    fn store_poses(&mut self, graph: &PoseGraph) {
+        for (e, p) in self.experiences.iter_mut().zip(&graph.poses) {
+            e.pose = *p;
+        }
+    }
+
+    /// Optimises Eq. (14) of Zeng et al. over all experiences (experience 0 fixed), warm-started from
+    /// the current poses, with the configured back end. Returns the report (also kept as
+    /// [`last_solve`](Self::last_solve)).
+    pub fn optimise(&mut self) -> SolveReport {
+        if self.params.backend == Backend::Relaxation {
+            return self.relax();
+        }
+        let mut graph = self.pose_graph();
+        let report = self.solver.solve(&mut graph, &self.params.solver());
+        self.store_poses(&graph);
+        self.last_solve = Some(report);
+        report
+    }
+
+    /// OpenRatSLAM's `iterate()`: `exp_loops` relaxation passes over every link, in experience order.
+    fn relax(&mut self) -> SolveReport {
+        let start = Instant::now();
+        let mut graph = self.pose_graph();
+        let loss = self.params.solver().loss;
+        let initial_cost = graph.cost(loss);
+        let order: Vec<usize> = self.links_from.iter().flatten().copied().collect();
+        relax_in_order(&mut graph.poses, &graph.edges, &order, self.params.exp_loops, self.params.exp_correction);
+        self.store_poses(&graph);
+        let report = SolveReport {
+            iterations: self.params.exp_loops,
+            accepted: self.params.exp_loops,
+            initial_cost,
+            final_cost: graph.cost(loss),
+            seconds: start.elapsed().as_secs_f64(),
+            backend: Backend::Relaxation,
+            termination: Termination::Passes,
+        };
+        self.last_solve = Some(report);
+        report
+    }
+
+    /// All experiences, in id order.
+    pub fn experiences(&self) -> &[Experience] {
+        &self.experiences
+    }
+
+    /// All links, in order of creation.
+    pub fn links(&self) -> &[Link] {
+        &self.links
+    }
+
+    /// The current experience (`None` before the first `CREATE_NODE`).
+    pub fn current_experience(&self) -> Option<u32> {
+        self.current
+    }
+
+    /// The odometry accumulators.
+    pub fn accumulator(&self) -> &Accumulator {
+        &self.accum
+    }
+
+    /// The robot's pose: the current experience's position plus the accumulated displacement, heading the
+    /// accumulated facing, i.e. where a `CREATE_NODE` now would put the new experience.
+    pub fn robot_pose(&self) -> Pose2 {
+        let (bx, by) = self.current.map_or((0.0, 0.0), |c| {
+            let p = self.experiences[c as usize].pose;
+            (p.x, p.y)
+        });
+        Pose2::new(bx + self.accum.x, by + self.accum.y, angle::wrap_pi(self.accum.facing))
+    }
+
+    /// The report of the latest optimisation.
+    pub fn last_solve(&self) -> Option<&SolveReport> {
+        self.last_solve.as_ref()
+    }
+
+    /// Warnings since the last call (ids out of lockstep, …), oldest first.
+    pub fn take_warnings(&mut self) -> Vec<MapWarning> {
+        std::mem::take(&mut self.warnings)
+    }
+
+    /// The correction the attractor needs (Zeng et al. §2.3): every experience's created and current pose,
+    /// in id order, stamped `stamp`.
+    pub fn correction(&self, stamp: Stamp) -> MapCorrection {
+        MapCorrection {
+            stamp,
+            entries: self
+                .experiences
+                .iter()
+                .map(|e| CorrectionEntry { id: e.id, created: e.created, optimised: e.pose })
+                .collect(),
+        }
+    }
+}
+
+impl PartialEq for ExperienceMap {
+    /// Same parameters, experiences, links, current experience, accumulators and clock.
+    fn eq(&self, other: &Self) -> bool {
+        self.params == other.params
+            && self.experiences == other.experiences
+            && self.links == other.links
+            && self.current == other.current
+            && self.accum == other.accum
+            && self.clock == other.clock
+    }
+}

@@ -1,0 +1,174 @@
+//! [`Params`]: every setting of the experience map, `Default` = the iRat values.
+use serde::{Deserialize, Serialize};
+
+/// Which back end corrects the map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// Huber-robust non-linear least squares (Eq. (14)–(15) of Zeng et al.) by sparse Levenberg–Marquardt,
+    /// run after every loop closure (`CREATE_EDGE`).
+    #[default]
+    HuberLm,
+    /// OpenRatSLAM's graph relaxation (`ExperienceMap::iterate`, `exp_loops` passes with `exp_correction`),
+    /// run after every action as OpenRatSLAM does. The baseline.
+    Relaxation,
+}
+
+/// The robust loss `ρ` applied to each link's squared weighted residual `s = fᵀ Ω f`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Loss {
+    /// Plain least squares, `ρ(s) = s`.
+    Trivial,
+    /// Ceres' `HuberLoss(δ)`: `ρ(s) = s` for `s ≤ δ²`, `2δ√s − δ²` otherwise. `δ` is in the units of
+    /// the weighted residual (metres when `weight_xy = 1`).
+    Huber {
+        /// `δ`, the residual norm where the loss turns from quadratic to linear.
+        delta: f64,
+    },
+}
+
+impl Loss {
+    /// `(ρ(s), ρ'(s))`.
+    pub fn eval(self, s: f64) -> (f64, f64) {
+        match self {
+            Loss::Trivial => (s, 1.0),
+            Loss::Huber { delta } => {
+                if s <= delta * delta {
+                    (s, 1.0)
+                } else {
+                    let r = s.sqrt();
+                    (2.0 * delta * r - delta * delta, delta / r)
+                }
+            }
+        }
+    }
+}
+
+/// Settings of the sparse Levenberg–Marquardt solver ([`solve`](crate::solve)), usable without a map.
+/// [`Params::solver`] builds one from the map's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverParams {
+    /// Robust loss.
+    pub loss: Loss,
+    /// Most LM iterations (accepted or rejected steps).
+    pub max_iterations: usize,
+    /// Wall-clock budget, seconds; the solve stops at the first iteration past it.
+    pub max_seconds: f64,
+    /// Stop when `|Δcost| ≤ function_tolerance · cost` (Ceres' `function_tolerance`).
+    pub function_tolerance: f64,
+    /// Stop when `max |∇cost| ≤ gradient_tolerance` (Ceres' `gradient_tolerance`).
+    pub gradient_tolerance: f64,
+    /// Stop when `‖δ‖ ≤ parameter_tolerance · (‖x‖ + parameter_tolerance)` (Ceres' `parameter_tolerance`).
+    pub parameter_tolerance: f64,
+    /// Initial trust-region radius `μ` of the LM damping `(JᵀJ + diag(JᵀJ)/μ)` (Ceres: `1e4`).
+    pub initial_trust_region_radius: f64,
+}
+
+impl Default for SolverParams {
+    fn default() -> Self {
+        Params::default().solver()
+    }
+}
+
+/// Every setting of the experience map. `Default` = the iRat values of OpenRatSLAM's
+/// `config_irataus.txt` and the solver settings of Zeng et al. (Ceres' defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// Which back end corrects the map (default: `huber_lm`).
+    pub backend: Backend,
+    /// Heading of the odometry accumulator before the first experience, degrees; OpenRatSLAM's
+    /// `exp_initial_em_deg` (default: `140`, the iRat value; OpenRatSLAM's code default is 90).
+    pub exp_initial_em_deg: f64,
+    /// Relaxation passes over every link per action, OpenRatSLAM's `exp_loops` (default: `20`).
+    pub exp_loops: usize,
+    /// Fraction of a link's error each relaxation step removes at either end, OpenRatSLAM's
+    /// `exp_correction` (default: `0.5`).
+    pub exp_correction: f64,
+    /// Huber `δ` of Ceres' `HuberLoss` on each link's weighted residual norm, metres-equivalent; `0` or
+    /// negative means plain least squares (default: `0.1`).
+    pub huber_delta: f64,
+    /// Weight of the x and y residual terms, 1/m² (the information matrix diagonal) (default: `1.0`).
+    pub weight_xy: f64,
+    /// Weight of the wrapped θ residual term, 1/rad² (default: `1.0`).
+    pub weight_theta: f64,
+    /// Most LM iterations per optimisation (default: `50`).
+    pub max_iterations: usize,
+    /// Wall-clock budget of one optimisation, seconds (default: `1.0`).
+    pub max_solve_seconds: f64,
+    /// Relative cost change that ends the optimisation, Ceres' `function_tolerance` (default: `1e-6`).
+    pub function_tolerance: f64,
+    /// Gradient max-norm that ends the optimisation, Ceres' `gradient_tolerance` (default: `1e-10`).
+    pub gradient_tolerance: f64,
+    /// Relative step size that ends the optimisation, Ceres' `parameter_tolerance` (default: `1e-8`).
+    pub parameter_tolerance: f64,
+    /// Initial LM trust-region radius, Ceres' `initial_trust_region_radius` (default: `1e4`).
+    pub initial_trust_region_radius: f64,
+    /// Longest odometry interval integrated as one step, seconds; longer gaps are skipped (default: `2.0`).
+    pub max_odometry_gap_s: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            backend: Backend::HuberLm,
+            exp_initial_em_deg: 140.0,
+            exp_loops: 20,
+            exp_correction: 0.5,
+            huber_delta: 0.1,
+            weight_xy: 1.0,
+            weight_theta: 1.0,
+            max_iterations: 50,
+            max_solve_seconds: 1.0,
+            function_tolerance: 1e-6,
+            gradient_tolerance: 1e-10,
+            parameter_tolerance: 1e-8,
+            initial_trust_region_radius: 1e4,
+            max_odometry_gap_s: 2.0,
+        }
+    }
+}
+
+impl Params {
+    /// The solver settings these parameters imply.
+    pub fn solver(&self) -> SolverParams {
+        SolverParams {
+            loss: if self.huber_delta > 0.0 { Loss::Huber { delta: self.huber_delta } } else { Loss::Trivial },
+            max_iterations: self.max_iterations,
+            max_seconds: self.max_solve_seconds,
+            function_tolerance: self.function_tolerance,
+            gradient_tolerance: self.gradient_tolerance,
+            parameter_tolerance: self.parameter_tolerance,
+            initial_trust_region_radius: self.initial_trust_region_radius,
+        }
+    }
+
+    /// The information matrix `Ω = diag(weight_xy, weight_xy, weight_theta)` of a map link.
+    pub fn information(&self) -> [[f64; 3]; 3] {
+        [[self.weight_xy, 0.0, 0.0], [0.0, self.weight_xy, 0.0], [0.0, 0.0, self.weight_theta]]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_key_is_rejected_and_missing_keys_default() {
+        let p: Params = serde_json::from_str(r#"{"exp_loops": 10}"#).unwrap();
+        assert_eq!(p.exp_loops, 10);
+        assert_eq!(p.exp_initial_em_deg, 140.0);
+        let e = serde_json::from_str::<Params>(r#"{"exp_loop": 10}"#).unwrap_err().to_string();
+        assert!(e.contains("exp_loop"), "{e}");
+    }
+
+    #[test]
+    fn huber_matches_ceres_convention() {
+        let l = Loss::Huber { delta: 0.5 };
+        assert_eq!(l.eval(0.16), (0.16, 1.0));
+        let (rho, d) = l.eval(4.0); // |r| = 2
+        assert!((rho - (2.0 * 0.5 * 2.0 - 0.25)).abs() < 1e-12);
+        assert!((d - 0.25).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,532 @@
+//! Sparse Levenberg–Marquardt over a sparse Cholesky factorisation (faer, AMD ordering): the solver of
+//! Eq. (14) of Zeng et al.
+//!
+//! Each iteration solves the damped normal equations
+//!
+//! ```text
+//! (H + D/μ) δ = −g,   H = Σ ρ'·Jᵀ Ω J,   g = Σ ρ'·Jᵀ Ω f,   D = clamp(diag H, 1e-6, 1e32)
+//! ```
+//!
+//! (the IRLS form Ceres uses for Huber, whose `ρ'' ≤ 0`), with the analytic Jacobians of the world-frame
+//! residual: `∂f/∂e_i = [[-1, 0, ty], [0, -1, -tx], [0, 0, -1]]` (`(tx, ty)` the measured displacement
+//! rotated into the world) and `∂f/∂e_j = I`. The fixed pose's columns are dropped. The trust radius `μ`
+//! follows Ceres' `LevenbergMarquardtStrategy`: start at `1e4`; on a step with gain ratio `ρ > 1e-3`,
+//! `μ ← μ / max(1/3, 1 − (2ρ − 1)³)`, otherwise `μ ← μ / ν`, `ν ← 2ν`.
+//!
+//! The sparsity pattern of `H` (upper triangle, 3×3 blocks) and its symbolic factorisation are built once
+//! per pattern ([`Solver`] keeps them between solves) and only the numeric factorisation runs per
+//! iteration.
+use crate::graph::{cost_of, Edge, PoseGraph};
+use crate::params::{Backend, Loss, SolverParams};
+use cogmap_core::{angle, Pose2};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymbolicCholesky, SymmetricOrdering};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Why a solve stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// `|Δcost| ≤ function_tolerance · cost`.
+    FunctionTolerance,
+    /// `max |g| ≤ gradient_tolerance`.
+    GradientTolerance,
+    /// `‖δ‖ ≤ parameter_tolerance · (‖x‖ + parameter_tolerance)`.
+    ParameterTolerance,
+    /// `max_iterations` reached.
+    MaxIterations,
+    /// `max_seconds` passed.
+    TimeBudget,
+    /// The trust region shrank below `1e-32` (no step decreases the cost).
+    TrustRegionCollapsed,
+    /// Nothing to optimise (no free pose or no edge).
+    Empty,
+    /// The relaxation back end ran its fixed number of passes.
+    Passes,
+}
+
+/// What one optimisation did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SolveReport {
+    /// LM iterations (linear solves, accepted or not), or relaxation passes.
+    pub iterations: usize,
+    /// Accepted LM steps.
+    pub accepted: usize,
+    /// Objective `½ Σ ρ(‖f‖²)` before.
+    pub initial_cost: f64,
+    /// Objective after.
+    pub final_cost: f64,
+    /// Wall-clock seconds, including building the sparsity pattern.
+    pub seconds: f64,
+    /// The back end that ran.
+    pub backend: Backend,
+    /// Why it stopped.
+    pub termination: Termination,
+}
+
+/// Optimises `graph` in place by sparse Levenberg–Marquardt, warm-started from its current poses.
+///
+/// A convenience over [`Solver::solve`] that builds the sparsity pattern from scratch.
+pub fn solve(graph: &mut PoseGraph, params: &SolverParams) -> SolveReport {
+    Solver::default().solve(graph, params)
+}
+
+/// Position of one 3×3 block of `H` in the value array.
+#[derive(Debug, Clone, Copy)]
+enum Slot {
+    /// The block involves the fixed pose: dropped.
+    None,
+    /// Diagonal block of variable `v`.
+    Diag(usize),
+    /// Off-diagonal block stored at column block `c`, `pos`-th neighbour; `transposed` when the edge's
+    /// `from` variable is the column (the stored block is `H_ijᵀ`).
+    Off { c: usize, pos: usize, transposed: bool },
+}
+
+/// The sparsity pattern of `H` for one graph shape, with its symbolic Cholesky factorisation.
+struct Pattern {
+    n_poses: usize,
+    fixed: usize,
+    endpoints: Vec<(usize, usize)>,
+    /// Variable block of each pose (`usize::MAX` for the fixed one).
+    var: Vec<usize>,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// Neighbour count (blocks above the diagonal) of each column block.
+    n_above: Vec<usize>,
+    /// Per edge: `(ii, jj, ij)` slots.
+    slots: Vec<(Slot, Slot, Slot)>,
+    symbolic: SymbolicCholesky<usize>,
+    mem: MemBuffer,
+}
+
+impl std::fmt::Debug for Pattern {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pattern")
+            .field("n_poses", &self.n_poses)
+            .field("n_edges", &self.endpoints.len())
+            .field("nnz_upper", &self.row_idx.len())
+            .field("nnz_factor", &self.symbolic.len_val())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Pattern {
+    fn matches(&self, graph: &PoseGraph) -> bool {
+        self.n_poses == graph.poses.len()
+            && self.fixed == graph.fixed
+            && self.endpoints.len() == graph.edges.len()
+            && self.endpoints.iter().zip(&graph.edges).all(|(&(a, b), e)| a == e.from && b == e.to)
+    }
+
+    fn build(graph: &PoseGraph) -> Option<Pattern> {
+        let n_poses = graph.poses.len();
+        let mut var = vec![usize::MAX; n_poses];
+        let mut nv = 0;
+        for (k, v) in var.iter_mut().enumerate() {
+            if k != graph.fixed {
+                *v = nv;
+                nv += 1;
+            }
+        }
+        if nv == 0 {
+            return None;
+        }
+        let mut above: Vec<Vec<usize>> = vec![Vec::new(); nv];
+        for e in &graph.edges {
+            let (a, b) = (var[e.from], var[e.to]);
+            if a != usize::MAX && b != usize::MAX && a != b {
+                above[a.max(b)].push(a.min(b));
+            }
+        }
+        for list in &mut above {
+            list.sort_unstable();
+            list.dedup();
+        }
+        let n = 3 * nv;
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for (c, list) in above.iter().enumerate() {
+            for b in 0..3 {
+                for &r in list {
+                    row_idx.extend([3 * r, 3 * r + 1, 3 * r + 2]);
+                }
+                row_idx.extend((0..=b).map(|a| 3 * c + a));
+                col_ptr.push(row_idx.len());
+            }
+        }
+        let slots = graph
+            .edges
+            .iter()
+            .map(|e| {
+                let (a, b) = (var[e.from], var[e.to]);
+                let diag = |v: usize| if v == usize::MAX { Slot::None } else { Slot::Diag(v) };
+                let off = if a == usize::MAX || b == usize::MAX || a == b {
+                    Slot::None
+                } else {
+                    let (r, c) = (a.min(b), a.max(b));
+                    let pos = above[c].binary_search(&r).unwrap_or(0);
+                    Slot::Off { c, pos, transposed: a > b }
+                };
+                if a == b {
+                    (diag(a), Slot::None, Slot::None)
+                } else {
+                    (diag(a), diag(b), off)
+                }
+            })
+            .collect();
+        let n_above = above.iter().map(Vec::len).collect();
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let symbolic =
+            factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Amd, Default::default()).ok()?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let mem = MemBuffer::try_new(req).ok()?;
+        Some(Pattern {
+            n_poses,
+            fixed: graph.fixed,
+            endpoints: graph.edges.iter().map(|e| (e.from, e.to)).collect(),
+            var,
+            col_ptr,
+            row_idx,
+            n_above,
+            slots,
+            symbolic,
+            mem,
+        })
+    }
+
+    /// Index of entry `(a, b)` of the diagonal block of `v` (upper triangle, `a ≤ b`).
+    fn diag_index(&self, v: usize, a: usize, b: usize) -> usize {
+        self.col_ptr[3 * v + b] + 3 * self.n_above[v] + a
+    }
+
+    fn add_block(&self, values: &mut [f64], slot: Slot, m: &[[f64; 3]; 3]) {
+        match slot {
+            Slot::None => {}
+            Slot::Diag(v) => {
+                for b in 0..3 {
+                    for a in 0..=b {
+                        values[self.diag_index(v, a, b)] += m[a][b];
+                    }
+                }
+            }
+            Slot::Off { c, pos, transposed } => {
+                for b in 0..3 {
+                    let base = self.col_ptr[3 * c + b] + 3 * pos;
+                    for a in 0..3 {
+                        values[base + a] += if transposed { m[b][a] } else { m[a][b] };
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A reusable solver: keeps the sparsity pattern and symbolic factorisation of the last graph shape, so
+/// re-solving a graph whose edges did not change skips the symbolic analysis.
+#[derive(Debug, Default)]
+pub struct Solver {
+    pattern: Option<Pattern>,
+}
+
+type M3 = [[f64; 3]; 3];
+
+fn mul(a: &M3, b: &M3) -> M3 {
+    let mut r = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    r
+}
+
+fn transpose(a: &M3) -> M3 {
+    let mut r = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] = a[j][i];
+        }
+    }
+    r
+}
+
+fn mat_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2])
+}
+
+/// Jacobians `(∂f/∂e_i, ∂f/∂e_j)` of [`Edge::residual`].
+fn jacobians(e: &Edge, pi: &Pose2) -> (M3, M3) {
+    let (s, c) = pi.theta.sin_cos();
+    let tx = c * e.delta.x - s * e.delta.y;
+    let ty = s * e.delta.x + c * e.delta.y;
+    let ji = [[-1.0, 0.0, ty], [0.0, -1.0, -tx], [0.0, 0.0, -1.0]];
+    let jj = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    (ji, jj)
+}
+
+impl Solver {
+    /// A solver with no cached pattern.
+    pub fn new() -> Solver {
+        Solver::default()
+    }
+
+    /// Fills the upper triangle of `H` and `g` at `poses`; returns the cost.
+    fn linearize(pat: &Pattern, graph: &PoseGraph, poses: &[Pose2], loss: Loss, h: &mut [f64], g: &mut [f64]) -> f64 {
+        h.iter_mut().for_each(|v| *v = 0.0);
+        g.iter_mut().for_each(|v| *v = 0.0);
+        let mut cost = 0.0;
+        for (e, &(sii, sjj, sij)) in graph.edges.iter().zip(&pat.slots) {
+            let (pi, pj) = (&poses[e.from], &poses[e.to]);
+            let f = e.residual(pi, pj);
+            let s = e.squared_norm(&f);
+            let (rho, w) = loss.eval(s);
+            cost += 0.5 * rho;
+            let om = e.information.map(|row| row.map(|v| v * w));
+            let (mut ji, jj) = jacobians(e, pi);
+            let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
+            if e.from == e.to {
+                for (r, row) in ji.iter_mut().enumerate() {
+                    row[r] += 1.0;
+                }
+            }
+            let jit_om = mul(&transpose(&ji), &om);
+            if vi != usize::MAX {
+                pat.add_block(h, sii, &mul(&jit_om, &ji));
+                let gi = mat_vec(&jit_om, &f);
+                for a in 0..3 {
+                    g[3 * vi + a] += gi[a];
+                }
+            }
+            if e.from != e.to && vj != usize::MAX {
+                // Jj = I: H_jj = Ω, H_ij = Jiᵀ Ω, g_j = Ω f
+                let _ = jj;
+                pat.add_block(h, sjj, &om);
+                pat.add_block(h, sij, &jit_om);
+                let gj = mat_vec(&om, &f);
+                for a in 0..3 {
+                    g[3 * vj + a] += gj[a];
+                }
+            }
+        }
+        cost
+    }
+
+    /// Optimises `graph` in place by sparse Levenberg–Marquardt, warm-started from its current poses,
+    /// holding `graph.fixed` fixed; θ stays wrapped into `(−π, π]`.
+    pub fn solve(&mut self, graph: &mut PoseGraph, params: &SolverParams) -> SolveReport {
+        let start = Instant::now();
+        let loss = params.loss;
+        let initial_cost = cost_of(&graph.poses, &graph.edges, loss);
+        let mut report = SolveReport {
+            iterations: 0,
+            accepted: 0,
+            initial_cost,
+            final_cost: initial_cost,
+            seconds: 0.0,
+            backend: Backend::HuberLm,
+            termination: Termination::Empty,
+        };
+        if graph.edges.is_empty() || graph.poses.len() < 2 || graph.validate().is_err() {
+            report.seconds = start.elapsed().as_secs_f64();
+            return report;
+        }
+        if !self.pattern.as_ref().is_some_and(|p| p.matches(graph)) {
+            self.pattern = Pattern::build(graph);
+        }
+        let Some(pat) = self.pattern.as_mut() else {
+            report.seconds = start.elapsed().as_secs_f64();
+            return report;
+        };
+        let n = pat.col_ptr.len() - 1;
+        let nnz = pat.row_idx.len();
+        let mut h = vec![0.0; nnz];
+        let mut a = vec![0.0; nnz];
+        let mut g = vec![0.0; n];
+        let mut delta = vec![0.0; n];
+        let mut diag = vec![0.0; n];
+        let mut l_values = vec![0.0; pat.symbolic.len_val()];
+        let mut candidate = graph.poses.clone();
+        let mut radius = params.initial_trust_region_radius;
+        let mut decrease = 2.0;
+        let mut cost = initial_cost;
+        let mut linearized = false;
+        report.termination = Termination::MaxIterations;
+        while report.iterations < params.max_iterations {
+            if start.elapsed().as_secs_f64() > params.max_seconds {
+                report.termination = Termination::TimeBudget;
+                break;
+            }
+            if !linearized {
+                cost = Self::linearize(pat, graph, &graph.poses, loss, &mut h, &mut g);
+                linearized = true;
+                if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
+                    report.termination = Termination::GradientTolerance;
+                    break;
+                }
+                for (k, d) in diag.iter_mut().enumerate() {
+                    *d = h[pat.col_ptr[k + 1] - 1].clamp(1e-6, 1e32);
+                }
+            }
+            report.iterations += 1;
+            a.copy_from_slice(&h);
+            for k in 0..n {
+                a[pat.col_ptr[k + 1] - 1] += diag[k] / radius;
+            }
+            let step_ok = {
+                let sym = SymbolicSparseColMatRef::new_checked(n, n, &pat.col_ptr, None, &pat.row_idx);
+                let mat = SparseColMatRef::new(sym, &a);
+                let stack = MemStack::new(&mut pat.mem);
+                match pat.symbolic.factorize_numeric_llt(
+                    &mut l_values,
+                    mat,
+                    Side::Upper,
+                    LltRegularization::default(),
+                    Par::Seq,
+                    stack,
+                    Default::default(),
+                ) {
+                    Ok(llt) => {
+                        for (d, gk) in delta.iter_mut().zip(&g) {
+                            *d = -gk;
+                        }
+                        let rhs = MatMut::from_column_major_slice_mut(&mut delta, n, 1);
+                        llt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut pat.mem));
+                        delta.iter().all(|v| v.is_finite())
+                    }
+                    Err(_) => false,
+                }
+            };
+            if !step_ok {
+                radius /= decrease;
+                decrease *= 2.0;
+                if radius < 1e-32 {
+                    report.termination = Termination::TrustRegionCollapsed;
+                    break;
+                }
+                continue;
+            }
+            let step_norm = delta.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let x_norm = graph.poses.iter().map(|p| p.x * p.x + p.y * p.y + p.theta * p.theta).sum::<f64>().sqrt();
+            if step_norm <= params.parameter_tolerance * (x_norm + params.parameter_tolerance) {
+                report.termination = Termination::ParameterTolerance;
+                break;
+            }
+            for (k, p) in graph.poses.iter().enumerate() {
+                let v = pat.var[k];
+                candidate[k] = if v == usize::MAX {
+                    *p
+                } else {
+                    Pose2::new(p.x + delta[3 * v], p.y + delta[3 * v + 1], angle::wrap_pi(p.theta + delta[3 * v + 2]))
+                };
+            }
+            let new_cost = cost_of(&candidate, &graph.edges, loss);
+            // model decrease −gᵀδ − ½δᵀHδ = ½(−gᵀδ + δᵀDδ/μ) since (H + D/μ)δ = −g
+            let g_delta: f64 = g.iter().zip(&delta).map(|(a, b)| a * b).sum();
+            let d_delta: f64 = diag.iter().zip(&delta).map(|(d, x)| d * x * x).sum();
+            let model = 0.5 * (-g_delta + d_delta / radius);
+            let actual = cost - new_cost;
+            let converged = actual.abs() <= params.function_tolerance * cost;
+            let gain = if model > 0.0 { actual / model } else { -1.0 };
+            if new_cost.is_finite() && (gain > 1e-3 || (converged && actual > 0.0)) {
+                std::mem::swap(&mut graph.poses, &mut candidate);
+                cost = new_cost;
+                linearized = false;
+                report.accepted += 1;
+                radius = (radius / (1.0f64 / 3.0).max(1.0 - (2.0 * gain - 1.0).powi(3))).min(1e16);
+                decrease = 2.0;
+            } else {
+                radius /= decrease;
+                decrease *= 2.0;
+            }
+            if converged {
+                report.termination = Termination::FunctionTolerance;
+                break;
+            }
+            if radius < 1e-32 {
+                report.termination = Termination::TrustRegionCollapsed;
+                break;
+            }
+        }
+        report.final_cost = cost;
+        report.seconds = start.elapsed().as_secs_f64();
+        report
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::Edge;
+
+    const I3: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+    /// A closed square of side 1 walked anticlockwise: four odometry links and the closing link 3 → 0
+    /// (exact), with the poses perturbed and the closing measurement off by (0.2, −0.1, 0.05).
+    fn square(closure_error: Pose2) -> PoseGraph {
+        use std::f64::consts::FRAC_PI_2;
+        let step = Pose2::new(1.0, 0.0, FRAC_PI_2);
+        let mut edges: Vec<Edge> =
+            (0..3).map(|k| Edge { from: k, to: k + 1, delta: step, information: I3 }).collect();
+        edges.push(Edge {
+            from: 3,
+            to: 0,
+            delta: Pose2::new(1.0 + closure_error.x, closure_error.y, FRAC_PI_2 + closure_error.theta),
+            information: I3,
+        });
+        let poses = vec![
+            Pose2::new(0.0, 0.0, 0.0),
+            Pose2::new(1.3, 0.2, 1.4),
+            Pose2::new(0.8, 1.4, 3.0),
+            Pose2::new(-0.3, 0.9, -1.2),
+        ];
+        PoseGraph { poses, edges, ..Default::default() }
+    }
+
+    #[test]
+    fn perturbed_square_converges_to_the_exact_square() {
+        let mut g = square(Pose2::default());
+        let params = SolverParams { loss: Loss::Trivial, ..Default::default() };
+        let r = solve(&mut g, &params);
+        let want = [(0.0, 0.0, 0.0), (1.0, 0.0, 1.5708), (1.0, 1.0, 3.14159), (0.0, 1.0, -1.5708)];
+        for (p, w) in g.poses.iter().zip(want) {
+            assert!((p.x - w.0).abs() < 1e-6 && (p.y - w.1).abs() < 1e-6, "{p:?} vs {w:?}");
+            assert!(angle::signed_delta(p.theta, w.2).abs() < 1e-4, "{p:?} vs {w:?}");
+        }
+        assert!(r.final_cost < 1e-12 && r.initial_cost > 0.5, "{r:?}");
+        assert!(r.iterations < 20, "{r:?}");
+    }
+
+    #[test]
+    fn inconsistent_closure_spreads_the_error() {
+        let mut g = square(Pose2::new(0.2, -0.1, 0.05));
+        let r = solve(&mut g, &SolverParams { loss: Loss::Trivial, ..Default::default() });
+        // total error 0.2² + 0.1² + 0.05², spread over five... four equal links: cost ≈ ½·Σ/4 at best in xy
+        assert!(r.final_cost > 0.0 && r.final_cost < 0.5 * (0.04 + 0.01 + 0.0025), "{r:?}");
+        assert_eq!(g.poses[0], Pose2::new(0.0, 0.0, 0.0), "pose 0 is fixed");
+    }
+
+    #[test]
+    fn pattern_is_reused_for_the_same_shape() {
+        let mut s = Solver::new();
+        let mut g = square(Pose2::default());
+        s.solve(&mut g, &SolverParams::default());
+        let before = s.pattern.as_ref().map(|p| p.row_idx.len());
+        g.poses[2].x += 0.5;
+        let r = s.solve(&mut g, &SolverParams::default());
+        assert_eq!(s.pattern.as_ref().map(|p| p.row_idx.len()), before);
+        assert!(r.final_cost < 1e-12, "{r:?}");
+        // a new edge changes the pattern
+        g.edges.push(Edge { from: 1, to: 3, delta: Pose2::new(1.0, 1.0, std::f64::consts::PI), information: I3 });
+        let r = s.solve(&mut g, &SolverParams::default());
+        assert!(r.final_cost < 1e-10, "{r:?}");
+    }
+}

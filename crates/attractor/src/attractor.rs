@@ -206,6 +206,9 @@ impl Attractor {
         match nearest {
             Some((delta, id)) if self.params.closed_loop && delta < threshold => {
                 self.current_exp = Some(id);
+                if self.params.recalibrate_on_closure {
+                    self.recalibrate_to(id, rel);
+                }
                 Some(TopologicalAction {
                     stamp: vt.stamp,
                     kind: ActionKind::CreateEdge,
@@ -217,6 +220,20 @@ impl Attractor {
             // OpenRatSLAM: no experience of the view is close enough (or closed_loop is off)
             _ => Some(self.create_experience(vt, now, rel)),
         }
+    }
+
+    /// Sets both cells of every network to experience `id`'s corrected phases (HD plus `rel`), as the
+    /// experience map sets the robot onto the experience on a loop closure.
+    fn recalibrate_to(&mut self, id: u32, rel: f64) {
+        let Some(target) = self.experiences.get(id as usize).map(|e| e.corrected) else {
+            return;
+        };
+        let now = self.phases();
+        let mut shift = now.delta_to(&target);
+        shift.hd = signed_delta(now.hd, wrap_2pi(target.hd + rel));
+        self.hd.shift(shift.hd);
+        self.grid[0].shift(shift.grid[0]);
+        self.grid[1].shift(shift.grid[1]);
     }
 
     /// The phase distance `δ` (in cells) from the current phases (HD minus `rel`) to experience `id`'s
@@ -477,13 +494,17 @@ mod tests {
     fn familiar_recall_moves_the_integrator_and_is_absorbed() {
         // views 0.5 m apart = one grid spacing along the map's x axis (initial heading 0): back at view
         // 0's grid phase, then 12 mm further
-        let (mut a, start) = walk(Params { exp_initial_em_deg: 0.0, ..Params::default() }, 0.5);
+        let params = Params { exp_initial_em_deg: 0.0, recalibrate_on_closure: false, ..Params::default() };
+        let (mut a, start) = walk(params.clone(), 0.5);
+        let (mut snapping, _) = walk(Params { recalibrate_on_closure: true, ..params }, 0.5);
         let t = 12.0 * 0.5 / 0.2;
         a.on_odometry(&odo(t + 0.06, 0.2, 0.0));
         let before = a.grid().map(|n| *n);
         let gap = [0, 1].map(|i| signed_delta(before[i].integrator.mu, start.grid[i]));
         assert!((gap[0].hypot(gap[1]) - 0.012 * 4.0 * PI).abs() < 1e-6, "{gap:?}");
-        a.on_view_template(&vt(t + 0.06, 0));
+        let act = a.on_view_template(&vt(t + 0.06, 0));
+        // the pull leaves 0.4 cells to experience 0: a loop closure
+        assert_eq!(act.map(|a| (a.kind, a.dest_id)), Some((ActionKind::CreateEdge, 0)));
         let w = a.params().inject_weight * (30.0 - 1.2f64.exp()) / 30.0;
         let floor = a.params().weight_floor;
         for (i, net) in a.grid().iter().enumerate() {
@@ -500,6 +521,12 @@ mod tests {
         let pulled = signed_delta(before[0].integrator.mu, a.grid()[0].integrator.mu) / gap[0];
         assert!((pulled - w / (before[0].integrator.w + w)).abs() < 0.01, "{pulled}");
         {}
+        // with recalibrate_on_closure the network is then set onto experience 0
+        snapping.on_odometry(&odo(t + 0.06, 0.2, 0.0));
+        snapping.on_view_template(&vt(t + 0.06, 0));
+        assert_eq!(snapping.current_experience(), Some(0));
+        let d = snapping.experiences()[0].corrected.delta_to(&snapping.phases());
+        assert!(d.hd.abs() < 1e-12 && d.grid[0].abs() < 1e-12 && d.grid[1].abs() < 1e-12, "{d:?}");
         // the next odometry step's global inhibition restores w_inte + w_cali = E
         a.on_odometry(&odo(t + 0.11, 0.0, 0.0));
         assert!((a.grid()[0].integrator.w + a.grid()[0].calibration.w - 100.0).abs() < 0.5);

@@ -5,15 +5,22 @@ use std::f64::consts::TAU;
 /// Every constant of the Bayesian attractor network (Zeng et al., §2.1) and of OpenRatSLAM's experience
 /// decision (`PosecellNetwork::get_action`), named as in the paper or in OpenRatSLAM's config.
 ///
-/// `Default` gives the iRat values; the network constants start from DESIGN §4 and were tuned on the
-/// drifting loop of `tests/scripted_loop.rs`: a 7 m loop driven five times with 20 Hz odometry that is
-/// 2–8 % long with a 1–8 % yaw-rate error plus bias, one view per 0.1 m (10 Hz), 0–5 % of views
-/// recalled at a wrong place, and a perfect optimiser that also moves the whole map by up to 5 cm at
-/// every loop closure. With the defaults every lap after the first closes loops (~190 CREATE_EDGE per
-/// lap, none on the first, none false), and the corrected grid phases fit the true positions to
-/// 0.003–0.5 rad (0.2–40 mm at λ = 0.5 m) against 0.8–1.7 rad for the locally anchored phases
-/// (HD: ≤ 0.09 rad). The sweep is
-/// `cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture`.
+/// `Default` gives the iRat values; the network constants start from DESIGN §4 and were tuned on two
+/// scenarios with a perfect-optimiser stand-in for the experience map:
+///
+/// - `tests/scripted_loop.rs`: a 7 m loop driven five times with 20 Hz odometry 2–8 % long and a
+///   1–8 % yaw-rate error plus bias, one view per 0.1 m (10 Hz), 0–5 % of views recalled at a wrong
+///   place, the whole map moved by up to 5 cm at every optimisation. Every lap after the first closes
+///   loops (~200 CREATE_EDGE per lap, none on the first, none false); the corrected grid phases fit the
+///   true positions to 0.00–0.33 rad without false recalls and 0.3–0.4 rad with 5 % (locally anchored:
+///   0.8–1.8 rad); HD 0.00–0.08 rad (0.17 with 5 %).
+/// - `tests/irat_trajectory.rs`: the real iRat path of the first 218 s (a 2.7 × 2.1 m road network)
+///   with the bag's drift (distance −8 %, 0.6°/s yaw bias), ideal views per 10 cm and 45°: 615
+///   experiences, 184 loop closures, none false; grid 1.5/1.0 → 0.24/0.14 rad, HD 0.24 → 0.02 rad. With
+///   2 % false recalls: no false closure, grid 0.9/0.8 → 0.7/0.7 rad, HD 0.17 → 0.11 rad.
+///
+/// Sweeps: `cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture` and
+/// `... --test irat_trajectory -- --ignored --nocapture`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
@@ -35,17 +42,19 @@ pub struct Params {
     pub weight_floor: f64,
     /// Injected weight `1/σ²_inject` of a familiar view before OpenRatSLAM's decay law (Eq. (5); the analogue
     /// of `pc_vt_inject_energy`): `w = inject_weight·(30 − e^{1.2·decay})/30`. Equal to `energy`, a fresh
-    /// recall pulls the estimate about halfway (w/(E + w) ≈ 0.47) and is accepted for conflicts up to
-    /// `threshold·(1 + w/E)` ≈ 1 rad. DESIGN §4 starts from 400: on the drifting loop that is as
-    /// coherent without false recalls, but with 2–5 % of views recalled at the wrong place a single
-    /// recall then pulls the network far enough for a false loop closure (18–37 per run, against none
-    /// with 100). Unit: 1/rad² (default: `100.0`).
+    /// recall pulls the estimate about halfway (`w/(E + w)` ≈ 0.47) and is accepted for conflicts up to
+    /// `threshold·(1 + w/E)` ≈ 0.57 rad. DESIGN §4 starts from 400: as coherent without false recalls,
+    /// but with 2 % of views recalled at a wrong place one recall then pulls the network close enough
+    /// to the wrong experience for a false loop closure (18 per run on the loop, 56–62 on the iRat path,
+    /// against none with 100). Unit: 1/rad² (default: `100.0`).
     pub inject_weight: f64,
     /// Familiarity threshold of the phase estimate (Eq. (6)): if `|μ_cc − μ_cali| < threshold` the robot is
     /// in a familiar place and `μ_inte ← μ_cc`. Larger conflicts are ignored as cue conflicts; since
     /// `|μ_cc − μ_cali| = gap·w_inte/(w_inte + w_cali)`, a fresh recall is accepted for a gap up to
-    /// `threshold·(1 + inject_weight/energy)` (≈ 1 rad with the defaults; on the torus the gap is the
-    /// torus distance). Unit: rad (default: `0.5`).
+    /// `threshold·(1 + inject_weight/energy)` (≈ 0.57 rad with the defaults; on the torus the gap is
+    /// the torus distance). 0.3 rather than DESIGN's 0.5: on the iRat path it halves the corrected
+    /// grid residual without false recalls (0.79 → 0.24 rad on x) and keeps false closures at zero with
+    /// them. Unit: rad (default: `0.3`).
     pub familiarity_threshold_rad: f64,
     /// One familiarity decision for the place: the integrators take `μ_cc` only when the HD ring and
     /// the grid torus both pass the threshold, so that a view whose heading contradicts the ring cannot
@@ -98,6 +107,12 @@ pub struct Params {
     /// `false` gives the paper's "no closed loop" runs: no energy injection and no CREATE_EDGE, only path
     /// integration and CREATE_NODE (default: `true`).
     pub closed_loop: bool,
+    /// On a loop closure (CREATE_EDGE) set the network to the matched experience's corrected phases,
+    /// as the experience map sets the robot onto that experience. The stored phases are only coherent
+    /// if `φ'_n − v_scale·R(θ_rot)·p_org,n` is the same for every experience, i.e. if the network and
+    /// the map move together; a recall pulls the network only part of the way, so without this the
+    /// two drift apart by the remainder at every closure (default: `true`).
+    pub recalibrate_on_closure: bool,
     /// Shift the network's current state with the current experience when a [`MapCorrection`] moves it,
     /// so that the network stays coherent with the robot's pose in the corrected map (see
     /// [`crate::Attractor::apply_correction`]) (default: `true`).
@@ -117,7 +132,7 @@ impl Default for Params {
             delta_cali: 0.2,
             weight_floor: 1e-3,
             inject_weight: 100.0,
-            familiarity_threshold_rad: 0.5,
+            familiarity_threshold_rad: 0.3,
             familiarity_joint: true,
             familiar_absorbs_calibration: true,
             grid_spacing_m: 0.5,
@@ -132,6 +147,7 @@ impl Default for Params {
             pc_vt_restore: 0.05,
             vt_inject_min_age: 10,
             closed_loop: true,
+            recalibrate_on_closure: true,
             recalibrate_on_correction: true,
             max_odometry_gap_s: 2.0,
         }

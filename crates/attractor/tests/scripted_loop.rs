@@ -3,11 +3,12 @@
 //! revisits and none on the first lap, that `closed_loop = false` never closes a loop, and that the
 //! corrected phases are globally coherent when a (here: perfect) map optimiser corrects the map at every
 //! loop closure.
+mod common;
+
 use cogmap_attractor::{Attractor, Experience, Params};
-use cogmap_core::angle::{signed_delta, weighted_circular_mean, wrap_pi};
-use cogmap_core::{
-    ActionKind, CorrectionEntry, MapCorrection, Odometry, Pose2, Stamp, TopologicalAction, ViewTemplate,
-};
+use cogmap_core::angle::wrap_pi;
+use cogmap_core::{ActionKind, Odometry, Pose2, Stamp, TopologicalAction, ViewTemplate};
+use common::{coherence, MiniMap};
 use std::f64::consts::TAU;
 
 const DT: f64 = 0.05; // odometry at 20 Hz
@@ -15,58 +16,6 @@ const SPEED: f64 = 0.2; // m/s
 const LOOP_M: f64 = 7.0;
 const LAPS: usize = 5;
 const PLACE_M: f64 = 0.1; // one view template per 0.1 m of the loop: 70 views
-
-/// The experience map of OpenRatSLAM with a perfect optimiser: experiences are placed by odometry from
-/// the current experience, and every loop closure moves every experience to its true pose.
-struct MiniMap {
-    /// Each optimisation also translates the whole map by this much times (sin j, cos j), j = the
-    /// optimisation count: a solution that is right up to a gauge that moves, as a real one does.
-    gauge_m: f64,
-    optimisations: usize,
-    created: Vec<Pose2>,
-    truth: Vec<Pose2>,
-    current: Vec<Pose2>,
-    cur: usize,
-    accum: Pose2,
-}
-
-impl MiniMap {
-    fn on_odometry(&mut self, v: f64, omega: f64) {
-        self.accum.theta = wrap_pi(self.accum.theta + omega * DT);
-        self.accum.x += v * DT * self.accum.theta.cos();
-        self.accum.y += v * DT * self.accum.theta.sin();
-    }
-    fn set(&mut self, id: usize, rel: f64) {
-        self.cur = id;
-        let p = self.current[id];
-        self.accum = Pose2::new(0.0, 0.0, wrap_pi(p.theta + rel));
-    }
-    fn on_action(&mut self, a: &TopologicalAction, truth: Pose2) -> Option<MapCorrection> {
-        match a.kind {
-            ActionKind::CreateNode => {
-                let base = self.current.get(self.cur).copied().unwrap_or_default();
-                let p = Pose2::new(base.x + self.accum.x, base.y + self.accum.y, self.accum.theta);
-                self.created.push(p);
-                self.current.push(p);
-                self.truth.push(truth);
-                self.set(a.dest_id as usize, 0.0);
-                None
-            }
-            ActionKind::CreateEdge => {
-                self.optimisations += 1;
-                let j = self.optimisations as f64;
-                let (gx, gy) = (self.gauge_m * j.sin(), self.gauge_m * j.cos());
-                self.current = self.truth.iter().map(|p| Pose2::new(p.x + gx, p.y + gy, p.theta)).collect();
-                self.set(a.dest_id as usize, a.relative_rad);
-                let entries = (0..self.created.len())
-                    .map(|i| CorrectionEntry { id: i as u32, created: self.created[i], optimised: self.current[i] })
-                    .collect();
-                Some(MapCorrection { stamp: a.stamp, entries })
-            }
-            ActionKind::SetNode => None,
-        }
-    }
-}
 
 struct Run {
     actions: Vec<TopologicalAction>,
@@ -107,8 +56,7 @@ fn run_with(params: Params, correct: bool, sc: &Scenario) -> Run {
     let mut a = Attractor::new(params);
     let start = Pose2::new(0.0, 0.0, 140f64.to_radians()); // the map's initial heading
     let mut truth = start;
-    let mut map =
-        MiniMap { gauge_m, optimisations: 0, created: vec![], truth: vec![], current: vec![], cur: 0, accum: start };
+    let mut map = MiniMap::new(start, gauge_m);
     let omega_true = TAU * SPEED / LOOP_M;
     let (v_odo, omega_odo) = (kv * SPEED, kw * omega_true + bw);
     let steps = (LAPS as f64 * LOOP_M / SPEED / DT).round() as usize;
@@ -126,7 +74,7 @@ fn run_with(params: Params, correct: bool, sc: &Scenario) -> Run {
         a.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), v_odo, omega_odo));
         min_w_inte[0] = min_w_inte[0].min(a.hd().integrator.w);
         min_w_inte[1] = min_w_inte[1].min(a.grid()[0].integrator.w);
-        map.on_odometry(v_odo, omega_odo);
+        map.on_odometry(v_odo, omega_odo, DT);
         if k % 2 != 0 {
             continue; // views at 10 Hz
         }
@@ -166,13 +114,6 @@ fn run_with(params: Params, correct: bool, sc: &Scenario) -> Run {
         wrong_closures,
         min_w_inte,
     }
-}
-
-/// Circular RMS residual of `phase_n − gain·coordinate_n` about its circular mean (rad).
-fn coherence(samples: impl Iterator<Item = (f64, f64)>, gain: f64) -> f64 {
-    let r: Vec<f64> = samples.map(|(phase, coord)| wrap_pi(phase - gain * coord)).collect();
-    let c = weighted_circular_mean(r.iter().map(|&x| (x, 1.0))).unwrap_or(0.0);
-    (r.iter().map(|&x| signed_delta(c, x).powi(2)).sum::<f64>() / r.len() as f64).sqrt()
 }
 
 fn grid_coherence(run: &Run, corrected: bool) -> [f64; 2] {
@@ -354,7 +295,7 @@ fn false_recalls_make_no_false_loop_closure() {
     );
     assert_eq!(r.wrong_closures, 0);
     assert!(r.edges_per_lap[1..].iter().all(|&e| e >= 100), "{:?}", r.edges_per_lap);
-    assert!(g.iter().all(|&g| g < 0.7) && h < 0.15, "{g:?} {h}");
+    assert!(g.iter().all(|&g| g < 0.5) && h < 0.25, "{g:?} {h}");
     // the paper's Eq. (6) without absorption and DESIGN's injection weight: false closures
     let literal = Params {
         inject_weight: 400.0,
@@ -373,4 +314,25 @@ fn integrator_keeps_its_weight() {
     assert!(r.min_w_inte.iter().all(|&w| w > 10.0), "{:?}", r.min_w_inte);
     let literal = run(Params { familiar_absorbs_calibration: false, ..Params::default() }, true);
     assert!(literal.min_w_inte.iter().all(|&w| w <= 1e-3 + 1e-12), "{:?}", literal.min_w_inte);
+}
+
+#[test]
+#[ignore = "the figures quoted in the Params doc: cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture"]
+fn defaults_report() {
+    for err in [(1.02, 0.99, -0.002), (1.05, 0.95, -0.005), (1.08, 0.92, -0.01)] {
+        for f in [0, 20, 50] {
+            let sc = Scenario { odom_error: err, gauge_m: 0.05, false_recalls_per_mille: f };
+            let r = run_with(Params::default(), true, &sc);
+            println!(
+                "defaults, odometry {err:?}, {f:2}‰ false: {} exps, edges {:?}, wrong {}, grid {:.3?} -> {:.3?}, hd {:.3} -> {:.3}",
+                r.experiences.len(),
+                r.edges_per_lap,
+                r.wrong_closures,
+                grid_coherence(&r, false),
+                grid_coherence(&r, true),
+                hd_coherence(&r, false),
+                hd_coherence(&r, true)
+            );
+        }
+    }
 }

@@ -1,1 +1,27 @@
-//! Synthetic iRat-like maze, camera renderer and odometry drift, written as a ROS 1 bag.
+//! # cogmap-sim
+//!
+//! A synthetic iRat-like recording (to be completed).
+#![deny(missing_docs)]
+
+mod config;
+mod error;
+mod geometry;
+mod noise;
+mod odometry;
+mod render;
+mod roads;
+mod textures;
+mod trajectory;
+mod world;
+
+pub use config::{
+    BagCompression, CameraParams, GroundTruthNoise, MotionParams, OdometryNoise, Preset, SimConfig, TimingParams,
+    WorldParams,
+};
+pub use error::SimError;
+pub use geometry::{WallSegment, P2};
+pub use render::{apply_sensor, overhead_background, render, render_overhead, Camera, SensorDraw};
+pub use roads::{RoadEdge, RoadGraph};
+pub use world::{Billboard, World};
+pub use odometry::{arc_twist, integrate_arc, OdometryModel};
+pub use trajectory::{load_trajectory, Trajectory, MOTION_DT};

@@ -118,7 +118,9 @@ impl Attractor {
     /// 3. The experience decision: CREATE_NODE when the view has no experience, or when the phase
     ///    distance `δ` to the current experience exceeds [`Params::exp_delta_pc_threshold`] (or the view
     ///    changed) and no other experience of the view is within it; CREATE_EDGE (a loop closure) to the
-    ///    nearest experience of the view within it. `δ` uses the current (corrected) phases:
+    ///    nearest experience of the view within it, and then (with [`Params::recalibrate_on_closure`])
+    ///    the network is set onto that experience's corrected phases. `δ` uses the current (corrected)
+    ///    phases:
     ///    ```text
     ///    δ² = (d_grid/(v_scale·pc_cell_x_size))² + (d_HD/hd_cell_size)²
     ///    ```

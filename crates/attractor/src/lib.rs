@@ -18,12 +18,15 @@
 //! - [`Params`]: every constant, `Default` = iRat.
 //!
 //! The order of the steps, and why the grid integrates in the experience map's heading, is written out
-//! in `DESIGN.md` §4. Two choices go beyond the paper's equations, each a [`Params`] switch with the
-//! reason in its doc and a test in `tests/scripted_loop.rs`:
+//! in `DESIGN.md` §4. Three choices go beyond the paper's equations, each a [`Params`] switch with the
+//! reason in its doc and a test in `tests/`:
 //! [`Params::familiar_absorbs_calibration`] (without it Eqs. (2)–(3) pin the integrator at the weight
-//! floor after two quick recalls, and the familiarity threshold stops rejecting anything) and
-//! [`Params::familiarity_joint`] (one familiarity decision for ring and torus). After a correction the
-//! network follows its current experience ([`Params::recalibrate_on_correction`]).
+//! floor after two quick recalls, and the familiarity threshold stops rejecting anything),
+//! [`Params::familiarity_joint`] (one familiarity decision for ring and torus) and
+//! [`Params::recalibrate_on_closure`] (on a loop closure the network is set onto the matched
+//! experience, as the experience map sets the robot; the stored phases are coherent only if network
+//! and map move together). After a correction the network follows its current experience
+//! ([`Params::recalibrate_on_correction`]).
 //!
 //! ```
 //! use cogmap_attractor::{Attractor, Params};

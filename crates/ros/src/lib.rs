@@ -7,8 +7,10 @@
 //!
 //! - [`topics`]: every topic name (relative to `~topic_root`, default `irat_red`) and queue size;
 //! - [`params`]: `~` parameters into the crates' serde `Params`, errors naming the key;
+//! - [`convert`]: algorithm-crate values (view images, activity, stored phases) into messages;
 //! - [`node`]: start-up that waits for the master, subscriptions that only forward into one
 //!   channel, wait loops that stop on shutdown;
+//! - [`replay`]: the replayer's slice, pacing and progress line;
 //! - [`rostest`]: the JUnit writer behind every Rust rostest node (`--gtest_output=xml:PATH`).
 //!
 //! Binaries are named `cogmap-<node>`; roslaunch runs them through the launchers `nodes/<type>`.
@@ -17,8 +19,10 @@
 //! use cogmap_ros::topics::Topics;
 //! assert_eq!(Topics::new("irat_red").correction(), "irat_red/ExperienceMap/Correction");
 //! ```
+pub mod convert;
 pub mod node;
 pub mod params;
+pub mod replay;
 pub mod rostest;
 pub mod smoke;
 pub mod topics;

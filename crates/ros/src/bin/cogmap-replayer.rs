@@ -1,0 +1,167 @@
+//! `replayer`: plays a bag into the pipeline with the original bytes and header stamps.
+//!
+//! Every topic of the bag is republished under its own name with the bag's type, MD5 and
+//! definition (raw bytes, never re-encoded), plus `/clock` (bag time, at most every 10 ms).
+//! Parameters: `~bag` (required), `~rate` (1 = real time, 10 = ten times, 0 = as fast as the pipeline
+//! keeps up: at most `~window` images (default 2) in flight until their `LocalView/Template`
+//! arrives), `~start` / `~duration` (s from the bag's first message; duration 0 = to the end),
+//! `~loop` (replay again; stamps then repeat, so only for viewing), `~wait_for` (map topic → number
+//! of subscribers to wait for before the first message; default: the image and odometry topics,
+//! one each), `~wait_timeout` (s, 0 = forever). A missing or empty bag, or a bag without an image
+//! topic, is an error (exit 1).
+use anyhow::{bail, Context};
+use cogmap_bag::BagReader;
+use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
+use cogmap_ros::replay::{header_stamp, progress_line, Pace, Slice};
+use cogmap_ros::{node, params, topics, topics::Topics};
+use rosrust::{RawMessage, RawMessageDescription};
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+const IMAGE_TYPES: [&str; 2] = ["sensor_msgs/CompressedImage", "sensor_msgs/Image"];
+
+fn run() -> anyhow::Result<()> {
+    node::init("replayer");
+    let topics = Topics::from_param()?;
+    let path: String = params::get_or("~bag", String::new())?;
+    if path.is_empty() {
+        bail!("parameter ~bag is not set (e.g. `rosrun cogmap replayer _bag:=/path/to.bag`)");
+    }
+    let pace = Pace::new(params::get_or("~rate", 1.0)?);
+    let (start, duration): (f64, f64) = (params::get_or("~start", 0.0)?, params::get_or("~duration", 0.0)?);
+    let repeat: bool = params::get_or("~loop", false)?;
+    let window: usize = params::get_or::<usize>("~window", 2)?.max(1);
+    let bag = BagReader::open(&path).with_context(|| format!("cannot open bag {path}"))?;
+    let info = bag.info();
+    if info.messages == 0 {
+        bail!("bag {path} holds no messages");
+    }
+    let image_topics: Vec<String> =
+        info.topics.iter().filter(|t| IMAGE_TYPES.contains(&t.msg_type.as_str())).map(|t| t.topic.clone()).collect();
+    if image_topics.is_empty() {
+        let all: Vec<String> = info.topics.iter().map(|t| format!("{} ({})", t.topic, t.msg_type)).collect();
+        bail!("bag {path} has no image topic (sensor_msgs/CompressedImage or Image), only {}", all.join(", "));
+    }
+    let mut pubs: HashMap<String, rosrust::Publisher<RawMessage>> = HashMap::new();
+    for c in bag.connections() {
+        if !pubs.contains_key(&c.topic) {
+            let desc = RawMessageDescription {
+                msg_definition: c.definition.clone(),
+                md5sum: c.md5sum.clone(),
+                msg_type: c.msg_type.clone(),
+            };
+            let p = rosrust::publish_with_description(&c.topic, topics::OUTPUT_QUEUE, desc)
+                .map_err(|e| anyhow::anyhow!("cannot advertise {}: {e}", c.topic))?;
+            pubs.insert(c.topic.clone(), p);
+        }
+    }
+    let clock = node::publisher::<Clock>(topics::CLOCK)?;
+    let (ack_tx, acks) = mpsc::channel();
+    let ack =
+        node::forward(&topics.template(), &ack_tx, |m: cogmap::ViewTemplate| convert::stamp_from_ros(m.header.stamp))?;
+
+    // Wait for the pipeline, so that the first messages are not lost.
+    let default_wait = BTreeMap::from([(image_topics[0].clone(), 1), (format!("/{}", topics.odom()), 1)]);
+    let wait: BTreeMap<String, usize> = params::get_or("~wait_for", default_wait)?;
+    let wait_timeout: f64 = params::get_or("~wait_timeout", 0.0)?;
+    let timeout = if wait_timeout > 0.0 { Duration::from_secs_f64(wait_timeout) } else { Duration::MAX };
+    rosrust::ros_info!(
+        "{path}: {:.1} s, {} messages; waiting for subscribers {wait:?}",
+        info.duration_secs(),
+        info.messages
+    );
+    let connected = || wait.iter().all(|(t, &n)| pubs.get(t.as_str()).is_none_or(|p| p.subscriber_count() >= n));
+    match node::wait_until(timeout, connected) {
+        None => return Ok(()),
+        Some(false) => {
+            rosrust::ros_warn!("subscribers not all connected after {wait_timeout} s; playing anyway");
+        }
+        Some(true) => {}
+    }
+
+    let slice = Slice::new(info.start, info.end, start, duration);
+    let total_s = slice.until.unwrap_or(info.end).seconds_since(slice.from).max(0.0);
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    'replay: loop {
+        let (wall0, mut first, mut last_clock) = (Instant::now(), None, None);
+        let (mut in_flight, mut sent, mut last_log) = (VecDeque::new(), 0u64, Instant::now());
+        for m in bag.messages(&[]) {
+            let m = m.with_context(|| format!("reading {path}"))?;
+            if !slice.contains(m.time) {
+                if slice.until.is_some_and(|u| m.time >= u) {
+                    break;
+                }
+                continue;
+            }
+            let t0 = *first.get_or_insert(m.time);
+            if let Some(due) = pace.due(t0, m.time) {
+                let deadline = wall0 + due;
+                if node::wait_until(deadline.saturating_duration_since(Instant::now()), || Instant::now() >= deadline)
+                    .is_none()
+                {
+                    break 'replay;
+                }
+            } else if image_topics.iter().any(|t| *t == *m.topic) && ack.publisher_count() > 0 {
+                // Rate 0: bound the images in flight; a template answers every image up to its stamp.
+                let answered = node::wait_until(Duration::from_secs(10), || {
+                    while let Ok(s) = acks.try_recv() {
+                        while in_flight.front().is_some_and(|&f| f <= s) {
+                            in_flight.pop_front();
+                        }
+                    }
+                    in_flight.len() < window
+                });
+                match answered {
+                    None => break 'replay,
+                    Some(false) => {
+                        rosrust::ros_warn!("no LocalView/Template for 10 s; is local_view running? continuing");
+                        in_flight.clear();
+                    }
+                    Some(true) => {}
+                }
+            }
+            if !rosrust::is_ok() {
+                break 'replay;
+            }
+            if last_clock.is_none_or(|c: cogmap_core::Stamp| m.time.seconds_since(c) >= 0.01) {
+                node::send(&clock, topics::CLOCK, Clock { clock: convert::stamp_to_ros(m.time) });
+                last_clock = Some(m.time);
+            }
+            if pace.rate() == 0.0 && image_topics.iter().any(|t| *t == *m.topic) {
+                in_flight.push_back(header_stamp(&m.data).unwrap_or(m.time));
+            }
+            if let Some(p) = pubs.get(&*m.topic) {
+                if node::send(p, &m.topic, RawMessage(m.data)) {
+                    *counts.entry(m.topic.to_string()).or_default() += 1;
+                    sent += 1;
+                }
+            }
+            if last_log.elapsed() >= Duration::from_secs(5) {
+                last_log = Instant::now();
+                rosrust::ros_info!(
+                    "{}",
+                    progress_line(m.time.seconds_since(slice.from), total_s, wall0.elapsed().as_secs_f64(), sent)
+                );
+            }
+        }
+        rosrust::ros_info!("{}", progress_line(total_s, total_s, wall0.elapsed().as_secs_f64(), sent));
+        if !repeat || !rosrust::is_ok() {
+            break;
+        }
+    }
+    for (topic, n) in &counts {
+        rosrust::ros_info!("published {n:8} on {topic}");
+    }
+    Ok(())
+}
+
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            rosrust::ros_err!("{e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -45,6 +45,10 @@ pub struct LocalViewCells {
     templates: Vec<u16>,
     /// `mean(v)` of each template, in `[0, 1]` (from the unquantised values, as in OpenRatSLAM).
     means: Vec<f64>,
+    /// Non-panoramic only: for each template, offset and row, the sums of the template over the
+    /// [`Segments`] of the compared columns (the lower bound's template side).
+    segment_sums: Vec<u32>,
+    segments: Segments,
     /// The latest view's template (empty before the first image).
     current: Vec<u16>,
     last: Option<ViewMatch>,
@@ -57,7 +61,16 @@ impl LocalViewCells {
     /// [`ViewError::InvalidParam`] if [`Params::validate`] fails.
     pub fn new(params: Params) -> Result<Self, ViewError> {
         params.validate()?;
-        Ok(LocalViewCells { params, templates: Vec::new(), means: Vec::new(), current: Vec::new(), last: None })
+        let segments = Segments::new(&params);
+        Ok(LocalViewCells {
+            params,
+            templates: Vec::new(),
+            means: Vec::new(),
+            segment_sums: Vec::new(),
+            segments,
+            current: Vec::new(),
+            last: None,
+        })
     }
 
     /// The parameters.
@@ -139,30 +152,64 @@ impl LocalViewCells {
     }
 
     fn observe_at_scale(&mut self, image: &Image, scale: u32, width: u32, height: u32) -> Result<ViewMatch, ViewError> {
-        let g = Geometry::new(&self.params, width, height)?;
-        let (values, mean) = template::build(image, scale, &self.params, &g)?;
-        let view = template::quantise(&values);
-        Ok(self.decide(view, mean))
+        let (view, mean) = self.build_view(image, scale, width, height)?;
+        let m = self.answer(self.compare(&view, mean));
+        if m.is_new {
+            self.store(&view, mean);
+        }
+        self.current = view;
+        self.last = Some(m);
+        Ok(m)
     }
 
-    /// Step 5: match if the best error ≤ `vt_match_threshold`, else store the view as template `n`.
-    fn decide(&mut self, view: Vec<u16>, mean: f64) -> ViewMatch {
-        let best = self.compare(&view, mean);
+    /// The answer [`LocalViewCells::observe_scaled`] would give, without storing anything (the template
+    /// count, the latest view and [`LocalViewCells::last_match`] are unchanged).
+    ///
+    /// # Errors
+    /// As [`LocalViewCells::observe`].
+    pub fn recognise(&self, image: &ScaledImage) -> Result<ViewMatch, ViewError> {
+        let (view, mean) = self.build_view(&image.image, image.scale, image.full_width, image.full_height)?;
+        Ok(self.answer(self.compare(&view, mean)))
+    }
+
+    /// Stores the view of `image` as a new template without matching it, and returns its id; for restoring
+    /// templates of an earlier run, or for building test and benchmark stores. [`LocalViewCells::last_match`]
+    /// is unchanged.
+    ///
+    /// # Errors
+    /// As [`LocalViewCells::observe`].
+    pub fn add_template(&mut self, image: &ScaledImage) -> Result<u32, ViewError> {
+        let (view, mean) = self.build_view(&image.image, image.scale, image.full_width, image.full_height)?;
+        Ok(self.store(&view, mean))
+    }
+
+    fn build_view(&self, image: &Image, scale: u32, width: u32, height: u32) -> Result<(Vec<u16>, f64), ViewError> {
+        let g = Geometry::new(&self.params, width, height)?;
+        let (values, mean) = template::build(image, scale, &self.params, &g)?;
+        Ok((template::quantise(&values), mean))
+    }
+
+    fn store(&mut self, view: &[u16], mean: f64) -> u32 {
+        if !self.params.vt_panoramic {
+            let x = self.params.template_x_size as usize;
+            for &o in &self.segments.offsets {
+                self.segments.sums(view, x, o, &mut self.segment_sums);
+            }
+        }
+        self.templates.extend_from_slice(view);
+        self.means.push(mean);
+        self.means.len() as u32 - 1
+    }
+
+    /// Step 5: the best template if its error ≤ `vt_match_threshold`, else the id a new template gets (`n`).
+    fn answer(&self, best: Option<Best>) -> ViewMatch {
         let error = best.map_or(f64::INFINITY, |b| b.error);
-        let m = match best {
+        match best {
             Some(b) if b.error <= self.params.vt_match_threshold => {
                 ViewMatch { id: b.index as u32, relative_rad: b.relative_rad, error, is_new: false }
             }
-            _ => {
-                let id = self.means.len() as u32;
-                self.templates.extend_from_slice(&view);
-                self.means.push(mean);
-                ViewMatch { id, relative_rad: 0.0, error, is_new: true }
-            }
-        };
-        self.current = view;
-        self.last = Some(m);
-        m
+            _ => ViewMatch { id: self.means.len() as u32, relative_rad: 0.0, error, is_new: true },
+        }
     }
 
     /// Step 4: the best (template, offset) for `view`, as OpenRatSLAM `compare`.
@@ -172,65 +219,75 @@ impl LocalViewCells {
     ///
     /// ```text
     /// cdiff(T, o) = Σ_r Σ_{c=0}^{X−2s−1} |view[r][s+c] − T[r][o+c]|,   o = 0, step, …, ≤ 2s
-    /// error = min cdiff / (65535 · (X − 2s) · Y)                        relative_rad = 0
+    /// error = min cdiff / (65535 · (X − 2s) · Y)                         relative_rad = 0
     /// ```
     ///
     /// i.e. the central `X − 2s` columns of the view against `T` shifted by `o − s ∈ [−s, s]`. Panoramic:
     ///
     /// ```text
     /// cdiff(T, o) = Σ_r Σ_{c=0}^{X−1} |view[r][c] − T[r][(c+o) mod X]|,   o = 0, step, …, < X
-    /// error = min cdiff / (65535 · X · Y)                            relative_rad = wrap_pi(o/X · 2π)
+    /// error = min cdiff / (65535 · X · Y)                                relative_rad = wrap_pi(o/X · 2π)
     /// ```
     ///
-    /// The sum over rows stops as soon as it exceeds the best so far (it can then not win); ties keep the
-    /// earlier template and offset (strict `<`), so the early exit never changes the answer.
+    /// The answer is OpenRatSLAM's: the smallest `cdiff`, ties going to the earlier template and offset. Three
+    /// exact shortcuts find it faster, none of which can drop the winner:
+    /// - the template that matched the previous view is tried first, so the best-so-far is small early;
+    /// - (non-panoramic) a candidate is skipped when the lower bound `Σ_r Σ_j |Σ_{c∈j} view − Σ_{c∈j} T| ≤
+    ///   cdiff` over column segments `j` (the triangle inequality; "successive elimination") already
+    ///   exceeds the best so far;
+    /// - the sum over rows stops as soon as it exceeds the best so far (OpenRatSLAM's early exit).
     fn compare(&self, view: &[u16], mean: f64) -> Option<Best> {
         let p = &self.params;
         let (x, y) = (p.template_x_size as usize, p.template_y_size as usize);
-        let step = p.vt_step_match as usize;
         let n = x * y;
         let prefilter = p.vt_match_threshold + PREFILTER_EPSILON;
-        let mut best_sad = u64::MAX;
-        let mut best: Option<(usize, usize)> = None;
-        let candidates =
-            self.templates.chunks_exact(n).zip(&self.means).enumerate().filter(|(_, (_, &m))| (mean - m).abs() <= prefilter);
+        let count = self.means.len();
+        let seed = self.last.map(|m| m.id as usize).filter(|&i| i < count);
+        let order = seed.into_iter().chain((0..count).filter(move |&i| Some(i) != seed));
+        let mut best = Search { sad: u64::MAX, at: None };
         if p.vt_panoramic {
-            for (index, (t, _)) in candidates {
-                for o in (0..x).step_by(step) {
+            for index in order.filter(|&i| (mean - self.means[i]).abs() <= prefilter) {
+                let t = &self.templates[index * n..(index + 1) * n];
+                for o in (0..x).step_by(p.vt_step_match as usize) {
                     let mut cdiff = 0u64;
                     for (vr, tr) in view.chunks_exact(x).zip(t.chunks_exact(x)) {
                         cdiff += u64::from(sad(&vr[..x - o], &tr[o..]) + sad(&vr[x - o..], &tr[..o]));
-                        if cdiff > best_sad {
+                        if cdiff > best.sad {
                             break;
                         }
                     }
-                    if cdiff < best_sad {
-                        (best_sad, best) = (cdiff, Some((index, o)));
-                    }
+                    best.offer(cdiff, index, o);
                 }
             }
-            let (index, o) = best?;
-            let error = best_sad as f64 / (ONE * n as f64);
+            let (index, o) = best.at?;
+            let error = best.sad as f64 / (ONE * n as f64);
             Some(Best { index, relative_rad: wrap_pi(o as f64 / x as f64 * TAU), error })
         } else {
             let s = p.vt_shift_match as usize;
             let w = x - 2 * s;
-            for (index, (t, _)) in candidates {
-                for o in (0..=2 * s).step_by(step) {
+            let seg = &self.segments;
+            let mut view_sums = Vec::with_capacity(seg.per_offset);
+            seg.sums(view, x, s, &mut view_sums);
+            for index in order.filter(|&i| (mean - self.means[i]).abs() <= prefilter) {
+                let t = &self.templates[index * n..(index + 1) * n];
+                let bounds = &self.segment_sums[index * seg.per_template..(index + 1) * seg.per_template];
+                for (&o, tb) in seg.offsets.iter().zip(bounds.chunks_exact(seg.per_offset)) {
+                    let lower: u64 = view_sums.iter().zip(tb).map(|(&a, &b)| u64::from(a.abs_diff(b))).sum();
+                    if lower > best.sad {
+                        continue;
+                    }
                     let mut cdiff = 0u64;
                     for (vr, tr) in view.chunks_exact(x).zip(t.chunks_exact(x)) {
                         cdiff += u64::from(sad(&vr[s..s + w], &tr[o..o + w]));
-                        if cdiff > best_sad {
+                        if cdiff > best.sad {
                             break;
                         }
                     }
-                    if cdiff < best_sad {
-                        (best_sad, best) = (cdiff, Some((index, o)));
-                    }
+                    best.offer(cdiff, index, o);
                 }
             }
-            let (index, _) = best?;
-            let error = best_sad as f64 / (ONE * (w * y) as f64);
+            let (index, _) = best.at?;
+            let error = best.sad as f64 / (ONE * (w * y) as f64);
             Some(Best { index, relative_rad: 0.0, error })
         }
     }
@@ -257,6 +314,55 @@ impl LocalViewCells {
             }
         }
         Some(img)
+    }
+}
+
+/// The best `(template, offset)` so far and its `cdiff`.
+#[derive(Debug, Clone, Copy)]
+struct Search {
+    sad: u64,
+    at: Option<(usize, usize)>,
+}
+
+impl Search {
+    /// Keeps `(index, o)` if its `cdiff` is smaller, or equal and earlier (OpenRatSLAM's order), so that the
+    /// visiting order does not change the answer.
+    fn offer(&mut self, cdiff: u64, index: usize, o: usize) {
+        if cdiff < self.sad || (cdiff == self.sad && self.at.is_some_and(|at| (index, o) < at)) {
+            (self.sad, self.at) = (cdiff, Some((index, o)));
+        }
+    }
+}
+
+/// Column segments of the compared window for the lower bound of [`LocalViewCells::compare`]
+/// (non-panoramic): `k = max(1, ⌊(X − 2s)/8⌋)` segments of about 8 columns.
+#[derive(Debug, Clone)]
+struct Segments {
+    /// Segment boundaries within the compared window, `0 = a_0 < … < a_k = X − 2s`.
+    bounds: Vec<usize>,
+    /// The offsets `o` tried: `0, step, …, ≤ 2s`.
+    offsets: Vec<usize>,
+    /// `Y · k` sums per offset.
+    per_offset: usize,
+    /// `Y · k · offsets` sums per template.
+    per_template: usize,
+}
+
+impl Segments {
+    fn new(p: &Params) -> Self {
+        let (x, y, s) = (p.template_x_size as usize, p.template_y_size as usize, p.vt_shift_match as usize);
+        let w = x.saturating_sub(2 * s).max(1);
+        let k = (w / 8).max(1);
+        let offsets: Vec<usize> = (0..=2 * s).step_by(p.vt_step_match.max(1) as usize).collect();
+        let per_offset = y * k;
+        Segments { bounds: (0..=k).map(|j| j * w / k).collect(), per_template: per_offset * offsets.len(), offsets, per_offset }
+    }
+
+    /// Appends, for every row of `t` (`x` wide), the sums over the segments starting at column `start`.
+    fn sums(&self, t: &[u16], x: usize, start: usize, out: &mut Vec<u32>) {
+        for row in t.chunks_exact(x) {
+            out.extend(self.bounds.windows(2).map(|ab| row[start + ab[0]..start + ab[1]].iter().map(|&v| u32::from(v)).sum::<u32>()));
+        }
     }
 }
 
@@ -393,6 +499,33 @@ mod tests {
         assert_eq!(px(4 * 5 + 1, 3), &[53, 53, 53]); // current view, column 5
         assert_eq!(px(48, 0), &[0, 0, 255]); // separator
         assert_eq!(px(52 + 4 * 5, 7), &[50, 50, 50]); // template 0, column 5
+    }
+
+    #[test]
+    fn recognise_and_add_template_do_not_disturb_matching() {
+        let mut lv = LocalViewCells::new(small(2, false)).unwrap();
+        let flat = |level: u8| ScaledImage { image: image(12, 2, move |_, _| level), scale: 1, full_width: 12, full_height: 2 };
+        assert_eq!(lv.add_template(&flat(100)).unwrap(), 0);
+        assert_eq!(lv.last_match(), None);
+        let m = lv.recognise(&flat(30)).unwrap();
+        assert_eq!((m.id, m.is_new, lv.template_count()), (1, true, 1));
+        let m = lv.recognise(&flat(103)).unwrap();
+        assert_eq!((m.id, m.is_new), (0, false));
+        assert!((m.error - 3.0 / 255.0).abs() < 1e-12);
+        assert_eq!(lv.observe_scaled(&flat(30)).unwrap().id, 1);
+    }
+
+    #[test]
+    fn ties_go_to_the_earlier_template_even_when_the_previous_match_is_tried_first() {
+        let mut lv = LocalViewCells::new(small(2, false)).unwrap();
+        for level in [100, 110] {
+            lv.add_template(&ScaledImage { image: image(12, 2, move |_, _| level), scale: 1, full_width: 12, full_height: 2 })
+                .unwrap();
+        }
+        assert_eq!(lv.observe(&image(12, 2, |_, _| 112)).unwrap().id, 1); // seeds template 1 next time
+        let m = lv.observe(&image(12, 2, |_, _| 105)).unwrap(); // 5/255 from both
+        assert_eq!((m.id, m.is_new), (0, false));
+        assert!((m.error - 5.0 / 255.0).abs() < 1e-12);
     }
 
     #[test]

@@ -121,6 +121,16 @@ impl ReferenceCells {
         }
     }
 
+    /// Stores the view of `image` as a new template without matching it; returns its id.
+    ///
+    /// # Errors
+    /// As [`LocalViewCells::observe`](crate::LocalViewCells::observe).
+    pub fn add_template(&mut self, image: &Image) -> Result<u32, ViewError> {
+        let view = self.view_template(image)?;
+        self.templates.push(view);
+        Ok(self.templates.len() as u32 - 1)
+    }
+
     /// `on_image`: matches `image` or stores it as a new template.
     ///
     /// # Errors

@@ -390,11 +390,12 @@ fn connection_record(id: u32, c: &Conn) -> (Vec<u8>, Vec<u8>) {
     (h, d)
 }
 
-/// Compresses `data` as one LZ4 frame of the kind roslz4 writes and reads: version 1, linked blocks of up to
-/// 1 MiB (block size id 6, rosbag's), no block checksums, no content size, a content checksum.
+/// Compresses `data` as one LZ4 frame of the kind roslz4 writes and reads (frame descriptor `64 60 85`):
+/// version 1, independent blocks of up to 1 MiB (block size id 6, rosbag's), no block checksums, no content
+/// size, a content checksum. roslz4 rejects linked-block frames ("malformed data to decompress").
 fn lz4_frame(data: &[u8], out: &mut Vec<u8>) -> std::io::Result<()> {
     use lz4_flex::frame::{BlockMode, BlockSize, FrameEncoder, FrameInfo};
-    let info = FrameInfo::new().block_size(BlockSize::Max1MB).block_mode(BlockMode::Linked).content_checksum(true);
+    let info = FrameInfo::new().block_size(BlockSize::Max1MB).block_mode(BlockMode::Independent).content_checksum(true);
     let mut enc = FrameEncoder::with_frame_info(info, out);
     enc.write_all(data)?;
     enc.finish().map_err(std::io::Error::other)?;

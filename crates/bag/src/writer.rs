@@ -149,7 +149,9 @@ impl BagWriter {
     /// # Errors
     /// [`BagError::InvalidInput`] if the topic is empty or `T`'s MD5 is malformed.
     pub fn add_connection<T: rosrust::Message>(&mut self, topic: &str) -> Result<ConnId, BagError> {
-        self.add_raw_connection(topic, &T::msg_type(), &T::md5sum(), &T::msg_definition())
+        let msg_type = T::msg_type();
+        let definition = genmsg_order(&msg_type, &T::msg_definition());
+        self.add_raw_connection(topic, &msg_type, &T::md5sum(), &definition)
     }
 
     /// Adds a connection from its parts (for relaying raw bytes, e.g. copying from another bag).
@@ -388,6 +390,56 @@ fn connection_record(id: u32, c: &Conn) -> (Vec<u8>, Vec<u8>) {
     put_field(&mut d, "md5sum", c.md5sum.as_bytes());
     put_field(&mut d, "message_definition", c.definition.as_bytes());
     (h, d)
+}
+
+/// The separator between the message texts of a full definition.
+const SEPARATOR: &str = "\n================================================================================\nMSG: ";
+
+/// Reorders the dependency sections of a full message definition into genmsg's order (`compute_full_text`:
+/// depth-first, each dependency at its first use, fields in file order), which is what `rosbag record` stores
+/// for roscpp and rospy publishers. rosrust lists the same sections breadth-first. Sections that cannot be
+/// placed stay at the end in their order, so no text is ever lost.
+fn genmsg_order(msg_type: &str, definition: &str) -> String {
+    let mut parts = definition.split(SEPARATOR);
+    let main = parts.next().unwrap_or_default();
+    let sections: Vec<(&str, &str)> = parts.map(|p| p.split_once('\n').unwrap_or((p, ""))).collect();
+    let mut order: Vec<usize> = Vec::with_capacity(sections.len());
+    fn visit(text: &str, package: &str, sections: &[(&str, &str)], order: &mut Vec<usize>) {
+        const BUILTIN: [&str; 17] = [
+            "bool", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "float32", "float64",
+            "string", "time", "duration", "byte", "char", "Header",
+        ];
+        for line in text.lines() {
+            let line = line.split('#').next().unwrap_or_default().trim();
+            let Some(ty) = line.split_whitespace().next() else { continue };
+            let ty = ty.split('[').next().unwrap_or(ty);
+            let full = match ty {
+                "Header" => "std_msgs/Header".to_string(),
+                t if BUILTIN.contains(&t) => continue,
+                t if t.contains('/') => t.to_string(),
+                t => format!("{package}/{t}"),
+            };
+            if let Some(i) = sections.iter().position(|(name, _)| *name == full) {
+                if !order.contains(&i) {
+                    order.push(i);
+                    let pkg = full.split('/').next().unwrap_or_default();
+                    visit(sections[i].1, pkg, sections, order);
+                }
+            }
+        }
+    }
+    visit(main, msg_type.split('/').next().unwrap_or_default(), &sections, &mut order);
+    order.extend((0..sections.len()).filter(|i| !order.contains(i)).collect::<Vec<_>>());
+    let mut out = String::with_capacity(definition.len());
+    out.push_str(main);
+    for i in order {
+        let (name, text) = sections[i];
+        out.push_str(SEPARATOR);
+        out.push_str(name);
+        out.push('\n');
+        out.push_str(text);
+    }
+    out
 }
 
 /// Compresses `data` as one LZ4 frame of the kind roslz4 writes and reads (frame descriptor `64 60 85`):

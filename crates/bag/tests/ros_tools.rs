@@ -68,12 +68,25 @@ fn rosbag_info_lz4() {
     rosbag_info_lists_topics(Compression::Lz4);
 }
 
+/// `rosbag check` needs Python classes for every type, so this bag holds only standard types (for
+/// cogmap/ViewTemplate it would print "To: Unknown" for want of a genpy module, not for a fault of the bag).
 #[test]
 fn rosbag_check_accepts_the_bags() {
     let Some(rosbag) = rosbag_cli() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     for c in [Compression::None, Compression::Bz2, Compression::Lz4] {
-        let (path, _) = sample(dir.path(), c);
+        let path = dir.path().join(format!("check-{c}.bag"));
+        let mut w = cogmap_bag::BagWriter::create(&path, c).expect("create").with_chunk_threshold(16 * 1024);
+        let ci = w.add_connection::<cogmap_msgs::sensor_msgs::CompressedImage>(IMAGE).expect("conn");
+        let co = w.add_connection::<cogmap_msgs::nav_msgs::Odometry>(ODOM).expect("conn");
+        for k in 0..100i64 {
+            let t = cogmap_bag::Stamp(T0 + k * 50_000_000);
+            w.write(co, t, &odom(t, 0.1, 0.0)).expect("write");
+            if k % 2 == 0 {
+                w.write(ci, t, &image(t, 2000, k as u8)).expect("write");
+            }
+        }
+        w.finish().expect("finish");
         let text = run(rosbag, &["check", path.to_str().expect("utf-8 path")]);
         println!("{c}: {text}");
         assert!(text.contains("Bag file does not need any migrations"), "{c}: {text}");

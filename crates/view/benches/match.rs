@@ -3,6 +3,8 @@
 //! and 5000 stored templates, against the literal f64 transcription of OpenRatSLAM as the baseline.
 //!
 //! Run: `cargo bench -p cogmap-view --bench match`. Target: whole per-frame cost at 1000 templates < 0.5 ms.
+#![allow(clippy::unwrap_used)] // a benchmark on fixed inputs: any failure should stop it
+
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -182,7 +184,10 @@ fn main() {
         whole_rows.push((count, whole, naive));
     }
 
-    println!("\n-- whole frame: JPEG bytes → ViewMatch (decode at jpeg_scale = {}, build, compare) --", cells.jpeg_scale(416, 240));
+    println!(
+        "\n-- whole frame: JPEG bytes → ViewMatch (decode at jpeg_scale = {}, build, compare) --",
+        cells.jpeg_scale(416, 240)
+    );
     for (count, whole, naive) in whole_rows {
         println!(
             "{count:5} templates: fast {}   naive f64 (full decode + f64 build + f64 compare) {}   ratio {:.1}",

@@ -232,9 +232,9 @@ impl LocalViewCells {
     /// The answer is OpenRatSLAM's: the smallest `cdiff`, ties going to the earlier template and offset. Three
     /// exact shortcuts find it faster, none of which can drop the winner:
     /// - the template that matched the previous view is tried first, so the best-so-far is small early;
-    /// - (non-panoramic) a candidate is skipped when the lower bound `Σ_r Σ_j |Σ_{c∈j} view − Σ_{c∈j} T| ≤
-    ///   cdiff` over column segments `j` (the triangle inequality; "successive elimination") already
-    ///   exceeds the best so far;
+    /// - (non-panoramic) a candidate is skipped when a lower bound of its `cdiff` already exceeds the best so
+    ///   far: first `Σ_r |Σ_c view − Σ_c T|` over whole rows, then the same over column segments of about 8
+    ///   (`|Σ a − Σ b| ≤ Σ |a − b|`, the "successive elimination" of block matching);
     /// - the sum over rows stops as soon as it exceeds the best so far (OpenRatSLAM's early exit).
     fn compare(&self, view: &[u16], mean: f64) -> Option<Best> {
         let p = &self.params;
@@ -272,8 +272,8 @@ impl LocalViewCells {
                 let t = &self.templates[index * n..(index + 1) * n];
                 let bounds = &self.segment_sums[index * seg.per_template..(index + 1) * seg.per_template];
                 for (&o, tb) in seg.offsets.iter().zip(bounds.chunks_exact(seg.per_offset)) {
-                    let lower: u64 = view_sums.iter().zip(tb).map(|(&a, &b)| u64::from(a.abs_diff(b))).sum();
-                    if lower > best.sad {
+                    let (rows, segments) = tb.split_at(y);
+                    if bound(&view_sums[..y], rows) > best.sad || bound(&view_sums[y..], segments) > best.sad {
                         continue;
                     }
                     let mut cdiff = 0u64;
@@ -342,9 +342,9 @@ struct Segments {
     bounds: Vec<usize>,
     /// The offsets `o` tried: `0, step, …, ≤ 2s`.
     offsets: Vec<usize>,
-    /// `Y · k` sums per offset.
+    /// `Y + Y · k` sums per offset: the whole compared row, then the segments row by row.
     per_offset: usize,
-    /// `Y · k · offsets` sums per template.
+    /// `per_offset · offsets` sums per template.
     per_template: usize,
 }
 
@@ -354,14 +354,24 @@ impl Segments {
         let w = x.saturating_sub(2 * s).max(1);
         let k = (w / 8).max(1);
         let offsets: Vec<usize> = (0..=2 * s).step_by(p.vt_step_match.max(1) as usize).collect();
-        let per_offset = y * k;
-        Segments { bounds: (0..=k).map(|j| j * w / k).collect(), per_template: per_offset * offsets.len(), offsets, per_offset }
+        let per_offset = y + y * k;
+        Segments {
+            bounds: (0..=k).map(|j| j * w / k).collect(),
+            per_template: per_offset * offsets.len(),
+            offsets,
+            per_offset,
+        }
     }
 
-    /// Appends, for every row of `t` (`x` wide), the sums over the segments starting at column `start`.
+    /// Appends, for the compared window starting at column `start` of `t` (`x` wide), the sum of each row,
+    /// then the sums over the segments of every row.
     fn sums(&self, t: &[u16], x: usize, start: usize, out: &mut Vec<u32>) {
+        let window =
+            |row: &[u16], a: usize, b: usize| row[start + a..start + b].iter().map(|&v| u32::from(v)).sum::<u32>();
+        let w = self.bounds[self.bounds.len() - 1];
+        out.extend(t.chunks_exact(x).map(|row| window(row, 0, w)));
         for row in t.chunks_exact(x) {
-            out.extend(self.bounds.windows(2).map(|ab| row[start + ab[0]..start + ab[1]].iter().map(|&v| u32::from(v)).sum::<u32>()));
+            out.extend(self.bounds.windows(2).map(|ab| window(row, ab[0], ab[1])));
         }
     }
 }
@@ -374,11 +384,26 @@ struct Best {
     error: f64,
 }
 
-/// Sum of absolute differences of two equally long rows (vectorised by the compiler; a row of 65535s fits
-/// `u32` up to 65537 columns).
+/// Sum of absolute differences of two equally long rows, in 8-lane blocks that the compiler vectorises (a row
+/// of 65535s fits `u32` up to 65537 columns).
 #[inline]
 fn sad(a: &[u16], b: &[u16]) -> u32 {
-    a.iter().zip(b).map(|(&p, &q)| u32::from(p.abs_diff(q))).sum()
+    let mut lanes = [0u32; 8];
+    let (mut ca, mut cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for i in 0..8 {
+            lanes[i] += u32::from(x[i].abs_diff(y[i]));
+        }
+    }
+    let tail: u32 = ca.remainder().iter().zip(cb.remainder()).map(|(&p, &q)| u32::from(p.abs_diff(q))).sum();
+    lanes.iter().sum::<u32>() + tail
+}
+
+/// `Σ |a − b|` of two equally long bound vectors (sums of at most 65537·65535 each per row, so the total of a
+/// template's rows fits `u64`).
+#[inline]
+fn bound(a: &[u32], b: &[u32]) -> u64 {
+    a.iter().zip(b).map(|(&p, &q)| u64::from(p.abs_diff(q))).sum()
 }
 
 #[cfg(test)]
@@ -504,7 +529,12 @@ mod tests {
     #[test]
     fn recognise_and_add_template_do_not_disturb_matching() {
         let mut lv = LocalViewCells::new(small(2, false)).unwrap();
-        let flat = |level: u8| ScaledImage { image: image(12, 2, move |_, _| level), scale: 1, full_width: 12, full_height: 2 };
+        let flat = |level: u8| ScaledImage {
+            image: image(12, 2, move |_, _| level),
+            scale: 1,
+            full_width: 12,
+            full_height: 2,
+        };
         assert_eq!(lv.add_template(&flat(100)).unwrap(), 0);
         assert_eq!(lv.last_match(), None);
         let m = lv.recognise(&flat(30)).unwrap();
@@ -519,8 +549,13 @@ mod tests {
     fn ties_go_to_the_earlier_template_even_when_the_previous_match_is_tried_first() {
         let mut lv = LocalViewCells::new(small(2, false)).unwrap();
         for level in [100, 110] {
-            lv.add_template(&ScaledImage { image: image(12, 2, move |_, _| level), scale: 1, full_width: 12, full_height: 2 })
-                .unwrap();
+            lv.add_template(&ScaledImage {
+                image: image(12, 2, move |_, _| level),
+                scale: 1,
+                full_width: 12,
+                full_height: 2,
+            })
+            .unwrap();
         }
         assert_eq!(lv.observe(&image(12, 2, |_, _| 112)).unwrap().id, 1); // seeds template 1 next time
         let m = lv.observe(&image(12, 2, |_, _| 105)).unwrap(); // 5/255 from both

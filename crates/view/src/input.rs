@@ -212,9 +212,8 @@ fn decode_jpeg(
     let (w, h) = if scale == 1 {
         (full_width, full_height)
     } else {
-        let (w, h) = decoder
-            .scale(full_width.div_ceil(scale) as u16, full_height.div_ceil(scale) as u16)
-            .map_err(jpeg_err)?;
+        let (w, h) =
+            decoder.scale(full_width.div_ceil(scale) as u16, full_height.div_ceil(scale) as u16).map_err(jpeg_err)?;
         (u32::from(w), u32::from(h))
     };
     if w != full_width.div_ceil(scale) || h != full_height.div_ceil(scale) {
@@ -246,7 +245,9 @@ fn decode_png(format: &str, data: &[u8]) -> Result<Image, DecodeError> {
     let (width, height) = (dynamic.width(), dynamic.height());
     match dynamic {
         D::ImageLuma8(g) => Image::new(width, height, Channels::Mono, g.into_raw()),
-        D::ImageLumaA8(g) => Image::new(width, height, Channels::Mono, g.into_raw().chunks_exact(2).map(|p| p[0]).collect()),
+        D::ImageLumaA8(g) => {
+            Image::new(width, height, Channels::Mono, g.into_raw().chunks_exact(2).map(|p| p[0]).collect())
+        }
         D::ImageRgb8(rgb) => Image::new(width, height, Channels::Bgr, rgb_to_bgr(&rgb.into_raw(), 3)),
         D::ImageRgba8(rgba) => Image::new(width, height, Channels::Bgr, rgb_to_bgr(&rgba.into_raw(), 4)),
         other => Err(DecodeError::UnsupportedPixelFormat {
@@ -283,13 +284,8 @@ pub fn from_raw(encoding: &str, width: u32, height: u32, step: u32, data: &[u8])
         "mono8" | "8UC1" => (1, Channels::Mono, [0, 0, 0]),
         _ => return Err(DecodeError::UnsupportedEncoding { encoding: encoding.to_owned() }),
     };
-    let size_err = |reason: String| DecodeError::Size {
-        encoding: encoding.to_owned(),
-        width,
-        height,
-        len: data.len(),
-        reason,
-    };
+    let size_err =
+        |reason: String| DecodeError::Size { encoding: encoding.to_owned(), width, height, len: data.len(), reason };
     if width == 0 || height == 0 {
         return Err(size_err("a side is 0".into()));
     }

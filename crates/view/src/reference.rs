@@ -86,8 +86,11 @@ impl ReferenceCells {
             if (mean - t_mean).abs() > p.vt_match_threshold + 0.005 {
                 continue;
             }
-            let offsets: Vec<usize> =
-                if p.vt_panoramic { (0..xs).step_by(step).collect() } else { (0..=2 * p.vt_shift_match as usize).step_by(step).collect() };
+            let offsets: Vec<usize> = if p.vt_panoramic {
+                (0..xs).step_by(step).collect()
+            } else {
+                (0..=2 * p.vt_shift_match as usize).step_by(step).collect()
+            };
             for offset in offsets {
                 let mut cdiff = 0.0;
                 for r in 0..ys {

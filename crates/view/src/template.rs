@@ -161,8 +161,11 @@ pub(crate) fn normalise_patches(v: &mut [f64], x_size: usize, y_size: usize, k: 
             let mean = window(x, y).map(|(px, py)| src[px + py * x_size]).sum::<f64>() / total;
             let var = window(x, y).map(|(px, py)| (src[px + py * x_size] - mean).powi(2)).sum::<f64>() / total;
             let std = var.sqrt();
-            v[x + y * x_size] =
-                if std < min_std.max(1e-12) { 0.5 } else { (((src[x + y * x_size] - mean) / std + 3.0) / 6.0).clamp(0.0, 1.0) };
+            v[x + y * x_size] = if std < min_std.max(1e-12) {
+                0.5
+            } else {
+                (((src[x + y * x_size] - mean) / std + 3.0) / 6.0).clamp(0.0, 1.0)
+            };
         }
     }
 }

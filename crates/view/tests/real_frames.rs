@@ -23,7 +23,10 @@ fn frames() -> Vec<(&'static str, Vec<u8>)> {
         .map(|name| {
             let path = dir.join(format!("{name}.png"));
             let bytes = std::fs::read(&path).unwrap_or_else(|e| {
-                panic!("real iRat frame {} is missing ({e}); these tests need ../shared/data/irat/frames", path.display())
+                panic!(
+                    "real iRat frame {} is missing ({e}); these tests need ../shared/data/irat/frames",
+                    path.display()
+                )
             });
             (*name, bytes)
         })
@@ -31,7 +34,10 @@ fn frames() -> Vec<(&'static str, Vec<u8>)> {
 }
 
 fn decoded() -> Vec<(&'static str, Image)> {
-    frames().into_iter().map(|(n, b)| (n, decode_compressed("png", &b).unwrap())).collect()
+    frames()
+        .into_iter()
+        .map(|(n, b)| (n, decode_compressed("png", &b).unwrap_or_else(|e| panic!("{n}.png: {e}"))))
+        .collect()
 }
 
 fn jpeg(image: &Image, quality: u8) -> Vec<u8> {
@@ -40,7 +46,7 @@ fn jpeg(image: &Image, quality: u8) -> Vec<u8> {
     let mut out = Vec::new();
     image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
         .encode(&rgb, image.width(), image.height(), image::ExtendedColorType::Rgb8)
-        .unwrap();
+        .expect("JPEG encoding of a valid image");
     out
 }
 
@@ -55,7 +61,7 @@ fn perturbed(image: &Image, dx: u32, gain: f64) -> Image {
             data.extend(p.iter().map(|&c| (f64::from(c) * gain).round().min(255.0) as u8));
         }
     }
-    Image::new(image.width(), image.height(), Channels::Bgr, data).unwrap()
+    Image::new(image.width(), image.height(), Channels::Bgr, data).expect("same size as the input")
 }
 
 #[test]
@@ -73,12 +79,19 @@ fn irat_sequences_never_share_a_template() {
     for (name, img) in decoded() {
         let m = cells.observe(&img).unwrap();
         let r = reference.observe(&img).unwrap();
-        println!("{name}: template {} new={} error {:.4} (f64 reference: {} {:.4})", m.id, m.is_new, m.error, r.id, r.error);
+        println!(
+            "{name}: template {} new={} error {:.4} (f64 reference: {} {:.4})",
+            m.id, m.is_new, m.error, r.id, r.error
+        );
         assert_eq!((m.id, m.is_new), (r.id, r.is_new), "{name}: fast and f64 reference disagree");
         if m.error.is_finite() {
             assert!((m.error - r.error).abs() < 1e-5, "{name}: {} vs {}", m.error, r.error);
         }
-        if name.starts_with('A') { a.push(m.id) } else { b.push(m.id) }
+        if name.starts_with('A') {
+            a.push(m.id)
+        } else {
+            b.push(m.id)
+        }
     }
     assert!(a.iter().all(|id| !b.contains(id)), "A {a:?} and B {b:?} share a template");
     // each sequence is five consecutive frames of one place: it must be recognised, not all-new
@@ -126,7 +139,11 @@ fn quantised_matching_keeps_the_f64_decisions() {
         assert_eq!((f.id, f.is_new), (s.id, s.is_new), "view {i}: u16 {f:?} vs f64 {s:?}");
         near += usize::from((s.error - 0.03).abs() < 0.001);
     }
-    println!("{} views → {} templates, {near} errors within 0.001 of the threshold", views.len(), fast.template_count());
+    println!(
+        "{} views → {} templates, {near} errors within 0.001 of the threshold",
+        views.len(),
+        fast.template_count()
+    );
 }
 
 /// A reduced-scale JPEG decode against the full decode of the same JPEG.
@@ -141,7 +158,10 @@ fn reduced_scale_jpeg_template_matches_full_decode() {
                 let data = jpeg(img, quality);
                 let full: ScaledImage = decode_compressed_scaled("jpeg", &data, |_, _| 1).unwrap();
                 let reduced = decode_compressed_scaled("jpeg", &data, |_, _| scale).unwrap();
-                assert_eq!((reduced.scale, reduced.image.width(), reduced.image.height()), (scale, 416 / scale, 240 / scale));
+                assert_eq!(
+                    (reduced.scale, reduced.image.width(), reduced.image.height()),
+                    (scale, 416 / scale, 240 / scale)
+                );
                 let (a, _) = cells.view_values(&full).unwrap();
                 let (b, _) = cells.view_values(&reduced).unwrap();
                 for (x, y) in a.iter().zip(&b) {
@@ -165,7 +185,10 @@ fn reduced_scale_jpeg_template_matches_full_decode() {
         let data = jpeg(img, 90);
         let f = fast.observe_compressed("bgr8; jpeg compressed bgr8", &data).unwrap();
         let g = full.observe(&decode_compressed("jpeg", &data).unwrap()).unwrap();
-        println!("{name} as JPEG q90: reduced decode → {} ({:.4}), full decode → {} ({:.4})", f.id, f.error, g.id, g.error);
+        println!(
+            "{name} as JPEG q90: reduced decode → {} ({:.4}), full decode → {} ({:.4})",
+            f.id, f.error, g.id, g.error
+        );
         assert_eq!((f.id, f.is_new), (g.id, g.is_new), "{name}");
     }
 }

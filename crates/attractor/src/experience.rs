@@ -71,6 +71,20 @@ mod tests {
     use std::f64::consts::TAU;
 
     #[test]
+    fn serde_round_trip() {
+        let e = Experience {
+            id: 3,
+            template_id: 7,
+            stamp: Stamp(1_322_458_898_000_000_000),
+            created: Phases { hd: 1.0, grid: [2.0, 3.0] },
+            corrected: Phases { hd: 1.5, grid: [2.5, 0.5] },
+        };
+        let json = serde_json::to_string(&e).unwrap();
+        assert!(json.contains("\"corrected\":{\"hd\":1.5,\"grid\":[2.5,0.5]}"), "{json}");
+        assert_eq!(serde_json::from_str::<Experience>(&json).unwrap(), e);
+    }
+
+    #[test]
     fn shift_and_delta_wrap() {
         let a = Phases { hd: TAU - 0.1, grid: [0.1, 3.0] };
         let b = a.shifted(&Phases { hd: 0.3, grid: [-0.3, 0.5] });

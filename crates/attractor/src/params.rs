@@ -251,5 +251,7 @@ mod tests {
         assert_eq!(p.grid_spacing_m, 1.0);
         assert_eq!(p.energy, 100.0);
         assert!(serde_json::from_str::<Params>(r#"{"energy_typo": 1.0}"#).is_err());
+        let json = serde_json::to_string(&Params::default()).unwrap();
+        assert_eq!(serde_json::from_str::<Params>(&json).unwrap(), Params::default());
     }
 }

@@ -166,13 +166,22 @@ pub fn decode_compressed_scaled(
     data: &[u8],
     choose_scale: impl FnOnce(u32, u32) -> u32,
 ) -> Result<ScaledImage, DecodeError> {
-    match compressed_format(format, data)? {
+    let kind = compressed_format(format, data)?;
+    // A decoder bug on hostile data must not take the node down: a panic becomes a corrupt-data error.
+    let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match kind {
         CompressedFormat::Jpeg => decode_jpeg(format, data, choose_scale),
         CompressedFormat::Png => {
             let image = decode_png(format, data)?;
             Ok(ScaledImage { full_width: image.width(), full_height: image.height(), image, scale: 1 })
         }
-    }
+    }));
+    decoded.unwrap_or_else(|_| {
+        let (format, len, message) = (format.to_owned(), data.len(), "the decoder panicked".to_owned());
+        Err(match kind {
+            CompressedFormat::Jpeg => DecodeError::Jpeg { format, len, message },
+            CompressedFormat::Png => DecodeError::Png { format, len, message },
+        })
+    })
 }
 
 fn decode_jpeg(

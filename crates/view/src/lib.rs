@@ -27,13 +27,24 @@
 //! 5. Best error `≤ vt_match_threshold` (0.03): that template; otherwise a new template, ids 0, 1, 2, …
 //!
 //! ## Speed, and what it changes
-//! Templates are stored contiguously as one byte per pixel, `q = round(255·v)`, and compared as integer sums of
-//! absolute differences, stopping a sum once it exceeds the best so far (as OpenRatSLAM does). The mean
-//! pre-filter uses the unquantised means, so it is OpenRatSLAM's. Quantisation moves a match error by at most
-//! `1/255` in the worst case and by far less on real views (errors average over 1040 pixels); the test
-//! `tests/real_frames.rs` checks that the decisions equal the `f64` reference on the iRat frames.
-//! JPEG is decoded at `1/`[`LocalViewCells::jpeg_scale`] (2 for iRat) in the DCT domain; the test measures how
-//! far that template is from the full decode's.
+//! Templates are stored contiguously as 16-bit fixed point, `q = round(65535·v)`, and compared as integer sums
+//! of absolute differences (8-lane blocks the compiler vectorises). The answer is exactly OpenRatSLAM's
+//! (smallest error, ties to the earlier template and offset); three exact shortcuts get there sooner: the
+//! previous view's template is tried first, a lower bound on each candidate's sum (`Σ|Σa − Σb|` over rows,
+//! then over 8-column segments) skips candidates that cannot win, and each sum stops once it exceeds the best
+//! so far. The mean pre-filter uses the unquantised means, as OpenRatSLAM does.
+//!
+//! Measured in `tests/real_frames.rs` on the iRat frames: over 2400 pairs of perturbed real views the best
+//! error differs from the `f64` computation by at most 7e-7 (mean 1.6e-7), and a 120-view sequence makes the
+//! same decisions as [`reference::ReferenceCells`]. One byte per pixel (`round(255·v)`) was tried first:
+//! it moved errors by up to 2e-4 and flipped a decision (0.02996 vs 0.03001), hence 16 bits.
+//!
+//! [`LocalViewCells::observe_compressed`] decodes JPEG at `1/`[`LocalViewCells::jpeg_scale`] in the DCT
+//! domain (2 for iRat's 6×7-pixel blocks). Against the full decode of the same JPEG that moves template
+//! pixels by 0.0010 on average (max 0.012) at 1/2, 0.0043 (max 0.086) at 1/4 and 0.014 (max 0.20) at 1/8,
+//! so 1/4 and 1/8 are only chosen when blocks are 8 or 16 pixels across. At 1/2 the decisions on the real
+//! frames equal the full decode's, but near the threshold they can differ: use [`decode_compressed`] +
+//! [`LocalViewCells::observe`] where exact OpenRatSLAM behaviour matters more than ~15 % of the frame time.
 //!
 //! ## Deviations from OpenRatSLAM
 //! - The zeroing loop `for (unsigned int i; …)` of `convert_view_to_view_template` leaves `i` uninitialised,

@@ -192,3 +192,37 @@ fn reduced_scale_jpeg_template_matches_full_decode() {
         assert_eq!((f.id, f.is_new), (g.id, g.is_new), "{name}");
     }
 }
+
+/// Real JPEG and PNG payloads with bytes overwritten or cut: an error or an image, never a panic.
+#[test]
+fn mutated_payloads_never_panic() {
+    let images = decoded();
+    let payloads = [("jpeg", jpeg(&images[0].1, 90)), ("png", frames().swap_remove(5).1)];
+    let mut cells = LocalViewCells::new(Params::default()).unwrap();
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let (mut ok, mut err) = (0, 0);
+    for (format, data) in &payloads {
+        for _ in 0..150 {
+            let mut bad = data.clone();
+            for _ in 0..1 + next() % 8 {
+                let i = (next() as usize) % bad.len();
+                bad[i] = next() as u8;
+            }
+            if next() % 3 == 0 {
+                bad.truncate((next() as usize) % bad.len());
+            }
+            match cells.observe_compressed(format, &bad) {
+                Ok(_) => ok += 1,
+                Err(_) => err += 1,
+            }
+        }
+    }
+    println!("mutated payloads: {ok} decoded, {err} rejected");
+    assert!(err > 0 && ok + err == 300);
+}

@@ -134,7 +134,15 @@ struct Chunk {
 struct Damage {
     offset: u64,
     what: String,
-    truncated: bool,
+    kind: DamageKind,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum DamageKind {
+    Truncated,
+    Corrupt,
+    UnknownCompression,
+    Decompress(Compression),
 }
 
 #[derive(Debug)]
@@ -226,7 +234,8 @@ impl BagReader {
             reader.chunks.clear();
             reader.scan(&header);
             if reader.damage.is_none() {
-                reader.damage = Some(Damage { offset: format::MAGIC.len() as u64, what: why, truncated: false });
+                reader.damage =
+                    Some(Damage { offset: format::MAGIC.len() as u64, what: why, kind: DamageKind::Corrupt });
             }
         }
         reader.chunks.sort_by_key(|c| (c.start, c.pos));
@@ -336,10 +345,12 @@ impl BagReader {
     }
 
     fn damage_error(&self, d: &Damage) -> BagError {
-        if d.truncated {
-            BagError::Truncated { path: self.path.clone(), offset: d.offset, what: d.what.clone() }
-        } else {
-            BagError::Corrupt { path: self.path.clone(), offset: d.offset, what: d.what.clone() }
+        let (path, offset, what) = (self.path.clone(), d.offset, d.what.clone());
+        match d.kind {
+            DamageKind::Truncated => BagError::Truncated { path, offset, what },
+            DamageKind::Corrupt => BagError::Corrupt { path, offset, what },
+            DamageKind::UnknownCompression => BagError::UnknownCompression { path, offset, name: what },
+            DamageKind::Decompress(c) => BagError::Decompress { path, offset, compression: c.as_str(), what },
         }
     }
 
@@ -449,10 +460,10 @@ impl BagReader {
 
     /// Scans the record at `pos`; returns the position after it.
     fn scan_record(&mut self, pos: u64) -> Result<u64, Damage> {
-        let corrupt = |what: String| Damage { offset: pos, what, truncated: false };
+        let corrupt = |what: String| Damage { offset: pos, what, kind: DamageKind::Corrupt };
         let (fields_buf, data_len, data_pos) = match read_record_head(&self.file, pos, self.size) {
             Ok(v) => v,
-            Err(RecordError::Truncated(what)) => return Err(Damage { offset: pos, what, truncated: true }),
+            Err(RecordError::Truncated(what)) => return Err(Damage { offset: pos, what, kind: DamageKind::Truncated }),
             Err(RecordError::Corrupt(what)) => return Err(corrupt(what)),
         };
         let fields = Fields::parse(&fields_buf).map_err(corrupt)?;
@@ -463,8 +474,10 @@ impl BagReader {
         match op {
             format::OP_CHUNK => {
                 let name = fields.str("compression").map_err(corrupt)?;
-                let compression = Compression::from_name(name).ok_or_else(|| {
-                    corrupt(format!("chunk has unknown compression {name:?} (known: none, bz2, lz4)"))
+                let compression = Compression::from_name(name).ok_or_else(|| Damage {
+                    offset: pos,
+                    what: name.to_string(),
+                    kind: DamageKind::UnknownCompression,
                 })?;
                 let size = u64::from(fields.u32("size").map_err(corrupt)?);
                 let data = self.read_at(data_pos, avail).map_err(corrupt)?;
@@ -505,10 +518,10 @@ impl BagReader {
                             what: format!(
                                 "chunk of {data_len} bytes runs past the end of the file ({avail} bytes there)"
                             ),
-                            truncated: true,
+                            kind: DamageKind::Truncated,
                         }
-                    } else if let Err(e) = complete {
-                        corrupt(format!("chunk ({compression}) does not decompress: {e}"))
+                    } else if let Err(what) = complete {
+                        Damage { offset: pos, what, kind: DamageKind::Decompress(compression) }
                     } else {
                         let (off, e) = parsed.err().unwrap_or((0, RecordError::Corrupt(String::new())));
                         corrupt(format!("record at offset {off} inside the chunk: {}", record_error_text(&e)))
@@ -521,7 +534,7 @@ impl BagReader {
                     return Err(Damage {
                         offset: pos,
                         what: "connection record runs past the end of the file".into(),
-                        truncated: true,
+                        kind: DamageKind::Truncated,
                     });
                 }
                 let data = self.read_at(data_pos, data_len).map_err(corrupt)?;
@@ -532,7 +545,7 @@ impl BagReader {
                     return Err(Damage {
                         offset: pos,
                         what: "index record runs past the end of the file".into(),
-                        truncated: true,
+                        kind: DamageKind::Truncated,
                     });
                 }
             }
@@ -555,6 +568,18 @@ impl BagReader {
                 .by_id
                 .get(&conn)
                 .ok_or_else(|| self.corrupt(c.pos, format!("message in chunk names unknown connection {conn}")))?;
+            if time < c.start || time > c.end {
+                // The merge relies on chunk infos; a message outside its chunk's range would come out of order.
+                return Err(self.corrupt(
+                    c.pos,
+                    format!(
+                        "message at time {} lies outside the chunk info's range {}..{}",
+                        Stamp(time),
+                        Stamp(c.start),
+                        Stamp(c.end)
+                    ),
+                ));
+            }
             if wanted[k] {
                 push(k, time, data.to_vec());
             }

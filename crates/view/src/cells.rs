@@ -37,7 +37,7 @@ const PREFILTER_EPSILON: f64 = 0.005;
 ///
 /// Templates are stored contiguously, one `u16` per template pixel (`round(65535·v)`, see the
 /// [`crate`] docs for why that keeps OpenRatSLAM's decisions), and compared by integer sums of absolute
-/// differences with OpenRatSLAM's early exit.
+/// differences with exact shortcuts (previous match first, lower bounds, OpenRatSLAM's early exit).
 #[derive(Debug, Clone)]
 pub struct LocalViewCells {
     params: Params,
@@ -510,6 +510,11 @@ mod tests {
         assert_eq!((lv.template_count(), lv.last_match()), (0, None));
         assert!(lv.side_by_side(4).is_none());
         assert!(matches!(lv.observe_compressed("jpeg", b"not a jpeg"), Err(ViewError::Decode(_))));
+        let zero = ScaledImage { image: image(12, 2, |_, _| 0), scale: 0, full_width: 416, full_height: 240 };
+        assert!(matches!(lv.observe_scaled(&zero), Err(ViewError::InvalidScale { scale: 0 })));
+        // a reduced image smaller than its stated full size needs: an error, not an index panic
+        let short = ScaledImage { image: image(100, 60, |_, _| 0), scale: 2, full_width: 416, full_height: 240 };
+        assert!(matches!(lv.observe_scaled(&short), Err(ViewError::ImageSmallerThanCrop { .. })));
         assert!(LocalViewCells::new(Params { vt_step_match: 0, ..Params::default() }).is_err());
     }
 

@@ -41,6 +41,12 @@ pub enum ViewError {
         /// `template_y_size`.
         template_y_size: u32,
     },
+    /// A [`ScaledImage`](crate::ScaledImage) with `scale` 0.
+    #[error("reduced-scale image has scale {scale}; it must be at least 1")]
+    InvalidScale {
+        /// The scale given.
+        scale: u32,
+    },
     /// The compressed or raw image could not be decoded.
     #[error(transparent)]
     Decode(#[from] DecodeError),

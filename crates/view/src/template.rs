@@ -83,6 +83,9 @@ fn axis_weights(min: u32, block: u32, blocks: usize, scale: u32) -> Vec<Vec<(usi
 /// Unlike OpenRatSLAM, whose zeroing loop `for (unsigned int i; …)` leaves `i` uninitialised (so the previous
 /// frame can leak in scaled by `1/(255·bx·by)`), every sum starts from zero.
 pub(crate) fn grey_blocks(image: &Image, scale: u32, g: &Geometry) -> Result<Vec<f64>, ViewError> {
+    if scale == 0 {
+        return Err(ViewError::InvalidScale { scale });
+    }
     let xw = axis_weights(g.x_min, g.bx, g.x_size, scale);
     let yw = axis_weights(g.y_min, g.by, g.y_size, scale);
     let (k_lo, k_hi) = (xw[0][0].0, xw[g.x_size - 1].last().map_or(0, |w| w.0) + 1);

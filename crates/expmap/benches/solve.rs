@@ -1,1 +1,224 @@
-fn main() {}
+//! Solve-time and accuracy benchmark of the experience-map back ends on synthetic pose graphs.
+//!
+//! Graphs of 1 000, 3 000 and 10 000 experiences: noisy laps of a circular track (100 experiences a lap,
+//! ~0.1 m apart, lap radius varying by ±5 cm), odometry links with σ = 1 cm / 0.01 rad, ~8 % of the
+//! experiences with a loop-closure link to the previous lap (σ = 5 mm / 5 mrad) and ~0.2 % wrong loop
+//! closures (to a random experience, measured as "same place"). For each graph:
+//! - Huber LM cold (from dead reckoning) and warm (from the optimum without the newest loop closure,
+//!   after adding it), times as the median of several runs;
+//! - OpenRatSLAM relaxation: 20 passes (what one action does), 2 000 passes from dead reckoning, and,
+//!   up to 3 000 experiences, online (20 passes after every action, the way OpenRatSLAM runs it);
+//! - position RMSE against the generated ground truth after SE(2) alignment.
+//!
+//! Run: `cargo bench -p cogmap-expmap --bench solve`.
+use cogmap_core::{angle, Pose2};
+use cogmap_expmap::{aligned_rmse, relax, solve, Edge, Loss, PoseGraph, SolveReport, SolverParams};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use std::time::Instant;
+
+const W: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+const PER_LAP: usize = 100;
+
+/// `b` in the frame of `a`.
+fn between(a: &Pose2, b: &Pose2) -> Pose2 {
+    let (s, c) = a.theta.sin_cos();
+    let (dx, dy) = (b.x - a.x, b.y - a.y);
+    Pose2::new(c * dx + s * dy, -s * dx + c * dy, angle::wrap_pi(b.theta - a.theta))
+}
+
+fn compose(a: &Pose2, d: &Pose2) -> Pose2 {
+    let (s, c) = a.theta.sin_cos();
+    Pose2::new(a.x + c * d.x - s * d.y, a.y + s * d.x + c * d.y, angle::wrap_pi(a.theta + d.theta))
+}
+
+struct Problem {
+    truth: Vec<Pose2>,
+    graph: PoseGraph,
+    /// Index into `graph.edges` of the newest loop closure (the one the warm start adds last).
+    last_closure: usize,
+    wrong: usize,
+    /// The same graph without the wrong loop closures.
+    clean: PoseGraph,
+}
+
+fn generate(n: usize, seed: u64) -> Problem {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let odo_xy = Normal::new(0.0, 0.01).expect("σ > 0");
+    let odo_th = Normal::new(0.0, 0.01).expect("σ > 0");
+    let lc = Normal::new(0.0, 0.005).expect("σ > 0");
+    let truth: Vec<Pose2> = (0..n)
+        .map(|k| {
+            let lap = (k / PER_LAP) as f64;
+            let phi = std::f64::consts::TAU * (k % PER_LAP) as f64 / PER_LAP as f64;
+            let r = 1.6 + 0.05 * (1.3 * lap).sin();
+            Pose2::new(r * phi.cos(), r * phi.sin(), angle::wrap_pi(phi + std::f64::consts::FRAC_PI_2))
+        })
+        .collect();
+    let mut edges = Vec::new();
+    let mut poses = vec![truth[0]];
+    let mut closures = Vec::new();
+    let p_closure = 0.08 * n as f64 / (n - PER_LAP) as f64;
+    let n_wrong = ((0.002 * n as f64).round() as usize).max(1);
+    let wrong_at: Vec<usize> = (0..n_wrong).map(|_| rng.gen_range(PER_LAP..n)).collect();
+    let mut wrong = 0;
+    let mut wrong_edges = Vec::new();
+    for k in 1..n {
+        let t = between(&truth[k - 1], &truth[k]);
+        let m = Pose2::new(t.x + odo_xy.sample(&mut rng), t.y + odo_xy.sample(&mut rng), t.theta + odo_th.sample(&mut rng));
+        poses.push(compose(&poses[k - 1], &m));
+        edges.push(Edge { from: k - 1, to: k, delta: m, information: W });
+        if k >= PER_LAP && rng.gen_bool(p_closure.min(1.0)) {
+            let j = k - PER_LAP;
+            let t = between(&truth[k], &truth[j]);
+            let m = Pose2::new(t.x + lc.sample(&mut rng), t.y + lc.sample(&mut rng), t.theta + lc.sample(&mut rng) * 1.0);
+            closures.push(edges.len());
+            edges.push(Edge { from: k, to: j, delta: m, information: W });
+        }
+        for _ in wrong_at.iter().filter(|&&w| w == k) {
+            let j = rng.gen_range(0..k - PER_LAP / 2);
+            edges.push(Edge { from: k, to: j, delta: Pose2::default(), information: W });
+            wrong_edges.push(edges.len() - 1);
+            wrong += 1;
+        }
+    }
+    let last_closure = closures.last().copied().unwrap_or(0);
+    let clean_edges = edges.iter().enumerate().filter(|(k, _)| !wrong_edges.contains(k)).map(|(_, e)| *e).collect();
+    let clean = PoseGraph { poses: poses.clone(), edges: clean_edges, ..Default::default() };
+    Problem { truth, graph: PoseGraph { poses, edges, ..Default::default() }, last_closure, wrong, clean }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Solves a fresh copy `reps` times; returns the last result and the median time.
+fn timed_solve(start: &PoseGraph, params: &SolverParams, reps: usize) -> (PoseGraph, SolveReport, f64) {
+    let mut times = Vec::new();
+    let mut out = None;
+    for _ in 0..reps {
+        let mut g = start.clone();
+        let r = solve(&mut g, params);
+        times.push(r.seconds);
+        out = Some((g, r));
+    }
+    let (g, r) = out.expect("reps > 0");
+    (g, r, median(times))
+}
+
+/// OpenRatSLAM's online use: the graph grows one experience (and its links) at a time, 20 passes after
+/// every action.
+fn relax_online(p: &Problem) -> (Vec<Pose2>, f64) {
+    let start = Instant::now();
+    let g = &p.graph;
+    let mut poses: Vec<Pose2> = Vec::with_capacity(g.poses.len());
+    let mut sub = PoseGraph::default();
+    let mut e = 0;
+    for k in 0..g.poses.len() {
+        // a new experience is placed by its odometry link from the previous one
+        let pose = if k == 0 { g.poses[0] } else { compose(&poses[k - 1], &g.edges[e].delta) };
+        poses.push(pose);
+        sub.poses = poses.clone();
+        while e < g.edges.len() && g.edges[e].from.max(g.edges[e].to) <= k {
+            sub.edges.push(g.edges[e]);
+            e += 1;
+        }
+        relax(&mut sub, 20, 0.5);
+        poses = sub.poses.clone();
+    }
+    (poses, start.elapsed().as_secs_f64())
+}
+
+fn main() {
+    let delta: f64 = std::env::var("DELTA").ok().and_then(|v| v.parse().ok()).unwrap_or(0.1);
+    let lm = SolverParams { loss: Loss::Huber { delta }, ..SolverParams::default() };
+    let ls = SolverParams { loss: Loss::Trivial, ..SolverParams::default() };
+    println!("expmap solve benchmark ({} experiences a lap; times are medians; RMSE after SE(2) alignment)", PER_LAP);
+    for (n, reps) in [(1_000usize, 9usize), (3_000, 5), (10_000, 3)] {
+        let p = generate(n, 7 + n as u64);
+        let g = &p.graph;
+        let n_closures = g.edges.len() - (n - 1);
+        println!(
+            "\n== {n} experiences, {} links ({} loop closures = {:.1} %, {} wrong)",
+            g.edges.len(),
+            n_closures,
+            100.0 * n_closures as f64 / n as f64,
+            p.wrong
+        );
+        let dr = aligned_rmse(&g.poses, &p.truth);
+        println!("dead reckoning          RMSE {dr:8.4} m   cost {:.4e}", g.cost(lm.loss));
+
+        let (cold, rc, t_cold) = timed_solve(g, &lm, reps);
+        let rmse_lm = aligned_rmse(&cold.poses, &p.truth);
+        println!(
+            "Huber LM cold           {:8.2} ms  {:3} it ({} accepted, {:?}; symbolic {:.2} ms, factor {:.2} ms)  cost {:.4e} -> {:.4e}  RMSE {rmse_lm:.4} m",
+            t_cold * 1e3,
+            rc.iterations,
+            rc.accepted,
+            rc.termination,
+            rc.symbolic_seconds * 1e3,
+            rc.factor_seconds * 1e3,
+            rc.initial_cost,
+            rc.final_cost
+        );
+        let (cold_ls, rls, t_ls) = timed_solve(g, &ls, reps);
+        println!(
+            "plain LS cold           {:8.2} ms  {:3} it  cost {:.4e}  RMSE {:.4} m",
+            t_ls * 1e3,
+            rls.iterations,
+            rls.final_cost,
+            aligned_rmse(&cold_ls.poses, &p.truth)
+        );
+
+        let (clean, rcl, t_clean) = timed_solve(&p.clean, &lm, reps);
+        println!(
+            "Huber LM, no wrong LC   {:8.2} ms  {:3} it  cost {:.4e}  RMSE {:.4} m",
+            t_clean * 1e3,
+            rcl.iterations,
+            rcl.final_cost,
+            aligned_rmse(&clean.poses, &p.truth)
+        );
+
+        // warm: optimum without the newest loop closure, then add it
+        let mut without = g.clone();
+        let newest = without.edges.remove(p.last_closure);
+        let (mut before, _, _) = timed_solve(&without, &lm, 1);
+        before.edges.insert(p.last_closure, newest);
+        let (warm, rw, t_warm) = timed_solve(&before, &lm, reps);
+        println!(
+            "Huber LM warm (+1 LC)   {:8.2} ms  {:3} it  cost {:.4e} -> {:.4e}  RMSE {:.4} m",
+            t_warm * 1e3,
+            rw.iterations,
+            rw.initial_cost,
+            rw.final_cost,
+            aligned_rmse(&warm.poses, &p.truth)
+        );
+
+        let mut r20 = g.clone();
+        let t = Instant::now();
+        relax(&mut r20, 20, 0.5);
+        let t20 = t.elapsed().as_secs_f64();
+        let rmse20 = aligned_rmse(&r20.poses, &p.truth);
+        println!("relaxation 20 passes    {:8.2} ms  RMSE {rmse20:.4} m  cost {:.4e}", t20 * 1e3, r20.cost(lm.loss));
+        let mut r2k = g.clone();
+        let t = Instant::now();
+        relax(&mut r2k, 2000, 0.5);
+        let t2k = t.elapsed().as_secs_f64();
+        let rmse2k = aligned_rmse(&r2k.poses, &p.truth);
+        println!("relaxation 2000 passes  {:8.2} ms  RMSE {rmse2k:.4} m  cost {:.4e}", t2k * 1e3, r2k.cost(lm.loss));
+        let mut best_relax = rmse2k;
+        if n <= 3_000 {
+            let (online, t_on) = relax_online(&p);
+            let rmse_on = aligned_rmse(&online, &p.truth);
+            best_relax = best_relax.min(rmse_on);
+            println!("relaxation online       {:8.2} ms total over {n} actions  RMSE {rmse_on:.4} m", t_on * 1e3);
+        }
+        let target = if n == 1_000 { Some(8.0) } else if n == 10_000 { Some(300.0) } else { None };
+        println!("ratios: warm/cold time {:.3} (target <= 0.20)   LM RMSE / best relaxation RMSE {:.3}", t_warm / t_cold, rmse_lm / best_relax);
+        if let Some(ms) = target {
+            println!("target: cold <= {ms} ms: {}", if t_cold * 1e3 <= ms { "met" } else { "NOT met" });
+        }
+    }
+}

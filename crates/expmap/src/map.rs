@@ -312,6 +312,8 @@ impl ExperienceMap {
             initial_cost,
             final_cost: graph.cost(loss),
             seconds: start.elapsed().as_secs_f64(),
+            symbolic_seconds: 0.0,
+            factor_seconds: 0.0,
             backend: Backend::Relaxation,
             termination: Termination::Passes,
         };
@@ -382,5 +384,229 @@ impl PartialEq for ExperienceMap {
             && self.current == other.current
             && self.accum == other.accum
             && self.clock == other.clock
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{Loss, SolverParams};
+    use crate::solve::solve;
+    use std::f64::consts::{FRAC_PI_2, TAU};
+
+    fn act(kind: ActionKind, src_id: u32, dest_id: u32, relative_rad: f64) -> TopologicalAction {
+        TopologicalAction { stamp: Stamp::from_secs_f64(100.0), kind, src_id, dest_id, relative_rad }
+    }
+
+    /// Feeds `steps` samples 0.1 s apart with twist `(v, ω)`, continuing from `*t`.
+    fn drive(map: &mut ExperienceMap, t: &mut f64, steps: usize, v: f64, omega: f64) {
+        for _ in 0..steps {
+            *t += 0.1;
+            map.on_odometry(&Odometry::new(Stamp::from_secs_f64(*t), v, omega));
+        }
+    }
+
+    /// Experience 0 at the origin facing 140°; 0.2 m straight, a 90° left turn on the spot, 0.1 m
+    /// straight; experience 1.
+    fn two_experiences() -> (ExperienceMap, f64) {
+        let mut map = ExperienceMap::new(Params::default());
+        let mut t = 0.0;
+        map.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), 0.0, 0.0));
+        assert_eq!(map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap(), None);
+        drive(&mut map, &mut t, 10, 0.2, 0.0);
+        drive(&mut map, &mut t, 10, 0.0, FRAC_PI_2);
+        drive(&mut map, &mut t, 10, 0.1, 0.0);
+        map.on_action(&act(ActionKind::CreateNode, 0, 1, 0.0)).unwrap();
+        (map, t)
+    }
+
+    #[test]
+    fn link_geometry_on_hand_computed_moves() {
+        let (map, _) = two_experiences();
+        let e = map.experiences();
+        let th0 = 140f64.to_radians();
+        assert_eq!(e[0].pose, Pose2::new(0.0, 0.0, th0));
+        // legs of 0.2 m and 0.1 m at a right angle: d = √0.05, h = atan(0.1/0.2) to the left, facing +90°
+        let l = map.links()[0];
+        assert_eq!((l.from, l.to, l.loop_closure), (0, 1, false));
+        assert!((l.d - 0.05f64.sqrt()).abs() < 1e-9, "{l:?}");
+        assert!((l.heading_rad - 0.5f64.atan()).abs() < 1e-9, "{l:?}");
+        assert!((l.facing_rad - FRAC_PI_2).abs() < 1e-9, "{l:?}");
+        assert!((l.delta_time_s - 3.0).abs() < 1e-9, "{l:?}");
+        let want = Pose2::new(
+            0.2 * th0.cos() + 0.1 * (th0 + FRAC_PI_2).cos(),
+            0.2 * th0.sin() + 0.1 * (th0 + FRAC_PI_2).sin(),
+            angle::wrap_pi(th0 + FRAC_PI_2),
+        );
+        assert!((e[1].pose.x - want.x).abs() < 1e-9 && (e[1].pose.y - want.y).abs() < 1e-9, "{:?}", e[1]);
+        assert!((e[1].pose.theta - (-130f64).to_radians()).abs() < 1e-9, "{:?}", e[1]);
+        assert_eq!(e[1].created, e[1].pose);
+        // the switch reset the accumulators to the new experience's heading
+        assert_eq!(*map.accumulator(), Accumulator { x: 0.0, y: 0.0, facing: e[1].pose.theta, time_s: 0.0 });
+        assert_eq!(map.robot_pose(), e[1].pose);
+    }
+
+    #[test]
+    fn combined_turn_and_move_turns_first() {
+        let mut map = ExperienceMap::new(Params { exp_initial_em_deg: 0.0, ..Params::default() });
+        map.on_odometry(&Odometry::new(Stamp::from_secs_f64(1.0), 0.0, 0.0));
+        map.on_odometry(&Odometry::new(Stamp::from_secs_f64(1.5), 0.4, 1.0));
+        let a = map.accumulator();
+        assert!((a.facing - 0.5).abs() < 1e-12 && (a.x - 0.2 * 0.5f64.cos()).abs() < 1e-12);
+        assert!((a.y - 0.2 * 0.5f64.sin()).abs() < 1e-12 && (a.time_s - 0.5).abs() < 1e-12);
+        // a sample with a stamp going backwards is ignored
+        map.on_odometry(&Odometry::new(Stamp::from_secs_f64(1.2), 5.0, 5.0));
+        assert!((map.accumulator().facing - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn loop_closure_link_carries_relative_rad_and_resets_to_the_target() {
+        let (mut map, mut t) = two_experiences();
+        drive(&mut map, &mut t, 10, 0.1, 0.0);
+        map.on_action(&act(ActionKind::CreateNode, 1, 2, 0.0)).unwrap();
+        drive(&mut map, &mut t, 5, 0.1, 0.2);
+        let facing = map.accumulator().facing;
+        let th2 = map.experiences()[2].pose.theta;
+        let corr = map.on_action(&act(ActionKind::CreateEdge, 2, 0, 0.3)).unwrap().expect("a correction");
+        let l = *map.links().last().unwrap();
+        assert_eq!((l.from, l.to, l.loop_closure), (2, 0, true));
+        assert!((l.facing_rad - angle::signed_delta(th2, facing + 0.3)).abs() < 1e-12, "{l:?}");
+        assert_eq!(map.current_experience(), Some(0));
+        let th0 = map.experiences()[0].pose.theta;
+        assert_eq!(*map.accumulator(), Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(th0 + 0.3), time_s: 0.0 });
+        assert_eq!(corr.stamp, Stamp::from_secs_f64(100.0));
+        assert_eq!(corr.entries.len(), 3);
+        assert_eq!(corr.entries[0].optimised, corr.entries[0].created, "experience 0 is fixed");
+        assert!(map.last_solve().is_some_and(|r| r.backend == Backend::HuberLm));
+    }
+
+    #[test]
+    fn duplicate_links_are_skipped_in_either_direction_but_still_corrected() {
+        let (mut map, mut t) = two_experiences();
+        drive(&mut map, &mut t, 3, 0.1, 0.0);
+        // 1 → 0 duplicates 0 → 1
+        let corr = map.on_action(&act(ActionKind::CreateEdge, 1, 0, 0.0)).unwrap();
+        assert_eq!(map.links().len(), 1);
+        assert_eq!(corr.map(|c| c.entries.len()), Some(2), "a correction even when nothing moved");
+        assert_eq!(map.current_experience(), Some(0));
+        // 0 → 1 duplicates too
+        map.on_action(&act(ActionKind::CreateEdge, 0, 1, 0.0)).unwrap();
+        assert_eq!(map.links().len(), 1);
+        assert!(map.take_warnings().is_empty());
+    }
+
+    #[test]
+    fn ids_out_of_lockstep_are_reported_and_bad_ids_rejected() {
+        let (mut map, _) = two_experiences();
+        map.on_action(&act(ActionKind::CreateNode, 1, 7, 0.0)).unwrap();
+        assert_eq!(map.experiences().len(), 3, "appended regardless of dest_id");
+        assert_eq!(map.take_warnings(), vec![MapWarning::IdMismatch { sent: 7, appended: 2 }]);
+        assert!(map.take_warnings().is_empty());
+        let before = (map.experiences().to_vec(), map.links().to_vec(), map.current_experience());
+        let e = map.on_action(&act(ActionKind::CreateEdge, 2, 9, 0.0)).unwrap_err();
+        assert_eq!(e.to_string(), "TopologicalAction CREATE_EDGE: dest_id = 9 names no experience (the map has 3)");
+        assert_eq!(before, (map.experiences().to_vec(), map.links().to_vec(), map.current_experience()));
+        let empty = ExperienceMap::new(Params::default()).on_action(&act(ActionKind::SetNode, 0, 0, 0.0));
+        assert!(matches!(empty, Err(MapError::EmptyMap { .. })));
+    }
+
+    #[test]
+    fn relaxation_backend_runs_after_every_action() {
+        let mut map = ExperienceMap::new(Params { backend: Backend::Relaxation, ..Params::default() });
+        map.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));
+        map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
+        let r = map.last_solve().copied().expect("relaxed after CREATE_NODE");
+        assert_eq!((r.backend, r.iterations), (Backend::Relaxation, 20));
+        let mut t = 0.0;
+        for id in 1..4 {
+            drive(&mut map, &mut t, 10, 0.3, FRAC_PI_2);
+            map.on_action(&act(ActionKind::CreateNode, id - 1, id, 0.0)).unwrap();
+        }
+        drive(&mut map, &mut t, 10, 0.3, FRAC_PI_2);
+        let corr = map.on_action(&act(ActionKind::CreateEdge, 3, 0, 0.0)).unwrap().expect("correction");
+        assert!(corr.entries[0].optimised != corr.entries[0].created, "relaxation moves experience 0 too");
+        let r = map.last_solve().unwrap();
+        assert!(r.final_cost < r.initial_cost, "{r:?}");
+    }
+
+    /// A circle of 60 experiences (radius 3 m) with exact odometry and its exact closure, plus one wrong
+    /// loop closure claiming experiences 15 and 45 (6 m apart) are the same place.
+    fn circle_with_wrong_closure() -> (PoseGraph, Vec<Pose2>) {
+        let n = 60;
+        let truth: Vec<Pose2> = (0..n)
+            .map(|k| {
+                let phi = TAU * k as f64 / n as f64;
+                Pose2::new(3.0 * phi.cos(), 3.0 * phi.sin(), angle::wrap_pi(phi + FRAC_PI_2))
+            })
+            .collect();
+        let between = |a: &Pose2, b: &Pose2| {
+            let (s, c) = a.theta.sin_cos();
+            let (dx, dy) = (b.x - a.x, b.y - a.y);
+            Pose2::new(c * dx + s * dy, -s * dx + c * dy, angle::wrap_pi(b.theta - a.theta))
+        };
+        let info = Params::default().information();
+        let mut edges: Vec<Edge> = (0..n)
+            .map(|k| {
+                let j = (k + 1) % n;
+                Edge { from: k, to: j, delta: between(&truth[k], &truth[j]), information: info }
+            })
+            .collect();
+        edges.push(Edge { from: 15, to: 45, delta: Pose2::default(), information: info });
+        (PoseGraph { poses: truth.clone(), edges, ..Default::default() }, truth)
+    }
+
+    fn max_error(a: &[Pose2], b: &[Pose2]) -> f64 {
+        a.iter().zip(b).map(|(p, q)| (p.x - q.x).hypot(p.y - q.y)).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn huber_keeps_one_wrong_loop_closure_from_bending_a_large_loop() {
+        let (graph, truth) = circle_with_wrong_closure();
+        let mut ls = graph.clone();
+        solve(&mut ls, &SolverParams { loss: Loss::Trivial, ..Default::default() });
+        let mut huber = graph;
+        let r = solve(&mut huber, &Params::default().solver());
+        let (e_ls, e_h) = (max_error(&ls.poses, &truth), max_error(&huber.poses, &truth));
+        let gap = |g: &PoseGraph| (g.poses[15].x - g.poses[45].x).hypot(g.poses[15].y - g.poses[45].y);
+        println!("max error: least squares {e_ls:.3} m, Huber {e_h:.3} m; 15–45 gap {:.3} / {:.3} m", gap(&ls), gap(&huber));
+        assert!(e_ls > 1.0, "least squares folds the loop: {e_ls}");
+        assert!(e_h < 0.25 * e_ls, "Huber {e_h} vs least squares {e_ls}");
+        assert!(gap(&huber) > 4.0 && gap(&ls) < 3.0, "{} {}", gap(&huber), gap(&ls));
+        assert!(r.final_cost <= r.initial_cost);
+    }
+
+    #[test]
+    fn warm_start_converges_in_fewer_iterations_than_cold() {
+        // the circle without the wrong closure, solved from dead reckoning with a drifting heading
+        let (mut graph, _) = circle_with_wrong_closure();
+        graph.edges.pop();
+        for (k, e) in graph.edges.iter_mut().enumerate() {
+            e.delta.theta += 0.01 * ((k % 3) as f64 - 0.5);
+            e.delta.x *= 1.02;
+        }
+        let mut dead_reckoning = vec![Pose2::new(3.0, 0.0, FRAC_PI_2)];
+        for e in &graph.edges[..graph.poses.len() - 1] {
+            let p = dead_reckoning[e.from];
+            let (s, c) = p.theta.sin_cos();
+            dead_reckoning.push(Pose2::new(p.x + c * e.delta.x - s * e.delta.y, p.y + s * e.delta.x + c * e.delta.y, p.theta + e.delta.theta));
+        }
+        graph.poses = dead_reckoning;
+        let params = Params::default().solver();
+        let mut cold = graph.clone();
+        let rc = solve(&mut cold, &params);
+        // a new loop closure between 10 and 40 (consistent with the optimum), warm from the optimum
+        let mut warm = cold.clone();
+        let (pa, pb) = (cold.poses[40], cold.poses[10]);
+        let (s, c) = pa.theta.sin_cos();
+        let (dx, dy) = (pb.x - pa.x, pb.y - pa.y);
+        let delta = Pose2::new(c * dx + s * dy + 0.05, -s * dx + c * dy, angle::wrap_pi(pb.theta - pa.theta));
+        warm.edges.push(Edge { from: 40, to: 10, delta, information: Params::default().information() });
+        let mut cold2 = warm.clone();
+        cold2.poses = graph.poses.clone();
+        let rw = solve(&mut warm, &params);
+        let rc2 = solve(&mut cold2, &params);
+        println!("cold {} it, warm {} it, cold with the new closure {} it", rc.iterations, rw.iterations, rc2.iterations);
+        assert!(rw.iterations < rc2.iterations, "warm {rw:?} vs cold {rc2:?}");
+        assert!((rw.final_cost - rc2.final_cost).abs() < 1e-3 * rc2.final_cost.max(1e-9), "{rw:?} {rc2:?}");
     }
 }

@@ -86,12 +86,14 @@ pub struct Params {
     /// Fraction of a link's error each relaxation step removes at either end, OpenRatSLAM's
     /// `exp_correction` (default: `0.5`).
     pub exp_correction: f64,
-    /// Huber `δ` of Ceres' `HuberLoss` on each link's weighted residual norm, metres-equivalent; `0` or
-    /// negative means plain least squares (default: `0.1`).
+    /// Huber `δ` of Ceres' `HuberLoss` on each link's weighted residual norm `√(fᵀΩf)`, metres-equivalent;
+    /// links whose weighted error exceeds it pull with a bounded force. `0` or negative means plain least
+    /// squares (default: `0.05`).
     pub huber_delta: f64,
     /// Weight of the x and y residual terms, 1/m² (the information matrix diagonal) (default: `1.0`).
     pub weight_xy: f64,
-    /// Weight of the wrapped θ residual term, 1/rad² (default: `1.0`).
+    /// Weight of the wrapped θ residual term, 1/rad² (default: `10.0`: a link's heading is trusted more
+    /// than its position, which keeps a single wrong loop closure from folding a loop; see the crate tests).
     pub weight_theta: f64,
     /// Most LM iterations per optimisation (default: `50`).
     pub max_iterations: usize,
@@ -116,9 +118,9 @@ impl Default for Params {
             exp_initial_em_deg: 140.0,
             exp_loops: 20,
             exp_correction: 0.5,
-            huber_delta: 0.1,
+            huber_delta: 0.05,
             weight_xy: 1.0,
-            weight_theta: 1.0,
+            weight_theta: 10.0,
             max_iterations: 50,
             max_solve_seconds: 1.0,
             function_tolerance: 1e-6,
@@ -167,6 +169,7 @@ mod tests {
     fn huber_matches_ceres_convention() {
         let l = Loss::Huber { delta: 0.5 };
         assert_eq!(l.eval(0.16), (0.16, 1.0));
+        assert_eq!(Params { huber_delta: 0.0, ..Params::default() }.solver().loss, Loss::Trivial);
         let (rho, d) = l.eval(4.0); // |r| = 2
         assert!((rho - (2.0 * 0.5 * 2.0 - 0.25)).abs() < 1e-12);
         assert!((d - 0.25).abs() < 1e-12);

@@ -62,6 +62,11 @@ pub struct SolveReport {
     pub final_cost: f64,
     /// Wall-clock seconds, including building the sparsity pattern.
     pub seconds: f64,
+    /// Of `seconds`: building the sparsity pattern, AMD ordering and symbolic factorisation (0 when the
+    /// cached pattern was reused).
+    pub symbolic_seconds: f64,
+    /// Of `seconds`: numeric factorisations and triangular solves.
+    pub factor_seconds: f64,
     /// The back end that ran.
     pub backend: Backend,
     /// Why it stopped.
@@ -332,6 +337,8 @@ impl Solver {
             initial_cost,
             final_cost: initial_cost,
             seconds: 0.0,
+            symbolic_seconds: 0.0,
+            factor_seconds: 0.0,
             backend: Backend::HuberLm,
             termination: Termination::Empty,
         };
@@ -340,7 +347,9 @@ impl Solver {
             return report;
         }
         if !self.pattern.as_ref().is_some_and(|p| p.matches(graph)) {
+            let t = Instant::now();
             self.pattern = Pattern::build(graph);
+            report.symbolic_seconds = t.elapsed().as_secs_f64();
         }
         let Some(pat) = self.pattern.as_mut() else {
             report.seconds = start.elapsed().as_secs_f64();
@@ -381,6 +390,7 @@ impl Solver {
             for k in 0..n {
                 a[pat.col_ptr[k + 1] - 1] += diag[k] / radius;
             }
+            let t_factor = Instant::now();
             let step_ok = {
                 let sym = SymbolicSparseColMatRef::new_checked(n, n, &pat.col_ptr, None, &pat.row_idx);
                 let mat = SparseColMatRef::new(sym, &a);
@@ -405,6 +415,7 @@ impl Solver {
                     Err(_) => false,
                 }
             };
+            report.factor_seconds += t_factor.elapsed().as_secs_f64();
             if !step_ok {
                 radius /= decrease;
                 decrease *= 2.0;

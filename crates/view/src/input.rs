@@ -358,6 +358,26 @@ mod tests {
     }
 
     #[test]
+    fn grey_jpeg_is_mono_and_16_bit_png_is_rejected() {
+        let grey: Vec<u8> = (0..64u8).map(|i| i * 4).collect();
+        let mut jpeg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 95)
+            .encode(&grey, 8, 8, image::ExtendedColorType::L8)
+            .unwrap();
+        let img = decode_compressed("mono8; jpeg compressed mono8", &jpeg).unwrap();
+        assert_eq!((img.width(), img.height(), img.channels()), (8, 8, Channels::Mono));
+        assert!(img.data().iter().zip(&grey).all(|(&a, &b)| a.abs_diff(b) <= 8), "{:?}", img.data());
+        let mut png = std::io::Cursor::new(Vec::new());
+        image::ImageBuffer::<image::Luma<u16>, _>::from_raw(2, 3, vec![1000u16; 6])
+            .unwrap()
+            .write_to(&mut png, image::ImageFormat::Png)
+            .unwrap();
+        let e = decode_compressed("16UC1; compressedDepth png", png.get_ref()).unwrap_err();
+        assert!(matches!(e, DecodeError::UnsupportedPixelFormat { width: 2, height: 3, .. }), "{e}");
+        assert!(e.to_string().contains("L16"), "{e}");
+    }
+
+    #[test]
     fn corrupt_data_is_an_error_not_a_panic() {
         assert!(matches!(decode_compressed("jpeg", &[]), Err(DecodeError::Empty { .. })));
         let e = decode_compressed("bgr8; jpeg compressed bgr8", &[0xFF, 0xD8, 0xFF, 0xE0, 0, 1]).unwrap_err();

@@ -5,6 +5,7 @@
 //! [`section`]: a missing section gives `Params::default()` (the iRat values), an unknown or
 //! mistyped key is an error that names it. XML-RPC values pass through `serde_json::Value`, so an
 //! integer written where a float is expected (`rate: 1`) is accepted, as YAML users expect.
+use cogmap_slam::SlamParams;
 use serde::de::DeserializeOwned;
 
 /// A parameter that could not be read.
@@ -35,14 +36,27 @@ pub enum ParamError {
     },
 }
 
-/// An XML-RPC value as JSON (base64 becomes an array of bytes, date-times strings).
+/// A string that YAML 1.2 reads as a float but PyYAML (YAML 1.1, which `rosparam` uses) leaves a
+/// string: an exponent without a dot, such as `1e-3` or `5E+2`.
+fn yaml11_float(s: &str) -> Option<f64> {
+    let t = s.trim();
+    let has_exp = t.contains(['e', 'E']) && t.chars().all(|c| c.is_ascii_digit() || "+-.eE".contains(c));
+    t.parse::<f64>().ok().filter(|v| has_exp && v.is_finite())
+}
+
+/// An XML-RPC value as JSON (base64 becomes an array of bytes, date-times strings). Strings such as
+/// `1e-3`, which `rosparam` (PyYAML, YAML 1.1) loads as strings, become numbers.
 pub fn xmlrpc_to_json(v: &xml_rpc::Value) -> serde_json::Value {
     use serde_json::Value as J;
     use xml_rpc::Value as X;
     match v {
         X::Int(i) => J::from(*i),
         X::Bool(b) => J::Bool(*b),
-        X::String(s) | X::DateTime(s) => J::String(s.clone()),
+        X::String(s) => match yaml11_float(s).and_then(serde_json::Number::from_f64) {
+            Some(n) => J::Number(n),
+            None => J::String(s.clone()),
+        },
+        X::DateTime(s) => J::String(s.clone()),
         X::Double(d) => serde_json::Number::from_f64(*d).map_or(J::Null, J::Number),
         X::Base64(b) => J::Array(b.iter().map(|&x| J::from(x)).collect()),
         X::Array(a) => J::Array(a.iter().map(xmlrpc_to_json).collect()),
@@ -96,6 +110,19 @@ pub fn section<T: DeserializeOwned + Default>(key: &str) -> Result<T, ParamError
     }
 }
 
+/// The pipeline's parameters from the node's `~view`, `~attractor` and `~expmap` sections (the
+/// launch files load all of `config/irat.yaml` into every node), checked together as the offline
+/// pipeline checks them, so every node sees the same, consistent values.
+///
+/// # Errors
+/// A [`ParamError`] naming the section and field, or [`ParamError::Invalid`] with the dotted key
+/// that [`SlamParams::validate`] rejected.
+pub fn slam_params() -> Result<SlamParams, ParamError> {
+    let p = SlamParams { view: section("~view")?, attractor: section("~attractor")?, expmap: section("~expmap")? };
+    p.validate().map_err(|(key, message)| ParamError::Invalid { key: format!("~{key}"), message })?;
+    Ok(p)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -126,6 +153,24 @@ mod tests {
         let v = X::Struct(HashMap::from([("treshold".to_string(), X::Double(0.1))]));
         let e = from_xmlrpc::<P>("~view", &v).unwrap_err().to_string();
         assert!(e.contains("~view") && e.contains("treshold"), "{e}");
+    }
+
+    #[test]
+    fn pyyaml_exponent_strings_are_numbers() {
+        let v = X::Struct(HashMap::from([("threshold".to_string(), X::String("1e-3".into()))]));
+        assert_eq!(from_xmlrpc::<P>("~view", &v).unwrap().threshold, 1e-3);
+        let v = X::Struct(HashMap::from([("name".to_string(), X::String("huber_lm".into()))]));
+        assert_eq!(from_xmlrpc::<P>("~view", &v).unwrap().name, "huber_lm");
+        assert_eq!(yaml11_float("e"), None);
+        assert_eq!(yaml11_float("2.5"), None, "plain floats are already doubles");
+    }
+
+    #[test]
+    fn the_slam_sections_deserialize_from_their_defaults() {
+        let p = SlamParams::default();
+        let json = serde_json::to_value(&p.attractor).unwrap();
+        let back: cogmap_attractor::Params = serde_json::from_value(json).unwrap();
+        assert_eq!(back, p.attractor);
     }
 
     #[test]

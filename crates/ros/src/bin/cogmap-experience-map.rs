@@ -1,0 +1,176 @@
+//! `experience_map`: the experience map, optimised after every loop closure (Zeng et al. §2.2).
+//!
+//! Subscribes `<root>/odom` and `<root>/Attractor/TopologicalAction`; odometry and actions are
+//! applied in header-stamp order by `MapStage`. Publishes `<root>/ExperienceMap/Correction` after
+//! every CREATE_EDGE (the attractor waits for it), and every `~publish_period` s (default 0.5) when
+//! the map changed: `ExperienceMap/Map` (cogmap/TopologicalMap, latched), `MapMarker` (latched),
+//! `RobotPose`, `Path` and `/tf` `map → base_link`. `~map_file` (default empty = none): loaded at
+//! start if it exists, saved atomically at shutdown. After `~idle_flush` s without input (default 5,
+//! longer than the attractor's, whose last actions come only after its own flush) the buffered
+//! odometry is integrated. Parameters of the map: the `~expmap` section of `config/irat.yaml`.
+use anyhow::Context;
+use cogmap_core::{MapCorrection, Stamp};
+use cogmap_expmap::ExperienceMap;
+use cogmap_msgs::{cogmap, convert, geometry_msgs, nav_msgs, tf2_msgs, visualization_msgs};
+use cogmap_ros::{convert as ros_convert, node, params, topics, topics::Topics};
+use cogmap_slam::MapStage;
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+enum In {
+    Odom(nav_msgs::Odometry),
+    Action(cogmap::TopologicalAction),
+}
+
+struct Out {
+    topics: Topics,
+    correction: rosrust::Publisher<cogmap::MapCorrection>,
+    map: rosrust::Publisher<cogmap::TopologicalMap>,
+    markers: rosrust::Publisher<visualization_msgs::MarkerArray>,
+    pose: rosrust::Publisher<geometry_msgs::PoseStamped>,
+    path: rosrust::Publisher<nav_msgs::Path>,
+    tf: rosrust::Publisher<tf2_msgs::TFMessage>,
+    visited: Vec<u32>,
+    last: Stamp,
+    corrections: u64,
+    dropped: u64,
+}
+
+impl Out {
+    fn corrections(&mut self, cs: Vec<MapCorrection>) {
+        for c in cs {
+            if node::send(&self.correction, &self.topics.correction(), convert::correction_msg(&c)) {
+                self.corrections += 1;
+            }
+        }
+    }
+    fn map(&self, m: &ExperienceMap) {
+        let (t, pose) = (self.last, m.robot_pose());
+        node::send(&self.map, &self.topics.map(), ros_convert::topological_map(t, m));
+        node::send(&self.markers, &self.topics.map_marker(), ros_convert::map_markers(t, m));
+        node::send(&self.pose, &self.topics.robot_pose(), ros_convert::robot_pose(t, &pose));
+        node::send(&self.path, &self.topics.path(), ros_convert::path(t, m, &self.visited));
+        node::send(&self.tf, topics::TF, ros_convert::map_to_base(t, &pose));
+    }
+}
+
+fn latched<T: rosrust::Message>(topic: &str) -> anyhow::Result<rosrust::Publisher<T>> {
+    let mut p = node::publisher(topic)?;
+    p.set_latching(true);
+    Ok(p)
+}
+
+fn run() -> anyhow::Result<()> {
+    node::init("experience_map");
+    let topics = Topics::from_param()?;
+    let params = params::slam_params()?.expmap;
+    let map_file: String = params::get_or("~map_file", String::new())?;
+    let map_file = (!map_file.is_empty()).then(|| PathBuf::from(map_file));
+    let idle_flush = Duration::from_secs_f64(params::get_or("~idle_flush", 5.0)?);
+    let period = Duration::from_secs_f64(params::get_or("~publish_period", 0.5)?);
+    let map = match &map_file {
+        Some(f) => ExperienceMap::load_or_new(f, params).with_context(|| format!("~map_file {}", f.display()))?,
+        None => ExperienceMap::new(params),
+    };
+    let loaded = map.experiences().len();
+    let mut stage = MapStage::with_map(map);
+    let mut out = Out {
+        correction: node::publisher(&topics.correction())?,
+        map: latched(&topics.map())?,
+        markers: latched(&topics.map_marker())?,
+        pose: node::publisher(&topics.robot_pose())?,
+        path: node::publisher(&topics.path())?,
+        tf: node::publisher(topics::TF)?,
+        topics: topics.clone(),
+        visited: stage.map().current_experience().into_iter().collect(),
+        last: stage.map().experiences().last().map_or(Stamp::default(), |e| e.stamp),
+        corrections: 0,
+        dropped: 0,
+    };
+    if loaded > 0 {
+        rosrust::ros_info!(
+            "loaded {loaded} experiences from {}",
+            map_file.as_ref().map_or("".into(), |f| f.display().to_string())
+        );
+        out.map(stage.map());
+    }
+    let (tx, rx) = mpsc::channel();
+    let inputs = [node::forward(&topics.odom(), &tx, In::Odom)?, node::forward(&topics.action(), &tx, In::Action)?];
+    drop(tx);
+    let handle = |stage: &mut MapStage, out: &mut Out, m: In| match m {
+        In::Odom(m) => stage.push_odometry(convert::odometry(&m)),
+        In::Action(m) => match convert::action(&m) {
+            Ok(a) => {
+                out.last = out.last.max(a.stamp);
+                out.visited.push(a.dest_id);
+                stage.push_action(a);
+            }
+            Err(e) => {
+                out.dropped += 1;
+                rosrust::ros_warn!("action on {} not used: {e}", topics.action());
+            }
+        },
+    };
+    let (mut last_input, mut last_publish, mut pending, mut changed) = (Instant::now(), Instant::now(), false, false);
+    while rosrust::is_ok() {
+        match rx.recv_timeout(Duration::from_millis(20)) {
+            Ok(m) => {
+                handle(&mut stage, &mut out, m);
+                out.corrections(stage.poll());
+                (last_input, pending, changed) = (Instant::now(), true, true);
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        if pending && last_input.elapsed() >= idle_flush {
+            out.corrections(stage.flush());
+            pending = false;
+        }
+        if changed && last_publish.elapsed() >= period {
+            log_problems(&mut stage);
+            out.map(stage.map());
+            (last_publish, changed) = (Instant::now(), false);
+        }
+    }
+    while let Ok(m) = rx.try_recv() {
+        handle(&mut stage, &mut out, m); // what arrived before shutdown
+    }
+    out.corrections(stage.flush());
+    log_problems(&mut stage);
+    out.map(stage.map());
+    let received: Vec<String> = inputs.iter().map(|i| format!("{} on {}", i.received(), i.topic())).collect();
+    let m = stage.map();
+    rosrust::ros_info!("received {}; dropped {} bad actions", received.join(", "), out.dropped);
+    rosrust::ros_info!("stage: {}", stage.counts());
+    rosrust::ros_info!(
+        "{} experiences, {} links, {} corrections published",
+        m.experiences().len(),
+        m.links().len(),
+        out.corrections
+    );
+    if let Some(f) = &map_file {
+        m.save(f).with_context(|| format!("saving ~map_file {}", f.display()))?;
+        rosrust::ros_info!("saved the map to {}", f.display());
+    }
+    Ok(())
+}
+
+fn log_problems(stage: &mut MapStage) {
+    for w in stage.take_warnings() {
+        rosrust::ros_warn!("{w}");
+    }
+    for e in stage.take_errors() {
+        rosrust::ros_warn!("action refused: {e}");
+    }
+}
+
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            rosrust::ros_err!("{e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

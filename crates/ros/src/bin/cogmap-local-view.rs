@@ -1,0 +1,96 @@
+//! `local_view`: the local view cells (Zeng et al. §2; OpenRatSLAM `ratslam_lv`).
+//!
+//! Subscribes `<root>/camera/image/compressed` (or `<root>/camera/image` with
+//! `~image_transport: raw`), publishes one `<root>/LocalView/Template` per decoded image with
+//! stamp = image stamp, and every `~image_every` images (default 10; 0 = never) the current view
+//! beside its matched template on `<root>/LocalView/TemplateImage`. Parameters of the cells: the
+//! `~view` section of `config/irat.yaml`.
+use cogmap_core::Stamp;
+use cogmap_msgs::{convert, sensor_msgs};
+use cogmap_ros::{convert as ros_convert, node, params, topics::Topics};
+use cogmap_slam::ViewStage;
+use std::sync::mpsc;
+use std::time::Duration;
+
+enum In {
+    Compressed(sensor_msgs::CompressedImage),
+    Raw(sensor_msgs::Image),
+}
+
+fn run() -> anyhow::Result<()> {
+    node::init("local_view");
+    let topics = Topics::from_param()?;
+    let view = params::slam_params()?.view;
+    let raw: bool = params::get_or::<String>("~image_transport", "compressed".into())? == "raw";
+    let image_every: u64 = params::get_or("~image_every", 10)?;
+    let mut stage = ViewStage::new(view)?;
+    let templates = node::publisher(&topics.template())?;
+    let pictures = node::publisher(&topics.template_image())?;
+    let (tx, rx) = mpsc::channel();
+    let input = if raw {
+        node::forward(&topics.camera_raw(), &tx, In::Raw)?
+    } else {
+        node::forward(&topics.camera_compressed(), &tx, In::Compressed)?
+    };
+    drop(tx);
+    rosrust::ros_info!("local view cells on {} → {}", input.topic(), topics.template());
+    let (mut processed, mut dropped) = (0u64, 0u64);
+    let mut handle = |m: In| {
+        let (stamp, result) = match &m {
+            In::Compressed(m) => {
+                let stamp = convert::stamp_from_ros(m.header.stamp);
+                (stamp, stage.handle_compressed(stamp, &m.format, &m.data))
+            }
+            In::Raw(m) => {
+                let stamp = convert::stamp_from_ros(m.header.stamp);
+                let image = cogmap_view::from_raw(&m.encoding, m.width, m.height, m.step, &m.data);
+                (stamp, image.map_err(cogmap_view::ViewError::from).and_then(|i| stage.handle_image(stamp, &i)))
+            }
+        };
+        match result {
+            Ok(vt) => {
+                processed += 1;
+                node::send(&templates, &topics.template(), convert::view_template_msg(&vt));
+                if image_every > 0 && processed % image_every == 1 % image_every {
+                    publish_picture(&stage, &pictures, &topics, stamp);
+                }
+            }
+            Err(e) => {
+                dropped += 1;
+                rosrust::ros_warn!("image at {stamp} on {} not used: {e}", input.topic());
+            }
+        }
+    };
+    while rosrust::is_ok() {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(m) => handle(m),
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    while let Ok(m) = rx.try_recv() {
+        handle(m); // drain what arrived before shutdown
+    }
+    rosrust::ros_info!(
+        "received {} images, published {processed} templates, dropped {dropped}; {} templates learned",
+        input.received(),
+        stage.cells().template_count()
+    );
+    Ok(())
+}
+
+fn publish_picture(stage: &ViewStage, to: &rosrust::Publisher<sensor_msgs::Image>, topics: &Topics, stamp: Stamp) {
+    if let Some(image) = stage.cells().side_by_side(4) {
+        node::send(to, &topics.template_image(), ros_convert::view_image(stamp, image));
+    }
+}
+
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            rosrust::ros_err!("{e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -50,12 +50,14 @@
 pub mod check;
 mod error;
 mod format;
+mod info;
 mod reader;
 mod writer;
 
 pub use cogmap_core::Stamp;
 pub use error::BagError;
-pub use reader::{BagInfo, BagReader, ChunkSummary, ConnectionInfo, Messages, TopicInfo};
+pub use info::{BagInfo, ChunkSummary, TopicInfo};
+pub use reader::{BagReader, ConnectionInfo, Messages};
 pub use writer::{BagSummary, BagWriter, ConnId, DEFAULT_CHUNK_THRESHOLD};
 
 use std::fmt;

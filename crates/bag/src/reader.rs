@@ -1,7 +1,7 @@
 //! [`BagReader`]: the index through the `rosbag` crate, a time-ordered k-way merge over chunks, and a scanning
 //! fallback for bags without a usable index.
 use crate::format::{self, parse_record, Fields, RecordError};
-use crate::{BagError, BagMessage, Compression, Stamp};
+use crate::{BagError, BagInfo, BagMessage, ChunkSummary, Compression, Stamp, TopicInfo};
 use std::borrow::Cow;
 use std::collections::{BinaryHeap, HashMap};
 use std::fmt;
@@ -24,87 +24,6 @@ pub struct ConnectionInfo {
     pub md5sum: String,
     /// Full message definition, dependencies included, as stored by the recorder.
     pub definition: String,
-}
-
-/// Per-topic totals of [`BagInfo`].
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TopicInfo {
-    /// Topic.
-    pub topic: String,
-    /// ROS type (of the first connection on the topic).
-    pub msg_type: String,
-    /// MD5 sum of that type.
-    pub md5sum: String,
-    /// Messages on the topic (all its connections).
-    pub count: u64,
-    /// Connections on the topic.
-    pub connections: usize,
-}
-
-/// One chunk of [`BagInfo`].
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ChunkSummary {
-    /// Byte offset of the chunk record.
-    pub offset: u64,
-    /// Compression of its data.
-    pub compression: Compression,
-    /// Bytes of chunk data in the file.
-    pub compressed_size: u64,
-    /// Bytes of chunk data once decompressed.
-    pub uncompressed_size: u64,
-    /// Earliest message time in the chunk.
-    pub start: Stamp,
-    /// Latest message time in the chunk.
-    pub end: Stamp,
-    /// Messages in the chunk.
-    pub messages: u64,
-}
-
-/// What `rosbag info` shows, from the index (or the scan).
-#[derive(Debug, Clone, PartialEq)]
-pub struct BagInfo {
-    /// The file.
-    pub path: PathBuf,
-    /// File size in bytes.
-    pub size: u64,
-    /// Earliest message time (`Stamp(0)` for a bag without messages).
-    pub start: Stamp,
-    /// Latest message time (`Stamp(0)` for a bag without messages).
-    pub end: Stamp,
-    /// Total messages.
-    pub messages: u64,
-    /// Per topic, sorted by topic name.
-    pub topics: Vec<TopicInfo>,
-    /// Per chunk, in file order.
-    pub chunks: Vec<ChunkSummary>,
-    /// `true` if the index was read; `false` if the bag was scanned because the index was missing or invalid.
-    pub indexed: bool,
-    /// The damage found while opening, if any (the same error [`BagReader::messages`] yields last).
-    pub damage: Option<String>,
-}
-
-impl BagInfo {
-    /// `end − start` in seconds.
-    pub fn duration_secs(&self) -> f64 {
-        self.end.seconds_since(self.start)
-    }
-
-    /// Per compression: number of chunks, compressed bytes, uncompressed bytes (in `Compression` order).
-    pub fn compression_totals(&self) -> Vec<(Compression, usize, u64, u64)> {
-        let mut out: Vec<(Compression, usize, u64, u64)> = Vec::new();
-        for c in &self.chunks {
-            match out.iter_mut().find(|e| e.0 == c.compression) {
-                Some(e) => {
-                    e.1 += 1;
-                    e.2 += c.compressed_size;
-                    e.3 += c.uncompressed_size;
-                }
-                None => out.push((c.compression, 1, c.compressed_size, c.uncompressed_size)),
-            }
-        }
-        out.sort_by_key(|e| e.0);
-        out
-    }
 }
 
 /// A message salvaged from a damaged chunk at open time.

@@ -10,6 +10,7 @@ mod noise;
 mod odometry;
 mod render;
 mod roads;
+mod sim;
 mod textures;
 mod trajectory;
 mod world;
@@ -25,3 +26,7 @@ pub use roads::{RoadEdge, RoadGraph};
 pub use world::{Billboard, World};
 pub use odometry::{arc_twist, integrate_arc, OdometryModel};
 pub use trajectory::{load_trajectory, Trajectory, MOTION_DT};
+pub use sim::{
+    ground_truth_path, jpeg, scene, simulate, SimSummary, CAMERA_FRAME, CAMERA_TOPIC, JPEG_FORMAT, ODOM_TOPIC,
+    OVERHEAD_IMAGE_TOPIC, POSE_TOPIC,
+};

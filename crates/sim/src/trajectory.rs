@@ -66,7 +66,13 @@ impl Trajectory {
 
     /// Total distance driven, metres.
     pub fn length(&self) -> f64 {
-        (1..self.x.len()).map(|k| (self.x[k] - self.x[k - 1]).hypot(self.y[k] - self.y[k - 1])).sum()
+        self.length_until(self.duration())
+    }
+
+    /// Distance driven in the first `t` seconds, metres.
+    pub fn length_until(&self, t: f64) -> f64 {
+        let n = ((t / MOTION_DT).floor() as usize + 1).min(self.x.len());
+        (1..n).map(|k| (self.x[k] - self.x[k - 1]).hypot(self.y[k] - self.y[k - 1])).sum()
     }
 
     /// Drives `duration` seconds over `roads`: scripted first laps (outer ring counter-clockwise,

@@ -1,0 +1,309 @@
+//! [`simulate`]: world → trajectory → clock → rendered, encoded frames → a ROS 1 bag.
+use crate::config::{BagCompression, SimConfig};
+use crate::odometry::OdometryModel;
+use crate::render::{apply_sensor, overhead_background, render, render_overhead, Camera, SensorDraw};
+use crate::trajectory::{load_trajectory, Trajectory};
+use crate::world::World;
+use crate::SimError;
+use cogmap_bag::{BagSummary, BagWriter, Compression};
+use cogmap_core::{Pose2, Stamp};
+use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
+use image::RgbImage;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Onboard camera topic (as in the real iRat bag).
+pub const CAMERA_TOPIC: &str = "/irat_red/camera/image/compressed";
+/// Wheel odometry topic.
+pub const ODOM_TOPIC: &str = "/irat_red/odom";
+/// Overhead-tracker ground truth topic.
+pub const POSE_TOPIC: &str = "/overhead/pose";
+/// Optional top-view camera topic.
+pub const OVERHEAD_IMAGE_TOPIC: &str = "/overhead/camera/image/compressed";
+/// `frame_id` of the onboard camera images (the real bag's is unknown).
+pub const CAMERA_FRAME: &str = "irat_red/camera";
+/// `format` of the JPEG images, as `image_transport`'s compressed plugin writes it.
+pub const JPEG_FORMAT: &str = "bgr8; jpeg compressed bgr8";
+/// Rate of the overhead images, Hz.
+const OVERHEAD_HZ: f64 = 2.0;
+/// Frames rendered per parallel batch (bounded memory, ordered output).
+const BATCH: usize = 64;
+
+/// What [`simulate`] wrote.
+#[derive(Debug, Clone)]
+pub struct SimSummary {
+    /// The bag.
+    pub bag: BagSummary,
+    /// The exact ground-truth side file (`time,x,y,yaw` per camera frame).
+    pub ground_truth_csv: PathBuf,
+    /// Seconds simulated.
+    pub duration_s: f64,
+    /// Distance driven, metres.
+    pub distance_m: f64,
+    /// Camera frames written (after drops).
+    pub camera_frames: usize,
+    /// Odometry messages written.
+    pub odometry_messages: usize,
+    /// `/overhead/pose` messages written.
+    pub pose_messages: usize,
+    /// Overhead images written.
+    pub overhead_images: usize,
+    /// The run's drawn yaw-rate scale `k_ω`.
+    pub k_omega: f64,
+    /// The yaw-rate bias `b_ω` at the end, rad/s.
+    pub final_bias: f64,
+    /// Distinct wall textures / textured wall pieces.
+    pub textures: (usize, usize),
+}
+
+/// The side file next to a bag: `<out>.gt.csv` (e.g. `bags/irat_synth.bag.gt.csv`).
+pub fn ground_truth_path(out: &Path) -> PathBuf {
+    let mut s = out.as_os_str().to_owned();
+    s.push(".gt.csv");
+    PathBuf::from(s)
+}
+
+/// One 20 Hz tick, everything random about it drawn in advance.
+#[derive(Debug, Clone, Copy)]
+struct Tick {
+    /// Odometry stamp, seconds since the start.
+    t_odom: f64,
+    /// Camera / ground-truth stamp, `None` if the frame is dropped.
+    t_cam: Option<f64>,
+    sensor: SensorDraw,
+    /// Ground-truth noise draws (x, y, yaw), standard normal.
+    gt_noise: [f64; 3],
+}
+
+/// The world and the motion a configuration describes (no rendering, no bag).
+///
+/// # Errors
+/// Those of [`load_trajectory`] and [`SimConfig::validate`]; [`SimError::LeftMaze`] if the motion
+/// comes closer than 4 cm (half the robot's width) to a wall.
+pub fn scene(config: &SimConfig) -> Result<(World, Trajectory), SimError> {
+    config.validate()?;
+    let (world, traj) = match &config.trajectory {
+        Some(p) => {
+            let (traj, line) = load_trajectory(p, config.duration_s)?;
+            (World::along_path(&line, &config.world, config.seed), traj)
+        }
+        None => {
+            let world = World::irat_maze(&config.world, config.seed);
+            let mut rng = stream(config.seed, 1);
+            let traj = match world.roads() {
+                Some(r) => Trajectory::generate(r, &config.motion, config.duration_s, &mut rng),
+                None => unreachable_roads()?,
+            };
+            (world, traj)
+        }
+    };
+    let limit = config.world.corridor_width / 2.0 - 0.04;
+    let mut t = 0.0;
+    while t <= traj.duration() {
+        let p = traj.pose_at(t);
+        let d = world.distance_to_roads([p.x, p.y]);
+        if d > limit {
+            return Err(SimError::LeftMaze { t, x: p.x, y: p.y, distance: d });
+        }
+        t += 0.05;
+    }
+    Ok((world, traj))
+}
+
+fn unreachable_roads() -> Result<Trajectory, SimError> {
+    Err(SimError::InvalidOption { option: "world", reason: "the default maze has no road graph".into() })
+}
+
+/// A ChaCha stream of the run: one stream per component, so changing one never shifts another.
+fn stream(seed: u64, id: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(id);
+    r
+}
+
+/// Renders and writes the whole recording to `out` (a ROS 1 bag) and `<out>.gt.csv`.
+///
+/// Topics: [`CAMERA_TOPIC`] (JPEG [`JPEG_FORMAT`], `frame_id` [`CAMERA_FRAME`]), [`ODOM_TOPIC`]
+/// (`odom` → `base_link`, twist with the configured drift, pose = integrated twist), [`POSE_TOPIC`]
+/// (frame_id "", noisy ground truth at the camera stamps) and, if `overhead_image`,
+/// [`OVERHEAD_IMAGE_TOPIC`]. Receive time = header stamp. Frames render in parallel (rayon) from
+/// per-frame draws made in advance, so the bag is the same byte for byte for a seed.
+/// `progress(done, total)` is called after each batch of camera frames.
+///
+/// # Errors
+/// Those of [`scene`], [`SimError::Output`] if a file cannot be written, [`SimError::Encode`].
+pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, usize)) -> Result<SimSummary, SimError> {
+    let (world, traj) = scene(config)?;
+    let tm = &config.timing;
+    let duration = config.duration_s.min(traj.duration());
+    let period = 1.0 / tm.rate_hz;
+    let n_ticks = (duration / period).floor() as usize + 1;
+    // All randomness, in tick order.
+    let mut r_time = stream(config.seed, 2);
+    let mut r_gt = stream(config.seed, 3);
+    let mut r_sensor = stream(config.seed, 4);
+    let cam_p = &config.camera;
+    let ticks: Vec<Tick> = (0..n_ticks)
+        .map(|k| {
+            let base = k as f64 * period;
+            let jit = |r: &mut ChaCha8Rng| if tm.jitter_s > 0.0 { r.gen_range(-tm.jitter_s..=tm.jitter_s) } else { 0.0 };
+            let t_odom = (base + jit(&mut r_time)).clamp(0.0, duration);
+            let dropped = r_time.gen::<f64>() < tm.drop_probability;
+            let t_cam = (base + jit(&mut r_time)).clamp(0.0, duration);
+            let gain = 1.0 + cam_p.gain_spread * (2.0 * r_sensor.gen::<f64>() - 1.0);
+            let sensor = SensorDraw { gain: gain as f32, sigma: cam_p.pixel_noise as f32, offset: r_sensor.gen() };
+            let gt_noise = [r_gt.sample(StandardNormal), r_gt.sample(StandardNormal), r_gt.sample(StandardNormal)];
+            Tick { t_odom, t_cam: (!dropped).then_some(t_cam), sensor, gt_noise }
+        })
+        .collect();
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |e: cogmap_bag::BagError| SimError::Output { path, source: Box::new(e) }
+    };
+    let compression = match config.compression {
+        BagCompression::None => Compression::None,
+        BagCompression::Lz4 => Compression::Lz4,
+        BagCompression::Bz2 => Compression::Bz2,
+    };
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| SimError::Output { path: dir.into(), source: Box::new(e) })?;
+    }
+    let mut bag = BagWriter::create(out, compression).map_err(io(out))?;
+    let c_cam = bag.add_connection::<sensor_msgs::CompressedImage>(CAMERA_TOPIC).map_err(io(out))?;
+    let c_odom = bag.add_connection::<nav_msgs::Odometry>(ODOM_TOPIC).map_err(io(out))?;
+    let c_pose = bag.add_connection::<geometry_msgs::PoseStamped>(POSE_TOPIC).map_err(io(out))?;
+    let c_over = if config.overhead_image {
+        Some(bag.add_connection::<sensor_msgs::CompressedImage>(OVERHEAD_IMAGE_TOPIC).map_err(io(out))?)
+    } else {
+        None
+    };
+    let gt_path = ground_truth_path(out);
+    let gt_err = |e: std::io::Error| SimError::Output { path: gt_path.clone(), source: Box::new(e) };
+    let mut gt_csv = std::io::BufWriter::new(std::fs::File::create(&gt_path).map_err(gt_err)?);
+    writeln!(gt_csv, "time,x,y,yaw").map_err(gt_err)?;
+    let start = Stamp::from_secs_f64(tm.start_time_s);
+    let stamp = |t: f64| Stamp(start.0 + Stamp::from_secs_f64(t).0);
+    let camera = Camera::from(cam_p);
+    let over_bg = config.overhead_image.then(|| overhead_background(&world, 320, 240));
+    let over_every = ((tm.rate_hz / OVERHEAD_HZ).round() as usize).max(1);
+    let mut odo = OdometryModel::new(&config.odometry, stream(config.seed, 5));
+    let total_frames = ticks.iter().filter(|t| t.t_cam.is_some()).count();
+    let (mut frames, mut poses, mut overs, mut done) = (0usize, 0usize, 0usize, 0usize);
+    let mut prev_t: Option<f64> = None;
+    let quality = cam_p.jpeg_quality;
+    let (sxy, syaw) = (config.ground_truth.sigma_xy, config.ground_truth.sigma_yaw_deg.to_radians());
+    progress(0, total_frames);
+    for (b, batch) in ticks.chunks(BATCH).enumerate() {
+        let encoded: Vec<Result<Option<Vec<u8>>, SimError>> = batch
+            .par_iter()
+            .enumerate()
+            .map(|(i, tick)| {
+                let Some(t) = tick.t_cam else { return Ok(None) };
+                let mut img = render(&world, traj.pose_at(t), &camera);
+                apply_sensor(&mut img, &tick.sensor);
+                jpeg(&img, quality).map(Some).map_err(|source| SimError::Encode { frame: b * BATCH + i, source })
+            })
+            .collect();
+        for (i, (tick, jpg)) in batch.iter().zip(encoded).enumerate() {
+            let k = b * BATCH + i;
+            // Odometry: the twist of the interval since the previous odometry stamp.
+            let t = tick.t_odom;
+            let (v, w, dt) = match prev_t {
+                Some(p) if t > p => {
+                    let (v, w) = traj.twist_between(p, t);
+                    (v, w, t - p)
+                }
+                _ => {
+                    let (v, w) = traj.twist_between(t, (t + period).min(duration));
+                    (v, w, 0.0)
+                }
+            };
+            prev_t = Some(t);
+            let (vo, wo) = odo.measure(v, w, dt);
+            let mut msgs: Vec<(Stamp, Msg)> = vec![(stamp(t), Msg::Odom(odom_msg(stamp(t), odo.pose(), vo, wo)))];
+            if let (Some(tc), Some(data)) = (tick.t_cam, jpg?) {
+                let s = stamp(tc);
+                let p = traj.pose_at(tc);
+                writeln!(gt_csv, "{},{:.6},{:.6},{:.6}", s, p.x, p.y, p.theta).map_err(gt_err)?;
+                let noisy = Pose2::new(
+                    p.x + sxy * tick.gt_noise[0],
+                    p.y + sxy * tick.gt_noise[1],
+                    cogmap_core::angle::wrap_pi(p.theta + syaw * tick.gt_noise[2]),
+                );
+                msgs.push((s, Msg::Image(image_msg(s, CAMERA_FRAME, data))));
+                msgs.push((s, Msg::Pose(geometry_msgs::PoseStamped { header: convert::header(s, ""), pose: convert::pose_msg(&noisy) })));
+                frames += 1;
+                poses += 1;
+            }
+            if let (Some(c), Some(bg)) = (c_over, &over_bg) {
+                if k % over_every == 0 {
+                    let tb = (k as f64 * period).min(duration);
+                    let img = render_overhead(&world, bg, traj.pose_at(tb));
+                    let data = jpeg(&img, 80).map_err(|source| SimError::Encode { frame: k, source })?;
+                    msgs.push((stamp(tb), Msg::Over(c, image_msg(stamp(tb), "overhead_camera", data))));
+                    overs += 1;
+                }
+            }
+            msgs.sort_by_key(|m| m.0);
+            for (s, m) in msgs {
+                match m {
+                    Msg::Odom(o) => bag.write(c_odom, s, &o),
+                    Msg::Image(im) => bag.write(c_cam, s, &im),
+                    Msg::Pose(p) => bag.write(c_pose, s, &p),
+                    Msg::Over(c, im) => bag.write(c, s, &im),
+                }
+                .map_err(io(out))?;
+            }
+        }
+        done += batch.iter().filter(|t| t.t_cam.is_some()).count();
+        progress(done, total_frames);
+    }
+    gt_csv.flush().map_err(gt_err)?;
+    let summary = bag.finish().map_err(io(out))?;
+    Ok(SimSummary {
+        bag: summary,
+        ground_truth_csv: gt_path,
+        duration_s: duration,
+        distance_m: traj.length_until(duration),
+        camera_frames: frames,
+        odometry_messages: n_ticks,
+        pose_messages: poses,
+        overhead_images: overs,
+        k_omega: odo.k_omega(),
+        final_bias: odo.bias(),
+        textures: world.texture_counts(),
+    })
+}
+
+enum Msg {
+    Odom(nav_msgs::Odometry),
+    Image(sensor_msgs::CompressedImage),
+    Pose(geometry_msgs::PoseStamped),
+    Over(cogmap_bag::ConnId, sensor_msgs::CompressedImage),
+}
+
+/// JPEG-encodes an RGB frame (colour, `quality` 1–100).
+///
+/// # Errors
+/// The encoder's error.
+pub fn jpeg(img: &RgbImage, quality: u8) -> Result<Vec<u8>, image::ImageError> {
+    let mut buf = Vec::with_capacity(16 * 1024);
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, quality).encode_image(img)?;
+    Ok(buf)
+}
+
+fn image_msg(s: Stamp, frame: &str, data: Vec<u8>) -> sensor_msgs::CompressedImage {
+    sensor_msgs::CompressedImage { header: convert::header(s, frame), format: JPEG_FORMAT.into(), data }
+}
+
+fn odom_msg(s: Stamp, pose: Pose2, v: f64, w: f64) -> nav_msgs::Odometry {
+    let mut m = nav_msgs::Odometry { header: convert::header(s, "odom"), child_frame_id: "base_link".into(), ..Default::default() };
+    m.pose.pose = convert::pose_msg(&pose);
+    m.twist.twist.linear.x = v;
+    m.twist.twist.angular.z = w;
+    m
+}

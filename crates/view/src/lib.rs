@@ -46,6 +46,12 @@
 //! frames equal the full decode's, but near the threshold they can differ: use [`decode_compressed`] +
 //! [`LocalViewCells::observe`] where exact OpenRatSLAM behaviour matters more than ~15 % of the frame time.
 //!
+//! `cargo bench -p cogmap-view --bench match` times every step on the real frames against the `f64`
+//! transcription. On the shared 2-core development machine (load average ≈ 12, CPU time per frame): JPEG
+//! decode ≈ 0.57 ms full size, 0.49 ms at 1/2; template build 0.04 ms (0.017 ms at 1/2); compare with 1000
+//! stored templates ≈ 0.12 ms, 5× faster than the `f64` transcription; the whole frame from JPEG bytes
+//! ≈ 0.8 ms, most of it the JPEG entropy decoding that no scale avoids.
+//!
 //! ## Deviations from OpenRatSLAM
 //! - The zeroing loop `for (unsigned int i; …)` of `convert_view_to_view_template` leaves `i` uninitialised,
 //!   so a previous frame can leak in (by about 1e-4); this crate zeroes every sum and does not reproduce it.

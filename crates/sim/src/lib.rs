@@ -27,6 +27,6 @@ pub use world::{Billboard, World};
 pub use odometry::{arc_twist, integrate_arc, OdometryModel};
 pub use trajectory::{load_trajectory, Trajectory, MOTION_DT};
 pub use sim::{
-    ground_truth_path, jpeg, scene, simulate, SimSummary, CAMERA_FRAME, CAMERA_TOPIC, JPEG_FORMAT, ODOM_TOPIC,
+    ground_truth_path, jpeg, odometry_samples, scene, simulate, OdometrySample, SimSummary, CAMERA_FRAME, CAMERA_TOPIC, JPEG_FORMAT, ODOM_TOPIC,
     OVERHEAD_IMAGE_TOPIC, POSE_TOPIC,
 };

@@ -114,6 +114,83 @@ pub fn scene(config: &SimConfig) -> Result<(World, Trajectory), SimError> {
     Ok((world, traj))
 }
 
+/// Draws every tick's randomness in tick order: odometry and camera stamp jitter, camera drops,
+/// sensor gain and noise offset, ground-truth noise.
+fn draw_ticks(config: &SimConfig, duration: f64) -> Vec<Tick> {
+    let tm = &config.timing;
+    let period = 1.0 / tm.rate_hz;
+    let n_ticks = (duration / period).floor() as usize + 1;
+    let mut r_time = stream(config.seed, 2);
+    let mut r_gt = stream(config.seed, 3);
+    let mut r_sensor = stream(config.seed, 4);
+    let cam_p = &config.camera;
+    (0..n_ticks)
+        .map(|k| {
+            let base = k as f64 * period;
+            let jit = |r: &mut ChaCha8Rng| if tm.jitter_s > 0.0 { r.gen_range(-tm.jitter_s..=tm.jitter_s) } else { 0.0 };
+            let t_odom = (base + jit(&mut r_time)).clamp(0.0, duration);
+            let dropped = r_time.gen::<f64>() < tm.drop_probability;
+            let t_cam = (base + jit(&mut r_time)).clamp(0.0, duration);
+            let gain = 1.0 + cam_p.gain_spread * (2.0 * r_sensor.gen::<f64>() - 1.0);
+            let sensor = SensorDraw { gain: gain as f32, sigma: cam_p.pixel_noise as f32, offset: r_sensor.gen() };
+            let gt_noise = [r_gt.sample(StandardNormal), r_gt.sample(StandardNormal), r_gt.sample(StandardNormal)];
+            Tick { t_odom, t_cam: (!dropped).then_some(t_cam), sensor, gt_noise }
+        })
+        .collect()
+}
+
+/// One `/irat_red/odom` message and the truth behind it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OdometrySample {
+    /// Seconds since the start (the header stamp minus the start time).
+    pub t: f64,
+    /// Seconds since the previous sample (0 for the first).
+    pub dt: f64,
+    /// True forward speed over the interval, m/s.
+    pub v_true: f64,
+    /// True yaw rate over the interval, rad/s.
+    pub omega_true: f64,
+    /// Reported forward speed `v_odo`, m/s.
+    pub v: f64,
+    /// Reported yaw rate `ω_odo`, rad/s.
+    pub omega: f64,
+    /// Yaw-rate bias `b_ω` when this sample was made, rad/s.
+    pub bias: f64,
+    /// Integrated odometry pose in the `odom` frame (what `pose.pose` carries).
+    pub pose: Pose2,
+}
+
+/// The odometry messages of a run (what [`simulate`] writes to [`ODOM_TOPIC`]), without rendering:
+/// one per tick, the twist of each interval between consecutive stamps measured through
+/// [`OdometryModel`]. Returns the samples and the model (for its `k_ω` and final bias).
+pub fn odometry_samples(config: &SimConfig, traj: &Trajectory) -> (Vec<OdometrySample>, OdometryModel) {
+    let duration = config.duration_s.min(traj.duration());
+    let ticks = draw_ticks(config, duration);
+    let mut odo = OdometryModel::new(&config.odometry, stream(config.seed, 5));
+    let period = 1.0 / config.timing.rate_hz;
+    let mut prev: Option<f64> = None;
+    let samples = ticks
+        .iter()
+        .map(|tick| {
+            let t = tick.t_odom;
+            let (v, w, dt) = match prev {
+                Some(p) if t > p => {
+                    let (v, w) = traj.twist_between(p, t);
+                    (v, w, t - p)
+                }
+                _ => {
+                    let (v, w) = traj.twist_between(t, (t + period).min(duration));
+                    (v, w, 0.0)
+                }
+            };
+            prev = Some(t);
+            let (vo, wo) = odo.measure(v, w, dt);
+            OdometrySample { t, dt, v_true: v, omega_true: w, v: vo, omega: wo, bias: odo.bias(), pose: odo.pose() }
+        })
+        .collect();
+    (samples, odo)
+}
+
 fn unreachable_roads() -> Result<Trajectory, SimError> {
     Err(SimError::InvalidOption { option: "world", reason: "the default maze has no road graph".into() })
 }
@@ -141,25 +218,7 @@ pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
     let tm = &config.timing;
     let duration = config.duration_s.min(traj.duration());
     let period = 1.0 / tm.rate_hz;
-    let n_ticks = (duration / period).floor() as usize + 1;
-    // All randomness, in tick order.
-    let mut r_time = stream(config.seed, 2);
-    let mut r_gt = stream(config.seed, 3);
-    let mut r_sensor = stream(config.seed, 4);
-    let cam_p = &config.camera;
-    let ticks: Vec<Tick> = (0..n_ticks)
-        .map(|k| {
-            let base = k as f64 * period;
-            let jit = |r: &mut ChaCha8Rng| if tm.jitter_s > 0.0 { r.gen_range(-tm.jitter_s..=tm.jitter_s) } else { 0.0 };
-            let t_odom = (base + jit(&mut r_time)).clamp(0.0, duration);
-            let dropped = r_time.gen::<f64>() < tm.drop_probability;
-            let t_cam = (base + jit(&mut r_time)).clamp(0.0, duration);
-            let gain = 1.0 + cam_p.gain_spread * (2.0 * r_sensor.gen::<f64>() - 1.0);
-            let sensor = SensorDraw { gain: gain as f32, sigma: cam_p.pixel_noise as f32, offset: r_sensor.gen() };
-            let gt_noise = [r_gt.sample(StandardNormal), r_gt.sample(StandardNormal), r_gt.sample(StandardNormal)];
-            Tick { t_odom, t_cam: (!dropped).then_some(t_cam), sensor, gt_noise }
-        })
-        .collect();
+    let ticks = draw_ticks(config, duration);
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |e: cogmap_bag::BagError| SimError::Output { path, source: Box::new(e) }
@@ -187,13 +246,13 @@ pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
     writeln!(gt_csv, "time,x,y,yaw").map_err(gt_err)?;
     let start = Stamp::from_secs_f64(tm.start_time_s);
     let stamp = |t: f64| Stamp(start.0 + Stamp::from_secs_f64(t).0);
+    let cam_p = &config.camera;
     let camera = Camera::from(cam_p);
     let over_bg = config.overhead_image.then(|| overhead_background(&world, 320, 240));
     let over_every = ((tm.rate_hz / OVERHEAD_HZ).round() as usize).max(1);
-    let mut odo = OdometryModel::new(&config.odometry, stream(config.seed, 5));
+    let (odometry, odo) = odometry_samples(config, &traj);
     let total_frames = ticks.iter().filter(|t| t.t_cam.is_some()).count();
     let (mut frames, mut poses, mut overs, mut done) = (0usize, 0usize, 0usize, 0usize);
-    let mut prev_t: Option<f64> = None;
     let quality = cam_p.jpeg_quality;
     let (sxy, syaw) = (config.ground_truth.sigma_xy, config.ground_truth.sigma_yaw_deg.to_radians());
     progress(0, total_frames);
@@ -210,21 +269,11 @@ pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
             .collect();
         for (i, (tick, jpg)) in batch.iter().zip(encoded).enumerate() {
             let k = b * BATCH + i;
-            // Odometry: the twist of the interval since the previous odometry stamp.
-            let t = tick.t_odom;
-            let (v, w, dt) = match prev_t {
-                Some(p) if t > p => {
-                    let (v, w) = traj.twist_between(p, t);
-                    (v, w, t - p)
-                }
-                _ => {
-                    let (v, w) = traj.twist_between(t, (t + period).min(duration));
-                    (v, w, 0.0)
-                }
-            };
-            prev_t = Some(t);
-            let (vo, wo) = odo.measure(v, w, dt);
-            let mut msgs: Vec<(Stamp, Msg)> = vec![(stamp(t), Msg::Odom(odom_msg(stamp(t), odo.pose(), vo, wo)))];
+            let o = &odometry[k];
+            let t = o.t;
+            let (vo, wo) = (o.v, o.omega);
+            let pose_odo = o.pose;
+            let mut msgs: Vec<(Stamp, Msg)> = vec![(stamp(t), Msg::Odom(odom_msg(stamp(t), pose_odo, vo, wo)))];
             if let (Some(tc), Some(data)) = (tick.t_cam, jpg?) {
                 let s = stamp(tc);
                 let p = traj.pose_at(tc);
@@ -270,7 +319,7 @@ pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
         duration_s: duration,
         distance_m: traj.length_until(duration),
         camera_frames: frames,
-        odometry_messages: n_ticks,
+        odometry_messages: odometry.len(),
         pose_messages: poses,
         overhead_images: overs,
         k_omega: odo.k_omega(),

@@ -5,19 +5,24 @@ use std::f64::consts::TAU;
 /// Every constant of the Bayesian attractor network (Zeng et al., §2.1) and of OpenRatSLAM's experience
 /// decision (`PosecellNetwork::get_action`), named as in the paper or in OpenRatSLAM's config.
 ///
-/// `Default` gives the iRat values; the network constants start from DESIGN §4 and were tuned on two
-/// scenarios with a perfect-optimiser stand-in for the experience map:
+/// `Default` gives the iRat values; the network constants start from DESIGN §4 and were checked on
+/// three scenarios (coherence = circular RMS residual of the phases against the map positions):
 ///
 /// - `tests/scripted_loop.rs`: a 7 m loop driven five times with 20 Hz odometry 2–8 % long and a
 ///   1–8 % yaw-rate error plus bias, one view per 0.1 m (10 Hz), 0–5 % of views recalled at a wrong
-///   place, the whole map moved by up to 5 cm at every optimisation. Every lap after the first closes
-///   loops (~200 CREATE_EDGE per lap, none on the first, none false); the corrected grid phases fit the
-///   true positions to 0.00–0.33 rad without false recalls and 0.3–0.4 rad with 5 % (locally anchored:
-///   0.8–1.8 rad); HD 0.00–0.08 rad (0.17 with 5 %).
+///   place, a perfect optimiser that also moves the whole map by up to 5 cm at every optimisation.
+///   Every lap after the first closes loops (~200 CREATE_EDGE per lap, none on the first, none false);
+///   corrected grid phases 0.00–0.02 rad without false recalls and ≤ 0.10 rad with 5 % (locally
+///   anchored: 0.8–1.8 rad); HD ≤ 0.06 rad.
 /// - `tests/irat_trajectory.rs`: the real iRat path of the first 218 s (a 2.7 × 2.1 m road network)
 ///   with the bag's drift (distance −8 %, 0.6°/s yaw bias), ideal views per 10 cm and 45°: 615
-///   experiences, 184 loop closures, none false; grid 1.5/1.0 → 0.24/0.14 rad, HD 0.24 → 0.02 rad. With
-///   2 % false recalls: no false closure, grid 0.9/0.8 → 0.7/0.7 rad, HD 0.17 → 0.11 rad.
+///   experiences, 188 loop closures, none false; grid 1.6/1.0 → 0.79/0.20 rad, HD 0.24 → 0.07 rad.
+///   2 % false recalls there cost most of the gain (grid 0.7/0.5 rad, one false closure).
+/// - outside the tests (needs `cogmap-sim`, `cogmap-view`, `cogmap-expmap`): 300 s in the simulated
+///   iRat maze with the sim's iRat odometry noise, OpenRatSLAM view cells on the rendered frames and
+///   the real experience map: 890 views, 1203 experiences, 221 loop closures (none false), map
+///   coherence grid 0.96/1.27 → 0.12/0.13 rad, HD 0.10 → 0.014 rad (DESIGN's values as written:
+///   0.19/0.24 rad).
 ///
 /// Sweeps: `cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture` and
 /// `... --test irat_trajectory -- --ignored --nocapture`.
@@ -43,7 +48,7 @@ pub struct Params {
     /// Injected weight `1/σ²_inject` of a familiar view before OpenRatSLAM's decay law (Eq. (5); the analogue
     /// of `pc_vt_inject_energy`): `w = inject_weight·(30 − e^{1.2·decay})/30`. Equal to `energy`, a fresh
     /// recall pulls the estimate about halfway (`w/(E + w)` ≈ 0.47) and is accepted for conflicts up to
-    /// `threshold·(1 + w/E)` ≈ 0.57 rad. DESIGN §4 starts from 400: as coherent without false recalls,
+    /// `threshold·(1 + w/E)` ≈ 0.94 rad. DESIGN §4 starts from 400: as coherent without false recalls,
     /// but with 2 % of views recalled at a wrong place one recall then pulls the network close enough
     /// to the wrong experience for a false loop closure (18 per run on the loop, 56–62 on the iRat path,
     /// against none with 100). Unit: 1/rad² (default: `100.0`).
@@ -51,10 +56,10 @@ pub struct Params {
     /// Familiarity threshold of the phase estimate (Eq. (6)): if `|μ_cc − μ_cali| < threshold` the robot is
     /// in a familiar place and `μ_inte ← μ_cc`. Larger conflicts are ignored as cue conflicts; since
     /// `|μ_cc − μ_cali| = gap·w_inte/(w_inte + w_cali)`, a fresh recall is accepted for a gap up to
-    /// `threshold·(1 + inject_weight/energy)` (≈ 0.57 rad with the defaults; on the torus the gap is
-    /// the torus distance). 0.3 rather than DESIGN's 0.5: on the iRat path it halves the corrected
-    /// grid residual without false recalls (0.79 → 0.24 rad on x) and keeps false closures at zero with
-    /// them. Unit: rad (default: `0.3`).
+    /// `threshold·(1 + inject_weight/energy)` (≈ 0.94 rad with the defaults; on the torus the gap is
+    /// the torus distance). 0.3 does better with ideal views on the iRat path (0.24 rad on x) but
+    /// 4× worse in the simulated maze with real view cells (0.55 rad); 0.7 is as good as 0.5 there.
+    /// Unit: rad (default: `0.5`).
     pub familiarity_threshold_rad: f64,
     /// One familiarity decision for the place: the integrators take `μ_cc` only when the HD ring and
     /// the grid torus both pass the threshold, so that a view whose heading contradicts the ring cannot
@@ -132,7 +137,7 @@ impl Default for Params {
             delta_cali: 0.2,
             weight_floor: 1e-3,
             inject_weight: 100.0,
-            familiarity_threshold_rad: 0.3,
+            familiarity_threshold_rad: 0.5,
             familiarity_joint: true,
             familiar_absorbs_calibration: true,
             grid_spacing_m: 0.5,

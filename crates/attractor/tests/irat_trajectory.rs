@@ -1,9 +1,9 @@
 //! The attractor on the real iRat path: the first 217.6 s of `/overhead/pose` of the iRat 2011
-//! Australia run (`/work/shared/data/irat/overhead_pose_first_218s.csv`, or `$COGMAP_IRAT_POSES`),
+//! Australia run (`../shared/data/irat/overhead_pose_first_218s.csv` beside the checkout, or `$COGMAP_IRAT_POSES`),
 //! a 2.7 × 2.1 m road network with several loops driven at ~0.1 m/s. Odometry is derived from the path
 //! with the real bag's drift (distance 8 % short, yaw-rate bias 0.01 rad/s ≈ 0.6°/s); views are ideal
 //! local view cells keyed by 10 cm cell and 45° sector, 2 % of them recalled at a wrong place. The
-//! experience map is the perfect-optimiser stand-in of `common`. Skips (passes) when the file is absent.
+//! experience map is the perfect-optimiser stand-in of `common`. Fails when the file is absent.
 mod common;
 
 use cogmap_attractor::{Attractor, Params};
@@ -12,10 +12,13 @@ use cogmap_core::{ActionKind, Odometry, Pose2, Stamp, ViewTemplate};
 use common::{coherence, MiniMap};
 use std::collections::HashMap;
 
-fn poses() -> Option<Vec<(f64, Pose2)>> {
-    let path = std::env::var("COGMAP_IRAT_POSES")
-        .unwrap_or_else(|_| "/work/shared/data/irat/overhead_pose_first_218s.csv".to_string());
-    let text = std::fs::read_to_string(&path).ok()?;
+fn poses() -> Vec<(f64, Pose2)> {
+    let path = std::env::var("COGMAP_IRAT_POSES").unwrap_or_else(|_| {
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/irat/overhead_pose_first_218s.csv").to_string()
+    });
+    // The checkout has ../shared beside it (on CI too): a missing file is a broken setup, not a skip.
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("{path}: {e} (the real iRat ground truth is expected in ../shared/data/irat)"));
     let mut out: Vec<(f64, Pose2)> = Vec::new();
     for line in text.lines().skip(1) {
         let f: Vec<f64> = line.split(',').filter_map(|x| x.trim().parse().ok()).collect();
@@ -25,7 +28,7 @@ fn poses() -> Option<Vec<(f64, Pose2)>> {
             }
         }
     }
-    Some(out)
+    out
 }
 
 struct Outcome {
@@ -123,10 +126,7 @@ fn run_seeded(params: Params, raw: &[(f64, Pose2)], false_per_mille: u64, seed: 
 
 #[test]
 fn real_irat_path_closes_loops_and_becomes_coherent() {
-    let Some(raw) = poses() else {
-        eprintln!("skipped: no iRat pose file");
-        return;
-    };
+    let raw = poses();
     assert!(raw.len() > 3000);
     for false_per_mille in [0, 20] {
         let o = run(Params::default(), &raw, false_per_mille);
@@ -152,7 +152,7 @@ fn real_irat_path_closes_loops_and_becomes_coherent() {
 #[test]
 #[ignore = "a parameter sweep for the report: cargo test -p cogmap-attractor --test irat_trajectory -- --ignored --nocapture"]
 fn sweep_on_the_irat_path() {
-    let Some(raw) = poses() else { return };
+    let raw = poses();
     let d = Params::default();
     let variants: Vec<(&str, Params)> = vec![
         ("default", d.clone()),

@@ -1,0 +1,161 @@
+# cogmap: every parameter of the SLAM pipeline on the iRat 2011 Australia data set.
+#
+# Read by `cogmap run --config`, `cogmap figures` and the ROS nodes (rosparam load). One section per
+# algorithm crate; a missing key takes its default, an unknown key is an error that names it.
+# Values here are the crates' defaults (the iRat values) unless a comment says "tuned".
+
+view:
+  # Local view cells (cogmap-view; OpenRatSLAM [ratslam] keys of the same names).
+  # First image column of the crop, pixels (default: 0).
+  image_crop_x_min: 0
+  # One past the last image column of the crop, pixels; -1 means the image width (default: -1).
+  image_crop_x_max: -1
+  # First image row of the crop, pixels (default: 0).
+  image_crop_y_min: 0
+  # One past the last image row of the crop, pixels; -1 means the image height (default: 150).
+  image_crop_y_max: 150
+  # Template width X, template pixels (blocks) (default: 60).
+  template_x_size: 60
+  # Template height Y, template pixels (blocks) (default: 20).
+  template_y_size: 20
+  # Largest horizontal shift tried when matching, template pixels; non-panoramic only (default: 4).
+  vt_shift_match: 4
+  # Step between the shifts (offsets) tried, template pixels (default: 1).
+  vt_step_match: 1
+  # Largest mean absolute difference (grey levels in [0, 1]) at which a view still matches a stored template; above
+  # it a new template is made (default: 0.03).
+  vt_match_threshold: 0.03
+  # Global normalisation target mean: if > 0, every template pixel becomes clip(v·vt_normalisation/mean(v), 0, 1); 0
+  # is off (default: 0).
+  vt_normalisation: 0.0
+  # Patch normalisation half-width k, template pixels: if > 0, each pixel is normalised by the mean and standard
+  # deviation of its (2k+1)² neighbourhood; 0 is off (default: 0).
+  vt_patch_normalise: 0
+  # Smallest patch standard deviation (grey levels in [0, 1]) that is normalised; flatter patches become 0.5
+  # (default: 0).
+  vt_min_patch_normalisation_std: 0.0
+  # Panoramic images: match over all circular offsets and report the offset as relative_rad (default: false).
+  vt_panoramic: false
+
+attractor:
+  # Bayesian attractor network: HD ring, grid torus, experience decisions, phase correction (cogmap-attractor).
+  # Total neural activity energy E of global inhibition (Eq. (2) of Zeng et al.): after every step w_inte + w_cali =
+  # E. It sets the integrator's weight against which an injection competes; only the ratio inject_weight/energy
+  # matters. Unit: 1/rad² (default: 100.0).
+  energy: 100.0
+  # Mutual inhibition of the integrator by the calibration cell, Δ_inte (Eq. (3)): per odometry step w_inte ← w_inte
+  # − Δ_inte·w_cali. Small, so that a strong cue barely weakens the integrator (default: 0.002).
+  delta_inte: 0.002
+  # Mutual inhibition of the calibration cell by the integrator, Δ_cali (Eq. (3)): per odometry step w_cali ← w_cali
+  # − Δ_cali·w_inte. It sets how fast a cue fades once the view stops injecting: with E = 100 a rejected cue of
+  # weight 100 decays to the floor in about 10 steps (~0.5 s of iRat odometry) (default: 0.2).
+  delta_cali: 0.2
+  # Smallest weight either cell keeps after mutual inhibition, so that no weight reaches zero and every weighted
+  # mean stays defined. Unit: 1/rad² (default: 0.001).
+  weight_floor: 1e-3
+  # Injected weight 1/σ²_inject of a familiar view before OpenRatSLAM's decay law (Eq. (5); the analogue of
+  # pc_vt_inject_energy): w = inject_weight·(30 − e^{1.2·decay})/30. Equal to energy, a fresh recall pulls the
+  # estimate about halfway (w/(E + w) ≈ 0.47) and is accepted for conflicts up to threshold·(1 + w/E) ≈ 0.57 rad.
+  # DESIGN §4 starts from 400: as coherent without false recalls, but with 2 % of views recalled at a wrong place
+  # one recall then pulls the network close enough to the wrong experience for a false loop closure (18 per run on
+  # the loop, 56–62 on the iRat path, against none with 100). Unit: 1/rad² (default: 100.0).
+  inject_weight: 100.0
+  # Familiarity threshold of the phase estimate (Eq. (6)): if |μ_cc − μ_cali| < threshold the robot is in a familiar
+  # place and μ_inte ← μ_cc. Larger conflicts are ignored as cue conflicts; since |μ_cc − μ_cali| =
+  # gap·w_inte/(w_inte + w_cali), a fresh recall is accepted for a gap up to threshold·(1 + inject_weight/energy) (≈
+  # 0.57 rad with the defaults; on the torus the gap is the torus distance). 0.3 rather than DESIGN's 0.5: on the
+  # iRat path it halves the corrected grid residual without false recalls (0.79 → 0.24 rad on x) and keeps false
+  # closures at zero with them. Unit: rad (default: 0.3).
+  familiarity_threshold_rad: 0.3
+  # One familiarity decision for the place: the integrators take μ_cc only when the HD ring and the grid torus both
+  # pass the threshold, so that a view whose heading contradicts the ring cannot drag the torus to an aliased grid
+  # phase (a 0.5 m grid repeats every 0.5 m) and vice versa. false decides per network, as the paper writes Eq. (6)
+  # (default: true).
+  familiarity_joint: true
+  # In a familiar place the integrator absorbs the calibration cell's evidence along with its phase (see
+  # crate::Network::accept). Without it, Eqs. (2)–(3) have an absorbing state: once w_cali/w_inte exceeds
+  # √(Δ_cali/Δ_inte) (10 with the defaults; two fresh recalls 0.1 s apart do it) the integrator is pinned at the
+  # floor for good, every later view is "familiar" and the familiarity threshold never rejects a conflicting cue.
+  # false is the paper's Eq. (6) as written (default: true).
+  familiar_absorbs_calibration: true
+  # Grid spacing λ: the distance that moves a grid phase once around its ring, so the velocity gain is v_scale =
+  # 2π/λ. The paper shows 0.5, 1.0 and 1.5 m. Unit: m (default: 0.5).
+  grid_spacing_m: 0.5
+  # Rotation θ_rot from the experience-map frame to the grid's neural frame (the θ of the paper's grid correction).
+  # Path integration and phase correction use the same value. Unit: rad (default: 0.0).
+  theta_rot_rad: 0.0
+  # HD phase at start, μ_inte = μ_cali. Unit: rad (default: 0.0).
+  initial_hd_phase_rad: 0.0
+  # Grid phases (φx, φy) at start: the grid cell at (0, 0) fires at the map origin, as in the paper's Fig. 5. Unit:
+  # rad (default: [0.0, 0.0]).
+  initial_grid_phase_rad: [0.0, 0.0]
+  # The experience map's initial heading (OpenRatSLAM exp_initial_em_deg). The grid integrates along θ̂ + θ_0 with
+  # θ_0 = exp_initial_em_deg − initial_hd_phase, i.e. along the experience-map heading. Unit: degrees (default:
+  # 140.0, iRat).
+  exp_initial_em_deg: 140.0
+  # Experience threshold on the phase distance δ (OpenRatSLAM exp_delta_pc_threshold), in cells: a new experience
+  # when δ to the current one exceeds it, a loop closure when an experience of the view is within it (default: 2.0).
+  exp_delta_pc_threshold: 2.0
+  # Size of one grid "cell" in the distance δ (OpenRatSLAM pc_cell_x_size): a grid-phase distance d counts
+  # d/(v_scale·pc_cell_x_size) cells. Unit: m (default: 0.015).
+  pc_cell_x_size: 0.015
+  # Size of one HD "cell" in the distance δ (OpenRatSLAM's 36 θ cells). Unit: degrees (default: 10.0).
+  hd_cell_size_deg: 10.0
+  # Decay added to a view each time it is seen again while current (OpenRatSLAM vt_active_decay), and the floor of
+  # every view's decay; a view stops injecting once decay ≥ ln 30/1.2 ≈ 2.83 (default: 1.0).
+  vt_active_decay: 1.0
+  # Decay removed from every view on every view template message (OpenRatSLAM pc_vt_restore) (default: 0.05).
+  pc_vt_restore: 0.05
+  # Number of newest view templates that never inject (OpenRatSLAM's hard-coded 10): a view injects only if id <
+  # n_templates − vt_inject_min_age (default: 10).
+  vt_inject_min_age: 10
+  # false gives the paper's "no closed loop" runs: no energy injection and no CREATE_EDGE, only path integration and
+  # CREATE_NODE (default: true).
+  closed_loop: true
+  # On a loop closure (CREATE_EDGE) set the network to the matched experience's corrected phases, as the experience
+  # map sets the robot onto that experience. The stored phases are only coherent if φ'_n − v_scale·R(θ_rot)·p_org,n
+  # is the same for every experience, i.e. if the network and the map move together; a recall pulls the network only
+  # part of the way, so without this the two drift apart by the remainder at every closure (default: true).
+  recalibrate_on_closure: true
+  # Shift the network's current state with the current experience when a MapCorrection moves it, so that the network
+  # stays coherent with the robot's pose in the corrected map (see crate::Attractor::apply_correction) (default:
+  # true).
+  recalibrate_on_correction: true
+  # Longest odometry interval integrated as one step; longer gaps are skipped (cogmap_core::OdometryRejection::Gap).
+  # Unit: s (default: 2.0).
+  max_odometry_gap_s: 2.0
+
+expmap:
+  # Experience map: links from odometry, Huber least-squares optimisation (cogmap-expmap).
+  # Which back end corrects the map (default: huber_lm).
+  backend: huber_lm
+  # Heading of the odometry accumulator before the first experience, degrees; OpenRatSLAM's exp_initial_em_deg
+  # (default: 140, the iRat value; OpenRatSLAM's code default is 90).
+  exp_initial_em_deg: 140.0
+  # Relaxation passes over every link per action, OpenRatSLAM's exp_loops (default: 20).
+  exp_loops: 20
+  # Fraction of a link's error each relaxation step removes at either end, OpenRatSLAM's exp_correction (default:
+  # 0.5).
+  exp_correction: 0.5
+  # Huber δ of Ceres' HuberLoss on each link's weighted residual norm √(fᵀΩf), metres-equivalent; links whose
+  # weighted error exceeds it pull with a bounded force. 0 or negative means plain least squares (default: 0.05).
+  huber_delta: 0.05
+  # Weight of the x and y residual terms, 1/m² (the information matrix diagonal) (default: 1.0).
+  weight_xy: 1.0
+  # Weight of the wrapped θ residual term, 1/rad² (default: 10.0: a link's heading is trusted more than its
+  # position, which keeps a single wrong loop closure from folding a loop; see the crate tests).
+  weight_theta: 10.0
+  # Most LM iterations per optimisation (default: 50).
+  max_iterations: 50
+  # Wall-clock budget of one optimisation, seconds (default: 1.0).
+  max_solve_seconds: 1.0
+  # Relative cost change that ends the optimisation, Ceres' function_tolerance (default: 1e-6).
+  function_tolerance: 1e-6
+  # Gradient max-norm that ends the optimisation, Ceres' gradient_tolerance (default: 1e-10).
+  gradient_tolerance: 1e-10
+  # Relative step size that ends the optimisation, Ceres' parameter_tolerance (default: 1e-8).
+  parameter_tolerance: 1e-8
+  # Initial LM trust-region radius, Ceres' initial_trust_region_radius (default: 1e4).
+  initial_trust_region_radius: 1e4
+  # Longest odometry interval integrated as one step, seconds; longer gaps are skipped (default: 2.0).
+  max_odometry_gap_s: 2.0

@@ -1,0 +1,215 @@
+//! [`SlamParams`]: the parameters of the whole pipeline, one section per algorithm crate, as in
+//! `config/irat.yaml`.
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Every parameter of cogmap's SLAM pipeline, nested like `config/irat.yaml`:
+///
+/// ```yaml
+/// view:      { vt_match_threshold: 0.03, ... }   # cogmap_view::Params (local view cells)
+/// attractor: { grid_spacing_m: 0.5, ... }        # cogmap_attractor::Params (HD ring, grid torus)
+/// expmap:    { backend: huber_lm, ... }          # cogmap_expmap::Params (experience map)
+/// ```
+///
+/// A missing section or key takes its default (the iRat values); an unknown key is an error.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlamParams {
+    /// Local view cells (default: [`cogmap_view::Params::default`]).
+    pub view: cogmap_view::Params,
+    /// Bayesian attractor network (default: [`cogmap_attractor::Params::default`]).
+    pub attractor: cogmap_attractor::Params,
+    /// Experience map (default: [`cogmap_expmap::Params::default`]).
+    pub expmap: cogmap_expmap::Params,
+}
+
+/// Why a configuration could not be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The YAML does not parse into [`SlamParams`] (an unknown key, a wrong type, bad syntax).
+    #[error("{}: key `{key}`: {message}", path.display())]
+    Parse {
+        /// The file (`<string>` when parsed from text).
+        path: PathBuf,
+        /// Dotted path of the offending key, e.g. `attractor.grid_spacing`.
+        key: String,
+        /// serde's message, with line and column.
+        message: String,
+    },
+    /// A value is out of range, or two sections disagree.
+    #[error("{}: key `{key}`: {reason}", path.display())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Dotted path of the key.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl SlamParams {
+    /// Reads and checks a YAML configuration file.
+    ///
+    /// # Errors
+    /// [`ConfigError::Io`], [`ConfigError::Parse`] naming the key, or [`ConfigError::Invalid`] from
+    /// [`SlamParams::validate`].
+    pub fn from_yaml_file(path: &Path) -> Result<SlamParams, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.into(), source })?;
+        Self::from_yaml_str(&text, path)
+    }
+
+    /// Parses and checks YAML text; `origin` names it in errors.
+    ///
+    /// # Errors
+    /// As [`SlamParams::from_yaml_file`], without `Io`.
+    pub fn from_yaml_str(text: &str, origin: &Path) -> Result<SlamParams, ConfigError> {
+        let de = serde_yaml::Deserializer::from_str(text);
+        let params: SlamParams = serde_path_to_error::deserialize(de).map_err(|e| ConfigError::Parse {
+            path: origin.into(),
+            key: e.path().to_string(),
+            message: e.inner().to_string(),
+        })?;
+        params.validate().map_err(|(key, reason)| ConfigError::Invalid { path: origin.into(), key, reason })?;
+        Ok(params)
+    }
+
+    /// The parameters as YAML (every key, current values).
+    pub fn to_yaml(&self) -> String {
+        serde_yaml::to_string(self).unwrap_or_default()
+    }
+
+    /// Checks every section's values and that the keys the attractor and the experience map share agree
+    /// (`exp_initial_em_deg`, `max_odometry_gap_s`: both integrate the same odometry from the same
+    /// initial heading, or the grid would not follow the map).
+    ///
+    /// # Errors
+    /// `(dotted key, reason)` of the first problem.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        self.view.validate().map_err(|e| match e {
+            cogmap_view::ViewError::InvalidParam { key, reason } => (format!("view.{key}"), reason),
+            other => ("view".to_string(), other.to_string()),
+        })?;
+        self.attractor.validate().map_err(|e| match e {
+            cogmap_attractor::ParamsError::OutOfRange { key, value, expected } => {
+                (format!("attractor.{key}"), format!("{value} must be {expected}"))
+            }
+            other => ("attractor".to_string(), other.to_string()),
+        })?;
+        let (a, m) = (&self.attractor, &self.expmap);
+        if a.exp_initial_em_deg != m.exp_initial_em_deg {
+            return Err((
+                "expmap.exp_initial_em_deg".into(),
+                format!("{} differs from attractor.exp_initial_em_deg = {}", m.exp_initial_em_deg, a.exp_initial_em_deg),
+            ));
+        }
+        if a.max_odometry_gap_s != m.max_odometry_gap_s {
+            return Err((
+                "expmap.max_odometry_gap_s".into(),
+                format!("{} differs from attractor.max_odometry_gap_s = {}", m.max_odometry_gap_s, a.max_odometry_gap_s),
+            ));
+        }
+        for (key, v) in [
+            ("expmap.exp_correction", m.exp_correction),
+            ("expmap.weight_xy", m.weight_xy),
+            ("expmap.weight_theta", m.weight_theta),
+            ("expmap.max_solve_seconds", m.max_solve_seconds),
+            ("expmap.max_odometry_gap_s", m.max_odometry_gap_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((key.into(), format!("{v} must be finite and > 0")));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_unknown_key_fails_naming_it() {
+        let e = SlamParams::from_yaml_str("attractor:\n  grid_spacing: 0.5\n", Path::new("x.yaml")).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(&e, ConfigError::Parse { key, .. } if key == "attractor.grid_spacing"), "{msg}");
+        assert!(msg.contains("x.yaml") && msg.contains("attractor.grid_spacing"), "{msg}");
+        let e = SlamParams::from_yaml_str("viewer: {}\n", Path::new("y.yaml")).unwrap_err();
+        assert!(e.to_string().contains("viewer"), "{e}");
+    }
+
+    #[test]
+    fn missing_keys_default_and_bad_values_name_the_key() {
+        let p = SlamParams::from_yaml_str("attractor:\n  grid_spacing_m: 1.5\n", Path::new("x")).unwrap();
+        assert_eq!(p.attractor.grid_spacing_m, 1.5);
+        assert_eq!(p.view, cogmap_view::Params::default());
+        let e = SlamParams::from_yaml_str("attractor:\n  grid_spacing_m: -1\n", Path::new("x")).unwrap_err();
+        assert!(e.to_string().contains("attractor.grid_spacing_m"), "{e}");
+        let e = SlamParams::from_yaml_str("expmap:\n  exp_initial_em_deg: 90\n", Path::new("x")).unwrap_err();
+        assert!(e.to_string().contains("expmap.exp_initial_em_deg"), "{e}");
+        let e = SlamParams::from_yaml_str("view:\n  vt_step_match: 0\n", Path::new("x")).unwrap_err();
+        assert!(e.to_string().contains("view.vt_step_match"), "{e}");
+    }
+
+    #[test]
+    fn yaml_round_trip() {
+        let p = SlamParams::default();
+        assert_eq!(SlamParams::from_yaml_str(&p.to_yaml(), Path::new("x")).unwrap(), p);
+    }
+}
+
+#[cfg(test)]
+mod config_files {
+    use super::*;
+    use std::collections::BTreeSet;
+
+    fn config_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config")
+    }
+
+    fn keys(v: &serde_yaml::Value, prefix: &str, out: &mut BTreeSet<String>) {
+        if let serde_yaml::Value::Mapping(m) = v {
+            for (k, v) in m {
+                let k = format!("{prefix}{}", k.as_str().unwrap_or("?"));
+                keys(v, &format!("{k}."), out);
+                out.insert(k);
+            }
+        }
+    }
+
+    #[test]
+    fn every_config_file_loads() {
+        let mut n = 0;
+        for entry in std::fs::read_dir(config_dir()).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "yaml") {
+                SlamParams::from_yaml_file(&path).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert!(n >= 1, "config/irat.yaml at least");
+    }
+
+    #[test]
+    fn irat_yaml_names_every_parameter_with_the_default_value() {
+        let path = config_dir().join("irat.yaml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let (mut file_keys, mut default_keys) = (BTreeSet::new(), BTreeSet::new());
+        keys(&serde_yaml::from_str(&text).unwrap(), "", &mut file_keys);
+        keys(&serde_yaml::to_value(SlamParams::default()).unwrap(), "", &mut default_keys);
+        let missing: Vec<_> = default_keys.difference(&file_keys).collect();
+        assert!(missing.is_empty(), "config/irat.yaml lacks {missing:?}");
+        let loaded = SlamParams::from_yaml_file(&path).unwrap();
+        assert_eq!(loaded, SlamParams::default(), "config/irat.yaml's values differ from the crates' defaults");
+    }
+}

@@ -1,0 +1,386 @@
+//! [`Pipeline`]: the offline run, the three stages wired exactly as the ROS nodes are.
+use crate::record::{ExperienceRecord, GroundTruthSample, LinkRecord, NeuralFrame, PhaseRecord, RunRecord, Snapshot};
+use crate::stage::{AttractorStage, MapStage, StageCounts, ViewCounts, ViewStage};
+use crate::{ConfigError, SlamParams};
+use cogmap_core::{ActionKind, Odometry, Pose2, Stamp, TopologicalAction};
+use cogmap_expmap::SolveReport;
+use cogmap_view::{Image, ViewError};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::time::Instant;
+
+/// Wall-clock seconds per stage.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Timings {
+    /// Decoding compressed images.
+    pub decode_s: f64,
+    /// Local view matching.
+    pub view_s: f64,
+    /// The attractor stage (path integration, injection, decisions, phase corrections).
+    pub attractor_s: f64,
+    /// The map stage (links, optimisations).
+    pub map_s: f64,
+    /// From [`Pipeline::new`] to [`Pipeline::finish`], including the caller's bag reading.
+    pub total_s: f64,
+}
+
+/// The run's counts.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RunCounts {
+    /// Images handed in.
+    pub images: u64,
+    /// Images that gave no template.
+    pub images_skipped: u64,
+    /// Distinct view templates (local view cells).
+    pub templates: u64,
+    /// Odometry samples.
+    pub odometry: u64,
+    /// Ground-truth samples.
+    pub ground_truth: u64,
+    /// Experiences.
+    pub experiences: u64,
+    /// Links.
+    pub links: u64,
+    /// CREATE_EDGE actions (loop closures).
+    pub loop_closures: u64,
+    /// Map corrections sent to the attractor.
+    pub corrections: u64,
+}
+
+/// `summary.json`: what the run did, how fast, with which parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Counts.
+    pub counts: RunCounts,
+    /// The view stage's counts.
+    pub view: ViewCounts,
+    /// The attractor stage's counts.
+    pub attractor: StageCounts,
+    /// The map stage's counts.
+    pub map: StageCounts,
+    /// Seconds per stage.
+    pub timings: Timings,
+    /// Bag time covered, seconds.
+    pub bag_duration_s: f64,
+    /// `bag_duration_s / timings.total_s`.
+    pub real_time_factor: f64,
+    /// The last optimisation.
+    pub last_solve: Option<SolveReport>,
+    /// The grid frame the phases are in.
+    pub neural: NeuralFrame,
+    /// Every parameter.
+    pub params: SlamParams,
+}
+
+/// Everything a finished run produced.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Map, phases, actions and ground truth.
+    pub record: RunRecord,
+    /// The map and phases at each quarter of the run's bag time (empty without
+    /// [`Pipeline::with_span`]), the last one at the end.
+    pub snapshots: Vec<Snapshot>,
+    /// Counts, timings, parameters.
+    pub summary: Summary,
+    /// The final map as g2o text.
+    pub g2o: String,
+}
+
+/// Why a pipeline could not start.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PipelineError {
+    /// A parameter is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The local view cells refused their parameters.
+    #[error(transparent)]
+    View(#[from] ViewError),
+}
+
+/// The offline pipeline: [`ViewStage`] → [`AttractorStage`] → [`MapStage`] → corrections back to the
+/// attractor, in-process. Push the bag's messages in bag order; after each push every stage is polled
+/// until quiet, as the nodes' callbacks do, and [`Pipeline::finish`] flushes and collects the result.
+///
+/// ```
+/// use cogmap_core::{Odometry, Stamp};
+/// use cogmap_slam::{Pipeline, SlamParams};
+/// use cogmap_view::{Channels, Image};
+/// let mut p = Pipeline::new(SlamParams::default())?;
+/// for k in 0..40u32 {
+///     let t = Stamp::from_secs_f64(f64::from(k) * 0.1);
+///     p.push_odometry(Odometry::new(t, 0.2, 0.0));
+///     let bright = (k * 6 % 250) as u8;
+///     let img = Image::new(416, 240, Channels::Mono, vec![bright; 416 * 240])?;
+///     p.push_image(t, &img).expect("the crop fits");
+/// }
+/// let run = p.finish();
+/// assert_eq!(run.summary.counts.images, 40);
+/// assert!(run.record.experiences.len() > 1);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug)]
+pub struct Pipeline {
+    params: SlamParams,
+    view: ViewStage,
+    attractor: AttractorStage,
+    map: MapStage,
+    actions: Vec<TopologicalAction>,
+    ground_truth: Vec<GroundTruthSample>,
+    corrections: u64,
+    timings: Timings,
+    started: Instant,
+    span: Option<(Stamp, Stamp)>,
+    seen: Option<(Stamp, Stamp)>,
+    snapshots: Vec<Snapshot>,
+}
+
+impl Pipeline {
+    /// A pipeline with `params` (checked first).
+    ///
+    /// # Errors
+    /// [`PipelineError::Config`] naming the bad key.
+    pub fn new(params: SlamParams) -> Result<Self, PipelineError> {
+        params.validate().map_err(|(key, reason)| ConfigError::Invalid { path: Path::new("<params>").into(), key, reason })?;
+        Ok(Pipeline {
+            view: ViewStage::new(params.view.clone())?,
+            attractor: AttractorStage::new(params.attractor.clone()),
+            map: MapStage::new(params.expmap.clone()),
+            params,
+            actions: Vec::new(),
+            ground_truth: Vec::new(),
+            corrections: 0,
+            timings: Timings::default(),
+            started: Instant::now(),
+            span: None,
+            seen: None,
+            snapshots: Vec::new(),
+        })
+    }
+
+    /// The bag time the run covers: snapshots are taken when the input passes each quarter of it.
+    pub fn with_span(mut self, start: Stamp, end: Stamp) -> Self {
+        self.span = (end > start).then_some((start, end));
+        self
+    }
+
+    /// One `sensor_msgs/CompressedImage`.
+    ///
+    /// # Errors
+    /// The view stage's error for an image that gave no template (counted as skipped; the run goes on).
+    pub fn push_compressed_image(&mut self, stamp: Stamp, format: &str, data: &[u8]) -> Result<(), ViewError> {
+        self.before(stamp);
+        let vt = self.view.handle_compressed(stamp, format, data);
+        self.template(vt)
+    }
+
+    /// One decoded image.
+    ///
+    /// # Errors
+    /// As [`Pipeline::push_compressed_image`].
+    pub fn push_image(&mut self, stamp: Stamp, image: &Image) -> Result<(), ViewError> {
+        self.before(stamp);
+        let vt = self.view.handle_image(stamp, image);
+        self.template(vt)
+    }
+
+    fn template(&mut self, vt: Result<cogmap_core::ViewTemplate, ViewError>) -> Result<(), ViewError> {
+        let vt = vt?;
+        self.attractor.push_template(vt);
+        self.settle();
+        Ok(())
+    }
+
+    /// One odometry sample (to the attractor and the map, as both nodes subscribe to it).
+    pub fn push_odometry(&mut self, o: Odometry) {
+        self.before(o.stamp);
+        self.attractor.push_odometry(o);
+        self.map.push_odometry(o);
+        self.settle();
+    }
+
+    /// One ground-truth pose (evaluation only; the algorithm never sees it).
+    pub fn push_ground_truth(&mut self, stamp: Stamp, pose: Pose2) {
+        self.ground_truth.push(GroundTruthSample { stamp, pose });
+    }
+
+    /// The stages, for inspection.
+    pub fn stages(&self) -> (&ViewStage, &AttractorStage, &MapStage) {
+        (&self.view, &self.attractor, &self.map)
+    }
+
+    /// Every action so far.
+    pub fn actions(&self) -> &[TopologicalAction] {
+        &self.actions
+    }
+
+    fn before(&mut self, stamp: Stamp) {
+        self.seen = Some(match self.seen {
+            None => (stamp, stamp),
+            Some((a, b)) => (a.min(stamp), b.max(stamp)),
+        });
+        let Some((start, end)) = self.span else { return };
+        // Quarters 1–3 when the input passes them; the fourth is the end of the run.
+        while self.snapshots.len() < 3 {
+            let k = self.snapshots.len() as i64 + 1;
+            let boundary = Stamp(start.0 + (end.0 - start.0) * k / 4);
+            if stamp < boundary {
+                break;
+            }
+            let s = self.snapshot(boundary, k as f64 / 4.0);
+            self.snapshots.push(s);
+        }
+    }
+
+    /// Polls attractor and map until neither has anything to do.
+    fn settle(&mut self) {
+        loop {
+            let t0 = Instant::now();
+            let actions = self.attractor.poll();
+            let t1 = Instant::now();
+            for a in &actions {
+                self.map.push_action(*a);
+            }
+            let corrections = self.map.poll();
+            self.timings.attractor_s += (t1 - t0).as_secs_f64();
+            self.timings.map_s += t1.elapsed().as_secs_f64();
+            let quiet = actions.is_empty() && corrections.is_empty();
+            self.actions.extend(actions);
+            self.corrections += corrections.len() as u64;
+            for c in corrections {
+                self.attractor.push_correction(c);
+            }
+            if quiet {
+                break;
+            }
+        }
+    }
+
+    /// Flushes every stage until quiet, as the nodes do at shutdown.
+    fn drain(&mut self) {
+        loop {
+            let t0 = Instant::now();
+            let actions = self.attractor.flush();
+            let t1 = Instant::now();
+            for a in &actions {
+                self.map.push_action(*a);
+            }
+            let corrections = self.map.flush();
+            self.timings.attractor_s += (t1 - t0).as_secs_f64();
+            self.timings.map_s += t1.elapsed().as_secs_f64();
+            let quiet = actions.is_empty() && corrections.is_empty();
+            self.actions.extend(actions);
+            self.corrections += corrections.len() as u64;
+            for c in corrections {
+                self.attractor.push_correction(c);
+            }
+            if quiet && self.attractor.waiting_for_correction().is_none() {
+                break;
+            }
+        }
+    }
+
+    fn experiences(&self) -> Vec<ExperienceRecord> {
+        self.map
+            .map()
+            .experiences()
+            .iter()
+            .map(|e| ExperienceRecord { id: e.id, stamp: e.stamp, pose: e.pose, created: e.created })
+            .collect()
+    }
+
+    fn phases(&self) -> Vec<PhaseRecord> {
+        self.attractor
+            .attractor()
+            .experiences()
+            .iter()
+            .map(|e| PhaseRecord {
+                id: e.id,
+                hd_created: e.created.hd,
+                grid_created: e.created.grid,
+                hd_corrected: e.corrected.hd,
+                grid_corrected: e.corrected.grid,
+            })
+            .collect()
+    }
+
+    fn snapshot(&self, stamp: Stamp, fraction: f64) -> Snapshot {
+        Snapshot { stamp, fraction, experiences: self.experiences(), phases: self.phases() }
+    }
+
+    /// The grid frame of the attractor's phases.
+    pub fn neural_frame(&self) -> NeuralFrame {
+        let a = &self.params.attractor;
+        NeuralFrame { grid_spacing_m: a.grid_spacing_m, theta_rot_rad: a.theta_rot_rad }
+    }
+
+    /// Flushes the stages (end of input) and returns everything the run produced.
+    pub fn finish(mut self) -> RunResult {
+        self.drain();
+        if let Some((_, end)) = self.span {
+            while self.snapshots.len() < 3 {
+                let k = self.snapshots.len() as f64 + 1.0;
+                let s = self.snapshot(end, k / 4.0);
+                self.snapshots.push(s);
+            }
+            let last = self.snapshot(end, 1.0);
+            self.snapshots.push(last);
+        }
+        let vt = self.view.timings();
+        self.timings.decode_s = vt.decode_s;
+        self.timings.view_s = vt.match_s;
+        self.timings.total_s = self.started.elapsed().as_secs_f64();
+        let map = self.map.map();
+        let links: Vec<LinkRecord> = map
+            .links()
+            .iter()
+            .map(|l| LinkRecord {
+                from: l.from,
+                to: l.to,
+                d: l.d,
+                heading_rad: l.heading_rad,
+                facing_rad: l.facing_rad,
+                delta_time_s: l.delta_time_s,
+                loop_closure: l.loop_closure,
+            })
+            .collect();
+        let mut g2o = Vec::new();
+        // Writing into a Vec cannot fail.
+        let _ = cogmap_expmap::g2o::write_map(map, &mut g2o);
+        let neural = self.neural_frame();
+        let record = RunRecord {
+            experiences: self.experiences(),
+            links,
+            phases: self.phases(),
+            actions: self.actions.clone(),
+            ground_truth: self.ground_truth.clone(),
+            neural: Some(neural),
+        };
+        let bag_duration_s = self.span.or(self.seen).map_or(0.0, |(a, b)| b.seconds_since(a));
+        let view = *self.view.counts();
+        let counts = RunCounts {
+            images: view.images,
+            images_skipped: view.skipped,
+            templates: self.view.cells().template_count() as u64,
+            odometry: self.attractor.counts().odometry.received,
+            ground_truth: self.ground_truth.len() as u64,
+            experiences: record.experiences.len() as u64,
+            links: record.links.len() as u64,
+            loop_closures: self.actions.iter().filter(|a| a.kind == ActionKind::CreateEdge).count() as u64,
+            corrections: self.corrections,
+        };
+        let summary = Summary {
+            counts,
+            view,
+            attractor: *self.attractor.counts(),
+            map: *self.map.counts(),
+            timings: self.timings,
+            bag_duration_s,
+            real_time_factor: if self.timings.total_s > 0.0 { bag_duration_s / self.timings.total_s } else { 0.0 },
+            last_solve: map.last_solve().copied(),
+            neural,
+            params: self.params.clone(),
+        };
+        RunResult { record, snapshots: self.snapshots, summary, g2o: String::from_utf8_lossy(&g2o).into_owned() }
+    }
+}

@@ -1,0 +1,186 @@
+//! [`AttractorStage`]: the attractor network fed in header-stamp order.
+use super::queue::StampQueue;
+use super::StageCounts;
+use cogmap_attractor::{Attractor, Params};
+use cogmap_core::{ActionKind, MapCorrection, OdomStep, Odometry, Stamp, TopologicalAction, ViewTemplate};
+
+/// The attractor network behind the stamp-ordering rules of DESIGN §7 (see the [module
+/// docs](crate::stage)): the attractor node and the offline pipeline both drive it.
+///
+/// ```
+/// use cogmap_core::{Odometry, Stamp, ViewTemplate};
+/// use cogmap_slam::AttractorStage;
+/// let mut stage = AttractorStage::new(cogmap_attractor::Params::default());
+/// stage.push_template(ViewTemplate { stamp: Stamp(100), id: 0, relative_rad: 0.0 });
+/// assert!(stage.poll().is_empty(), "the template waits for the odometry after it");
+/// stage.push_odometry(Odometry::new(Stamp(50), 0.1, 0.0));
+/// stage.push_odometry(Odometry::new(Stamp(150), 0.1, 0.0));
+/// let actions = stage.poll();
+/// assert_eq!(actions.len(), 1, "the first template creates experience 0");
+/// assert_eq!(stage.counts().odometry.processed, 1, "odometry after the template waits for the next one");
+/// ```
+#[derive(Debug)]
+pub struct AttractorStage {
+    attractor: Attractor,
+    odometry: StampQueue<Odometry>,
+    templates: StampQueue<ViewTemplate>,
+    corrections: StampQueue<MapCorrection>,
+    newest_odometry: Option<Stamp>,
+    last_odometry: Option<Stamp>,
+    last_template: Option<Stamp>,
+    gate: Option<Stamp>,
+    counts: StageCounts,
+}
+
+impl AttractorStage {
+    /// A stage around `Attractor::new(params)`.
+    ///
+    /// # Panics
+    /// If `params` fails [`Params::validate`] (check it first, as
+    /// [`SlamParams::validate`](crate::SlamParams::validate) does).
+    pub fn new(params: Params) -> Self {
+        AttractorStage {
+            attractor: Attractor::new(params),
+            odometry: StampQueue::default(),
+            templates: StampQueue::default(),
+            corrections: StampQueue::default(),
+            newest_odometry: None,
+            last_odometry: None,
+            last_template: None,
+            gate: None,
+            counts: StageCounts::default(),
+        }
+    }
+
+    /// Buffers one odometry sample.
+    pub fn push_odometry(&mut self, o: Odometry) {
+        self.counts.odometry.received += 1;
+        self.newest_odometry = self.newest_odometry.max(Some(o.stamp));
+        self.odometry.push(o.stamp, o);
+    }
+
+    /// Buffers one view template.
+    pub fn push_template(&mut self, vt: ViewTemplate) {
+        self.counts.templates.received += 1;
+        self.templates.push(vt.stamp, vt);
+    }
+
+    /// Buffers one correction of the experience map.
+    pub fn push_correction(&mut self, c: MapCorrection) {
+        self.counts.corrections.received += 1;
+        self.corrections.push(c.stamp, c);
+    }
+
+    /// Processes every buffered input whose turn has come, in stamp order, and returns the actions
+    /// emitted. A template at `t` is processed once odometry with stamp `≥ t` has been pushed
+    /// (odometry `≤ t` first); after a CREATE_EDGE at `t`, nothing later than `t` is processed until
+    /// the correction stamped `t` has been pushed, which is then applied first.
+    pub fn poll(&mut self) -> Vec<TopologicalAction> {
+        let mut out = Vec::new();
+        while self.step(false, &mut out) {}
+        out
+    }
+
+    /// End of input, or a node idle for a while: processes every buffered input without waiting for
+    /// later odometry. It stops at a correction gate raised during this call (push the correction and
+    /// flush again); a gate already up when called is dropped and counted in
+    /// [`StageCounts::corrections_missed`] (see the [module docs](crate::stage)).
+    pub fn flush(&mut self) -> Vec<TopologicalAction> {
+        let mut out = Vec::new();
+        let gate_at_entry = self.gate;
+        loop {
+            if let Some(g) = self.gate {
+                if Some(g) == gate_at_entry && !self.corrections.contains(g) {
+                    self.gate = None;
+                    self.counts.corrections_missed += 1;
+                }
+            }
+            if !self.step(true, &mut out) {
+                break;
+            }
+        }
+        out
+    }
+
+    /// The stamp of the CREATE_EDGE whose correction the stage is waiting for.
+    pub fn waiting_for_correction(&self) -> Option<Stamp> {
+        self.gate
+    }
+
+    /// The attractor network.
+    pub fn attractor(&self) -> &Attractor {
+        &self.attractor
+    }
+
+    /// What the stage received, processed, rejected.
+    pub fn counts(&self) -> &StageCounts {
+        &self.counts
+    }
+
+    /// Inputs still buffered (odometry, templates, corrections).
+    pub fn pending(&self) -> (usize, usize, usize) {
+        (self.odometry.len(), self.templates.len(), self.corrections.len())
+    }
+
+    /// One input; `false` when nothing may be processed now.
+    fn step(&mut self, force: bool, out: &mut Vec<TopologicalAction>) -> bool {
+        if let Some(g) = self.gate {
+            return match self.corrections.take(g) {
+                Some(c) => {
+                    self.apply(&c);
+                    self.gate = None;
+                    true
+                }
+                None => false,
+            };
+        }
+        if let Some((_, c)) = self.corrections.pop() {
+            // No gate is waiting for it: its gate was dropped by `flush`.
+            self.counts.corrections.late += 1;
+            self.apply(&c);
+            return true;
+        }
+        let (o, t_next) = (self.odometry.front_stamp(), self.templates.front_stamp());
+        let odometry_first = match (o, t_next) {
+            (Some(o), Some(t)) => o <= t,
+            (Some(o), None) if force || self.last_template >= Some(o) => true,
+            (None, Some(t)) if force || self.newest_odometry >= Some(t) => false,
+            _ => return false,
+        };
+        if odometry_first {
+            if let Some((s, odo)) = self.odometry.pop() {
+                self.counts.odometry.processed += 1;
+                if self.last_template >= Some(s) {
+                    self.counts.odometry.late += 1;
+                }
+                if let OdomStep::Rejected(_) = self.attractor.on_odometry(&odo) {
+                    self.counts.odometry.rejected += 1;
+                }
+                self.last_odometry = self.last_odometry.max(Some(s));
+            }
+        } else if let Some((s, vt)) = self.templates.pop() {
+            self.counts.templates.processed += 1;
+            if self.last_odometry > Some(s) {
+                self.counts.templates.late += 1;
+            }
+            self.last_template = self.last_template.max(Some(s));
+            if let Some(a) = self.attractor.on_view_template(&vt) {
+                self.counts.actions.received += 1;
+                self.counts.actions.processed += 1;
+                if a.kind == ActionKind::CreateEdge {
+                    self.gate = Some(a.stamp);
+                }
+                out.push(a);
+            }
+        }
+        true
+    }
+
+    fn apply(&mut self, c: &MapCorrection) {
+        self.counts.corrections.processed += 1;
+        let report = self.attractor.apply_correction(c);
+        if report.unknown_ids + report.non_finite > 0 {
+            self.counts.corrections.rejected += 1;
+        }
+    }
+}

@@ -153,12 +153,14 @@ fn main() {
         let mut off = LocalViewCells::new(off_params.clone()).unwrap();
         let mut slow = ReferenceCells::new(params.clone()).unwrap();
         let mut slow_off = ReferenceCells::new(off_params.clone()).unwrap();
+        // every template a fresh perturbation (no duplicates, which would tie and defeat the early exit)
+        let mut store_rng = Rng(0x2545_F491_4F6C_DD1D);
         for i in 0..count {
-            let img = &pool[i % pool.len()];
-            fast.add_template(&full(img)).unwrap();
-            off.add_template(&full(img)).unwrap();
-            slow.add_template(img).unwrap();
-            slow_off.add_template(img).unwrap();
+            let img = if i < pool.len() { pool[i].clone() } else { perturbed(&frames[i % n], &mut store_rng) };
+            fast.add_template(&full(&img)).unwrap();
+            off.add_template(&full(&img)).unwrap();
+            slow.add_template(&img).unwrap();
+            slow_off.add_template(&img).unwrap();
         }
         let minus = |t: (f64, f64)| (t.0 - t_build.0, t.1 - t_build.1);
         let t_fast = minus(time(1.0, |i| fast.recognise(&query_full[i % q]).unwrap()));

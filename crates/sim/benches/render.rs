@@ -42,7 +42,10 @@ fn main() {
     println!("noise + JPEG alone: {jpeg_ms:.2} ms/frame");
     println!("world build: {build:.3} s");
     println!("render only (1 thread):        {render_fps:7.1} frames/s  (checksum {checksum})");
-    println!("render + noise + JPEG (1 thr): {full_fps:7.1} frames/s  = {:.2} × render-only (baseline)", full_fps / render_fps);
+    println!(
+        "render + noise + JPEG (1 thr): {full_fps:7.1} frames/s  = {:.2} × render-only (baseline)",
+        full_fps / render_fps
+    );
     println!("mean JPEG size: {:.1} KB", bytes as f64 / n as f64 / 1024.0);
     let dir = std::env::temp_dir().join(format!("cogmap-sim-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");

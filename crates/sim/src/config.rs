@@ -200,7 +200,7 @@ impl Default for MotionParams {
 pub struct WorldParams {
     /// Corridor (road) width between the walls, metres (default: `0.25`).
     pub corridor_width: f64,
-    /// Wall height, metres (default: `0.09`; in the real frames walls stand ≈ 1.9 camera heights tall).
+    /// Wall height, metres (default: `0.08`; in the real frames the walls' tops are 1.5–2 camera heights up).
     pub wall_height: f64,
     /// Billboard height, metres (default: `0.15`).
     pub billboard_height: f64,
@@ -216,7 +216,7 @@ impl Default for WorldParams {
     fn default() -> Self {
         WorldParams {
             corridor_width: 0.25,
-            wall_height: 0.09,
+            wall_height: 0.08,
             billboard_height: 0.15,
             backdrop_margin: 0.35,
             alias_fraction: 0.1,
@@ -306,7 +306,9 @@ impl SimConfig {
         check(d.is_finite() && d > 0.0, "--duration", || format!("must be a positive number of seconds, got {d}"))?;
         check(d <= 86_400.0, "--duration", || format!("{d} s is more than a day"))?;
         let c = &self.camera;
-        check((1.0..=170.0).contains(&c.hfov_deg), "--hfov", || format!("must be in 1–170 degrees, got {}", c.hfov_deg))?;
+        check((1.0..=170.0).contains(&c.hfov_deg), "--hfov", || {
+            format!("must be in 1–170 degrees, got {}", c.hfov_deg)
+        })?;
         let w = &self.world;
         check(c.height_m > 0.0 && c.height_m < w.wall_height, "--camera-height", || {
             format!("must be in (0, wall height {} m), got {}", w.wall_height, c.height_m)

@@ -47,7 +47,12 @@ pub(crate) struct Capsule {
 
 impl Capsule {
     fn bbox(&self) -> [f64; 4] {
-        [self.a[0].min(self.b[0]) - self.r, self.a[1].min(self.b[1]) - self.r, self.a[0].max(self.b[0]) + self.r, self.a[1].max(self.b[1]) + self.r]
+        [
+            self.a[0].min(self.b[0]) - self.r,
+            self.a[1].min(self.b[1]) - self.r,
+            self.a[0].max(self.b[0]) + self.r,
+            self.a[1].max(self.b[1]) + self.r,
+        ]
     }
 
     /// The open parameter interval of `p + t (q − p)` strictly inside the capsule, if any.

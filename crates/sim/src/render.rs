@@ -2,7 +2,7 @@
 //! floor and backdrop, then the sensor (gain, pixel noise).
 use crate::config::CameraParams;
 use crate::geometry::P2;
-use crate::textures::{floor_sheen, Rgb, BACKDROP_HEIGHT};
+use crate::textures::{Rgb, BACKDROP_HEIGHT};
 use crate::world::World;
 use cogmap_core::Pose2;
 use image::RgbImage;
@@ -86,21 +86,22 @@ pub fn render(world: &World, pose: Pose2, camera: &Camera) -> RgbImage {
             let n = world.walls[hw.wall as usize].normal;
             let shade = (0.80 + 0.22 * (n[0] * LIGHT[0] + n[1] * LIGHT[1])) as f32;
             let fog = (1.0 - (-hw.t / 5.0).exp()) as f32;
-            wall = Some((tex, ul, depth, shade, fog));
+            wall = Some((tex, tex.bitmap.column(ul), depth, shade, fog));
         }
         world.billboard_hits(o, d, &mut boards);
         boards.sort_by(|a, b| b.0.total_cmp(&a.0));
         let bd_fog = (1.0 - (-tb / 8.0).exp()) as f32;
+        let bd_col = world.backdrop.column(s as f32);
         for r in 0..h {
             let rr = r as f64 + 0.5;
             let mut col = if rr < y_top {
                 let z = (hc + (cy - rr) * depth_b / f).min(f64::from(BACKDROP_HEIGHT) - 0.01);
-                mixc(world.backdrop.sample(s as f32, z as f32), HAZE, 0.4 * bd_fog)
+                mixc(world.backdrop.sample_column(bd_col, z as f32), HAZE, 0.4 * bd_fog)
             } else if rr < y_bot {
                 match wall {
-                    Some((tex, ul, depth, shade, fog)) => {
+                    Some((tex, col, depth, shade, fog)) => {
                         let z = (hc + (cy - rr) * depth / f).max(0.0);
-                        let t = tex.bitmap.sample(ul, z as f32);
+                        let t = tex.bitmap.sample_column(col, z as f32);
                         mixc([t[0] * shade, t[1] * shade, t[2] * shade], HAZE, 0.5 * fog)
                     }
                     None => [0.0; 3],
@@ -112,13 +113,13 @@ pub fn render(world: &World, pose: Pose2, camera: &Camera) -> RgbImage {
                 let bb = world.backdrop_box;
                 let mut c = world.floor.sample((p[0] - bb[0]) as f32, (p[1] - bb[1]) as f32);
                 // Glossy road: the far floor picks up a bluish sheen, and the wall base reflects.
-                let gloss = ((df - 0.08) / 1.6).clamp(0.0, 0.45) as f32 * (0.7 + 0.6 * floor_sheen(p[0] as f32, p[1] as f32));
+                let gloss = ((df - 0.08) / 1.6).clamp(0.0, 0.45) as f32;
                 c = mixc(c, [0.36, 0.40, 0.48], gloss);
-                if let Some((tex, ul, depth, shade, _)) = wall {
+                if let Some((tex, col, depth, shade, _)) = wall {
                     let mirror = 2.0 * y_bot - rr;
                     if mirror > y_top {
                         let z = (hc + (cy - mirror) * depth / f).max(0.0);
-                        let t = tex.bitmap.sample(ul, z as f32);
+                        let t = tex.bitmap.sample_column(col, z as f32);
                         let k = 0.28 * (1.0 - ((rr - y_bot) / (y_bot - y_top + 1.0)) as f32).max(0.0);
                         c = mixc(c, [t[0] * shade, t[1] * shade, t[2] * shade], k);
                     }

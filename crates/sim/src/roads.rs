@@ -71,8 +71,7 @@ impl RoadGraph {
             (8, 5, -0.06),
             (1, 3, 0.0),
         ];
-        let edges =
-            spec.iter().map(|&(a, b, bow)| RoadEdge { a, b, line: bowed(nodes[a], nodes[b], bow) }).collect();
+        let edges = spec.iter().map(|&(a, b, bow)| RoadEdge { a, b, line: bowed(nodes[a], nodes[b], bow) }).collect();
         RoadGraph { nodes, edges }
     }
 

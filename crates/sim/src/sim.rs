@@ -127,7 +127,8 @@ fn draw_ticks(config: &SimConfig, duration: f64) -> Vec<Tick> {
     (0..n_ticks)
         .map(|k| {
             let base = k as f64 * period;
-            let jit = |r: &mut ChaCha8Rng| if tm.jitter_s > 0.0 { r.gen_range(-tm.jitter_s..=tm.jitter_s) } else { 0.0 };
+            let jit =
+                |r: &mut ChaCha8Rng| if tm.jitter_s > 0.0 { r.gen_range(-tm.jitter_s..=tm.jitter_s) } else { 0.0 };
             let t_odom = (base + jit(&mut r_time)).clamp(0.0, duration);
             let dropped = r_time.gen::<f64>() < tm.drop_probability;
             let t_cam = (base + jit(&mut r_time)).clamp(0.0, duration);
@@ -213,7 +214,11 @@ fn stream(seed: u64, id: u64) -> ChaCha8Rng {
 ///
 /// # Errors
 /// Those of [`scene`], [`SimError::Output`] if a file cannot be written, [`SimError::Encode`].
-pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, usize)) -> Result<SimSummary, SimError> {
+pub fn simulate(
+    config: &SimConfig,
+    out: &Path,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<SimSummary, SimError> {
     let (world, traj) = scene(config)?;
     let tm = &config.timing;
     let duration = config.duration_s.min(traj.duration());
@@ -273,7 +278,8 @@ pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
             let t = o.t;
             let (vo, wo) = (o.v, o.omega);
             let pose_odo = o.pose;
-            let mut msgs: Vec<(Stamp, Msg)> = vec![(stamp(t), Msg::Odom(odom_msg(stamp(t), pose_odo, vo, wo)))];
+            let mut msgs: Vec<(Stamp, Msg)> =
+                vec![(stamp(t), Msg::Odom(Box::new(odom_msg(stamp(t), pose_odo, vo, wo))))];
             if let (Some(tc), Some(data)) = (tick.t_cam, jpg?) {
                 let s = stamp(tc);
                 let p = traj.pose_at(tc);
@@ -284,12 +290,18 @@ pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
                     cogmap_core::angle::wrap_pi(p.theta + syaw * tick.gt_noise[2]),
                 );
                 msgs.push((s, Msg::Image(image_msg(s, CAMERA_FRAME, data))));
-                msgs.push((s, Msg::Pose(geometry_msgs::PoseStamped { header: convert::header(s, ""), pose: convert::pose_msg(&noisy) })));
+                msgs.push((
+                    s,
+                    Msg::Pose(geometry_msgs::PoseStamped {
+                        header: convert::header(s, ""),
+                        pose: convert::pose_msg(&noisy),
+                    }),
+                ));
                 frames += 1;
                 poses += 1;
             }
             if let (Some(c), Some(bg)) = (c_over, &over_bg) {
-                if k % over_every == 0 {
+                if k.is_multiple_of(over_every) {
                     let tb = (k as f64 * period).min(duration);
                     let img = render_overhead(&world, bg, traj.pose_at(tb));
                     let data = jpeg(&img, 80).map_err(|source| SimError::Encode { frame: k, source })?;
@@ -300,7 +312,7 @@ pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
             msgs.sort_by_key(|m| m.0);
             for (s, m) in msgs {
                 match m {
-                    Msg::Odom(o) => bag.write(c_odom, s, &o),
+                    Msg::Odom(o) => bag.write(c_odom, s, &*o),
                     Msg::Image(im) => bag.write(c_cam, s, &im),
                     Msg::Pose(p) => bag.write(c_pose, s, &p),
                     Msg::Over(c, im) => bag.write(c, s, &im),
@@ -329,7 +341,7 @@ pub fn simulate(config: &SimConfig, out: &Path, mut progress: impl FnMut(usize, 
 }
 
 enum Msg {
-    Odom(nav_msgs::Odometry),
+    Odom(Box<nav_msgs::Odometry>),
     Image(sensor_msgs::CompressedImage),
     Pose(geometry_msgs::PoseStamped),
     Over(cogmap_bag::ConnId, sensor_msgs::CompressedImage),
@@ -350,7 +362,11 @@ fn image_msg(s: Stamp, frame: &str, data: Vec<u8>) -> sensor_msgs::CompressedIma
 }
 
 fn odom_msg(s: Stamp, pose: Pose2, v: f64, w: f64) -> nav_msgs::Odometry {
-    let mut m = nav_msgs::Odometry { header: convert::header(s, "odom"), child_frame_id: "base_link".into(), ..Default::default() };
+    let mut m = nav_msgs::Odometry {
+        header: convert::header(s, "odom"),
+        child_frame_id: "base_link".into(),
+        ..Default::default()
+    };
     m.pose.pose = convert::pose_msg(&pose);
     m.twist.twist.linear.x = v;
     m.twist.twist.angular.z = w;

@@ -1,6 +1,6 @@
 //! Procedural textures, baked into bitmaps when the world is built: sand walls, the painted
 //! backdrop (sky, clouds, palms, bushes), the dark road floor and the landmark billboards.
-use crate::noise::{fbm2, hash1, hash2, mix, value1, value2};
+use crate::noise::{fbm2, hash1, hash2, mix, value1};
 
 /// Linear RGB colour, components in `[0, 1]`.
 pub(crate) type Rgb = [f32; 3];
@@ -53,6 +53,25 @@ impl Bitmap {
         self.data[k] = to8(mixc(o, c, alpha));
     }
 
+    /// The two texel columns and the weight of the second for coordinate `x` metres (bilinear in
+    /// x, shared by every row of an image column).
+    pub fn column(&self, x: f32) -> (isize, f32) {
+        let fx = x / self.texel;
+        let i = fx.floor();
+        (i as isize, fx - i)
+    }
+
+    /// Bilinear sample at column `col` (from [`Bitmap::column`]) and `y` metres.
+    pub fn sample_column(&self, col: (isize, f32), y: f32) -> Rgb {
+        let fy = y / self.texel;
+        let j = fy.floor();
+        let ty = fy - j;
+        let j = j as isize;
+        let a = mixc(self.get(col.0, j), self.get(col.0 + 1, j), col.1);
+        let b = mixc(self.get(col.0, j + 1), self.get(col.0 + 1, j + 1), col.1);
+        mixc(a, b, ty)
+    }
+
     /// Bilinear sample at `(x, y)` metres.
     pub fn sample(&self, x: f32, y: f32) -> Rgb {
         let (fx, fy) = (x / self.texel, y / self.texel);
@@ -83,7 +102,11 @@ impl Bitmap {
 }
 
 fn to8(c: Rgb) -> [u8; 3] {
-    [(c[0].clamp(0.0, 1.0) * 255.0).round() as u8, (c[1].clamp(0.0, 1.0) * 255.0).round() as u8, (c[2].clamp(0.0, 1.0) * 255.0).round() as u8]
+    [
+        (c[0].clamp(0.0, 1.0) * 255.0).round() as u8,
+        (c[1].clamp(0.0, 1.0) * 255.0).round() as u8,
+        (c[2].clamp(0.0, 1.0) * 255.0).round() as u8,
+    ]
 }
 
 /// Texel of walls and billboards, metres (1.5 mm: ≈ 4 px at the closest wall, blurred by bilinear sampling).
@@ -178,20 +201,20 @@ pub(crate) fn backdrop(seed: u64, perimeter: f64) -> Bitmap {
         let rad = per / std::f32::consts::TAU;
         let (cx, cy) = (rad * ang.cos(), rad * ang.sin());
         let g = (z / 0.9).clamp(0.0, 1.0);
-        let mut c = mixc([0.78, 0.88, 0.93], [0.22, 0.52, 0.84], g.powf(0.7));
+        let mut c = mixc([0.80, 0.90, 0.93], [0.30, 0.58, 0.80], g.powf(0.7));
         let storm = fbm2(s, cx / 0.5 + cy * 0.37, cy / 0.5 + z / 0.4, 3);
         c = mixc(c, [0.20, 0.42, 0.52], ((storm - 0.45) * 2.2).clamp(0.0, 0.75));
         let cloudiness = fbm2(s ^ 7, cx / 0.8, cy / 0.8, 2);
         let band = ((z - 0.12) / 0.1).clamp(0.0, 1.0) * ((1.1 - z) / 0.3).clamp(0.0, 1.0);
-        let cl = fbm2(s ^ 9, cx / 0.07 + 31.0, cy / 0.07 + z / 0.035, 4);
-        let thr = 0.78 - 0.3 * cloudiness;
+        let cl = fbm2(s ^ 9, cx / 0.16 + 31.0 + cy / 0.23, z / 0.07, 4);
+        let thr = 0.70 - 0.25 * cloudiness;
         if cl > thr && band > 0.0 {
             let a = ((cl - thr) / 0.06).clamp(0.0, 1.0) * band;
             let shade = 0.82 + 0.18 * ((cl - thr) / 0.15).clamp(0.0, 1.0);
             c = mixc(c, scale([0.97, 0.97, 0.99], shade), a);
         }
         // Bushes and grass along the bottom.
-        let bush_top = 0.03 + 0.09 * fbm2(s ^ 11, cx / 0.12, cy / 0.12, 3);
+        let bush_top = 0.04 + 0.16 * (fbm2(s ^ 11, cx / 0.15, cy / 0.15, 3) - 0.2).max(0.0);
         if z < bush_top {
             let leaf = fbm2(s ^ 13, cx / 0.01, (cy + z) / 0.01, 2);
             c = scale(mixc([0.16, 0.36, 0.14], [0.42, 0.55, 0.22], leaf), 0.65 + 0.5 * leaf);
@@ -203,9 +226,9 @@ pub(crate) fn backdrop(seed: u64, perimeter: f64) -> Bitmap {
     let mut k = 0i64;
     while x < per - 0.1 {
         let r = |j: i64| hash2(s ^ 17, k, j);
-        let height = 0.12 + 0.34 * r(1);
+        let height = 0.18 + 0.40 * r(1);
         let lean = (r(2) - 0.5) * 0.12;
-        let trunk_w = 0.003 + 0.004 * r(3);
+        let trunk_w = 0.004 + 0.005 * r(3);
         let base = 0.02 * r(4);
         let steps = (height / 0.002) as usize;
         let trunk_c = scale([0.35, 0.27, 0.20], 0.7 + 0.5 * r(5));
@@ -218,18 +241,18 @@ pub(crate) fn backdrop(seed: u64, perimeter: f64) -> Bitmap {
         let green = mixc([0.10, 0.38, 0.16], [0.30, 0.55, 0.18], r(7));
         for f in 0..fronds {
             let th = std::f32::consts::PI * (f as f32 + 0.5 * r(20 + f)) / fronds as f32;
-            let len = (0.04 + 0.07 * r(8)) * (0.7 + 0.6 * r(40 + f));
+            let len = (0.06 + 0.09 * r(8)) * (0.7 + 0.6 * r(40 + f));
             let droop = len * (0.4 + 0.6 * r(60 + f));
             for i in 0..=24 {
                 let t = i as f32 / 24.0;
                 let fx = tx + len * t * th.cos();
                 let fz = tz + len * t * th.sin() * 0.6 - droop * t * t;
                 let c = scale(green, 0.75 + 0.4 * value1(s ^ 19, (fx + fz) / 0.004));
-                bm.disc(fx, fz, 0.006 * (1.0 - t) + 0.0015, c);
+                bm.disc(fx, fz, 0.009 * (1.0 - t) + 0.002, c);
             }
         }
         bm.disc(tx, tz - 0.003, 0.005, [0.25, 0.2, 0.1]);
-        x += 0.12 + 0.5 * r(9) * r(9) + 0.15 * r(10);
+        x += 0.08 + 0.45 * r(9) * r(9) + 0.12 * r(10);
         k += 1;
     }
     bm
@@ -311,9 +334,4 @@ pub(crate) fn billboard(seed: u64, width: f64, height: f64) -> Bitmap {
             }
         }
     })
-}
-
-/// The per-fragment brightness noise of the floor near the camera.
-pub(crate) fn floor_sheen(x: f32, y: f32) -> f32 {
-    value2(0x5EE7, x / 0.4, y / 0.4)
 }

@@ -91,7 +91,8 @@ impl Trajectory {
 /// A node sequence over `roads` at least `length` metres long, as one polyline.
 fn route(roads: &RoadGraph, length: f64, rng: &mut ChaCha8Rng) -> Vec<P2> {
     let script: &[usize] = &[7, 0, 1, 2, 3, 4, 5, 6, 7, 8, 3, 4, 5, 8, 1, 0, 7, 6, 5, 4, 3, 2, 1, 0, 7];
-    let edge_between = |a: usize, b: usize| roads.edges.iter().position(|e| (e.a == a && e.b == b) || (e.a == b && e.b == a));
+    let edge_between =
+        |a: usize, b: usize| roads.edges.iter().position(|e| (e.a == a && e.b == b) || (e.a == b && e.b == a));
     let directed = |e: usize, from: usize| -> Vec<P2> {
         let l = &roads.edges[e].line;
         if roads.edges[e].a == from {
@@ -197,8 +198,8 @@ fn follow(path: &[P2], m: &MotionParams, duration: f64, rng: &mut ChaCha8Rng) ->
         v_ou += -v_ou / tau_v * dt + m.speed_sigma * (2.0 * dt / tau_v).sqrt() * gauss(rng);
         // Closest path index, searched forward only (the path may cross itself).
         let mut best = (f64::INFINITY, idx);
-        for i in idx..(idx + 30).min(n) {
-            let d = dist(path[i], [pose.x, pose.y]);
+        for (i, q) in path.iter().enumerate().skip(idx).take(30) {
+            let d = dist(*q, [pose.x, pose.y]);
             if d < best.0 {
                 best = (d, i);
             }

@@ -139,7 +139,13 @@ impl World {
             })
             .collect();
         let textures = (0..total)
-            .map(|k| textures::wall_texture(mix(seed ^ 0x5A4D ^ (u64::from(k) << 20)), params.piece_length, params.wall_height))
+            .map(|k| {
+                textures::wall_texture(
+                    mix(seed ^ 0x5A4D ^ (u64::from(k) << 20)),
+                    params.piece_length,
+                    params.wall_height,
+                )
+            })
             .collect();
         // Bounds and backdrop.
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
@@ -325,8 +331,20 @@ impl World {
     /// Where the unit ray from inside the arena meets the backdrop: distance and panorama coordinate.
     pub(crate) fn backdrop_hit(&self, o: P2, d: P2) -> (f64, f64) {
         let [x0, y0, x1, y1] = self.backdrop_box;
-        let tx = if d[0] > 0.0 { (x1 - o[0]) / d[0] } else if d[0] < 0.0 { (x0 - o[0]) / d[0] } else { f64::INFINITY };
-        let ty = if d[1] > 0.0 { (y1 - o[1]) / d[1] } else if d[1] < 0.0 { (y0 - o[1]) / d[1] } else { f64::INFINITY };
+        let tx = if d[0] > 0.0 {
+            (x1 - o[0]) / d[0]
+        } else if d[0] < 0.0 {
+            (x0 - o[0]) / d[0]
+        } else {
+            f64::INFINITY
+        };
+        let ty = if d[1] > 0.0 {
+            (y1 - o[1]) / d[1]
+        } else if d[1] < 0.0 {
+            (y0 - o[1]) / d[1]
+        } else {
+            f64::INFINITY
+        };
         let t = tx.min(ty).max(0.0);
         let p = [o[0] + t * d[0], o[1] + t * d[1]];
         let (wx, wy) = (x1 - x0, y1 - y0);

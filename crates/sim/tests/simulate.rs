@@ -118,7 +118,11 @@ fn irat_drift_matches_its_configuration() {
     // Heading drift of the integrated odometry, rad/s, is of the order of the bias.
     let last = samples.last().unwrap();
     let true_turn = angle::signed_delta(traj.pose_at(0.0).theta, traj.pose_at(last.t).theta);
-    eprintln!("odometry heading error after {:.0} s: {:.1}°", last.t, angle::signed_delta(true_turn, last.pose.theta).to_degrees());
+    eprintln!(
+        "odometry heading error after {:.0} s: {:.1}°",
+        last.t,
+        angle::signed_delta(true_turn, last.pose.theta).to_degrees()
+    );
 }
 
 fn std(v: &[f64]) -> f64 {
@@ -174,7 +178,10 @@ fn views_identify_places() {
     let cam = Camera::from(&cfg.camera);
     let shot = |p: Pose2, k: u32| {
         let mut img = render(&world, p, &cam);
-        apply_sensor(&mut img, &SensorDraw { gain: 1.0 + 0.01 * (k % 5) as f32 - 0.02, sigma: 3.0, offset: k * 104_729 });
+        apply_sensor(
+            &mut img,
+            &SensorDraw { gain: 1.0 + 0.01 * (k % 5) as f32 - 0.02, sigma: 3.0, offset: k * 104_729 },
+        );
         img
     };
     // Revisits: a pose on the first lap and one ≥ 60 s later within 2 cm and 5°.
@@ -202,11 +209,16 @@ fn views_identify_places() {
         while (traj.pose_at(tf).x - p.x).hypot(traj.pose_at(tf).y - p.y) < 0.3 {
             tf += 0.05;
         }
-        let (a, b, c) = (shot(p, 3 * k as u32), shot(traj.pose_at(t2), 3 * k as u32 + 1), shot(traj.pose_at(tf), 3 * k as u32 + 2));
+        let (a, b, c) =
+            (shot(p, 3 * k as u32), shot(traj.pose_at(t2), 3 * k as u32 + 1), shot(traj.pose_at(tf), 3 * k as u32 + 2));
         same_mad.push(mad(&a, &b));
         far_mad.push(mad(&a, &c));
         // Template metric with small deliberate offsets (1–2 cm sideways/forward, 2°).
-        let off = Pose2::new(p.x + 0.015 * (p.theta + 1.2).cos(), p.y + 0.015 * (p.theta + 1.2).sin(), p.theta + 2f64.to_radians());
+        let off = Pose2::new(
+            p.x + 0.015 * (p.theta + 1.2).cos(),
+            p.y + 0.015 * (p.theta + 1.2).sin(),
+            p.theta + 2f64.to_radians(),
+        );
         let (ta, to, tc) = (template(&a), template(&shot(off, 1000 + k as u32)), template(&c));
         same_vt.push(template_error(&ta, &to));
         far_vt.push(template_error(&ta, &tc));
@@ -262,9 +274,12 @@ fn bad_options_give_clear_errors() {
 /// The real iRat ground truth (first 218 s), if this checkout has `shared/` beside it.
 fn real_path() -> Option<PathBuf> {
     let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    [here.join("../../../shared/data/irat/overhead_pose_first_218s.csv"), PathBuf::from("/work/shared/data/irat/overhead_pose_first_218s.csv")]
-        .into_iter()
-        .find(|p| p.exists())
+    [
+        here.join("../../../shared/data/irat/overhead_pose_first_218s.csv"),
+        PathBuf::from("/work/shared/data/irat/overhead_pose_first_218s.csv"),
+    ]
+    .into_iter()
+    .find(|p| p.exists())
 }
 
 #[test]

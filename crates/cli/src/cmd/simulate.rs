@@ -80,7 +80,12 @@ pub enum CompressionArg {
 /// The configuration the flags describe.
 fn config(a: &Args) -> anyhow::Result<SimConfig> {
     let preset: Preset = a.preset.parse()?;
-    let mut c = SimConfig { seed: a.seed, trajectory: a.trajectory.clone(), overhead_image: a.overhead_image, ..Default::default() };
+    let mut c = SimConfig {
+        seed: a.seed,
+        trajectory: a.trajectory.clone(),
+        overhead_image: a.overhead_image,
+        ..Default::default()
+    };
     c.duration_s = match (a.duration, &a.trajectory) {
         (Some(d), _) => d,
         (None, Some(_)) => 86_400.0,

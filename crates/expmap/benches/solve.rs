@@ -3,7 +3,8 @@
 //! Graphs of 1 000, 3 000 and 10 000 experiences: noisy laps of a circular track (100 experiences a lap,
 //! ~0.1 m apart, lap radius varying by ±5 cm), odometry links with σ = 1 cm / 0.01 rad, ~8 % of the
 //! experiences with a loop-closure link to the previous lap (σ = 5 mm / 5 mrad) and ~0.2 % wrong loop
-//! closures (to a random experience, measured as "same place"). For each graph:
+//! closures (to a random experience, measured as "same place"). All links weigh `Ω = diag(1, 1, 10)`
+//! and LM uses Huber δ = 0.05, the map's defaults. For each graph:
 //! - Huber LM cold (from dead reckoning) and warm (from the optimum without the newest loop closure,
 //!   after adding it), times as the median of several runs;
 //! - OpenRatSLAM relaxation: 20 passes (what one action does), 2 000 passes from dead reckoning, and,
@@ -12,13 +13,12 @@
 //!
 //! Run: `cargo bench -p cogmap-expmap --bench solve`.
 use cogmap_core::{angle, Pose2};
-use cogmap_expmap::{aligned_rmse, relax, solve, Edge, Loss, PoseGraph, SolveReport, SolverParams};
+use cogmap_expmap::{aligned_rmse, relax, solve, Edge, Loss, Params, PoseGraph, SolveReport, SolverParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use std::time::Instant;
 
-const W: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 const PER_LAP: usize = 100;
 
 /// `b` in the frame of `a`.
@@ -45,6 +45,7 @@ struct Problem {
 
 fn generate(n: usize, seed: u64) -> Problem {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let w = Params::default().information();
     let odo_xy = Normal::new(0.0, 0.01).expect("σ > 0");
     let odo_th = Normal::new(0.0, 0.01).expect("σ > 0");
     let lc = Normal::new(0.0, 0.005).expect("σ > 0");
@@ -68,17 +69,17 @@ fn generate(n: usize, seed: u64) -> Problem {
         let t = between(&truth[k - 1], &truth[k]);
         let m = Pose2::new(t.x + odo_xy.sample(&mut rng), t.y + odo_xy.sample(&mut rng), t.theta + odo_th.sample(&mut rng));
         poses.push(compose(&poses[k - 1], &m));
-        edges.push(Edge { from: k - 1, to: k, delta: m, information: W });
+        edges.push(Edge { from: k - 1, to: k, delta: m, information: w });
         if k >= PER_LAP && rng.gen_bool(p_closure.min(1.0)) {
             let j = k - PER_LAP;
             let t = between(&truth[k], &truth[j]);
             let m = Pose2::new(t.x + lc.sample(&mut rng), t.y + lc.sample(&mut rng), t.theta + lc.sample(&mut rng) * 1.0);
             closures.push(edges.len());
-            edges.push(Edge { from: k, to: j, delta: m, information: W });
+            edges.push(Edge { from: k, to: j, delta: m, information: w });
         }
         for _ in wrong_at.iter().filter(|&&w| w == k) {
             let j = rng.gen_range(0..k - PER_LAP / 2);
-            edges.push(Edge { from: k, to: j, delta: Pose2::default(), information: W });
+            edges.push(Edge { from: k, to: j, delta: Pose2::default(), information: w });
             wrong_edges.push(edges.len() - 1);
             wrong += 1;
         }
@@ -89,23 +90,38 @@ fn generate(n: usize, seed: u64) -> Problem {
     Problem { truth, graph: PoseGraph { poses, edges, ..Default::default() }, last_closure, wrong, clean }
 }
 
+/// CPU time of this thread, seconds (`/proc/thread-self/schedstat`, nanoseconds on the CPU), so figures
+/// on a shared, loaded machine are not inflated by waiting for a core.
+fn cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<u64>().ok()))
+        .map_or(f64::NAN, |ns| ns as f64 * 1e-9)
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
 }
 
-/// Solves a fresh copy `reps` times; returns the last result and the median time.
-fn timed_solve(start: &PoseGraph, params: &SolverParams, reps: usize) -> (PoseGraph, SolveReport, f64) {
-    let mut times = Vec::new();
+/// Solves a fresh copy `reps` times; returns the last result and the median (wall, CPU) times.
+fn timed_solve(start: &PoseGraph, params: &SolverParams, reps: usize) -> (PoseGraph, SolveReport, (f64, f64)) {
+    let (mut wall, mut cpu) = (Vec::new(), Vec::new());
     let mut out = None;
     for _ in 0..reps {
         let mut g = start.clone();
+        let c = cpu_seconds();
         let r = solve(&mut g, params);
-        times.push(r.seconds);
+        cpu.push(cpu_seconds() - c);
+        wall.push(r.seconds);
         out = Some((g, r));
     }
     let (g, r) = out.expect("reps > 0");
-    (g, r, median(times))
+    (g, r, (median(wall), median(cpu)))
+}
+
+fn ms((wall, cpu): (f64, f64)) -> String {
+    format!("{:8.2} ms ({:7.2} CPU)", wall * 1e3, cpu * 1e3)
 }
 
 /// OpenRatSLAM's online use: the graph grows one experience (and its links) at a time, 20 passes after
@@ -132,8 +148,8 @@ fn relax_online(p: &Problem) -> (Vec<Pose2>, f64) {
 }
 
 fn main() {
-    let delta: f64 = std::env::var("DELTA").ok().and_then(|v| v.parse().ok()).unwrap_or(0.1);
-    let lm = SolverParams { loss: Loss::Huber { delta }, ..SolverParams::default() };
+    // the map's defaults: Huber δ = 0.05, Ω = diag(1, 1, 10)
+    let lm = Params::default().solver();
     let ls = SolverParams { loss: Loss::Trivial, ..SolverParams::default() };
     println!("expmap solve benchmark ({} experiences a lap; times are medians; RMSE after SE(2) alignment)", PER_LAP);
     for (n, reps) in [(1_000usize, 9usize), (3_000, 5), (10_000, 3)] {
@@ -153,8 +169,8 @@ fn main() {
         let (cold, rc, t_cold) = timed_solve(g, &lm, reps);
         let rmse_lm = aligned_rmse(&cold.poses, &p.truth);
         println!(
-            "Huber LM cold           {:8.2} ms  {:3} it ({} accepted, {:?}; symbolic {:.2} ms, factor {:.2} ms)  cost {:.4e} -> {:.4e}  RMSE {rmse_lm:.4} m",
-            t_cold * 1e3,
+            "Huber LM cold           {}  {:3} it ({} accepted, {:?}; symbolic {:.2} ms, factor {:.2} ms)  cost {:.4e} -> {:.4e}  RMSE {rmse_lm:.4} m",
+            ms(t_cold),
             rc.iterations,
             rc.accepted,
             rc.termination,
@@ -165,8 +181,8 @@ fn main() {
         );
         let (cold_ls, rls, t_ls) = timed_solve(g, &ls, reps);
         println!(
-            "plain LS cold           {:8.2} ms  {:3} it  cost {:.4e}  RMSE {:.4} m",
-            t_ls * 1e3,
+            "plain LS cold           {}  {:3} it  cost {:.4e}  RMSE {:.4} m",
+            ms(t_ls),
             rls.iterations,
             rls.final_cost,
             aligned_rmse(&cold_ls.poses, &p.truth)
@@ -174,8 +190,8 @@ fn main() {
 
         let (clean, rcl, t_clean) = timed_solve(&p.clean, &lm, reps);
         println!(
-            "Huber LM, no wrong LC   {:8.2} ms  {:3} it  cost {:.4e}  RMSE {:.4} m",
-            t_clean * 1e3,
+            "Huber LM, no wrong LC   {}  {:3} it  cost {:.4e}  RMSE {:.4} m",
+            ms(t_clean),
             rcl.iterations,
             rcl.final_cost,
             aligned_rmse(&clean.poses, &p.truth)
@@ -184,12 +200,14 @@ fn main() {
         // warm: optimum without the newest loop closure, then add it
         let mut without = g.clone();
         let newest = without.edges.remove(p.last_closure);
-        let (mut before, _, _) = timed_solve(&without, &lm, 1);
+        // the previous optimum, solved to convergence (as the online map's repeated solves get there)
+        let to_convergence = SolverParams { max_iterations: 1000, max_seconds: 120.0, ..lm };
+        let (mut before, _, _) = timed_solve(&without, &to_convergence, 1);
         before.edges.insert(p.last_closure, newest);
         let (warm, rw, t_warm) = timed_solve(&before, &lm, reps);
         println!(
-            "Huber LM warm (+1 LC)   {:8.2} ms  {:3} it  cost {:.4e} -> {:.4e}  RMSE {:.4} m",
-            t_warm * 1e3,
+            "Huber LM warm (+1 LC)   {}  {:3} it  cost {:.4e} -> {:.4e}  RMSE {:.4} m",
+            ms(t_warm),
             rw.iterations,
             rw.initial_cost,
             rw.final_cost,
@@ -216,9 +234,15 @@ fn main() {
             println!("relaxation online       {:8.2} ms total over {n} actions  RMSE {rmse_on:.4} m", t_on * 1e3);
         }
         let target = if n == 1_000 { Some(8.0) } else if n == 10_000 { Some(300.0) } else { None };
-        println!("ratios: warm/cold time {:.3} (target <= 0.20)   LM RMSE / best relaxation RMSE {:.3}", t_warm / t_cold, rmse_lm / best_relax);
-        if let Some(ms) = target {
-            println!("target: cold <= {ms} ms: {}", if t_cold * 1e3 <= ms { "met" } else { "NOT met" });
+        println!(
+            "ratios: warm/cold time {:.3} wall, {:.3} CPU (target <= 0.20)   LM RMSE / best relaxation RMSE {:.3}",
+            t_warm.0 / t_cold.0,
+            t_warm.1 / t_cold.1,
+            rmse_lm / best_relax
+        );
+        if let Some(limit) = target {
+            let verdict = |t: f64| if t * 1e3 <= limit { "met" } else { "NOT met" };
+            println!("target: cold <= {limit} ms: wall {}, CPU {}", verdict(t_cold.0), verdict(t_cold.1));
         }
     }
 }

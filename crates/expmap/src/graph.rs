@@ -65,6 +65,46 @@ impl PoseGraph {
         self.ids.get(k).copied().unwrap_or(k as u32)
     }
 
+    /// A graph from vertices `(id, pose)` and constraints `(from id, to id, delta)` (e.g. the nodes and
+    /// edges of a `TopologicalMap`, whose edge transform is `delta` in the from-frame), every constraint
+    /// with `information`. Poses are ordered by id; the lowest id is fixed.
+    ///
+    /// # Errors
+    /// [`MapError::Graph`] for a duplicate vertex id or an edge naming a missing vertex.
+    pub fn from_vertices_and_edges(
+        vertices: impl IntoIterator<Item = (u32, Pose2)>,
+        edges: impl IntoIterator<Item = (u32, u32, Pose2)>,
+        information: [[f64; 3]; 3],
+    ) -> Result<PoseGraph, MapError> {
+        let mut v: Vec<(u32, Pose2)> = vertices.into_iter().collect();
+        v.sort_by_key(|p| p.0);
+        if let Some(w) = v.windows(2).find(|w| w[0].0 == w[1].0) {
+            return Err(MapError::Graph(format!("vertex {} appears twice", w[0].0)));
+        }
+        let index = |id: u32| {
+            v.binary_search_by_key(&id, |p| p.0).map_err(|_| MapError::Graph(format!("an edge names vertex {id}, which is not in the graph")))
+        };
+        let edges = edges
+            .into_iter()
+            .map(|(a, b, delta)| Ok(Edge { from: index(a)?, to: index(b)?, delta, information }))
+            .collect::<Result<Vec<_>, MapError>>()?;
+        let graph = PoseGraph { ids: v.iter().map(|p| p.0).collect(), poses: v.iter().map(|p| p.1).collect(), edges, fixed: 0 };
+        graph.validate()?;
+        Ok(graph)
+    }
+
+    /// Writes the poses as CSV: a header `id,x,y,theta`, then one line per pose.
+    ///
+    /// # Errors
+    /// The writer's I/O error.
+    pub fn write_csv(&self, mut w: impl std::io::Write) -> std::io::Result<()> {
+        writeln!(w, "id,x,y,theta")?;
+        for (k, p) in self.poses.iter().enumerate() {
+            writeln!(w, "{},{},{},{}", self.id(k), p.x, p.y, p.theta)?;
+        }
+        Ok(())
+    }
+
     /// Checks that every edge names existing poses and every number is finite.
     ///
     /// # Errors

@@ -22,6 +22,23 @@
 //! - [`PoseGraph`], [`solve`], [`Solver`], [`relax`]: the back ends on a standalone graph, and [`g2o`]
 //!   to read and write one.
 //!
+//! ## Choices beyond OpenRatSLAM and the paper
+//!
+//! - The first `CREATE_NODE` resets the odometry accumulators. OpenRatSLAM's `current_exp_id` starts at 0,
+//!   so its first `on_set_experience(0)` is a no-op and the odometry before experience 0 is counted again
+//!   in experience 1.
+//! - `Link::delta_time_s` is the time since the `from` experience became current. OpenRatSLAM never
+//!   resets `accum_delta_time_s`, so its link durations are cumulative since start.
+//! - The residual is the paper's world-frame form and `Ω` weighs it in the world frame. For the map's
+//!   `Ω = diag(w_xy, w_xy, w_θ)` this is the same as Ceres' `pose_graph_2d` (from-frame residual); for an
+//!   anisotropic `Ω` read from g2o it is not rotated into the world frame.
+//! - `weight_theta = 10` by default: with equal weights a single wrong closure folds a loop even under
+//!   Huber (test `huber_keeps_one_wrong_loop_closure_from_bending_a_large_loop`).
+//! - Soft inconsistencies (ids out of lockstep, `src_id` not current) are applied as OpenRatSLAM does and
+//!   reported through [`ExperienceMap::take_warnings`]; only actions that cannot be applied are errors.
+//! - Huber does not save the map from several grossly wrong closures (the benchmark shows the optimum
+//!   folding); switchable constraints or GNC would be the next step.
+//!
 //! ```
 //! use cogmap_core::{ActionKind, Odometry, Stamp, TopologicalAction};
 //! use cogmap_expmap::{ExperienceMap, Params};

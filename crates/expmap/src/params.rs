@@ -14,6 +14,18 @@ pub enum Backend {
     Relaxation,
 }
 
+impl std::str::FromStr for Backend {
+    type Err = String;
+    /// `huber_lm` (or `huber-lm`, `lm`) and `relaxation`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "huber_lm" | "huber-lm" | "lm" => Ok(Backend::HuberLm),
+            "relaxation" => Ok(Backend::Relaxation),
+            _ => Err(format!("unknown backend {s:?} (expected huber_lm or relaxation)")),
+        }
+    }
+}
+
 /// The robust loss `ρ` applied to each link's squared weighted residual `s = fᵀ Ω f`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -45,6 +45,9 @@ pub enum Termination {
     TrustRegionCollapsed,
     /// Nothing to optimise (no free pose or no edge).
     Empty,
+    /// The graph failed [`PoseGraph::validate`] (an edge to a missing pose, a non-finite value); nothing
+    /// was changed.
+    InvalidGraph,
     /// The relaxation back end ran its fixed number of passes.
     Passes,
 }
@@ -330,7 +333,8 @@ impl Solver {
     pub fn solve(&mut self, graph: &mut PoseGraph, params: &SolverParams) -> SolveReport {
         let start = Instant::now();
         let loss = params.loss;
-        let initial_cost = cost_of(&graph.poses, &graph.edges, loss);
+        let valid = graph.validate().is_ok();
+        let initial_cost = if valid { cost_of(&graph.poses, &graph.edges, loss) } else { f64::NAN };
         let mut report = SolveReport {
             iterations: 0,
             accepted: 0,
@@ -342,7 +346,11 @@ impl Solver {
             backend: Backend::HuberLm,
             termination: Termination::Empty,
         };
-        if graph.edges.is_empty() || graph.poses.len() < 2 || graph.validate().is_err() {
+        if !valid {
+            report.termination = Termination::InvalidGraph;
+            return report;
+        }
+        if graph.edges.is_empty() || graph.poses.len() < 2 {
             report.seconds = start.elapsed().as_secs_f64();
             return report;
         }
@@ -539,5 +547,15 @@ mod tests {
         g.edges.push(Edge { from: 1, to: 3, delta: Pose2::new(1.0, 1.0, std::f64::consts::PI), information: I3 });
         let r = s.solve(&mut g, &SolverParams::default());
         assert!(r.final_cost < 1e-10, "{r:?}");
+    }
+
+    #[test]
+    fn an_invalid_graph_is_reported_not_solved() {
+        let mut g = square(Pose2::default());
+        g.edges[1].to = 9;
+        let before = g.clone();
+        let r = solve(&mut g, &SolverParams::default());
+        assert_eq!(r.termination, Termination::InvalidGraph);
+        assert_eq!(g, before);
     }
 }

@@ -67,13 +67,15 @@ fn generate(n: usize, seed: u64) -> Problem {
     let mut wrong_edges = Vec::new();
     for k in 1..n {
         let t = between(&truth[k - 1], &truth[k]);
-        let m = Pose2::new(t.x + odo_xy.sample(&mut rng), t.y + odo_xy.sample(&mut rng), t.theta + odo_th.sample(&mut rng));
+        let m =
+            Pose2::new(t.x + odo_xy.sample(&mut rng), t.y + odo_xy.sample(&mut rng), t.theta + odo_th.sample(&mut rng));
         poses.push(compose(&poses[k - 1], &m));
         edges.push(Edge { from: k - 1, to: k, delta: m, information: w });
         if k >= PER_LAP && rng.gen_bool(p_closure.min(1.0)) {
             let j = k - PER_LAP;
             let t = between(&truth[k], &truth[j]);
-            let m = Pose2::new(t.x + lc.sample(&mut rng), t.y + lc.sample(&mut rng), t.theta + lc.sample(&mut rng) * 1.0);
+            let m =
+                Pose2::new(t.x + lc.sample(&mut rng), t.y + lc.sample(&mut rng), t.theta + lc.sample(&mut rng) * 1.0);
             closures.push(edges.len());
             edges.push(Edge { from: k, to: j, delta: m, information: w });
         }
@@ -233,7 +235,13 @@ fn main() {
             best_relax = best_relax.min(rmse_on);
             println!("relaxation online       {:8.2} ms total over {n} actions  RMSE {rmse_on:.4} m", t_on * 1e3);
         }
-        let target = if n == 1_000 { Some(8.0) } else if n == 10_000 { Some(300.0) } else { None };
+        let target = if n == 1_000 {
+            Some(8.0)
+        } else if n == 10_000 {
+            Some(300.0)
+        } else {
+            None
+        };
         println!(
             "ratios: warm/cold time {:.3} wall, {:.3} CPU (target <= 0.20)   LM RMSE / best relaxation RMSE {:.3}",
             t_warm.0 / t_cold.0,

@@ -154,8 +154,18 @@ mod tests {
             poses: vec![Pose2::new(0.1, -0.2, 0.3), Pose2::new(1.0 / 3.0, 2.5e-17, -3.0), Pose2::new(7.0, 8.0, 1.0)],
             ids: vec![4, 7, 9],
             edges: vec![
-                Edge { from: 0, to: 1, delta: Pose2::new(0.25, 0.1, 0.7), information: [[2.0, 0.1, 0.0], [0.1, 3.0, 0.2], [0.0, 0.2, 5.0]] },
-                Edge { from: 2, to: 0, delta: Pose2::new(-1.0, 0.0, std::f64::consts::PI), information: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] },
+                Edge {
+                    from: 0,
+                    to: 1,
+                    delta: Pose2::new(0.25, 0.1, 0.7),
+                    information: [[2.0, 0.1, 0.0], [0.1, 3.0, 0.2], [0.0, 0.2, 5.0]],
+                },
+                Edge {
+                    from: 2,
+                    to: 0,
+                    delta: Pose2::new(-1.0, 0.0, std::f64::consts::PI),
+                    information: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                },
             ],
             fixed: 1,
         };

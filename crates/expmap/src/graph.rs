@@ -82,13 +82,15 @@ impl PoseGraph {
             return Err(MapError::Graph(format!("vertex {} appears twice", w[0].0)));
         }
         let index = |id: u32| {
-            v.binary_search_by_key(&id, |p| p.0).map_err(|_| MapError::Graph(format!("an edge names vertex {id}, which is not in the graph")))
+            v.binary_search_by_key(&id, |p| p.0)
+                .map_err(|_| MapError::Graph(format!("an edge names vertex {id}, which is not in the graph")))
         };
         let edges = edges
             .into_iter()
             .map(|(a, b, delta)| Ok(Edge { from: index(a)?, to: index(b)?, delta, information }))
             .collect::<Result<Vec<_>, MapError>>()?;
-        let graph = PoseGraph { ids: v.iter().map(|p| p.0).collect(), poses: v.iter().map(|p| p.1).collect(), edges, fixed: 0 };
+        let graph =
+            PoseGraph { ids: v.iter().map(|p| p.0).collect(), poses: v.iter().map(|p| p.1).collect(), edges, fixed: 0 };
         graph.validate()?;
         Ok(graph)
     }
@@ -124,7 +126,10 @@ impl PoseGraph {
         }
         for (k, e) in self.edges.iter().enumerate() {
             if e.from >= n || e.to >= n {
-                return Err(MapError::Graph(format!("edge {k} joins {} and {}, but there are {n} poses", e.from, e.to)));
+                return Err(MapError::Graph(format!(
+                    "edge {k} joins {} and {}, but there are {n} poses",
+                    e.from, e.to
+                )));
             }
             let finite = [e.delta.x, e.delta.y, e.delta.theta].iter().all(|v| v.is_finite())
                 && e.information.iter().flatten().all(|v| v.is_finite());
@@ -265,7 +270,8 @@ mod tests {
     fn aligned_rmse_ignores_a_rigid_motion() {
         let truth: Vec<Pose2> = (0..5).map(|k| Pose2::new(k as f64, (k * k) as f64 * 0.1, 0.0)).collect();
         let (s, c) = 1.0f64.sin_cos();
-        let est: Vec<Pose2> = truth.iter().map(|p| Pose2::new(c * p.x - s * p.y + 3.0, s * p.x + c * p.y - 1.0, 0.0)).collect();
+        let est: Vec<Pose2> =
+            truth.iter().map(|p| Pose2::new(c * p.x - s * p.y + 3.0, s * p.x + c * p.y - 1.0, 0.0)).collect();
         assert!(aligned_rmse(&est, &truth) < 1e-12);
     }
 }

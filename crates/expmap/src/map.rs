@@ -94,7 +94,8 @@ fn kind_name(kind: ActionKind) -> &'static str {
 impl ExperienceMap {
     /// An empty map; the odometry accumulator starts at `(0, 0)` facing `exp_initial_em_deg`.
     pub fn new(params: Params) -> ExperienceMap {
-        let accum = Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(params.exp_initial_em_deg.to_radians()), time_s: 0.0 };
+        let accum =
+            Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(params.exp_initial_em_deg.to_radians()), time_s: 0.0 };
         let clock = OdometryClock::new(params.max_odometry_gap_s);
         ExperienceMap {
             params,
@@ -568,7 +569,11 @@ mod tests {
         let r = solve(&mut huber, &Params::default().solver());
         let (e_ls, e_h) = (max_error(&ls.poses, &truth), max_error(&huber.poses, &truth));
         let gap = |g: &PoseGraph| (g.poses[15].x - g.poses[45].x).hypot(g.poses[15].y - g.poses[45].y);
-        println!("max error: least squares {e_ls:.3} m, Huber {e_h:.3} m; 15–45 gap {:.3} / {:.3} m", gap(&ls), gap(&huber));
+        println!(
+            "max error: least squares {e_ls:.3} m, Huber {e_h:.3} m; 15–45 gap {:.3} / {:.3} m",
+            gap(&ls),
+            gap(&huber)
+        );
         assert!(e_ls > 1.0, "least squares folds the loop: {e_ls}");
         assert!(e_h < 0.25 * e_ls, "Huber {e_h} vs least squares {e_ls}");
         assert!(gap(&huber) > 4.0 && gap(&ls) < 3.0, "{} {}", gap(&huber), gap(&ls));
@@ -588,7 +593,11 @@ mod tests {
         for e in &graph.edges[..graph.poses.len() - 1] {
             let p = dead_reckoning[e.from];
             let (s, c) = p.theta.sin_cos();
-            dead_reckoning.push(Pose2::new(p.x + c * e.delta.x - s * e.delta.y, p.y + s * e.delta.x + c * e.delta.y, p.theta + e.delta.theta));
+            dead_reckoning.push(Pose2::new(
+                p.x + c * e.delta.x - s * e.delta.y,
+                p.y + s * e.delta.x + c * e.delta.y,
+                p.theta + e.delta.theta,
+            ));
         }
         graph.poses = dead_reckoning;
         let params = Params::default().solver();
@@ -605,7 +614,10 @@ mod tests {
         cold2.poses = graph.poses.clone();
         let rw = solve(&mut warm, &params);
         let rc2 = solve(&mut cold2, &params);
-        println!("cold {} it, warm {} it, cold with the new closure {} it", rc.iterations, rw.iterations, rc2.iterations);
+        println!(
+            "cold {} it, warm {} it, cold with the new closure {} it",
+            rc.iterations, rw.iterations, rc2.iterations
+        );
         assert!(rw.iterations < rc2.iterations, "warm {rw:?} vs cold {rc2:?}");
         assert!((rw.final_cost - rc2.final_cost).abs() < 1e-3 * rc2.final_cost.max(1e-9), "{rw:?} {rc2:?}");
     }

@@ -220,13 +220,14 @@ impl Pattern {
         match slot {
             Slot::None => {}
             Slot::Diag(v) => {
-                for b in 0..3 {
-                    for a in 0..=b {
-                        values[self.diag_index(v, a, b)] += m[a][b];
+                for (a, row) in m.iter().enumerate() {
+                    for (b, &x) in row.iter().enumerate().skip(a) {
+                        values[self.diag_index(v, a, b)] += x;
                     }
                 }
             }
             Slot::Off { c, pos, transposed } => {
+                #[allow(clippy::needless_range_loop)] // b indexes both the column and m's second axis
                 for b in 0..3 {
                     let base = self.col_ptr[3 * c + b] + 3 * pos;
                     for a in 0..3 {
@@ -493,8 +494,7 @@ mod tests {
     fn square(closure_error: Pose2) -> PoseGraph {
         use std::f64::consts::FRAC_PI_2;
         let step = Pose2::new(1.0, 0.0, FRAC_PI_2);
-        let mut edges: Vec<Edge> =
-            (0..3).map(|k| Edge { from: k, to: k + 1, delta: step, information: I3 }).collect();
+        let mut edges: Vec<Edge> = (0..3).map(|k| Edge { from: k, to: k + 1, delta: step, information: I3 }).collect();
         edges.push(Edge {
             from: 3,
             to: 0,
@@ -515,7 +515,8 @@ mod tests {
         let mut g = square(Pose2::default());
         let params = SolverParams { loss: Loss::Trivial, ..Default::default() };
         let r = solve(&mut g, &params);
-        let want = [(0.0, 0.0, 0.0), (1.0, 0.0, 1.5708), (1.0, 1.0, 3.14159), (0.0, 1.0, -1.5708)];
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let want = [(0.0, 0.0, 0.0), (1.0, 0.0, FRAC_PI_2), (1.0, 1.0, PI), (0.0, 1.0, -FRAC_PI_2)];
         for (p, w) in g.poses.iter().zip(want) {
             assert!((p.x - w.0).abs() < 1e-6 && (p.y - w.1).abs() < 1e-6, "{p:?} vs {w:?}");
             assert!(angle::signed_delta(p.theta, w.2).abs() < 1e-4, "{p:?} vs {w:?}");

@@ -1,5 +1,6 @@
 //! Saving and loading the experience map: exact round trip, and clear errors for bad files that leave
 //! them untouched.
+#![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
 use cogmap_core::{ActionKind, Odometry, Stamp, TopologicalAction};
 use cogmap_expmap::{ExperienceMap, MapError, Params};
 use std::path::Path;
@@ -44,7 +45,8 @@ fn save_then_load_gives_the_identical_map() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     // a restarted map continues: the same next action gives the same result
     let (mut a, mut b) = (map, loaded);
-    let next = TopologicalAction { stamp: Stamp(99), kind: ActionKind::CreateNode, src_id: 1, dest_id: 8, relative_rad: 0.0 };
+    let next =
+        TopologicalAction { stamp: Stamp(99), kind: ActionKind::CreateNode, src_id: 1, dest_id: 8, relative_rad: 0.0 };
     a.on_action(&next).unwrap();
     b.on_action(&next).unwrap();
     assert_eq!(a, b);

@@ -44,7 +44,11 @@ fn read_bag(bag: &Path, topic: &str, params: &Params) -> anyhow::Result<PoseGrap
     let nodes = map.node.iter().map(|n| (n.id, convert::pose_from_msg(&n.pose)));
     let edges = map.edge.iter().map(|e| {
         let t = &e.transform;
-        (e.source_id, e.destination_id, cogmap_core::Pose2::new(t.translation.x, t.translation.y, convert::yaw(&t.rotation)))
+        (
+            e.source_id,
+            e.destination_id,
+            cogmap_core::Pose2::new(t.translation.x, t.translation.y, convert::yaw(&t.rotation)),
+        )
     });
     PoseGraph::from_vertices_and_edges(nodes, edges, params.information())
         .with_context(|| format!("{}: TopologicalMap on {topic}", bag.display()))
@@ -59,7 +63,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut params = match &args.params {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-            serde_json::from_str::<Params>(&text).with_context(|| format!("{}: bad experience-map parameters", p.display()))?
+            serde_json::from_str::<Params>(&text)
+                .with_context(|| format!("{}: bad experience-map parameters", p.display()))?
         }
         None => Params::default(),
     };

@@ -93,7 +93,8 @@ fn generate(n: usize, seed: u64) -> Problem {
 }
 
 /// CPU time of this thread, seconds (`/proc/thread-self/schedstat`, nanoseconds on the CPU), so figures
-/// on a shared, loaded machine are not inflated by waiting for a core.
+/// on a shared, loaded machine are not inflated by waiting for a core. The kernel updates it at context
+/// switches and ticks, so below a few milliseconds it is coarse (it can read 0).
 fn cpu_seconds() -> f64 {
     std::fs::read_to_string("/proc/thread-self/schedstat")
         .ok()

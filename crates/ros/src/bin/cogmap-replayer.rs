@@ -3,7 +3,7 @@
 //! Every topic of the bag is republished under its own name with the bag's type, MD5 and
 //! definition (raw bytes, never re-encoded), plus `/clock` (bag time, at most every 10 ms).
 //! Parameters: `~bag` (required), `~rate` (1 = real time, 10 = ten times, 0 = as fast as the pipeline
-//! keeps up: at most `~window` images (default 2) in flight until their `LocalView/Template`
+//! keeps up: at most `~window` images (default 1) in flight until their `LocalView/Template`
 //! arrives), `~start` / `~duration` (s from the bag's first message; duration 0 = to the end),
 //! `~loop` (replay again; stamps then repeat, so only for viewing), `~wait_for` (map topic → number
 //! of subscribers to wait for before the first message; default: the image and odometry topics,
@@ -31,7 +31,7 @@ fn run() -> anyhow::Result<()> {
     let pace = Pace::new(params::get_or("~rate", 1.0)?);
     let (start, duration): (f64, f64) = (params::get_or("~start", 0.0)?, params::get_or("~duration", 0.0)?);
     let repeat: bool = params::get_or("~loop", false)?;
-    let window: usize = params::get_or::<usize>("~window", 2)?.max(1);
+    let window: usize = params::get_or::<usize>("~window", 1)?.max(1);
     let bag = BagReader::open(&path).with_context(|| format!("cannot open bag {path}"))?;
     let info = bag.info();
     if info.messages == 0 {

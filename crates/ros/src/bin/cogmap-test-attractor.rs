@@ -50,10 +50,12 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         let mut m = nav_msgs::Odometry::default();
         m.header = convert::header(t(0.05 * k as f64), "odom");
         node::send(&odom, &topics.odom(), m);
+        std::thread::sleep(node::BURST_PAUSE);
     }
     for (s, id) in [(0.5, 0u32), (1.0, 1), (1.5, 0), (2.0, 2)] {
         let vt = cogmap_core::ViewTemplate { stamp: t(s), id, relative_rad: 0.0 };
         node::send(&templates, &topics.template(), convert::view_template_msg(&vt));
+        std::thread::sleep(node::BURST_PAUSE);
     }
     let (mut actions, mut phases) = (Vec::<TopologicalAction>::new(), Vec::<cogmap::ExperiencePhases>::new());
     let collect = |actions: &mut Vec<TopologicalAction>, phases: &mut Vec<cogmap::ExperiencePhases>| {

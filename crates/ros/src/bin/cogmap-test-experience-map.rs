@@ -103,12 +103,18 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let edge_stamp = acts[4].stamp;
     for m in samples {
         node::send(&odom, &topics.odom(), m);
+        std::thread::sleep(node::BURST_PAUSE);
     }
     for a in &acts {
         node::send(&actions, &topics.action(), convert::action_msg(a));
+        std::thread::sleep(node::BURST_PAUSE);
     }
     let mut seen = Seen::default();
-    seen.collect(&rx, |s| s.map.as_ref().is_some_and(|m| m.edge_count >= 4));
+    let closure_drawn =
+        |a: &visualization_msgs::MarkerArray| a.markers.iter().any(|m| m.ns == "loop_closures" && !m.points.is_empty());
+    seen.collect(&rx, |s| {
+        s.map.as_ref().is_some_and(|m| m.edge_count >= 4) && s.markers.as_ref().is_some_and(closure_drawn)
+    });
     let Seen { map, markers, corrections } = std::mem::take(&mut seen);
     let c = corrections.first();
     report.check(

@@ -60,6 +60,7 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
             data: cards[c].clone(),
         };
         node::send(&images, &topics.camera_compressed(), msg);
+        std::thread::sleep(node::BURST_PAUSE);
     }
     let (mut got, mut pictures) = (Vec::new(), Vec::new());
     node::wait_until(Duration::from_secs(20), || {

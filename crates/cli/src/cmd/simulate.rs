@@ -7,7 +7,7 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Length of the recording, seconds (default 960; with --trajectory, the file's span).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub duration: Option<f64>,
     /// Output bag; the exact ground truth goes to `<out>.gt.csv`.
     #[arg(long, default_value = "bags/irat_synth.bag")]
@@ -156,4 +156,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         s.duration_s / wall,
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    fn cfg(argv: &[&str]) -> anyhow::Result<SimConfig> {
+        let cli = Cli::try_parse_from(std::iter::once("simulate").chain(argv.iter().copied()))?;
+        config(&cli.args)
+    }
+
+    #[test]
+    fn flags_map_to_the_config_and_bad_values_name_the_flag() {
+        let c = cfg(&["--preset", "hard", "--k-v", "0.8", "--b-omega", "-0.01", "--hfov", "90"]).unwrap();
+        assert_eq!((c.odometry.k_v, c.odometry.b_omega, c.camera.hfov_deg, c.duration_s), (0.8, -0.01, 90.0, 960.0));
+        let e = format!("{:#}", cfg(&["--preset", "fast"]).unwrap_err());
+        assert!(e.contains("--preset") && e.contains("fast"), "{e}");
+        let e = format!("{:#}", cfg(&["--duration", "-5"]).unwrap_err());
+        assert!(e.contains("--duration"), "{e}");
+        let e = format!("{:#}", cfg(&["--duration", "0"]).unwrap_err());
+        assert!(e.contains("--duration"), "{e}");
+        assert_eq!(cfg(&["--trajectory", "x.csv"]).unwrap().duration_s, 86_400.0);
+    }
 }

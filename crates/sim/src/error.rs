@@ -13,7 +13,7 @@ pub enum SimError {
         reason: String,
     },
     /// The `--trajectory` file could not be read.
-    #[error("cannot read trajectory file {}: {source}", path.display())]
+    #[error("cannot read trajectory file {}", path.display())]
     TrajectoryIo {
         /// The file.
         path: PathBuf,
@@ -51,7 +51,7 @@ pub enum SimError {
         distance: f64,
     },
     /// The output bag or side file could not be written.
-    #[error("cannot write {}: {source}", path.display())]
+    #[error("cannot write {}", path.display())]
     Output {
         /// The file.
         path: PathBuf,
@@ -59,7 +59,7 @@ pub enum SimError {
         source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// JPEG encoding failed.
-    #[error("JPEG encoding of camera frame {frame} failed: {source}")]
+    #[error("JPEG encoding of camera frame {frame} failed")]
     Encode {
         /// Frame index.
         frame: usize,

@@ -34,9 +34,5 @@
     <param name="start" value="$(arg start)"/>
     <param name="duration" value="$(arg duration)"/>
     <param name="topic_root" value="$(arg topic_root)"/>
-    <!-- the pipeline's subscribers: local_view on the camera, attractor + experience map on odom -->
-    <rosparam param="wait_for" subst_value="true">
-      {"/$(arg topic_root)/camera/image/compressed": 1, "/$(arg topic_root)/odom": 2}
-    </rosparam>
   </node>
 </launch>

@@ -1,5 +1,5 @@
-<!-- The three algorithm nodes of cogmap, for `rosbag play --clock` or a live robot:
-       roslaunch cogmap slam.launch            then   rosbag play --clock irat_aus_28112011.bag
+<!-- The three algorithm nodes of cogmap, for `rosbag play` with its clock option or a live robot:
+       roslaunch cogmap slam.launch            then   rosbag play (clock option) irat_aus_28112011.bag
        roslaunch cogmap slam.launch use_sim_time:=false     (live robot: wall time)
      The nodes order their inputs by header stamp, not by arrival or clock, so use_sim_time only
      matters for rviz and tf. Use a large queue when playing: `rosbag play` never waits for them. -->
@@ -10,7 +10,7 @@
   <arg name="idle_flush" default="2.0" doc="seconds without input after which the attractor flushes"/>
   <arg name="rviz" default="false" doc="true starts rviz with config/cogmap.rviz"/>
   <arg name="required" default="false" doc="true: shut the launch down when a node dies"/>
-  <arg name="use_sim_time" default="true" doc="true when a bag is played with --clock"/>
+  <arg name="use_sim_time" default="true" doc="true when a bag is played with its clock option"/>
 
   <param name="use_sim_time" value="$(arg use_sim_time)"/>
 

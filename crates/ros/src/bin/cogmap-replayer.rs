@@ -5,9 +5,9 @@
 //! Parameters: `~bag` (required), `~rate` (1 = real time, 10 = ten times, 0 = as fast as the pipeline
 //! keeps up: at most `~window` images (default 1) in flight until their `LocalView/Template`
 //! arrives), `~start` / `~duration` (s from the bag's first message; duration 0 = to the end),
-//! `~loop` (replay again; stamps then repeat, so only for viewing), `~wait_for` (map topic → number
-//! of subscribers to wait for before the first message; default: the image and odometry topics,
-//! one each), `~wait_timeout` (s, 0 = forever). A missing or empty bag, or a bag without an image
+//! `~loop` (replay again; stamps then repeat, so only for viewing), `~wait_timeout` (s to wait
+//! before the first message for the pipeline's subscribers: one on the image topic, two on odometry
+//! (attractor and experience map); default 30, 0 = forever; then it plays anyway, with a warning). A missing or empty bag, or a bag without an image
 //! topic, is an error (exit 1).
 use anyhow::{bail, Context};
 use cogmap_bag::BagReader;
@@ -62,9 +62,9 @@ fn run() -> anyhow::Result<()> {
         node::forward(&topics.template(), &ack_tx, |m: cogmap::ViewTemplate| convert::stamp_from_ros(m.header.stamp))?;
 
     // Wait for the pipeline, so that the first messages are not lost.
-    let default_wait = BTreeMap::from([(image_topics[0].clone(), 1), (format!("/{}", topics.odom()), 1)]);
-    let wait: BTreeMap<String, usize> = params::get_or("~wait_for", default_wait)?;
-    let wait_timeout: f64 = params::get_or("~wait_timeout", 0.0)?;
+    let default_wait = BTreeMap::from([(image_topics[0].clone(), 1), (format!("/{}", topics.odom()), 2)]);
+    let wait: BTreeMap<String, usize> = default_wait;
+    let wait_timeout: f64 = params::get_or("~wait_timeout", 30.0)?;
     let timeout = if wait_timeout > 0.0 { Duration::from_secs_f64(wait_timeout) } else { Duration::MAX };
     rosrust::ros_info!(
         "{path}: {:.1} s, {} messages; waiting for subscribers {wait:?}",

@@ -143,10 +143,7 @@ impl BagReader {
             chunks: Vec::new(),
             damage: None,
         };
-        let index_problem = match reader.read_index(&header) {
-            Ok(()) => None,
-            Err(why) => Some(why),
-        };
+        let index_problem = reader.read_index(&header).err();
         if let Some(why) = index_problem {
             reader.bag = None;
             reader.conns.clear();
@@ -289,7 +286,9 @@ impl BagReader {
             ));
         }
         let bag = rosbag::RosBag::new(&self.path).map_err(|e| format!("rosbag crate refuses the file: {e}"))?;
-        let mut infos: Vec<(u64, i64, i64, Vec<(u32, u32)>)> = Vec::new();
+        // (chunk position, start, end, per-connection counts) of each chunk info record.
+        type Info = (u64, i64, i64, Vec<(u32, u32)>);
+        let mut infos: Vec<Info> = Vec::new();
         for rec in bag.index_records() {
             match rec.map_err(|e| format!("index record after offset {}: {e}; read by scanning", h.index_pos))? {
                 rosbag::IndexRecord::Connection(c) => self.conns.push(ConnectionInfo {

@@ -79,6 +79,10 @@ fn run() -> anyhow::Result<()> {
         }
         Some(true) => {}
     }
+    // Connected is not yet ready: give the pipeline's own links (attractor → experience map) time.
+    if node::wait_until(Duration::from_secs(1), || false).is_none() {
+        return Ok(());
+    }
 
     let slice = Slice::new(info.start, info.end, start, duration);
     let total_s = slice.until.unwrap_or(info.end).seconds_since(slice.from).max(0.0);
@@ -136,6 +140,10 @@ fn run() -> anyhow::Result<()> {
                     *counts.entry(m.topic.to_string()).or_default() += 1;
                     sent += 1;
                 }
+            }
+            if pace.rate() == 0.0 {
+                // rosrust 0.9 subscribers drop what runs more than 8 messages ahead (see node::BURST_PAUSE).
+                std::thread::sleep(Duration::from_micros(300));
             }
             if last_log.elapsed() >= Duration::from_secs(5) {
                 last_log = Instant::now();

@@ -1,10 +1,200 @@
-//! `cogmap run` (to be written).
+//! `cogmap run`: the SLAM pipeline offline on a bag (logic in `cogmap_slam::Pipeline`).
+use anyhow::Context;
+use cogmap_bag::BagReader;
+use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
+use cogmap_slam::{eval, Pipeline, RunResult, SlamParams};
+use std::path::{Path, PathBuf};
+
+/// Camera topic read by the pipeline.
+pub const CAMERA_TOPIC: &str = "/irat_red/camera/image/compressed";
+/// Odometry topic read by the pipeline.
+pub const ODOM_TOPIC: &str = "/irat_red/odom";
+/// Ground-truth topic (evaluation only).
+pub const POSE_TOPIC: &str = "/overhead/pose";
+/// The bag `cogmap run` and `cogmap figures` make when none is given.
+pub const DEFAULT_BAG: &str = "bags/irat_synth.bag";
+/// The configuration read when `--config` is not given (built-in defaults if it does not exist).
+pub const DEFAULT_CONFIG: &str = "config/irat.yaml";
 
 /// Arguments of `cogmap run`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The bag to run on [default: bags/irat_synth.bag, simulated first if it does not exist].
+    pub bag: Option<PathBuf>,
+    /// Output directory: map.g2o, experiences.csv, links.csv, actions.csv, phases.csv,
+    /// ground_truth.csv, summary.json.
+    #[arg(long, default_value = "runs/latest")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub params: ParamArgs,
+}
+
+/// The parameter flags `run` and `figures` share.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ParamArgs {
+    /// Parameter file [default: config/irat.yaml if it exists, else the built-in iRat defaults].
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Map optimisation back end (overrides expmap.backend).
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendArg>,
+    /// Path integration only: no energy injection, no loop closure (attractor.closed_loop = false).
+    #[arg(long)]
+    pub no_closed_loop: bool,
+    /// Grid spacing λ in metres (overrides attractor.grid_spacing_m).
+    #[arg(long)]
+    pub grid_spacing: Option<f64>,
+}
+
+/// `--backend` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendArg {
+    /// Huber-robust sparse Levenberg–Marquardt (the paper's optimiser).
+    Huber,
+    /// OpenRatSLAM's graph relaxation.
+    Relaxation,
+}
+
+impl ParamArgs {
+    /// The parameters the flags describe.
+    pub fn load(&self) -> anyhow::Result<SlamParams> {
+        let mut p = match &self.config {
+            Some(path) => SlamParams::from_yaml_file(path)?,
+            None if Path::new(DEFAULT_CONFIG).exists() => SlamParams::from_yaml_file(Path::new(DEFAULT_CONFIG))?,
+            None => SlamParams::default(),
+        };
+        if let Some(b) = self.backend {
+            p.expmap.backend = match b {
+                BackendArg::Huber => cogmap_expmap::Backend::HuberLm,
+                BackendArg::Relaxation => cogmap_expmap::Backend::Relaxation,
+            };
+        }
+        if self.no_closed_loop {
+            p.attractor.closed_loop = false;
+        }
+        if let Some(g) = self.grid_spacing {
+            p.attractor.grid_spacing_m = g;
+        }
+        p.validate().map_err(|(key, reason)| anyhow::anyhow!("parameter `{key}`: {reason}"))?;
+        Ok(p)
+    }
+}
+
+/// The bag to use: `bag`, or the default synthetic bag, simulated first when it does not exist.
+pub fn bag_or_default(bag: Option<PathBuf>) -> anyhow::Result<PathBuf> {
+    if let Some(b) = bag {
+        return Ok(b);
+    }
+    let path = PathBuf::from(DEFAULT_BAG);
+    if !path.exists() {
+        eprintln!("cogmap: no bag given and {DEFAULT_BAG} does not exist: simulating it (16 min of iRat-like data)");
+        let bar = progress_bar("simulating", "frames")?;
+        let s = cogmap_sim::simulate(&cogmap_sim::SimConfig::default(), &path, |done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        })
+        .with_context(|| format!("simulating {DEFAULT_BAG}"))?;
+        bar.finish_and_clear();
+        eprintln!("cogmap: wrote {} ({:.0} s, {} frames)", path.display(), s.duration_s, s.camera_frames);
+    }
+    Ok(path)
+}
+
+fn progress_bar(msg: &'static str, unit: &str) -> anyhow::Result<indicatif::ProgressBar> {
+    let bar = indicatif::ProgressBar::new(0).with_style(
+        indicatif::ProgressStyle::with_template(&format!("{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{per_sec}}, eta {{eta}})"))
+            .context("progress bar template")?
+            .progress_chars("=> "),
+    );
+    bar.set_message(msg);
+    Ok(bar)
+}
+
+/// Runs the pipeline with `params` over the camera, odometry and ground-truth messages of `bag`,
+/// in bag order. Messages that do not decode are counted and reported, not fatal.
+///
+/// # Errors
+/// The bag cannot be opened or is damaged; the parameters are invalid.
+pub fn run_bag(bag: &Path, params: SlamParams, label: &'static str) -> anyhow::Result<RunResult> {
+    let reader = BagReader::open(bag).with_context(|| format!("opening {}", bag.display()))?;
+    let info = reader.info();
+    let topics = [CAMERA_TOPIC, ODOM_TOPIC, POSE_TOPIC];
+    let total: u64 = info.topics.iter().filter(|t| topics.contains(&t.topic.as_str())).map(|t| t.count).sum();
+    let bar = progress_bar(label, "messages")?;
+    bar.set_length(total);
+    let mut pipeline = Pipeline::new(params)?.with_span(info.start, info.end);
+    let (mut bad, mut first_bad) = (0u64, None::<String>);
+    let mut note = |e: String| {
+        bad += 1;
+        first_bad.get_or_insert(e);
+    };
+    for (k, m) in reader.messages(&topics).enumerate() {
+        let m = m.with_context(|| format!("reading {}", bag.display()))?;
+        match &*m.topic {
+            CAMERA_TOPIC => match m.decode::<sensor_msgs::CompressedImage>() {
+                Ok(img) => {
+                    let stamp = convert::stamp_from_ros(img.header.stamp);
+                    if let Err(e) = pipeline.push_compressed_image(stamp, &img.format, &img.data) {
+                        note(format!("{CAMERA_TOPIC} at {stamp}: {e}"));
+                    }
+                }
+                Err(e) => note(e.to_string()),
+            },
+            ODOM_TOPIC => match m.decode::<nav_msgs::Odometry>() {
+                Ok(o) => pipeline.push_odometry(convert::odometry(&o)),
+                Err(e) => note(e.to_string()),
+            },
+            POSE_TOPIC => match m.decode::<geometry_msgs::PoseStamped>() {
+                Ok(p) => pipeline.push_ground_truth(convert::stamp_from_ros(p.header.stamp), convert::pose_from_msg(&p.pose)),
+                Err(e) => note(e.to_string()),
+            },
+            _ => {}
+        }
+        if k % 512 == 0 {
+            bar.set_position(k as u64);
+        }
+    }
+    bar.finish_and_clear();
+    if bad > 0 {
+        eprintln!("cogmap: {bad} messages skipped; the first: {}", first_bad.unwrap_or_default());
+    }
+    Ok(pipeline.finish())
+}
+
+/// A few lines for humans: counts, speed, accuracy and coherence.
+pub fn human_summary(run: &RunResult) -> String {
+    let s = &run.summary;
+    let c = &s.counts;
+    let t = &s.timings;
+    let mut out = format!(
+        "{} images ({} skipped) -> {} view templates; {} experiences, {} links, {} loop closures, {} corrections\n\
+         {:.1} s of bag in {:.2} s: {:.0}x real time (decode {:.2} s, view {:.2} s, attractor {:.2} s, map {:.2} s)\n",
+        c.images,
+        c.images_skipped,
+        c.templates,
+        c.experiences,
+        c.links,
+        c.loop_closures,
+        c.corrections,
+        s.bag_duration_s,
+        t.total_s,
+        s.real_time_factor,
+        t.decode_s,
+        t.view_s,
+        t.attractor_s,
+        t.map_s
+    );
+    out.push_str(&eval::evaluate(&run.record, &eval::EvalOptions::default()).to_string());
+    out
+}
 
 /// Runs `cogmap run`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("cogmap run is not built yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let params = args.params.load()?;
+    let bag = bag_or_default(args.bag)?;
+    let result = run_bag(&bag, params, "running")?;
+    result.write(&args.out).with_context(|| format!("writing the run to {}", args.out.display()))?;
+    println!("{}", human_summary(&result));
+    println!("wrote {}", args.out.display());
+    Ok(())
 }

@@ -55,7 +55,7 @@ attractor:
   weight_floor: 1e-3
   # Injected weight 1/σ²_inject of a familiar view before OpenRatSLAM's decay law (Eq. (5); the analogue of
   # pc_vt_inject_energy): w = inject_weight·(30 − e^{1.2·decay})/30. Equal to energy, a fresh recall pulls the
-  # estimate about halfway (w/(E + w) ≈ 0.47) and is accepted for conflicts up to threshold·(1 + w/E) ≈ 0.57 rad.
+  # estimate about halfway (w/(E + w) ≈ 0.47) and is accepted for conflicts up to threshold·(1 + w/E) ≈ 0.94 rad.
   # DESIGN §4 starts from 400: as coherent without false recalls, but with 2 % of views recalled at a wrong place
   # one recall then pulls the network close enough to the wrong experience for a false loop closure (18 per run on
   # the loop, 56–62 on the iRat path, against none with 100). Unit: 1/rad² (default: 100.0).
@@ -63,10 +63,10 @@ attractor:
   # Familiarity threshold of the phase estimate (Eq. (6)): if |μ_cc − μ_cali| < threshold the robot is in a familiar
   # place and μ_inte ← μ_cc. Larger conflicts are ignored as cue conflicts; since |μ_cc − μ_cali| =
   # gap·w_inte/(w_inte + w_cali), a fresh recall is accepted for a gap up to threshold·(1 + inject_weight/energy) (≈
-  # 0.57 rad with the defaults; on the torus the gap is the torus distance). 0.3 rather than DESIGN's 0.5: on the
-  # iRat path it halves the corrected grid residual without false recalls (0.79 → 0.24 rad on x) and keeps false
-  # closures at zero with them. Unit: rad (default: 0.3).
-  familiarity_threshold_rad: 0.3
+  # 0.94 rad with the defaults; on the torus the gap is the torus distance). 0.3 does better with ideal views on the
+  # iRat path (0.24 rad on x) but 4× worse in the simulated maze with real view cells (0.55 rad); 0.7 is as good as
+  # 0.5 there. Unit: rad (default: 0.5).
+  familiarity_threshold_rad: 0.5
   # One familiarity decision for the place: the integrators take μ_cc only when the HD ring and the grid torus both
   # pass the threshold, so that a view whose heading contradicts the ring cannot drag the torus to an aliased grid
   # phase (a 0.5 m grid repeats every 0.5 m) and vice versa. false decides per network, as the paper writes Eq. (6)

@@ -91,13 +91,7 @@ impl RunRecord {
         for x in &self.ground_truth {
             let _ = writeln!(g, "{},{},{},{}", x.stamp, x.pose.x, x.pose.y, x.pose.theta);
         }
-        vec![
-            ("experiences.csv", e),
-            ("links.csv", l),
-            ("actions.csv", a),
-            ("phases.csv", ph),
-            ("ground_truth.csv", g),
-        ]
+        vec![("experiences.csv", e), ("links.csv", l), ("actions.csv", a), ("phases.csv", ph), ("ground_truth.csv", g)]
     }
 
     /// Reads a run directory written by [`RunResult::write`]. `phases.csv` and `ground_truth.csv` may be
@@ -133,7 +127,13 @@ impl RunRecord {
                 "SET_NODE" => ActionKind::SetNode,
                 other => return Err(format!("unknown action {other:?}")),
             };
-            Ok(TopologicalAction { stamp: f.stamp(0)?, kind, src_id: f.u32(2)?, dest_id: f.u32(3)?, relative_rad: f.f64(4)? })
+            Ok(TopologicalAction {
+                stamp: f.stamp(0)?,
+                kind,
+                src_id: f.u32(2)?,
+                dest_id: f.u32(3)?,
+                relative_rad: f.f64(4)?,
+            })
         })?;
         let phases = read_csv(&dir.join("phases.csv"), PHASES, false, |f| {
             Ok(PhaseRecord {
@@ -205,9 +205,7 @@ impl<'a> Fields<'a> {
 /// Parses a stamp written as `sec.nsec` (nine digits) or as plain seconds.
 pub fn parse_stamp(s: &str) -> Option<Stamp> {
     match s.split_once('.') {
-        Some((sec, nsec)) if nsec.len() == 9 => {
-            Some(Stamp::from_sec_nsec(sec.parse().ok()?, nsec.parse().ok()?))
-        }
+        Some((sec, nsec)) if nsec.len() == 9 => Some(Stamp::from_sec_nsec(sec.parse().ok()?, nsec.parse().ok()?)),
         _ => s.parse::<f64>().ok().filter(|v| v.is_finite()).map(Stamp::from_secs_f64),
     }
 }

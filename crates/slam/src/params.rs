@@ -110,13 +110,19 @@ impl SlamParams {
         if a.exp_initial_em_deg != m.exp_initial_em_deg {
             return Err((
                 "expmap.exp_initial_em_deg".into(),
-                format!("{} differs from attractor.exp_initial_em_deg = {}", m.exp_initial_em_deg, a.exp_initial_em_deg),
+                format!(
+                    "{} differs from attractor.exp_initial_em_deg = {}",
+                    m.exp_initial_em_deg, a.exp_initial_em_deg
+                ),
             ));
         }
         if a.max_odometry_gap_s != m.max_odometry_gap_s {
             return Err((
                 "expmap.max_odometry_gap_s".into(),
-                format!("{} differs from attractor.max_odometry_gap_s = {}", m.max_odometry_gap_s, a.max_odometry_gap_s),
+                format!(
+                    "{} differs from attractor.max_odometry_gap_s = {}",
+                    m.max_odometry_gap_s, a.max_odometry_gap_s
+                ),
             ));
         }
         for (key, v) in [

@@ -141,7 +141,11 @@ impl Pipeline {
     /// # Errors
     /// [`PipelineError::Config`] naming the bad key.
     pub fn new(params: SlamParams) -> Result<Self, PipelineError> {
-        params.validate().map_err(|(key, reason)| ConfigError::Invalid { path: Path::new("<params>").into(), key, reason })?;
+        params.validate().map_err(|(key, reason)| ConfigError::Invalid {
+            path: Path::new("<params>").into(),
+            key,
+            reason,
+        })?;
         Ok(Pipeline {
             view: ViewStage::new(params.view.clone())?,
             attractor: AttractorStage::new(params.attractor.clone()),

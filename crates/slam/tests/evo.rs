@@ -81,7 +81,10 @@ fn run_record() -> RunRecord {
 }
 
 fn assert_same(name: &str, ours: &AteStats, evo: (f64, f64, f64)) {
-    eprintln!("{name}: cogmap rmse {:.9} mean {:.9} max {:.9}; evo {:.9} {:.9} {:.9}", ours.rmse, ours.mean, ours.max, evo.0, evo.1, evo.2);
+    eprintln!(
+        "{name}: cogmap rmse {:.9} mean {:.9} max {:.9}; evo {:.9} {:.9} {:.9}",
+        ours.rmse, ours.mean, ours.max, evo.0, evo.1, evo.2
+    );
     assert!((ours.rmse - evo.0).abs() < 1e-6, "{name} rmse: cogmap {} vs evo {}", ours.rmse, evo.0);
     assert!((ours.mean - evo.1).abs() < 1e-6, "{name} mean: cogmap {} vs evo {}", ours.mean, evo.1);
     assert!((ours.max - evo.2).abs() < 1e-6, "{name} max: cogmap {} vs evo {}", ours.max, evo.2);
@@ -101,7 +104,9 @@ fn ate_equals_evo_ape_with_se2_and_sim2_alignment() {
     let (est, gt) = tum_trajectories(&record, &options);
     std::fs::write(dir.path().join("est.tum"), est).expect("write est.tum");
     std::fs::write(dir.path().join("gt.tum"), gt).expect("write gt.tum");
-    for (name, extra, ours) in [("SE(2)", &[][..], &ate.se2.stats), ("Sim(2)", &["--correct_scale"][..], &ate.sim2.stats)] {
+    for (name, extra, ours) in
+        [("SE(2)", &[][..], &ate.se2.stats), ("Sim(2)", &["--correct_scale"][..], &ate.sim2.stats)]
+    {
         let zip = dir.path().join(format!("{}.zip", extra.len()));
         run(Command::new(bin.join("evo_ape"))
             .current_dir(dir.path())

@@ -43,7 +43,11 @@ fn messages(image_delay_s: f64) -> Vec<(f64, Msg)> {
         out.push((t, Msg::Odom(Odometry::new(stamp, SPEED * 1.03, omega * 1.04 + 0.01))));
         let a = omega * t;
         let th = heading0 + a;
-        let truth = Pose2::new(RADIUS * (th - std::f64::consts::FRAC_PI_2).cos(), RADIUS * (th - std::f64::consts::FRAC_PI_2).sin(), th);
+        let truth = Pose2::new(
+            RADIUS * (th - std::f64::consts::FRAC_PI_2).cos(),
+            RADIUS * (th - std::f64::consts::FRAC_PI_2).sin(),
+            th,
+        );
         out.push((t, Msg::Truth(stamp, truth)));
         if k % 2 == 1 {
             let bin = ((a / TAU).fract() * f64::from(BINS)) as u32;

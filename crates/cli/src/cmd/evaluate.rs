@@ -55,8 +55,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             } else {
                 SlamParams::default()
             };
-            let frame =
-                NeuralFrame { grid_spacing_m: params.attractor.grid_spacing_m, theta_rot_rad: params.attractor.theta_rot_rad };
+            let frame = NeuralFrame {
+                grid_spacing_m: params.attractor.grid_spacing_m,
+                theta_rot_rad: params.attractor.theta_rot_rad,
+            };
             (record_from_bag(bag, frame)?, args.out.clone())
         }
         (None, None) => anyhow::bail!("give a run directory or --bag"),
@@ -72,7 +74,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let path = out.join(name);
             std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
         }
-        println!("wrote {}/{{evaluation.json, est.tum, gt.tum}} (check: evo_ape tum gt.tum est.tum --align)", out.display());
+        println!(
+            "wrote {}/{{evaluation.json, est.tum, gt.tum}} (check: evo_ape tum gt.tum est.tum --align)",
+            out.display()
+        );
     }
     Ok(())
 }
@@ -81,7 +86,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// closures), the last phases and correction (creation-time poses), and the ground truth.
 fn record_from_bag(bag: &Path, frame: NeuralFrame) -> anyhow::Result<RunRecord> {
     let reader = BagReader::open(bag).with_context(|| format!("opening {}", bag.display()))?;
-    let topics = [MAP_TOPIC, CORRECTION_TOPIC, ACTION_TOPIC, RATSLAM_ACTION_TOPIC, PHASES_TOPIC, super::run::POSE_TOPIC];
+    let topics =
+        [MAP_TOPIC, CORRECTION_TOPIC, ACTION_TOPIC, RATSLAM_ACTION_TOPIC, PHASES_TOPIC, super::run::POSE_TOPIC];
     let (mut map, mut correction, mut phases) = (None, None, None);
     let (mut actions, mut ground_truth) = (Vec::new(), Vec::new());
     for m in reader.messages(&topics) {

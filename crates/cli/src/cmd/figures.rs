@@ -130,7 +130,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let report = FigureEvaluation { bag: bag.clone(), runs: evals, comparison };
     let path = args.out.join("evaluation.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", path.display()))?;
+    std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", path.display()))?;
     for f in &written {
         println!("wrote {}", f.display());
     }

@@ -102,9 +102,11 @@ pub fn bag_or_default(bag: Option<PathBuf>) -> anyhow::Result<PathBuf> {
 
 fn progress_bar(msg: &'static str, unit: &str) -> anyhow::Result<indicatif::ProgressBar> {
     let bar = indicatif::ProgressBar::new(0).with_style(
-        indicatif::ProgressStyle::with_template(&format!("{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{per_sec}}, eta {{eta}})"))
-            .context("progress bar template")?
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{per_sec}}, eta {{eta}})"
+        ))
+        .context("progress bar template")?
+        .progress_chars("=> "),
     );
     bar.set_message(msg);
     Ok(bar)
@@ -145,7 +147,9 @@ pub fn run_bag(bag: &Path, params: SlamParams, label: &'static str) -> anyhow::R
                 Err(e) => note(e.to_string()),
             },
             POSE_TOPIC => match m.decode::<geometry_msgs::PoseStamped>() {
-                Ok(p) => pipeline.push_ground_truth(convert::stamp_from_ros(p.header.stamp), convert::pose_from_msg(&p.pose)),
+                Ok(p) => {
+                    pipeline.push_ground_truth(convert::stamp_from_ros(p.header.stamp), convert::pose_from_msg(&p.pose))
+                }
                 Err(e) => note(e.to_string()),
             },
             _ => {}

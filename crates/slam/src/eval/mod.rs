@@ -218,7 +218,11 @@ impl fmt::Display for Evaluation {
             "experiences {}  links {} ({} loop closures)  actions: {} CREATE_NODE, {} CREATE_EDGE",
             c.experiences, c.links, c.loop_closure_links, c.create_node, c.create_edge
         )?;
-        writeln!(f, "ground truth: {} samples, {} experiences matched", c.ground_truth_samples, c.matched_ground_truth)?;
+        writeln!(
+            f,
+            "ground truth: {} samples, {} experiences matched",
+            c.ground_truth_samples, c.matched_ground_truth
+        )?;
         let ate_line = |f: &mut fmt::Formatter<'_>, name: &str, a: &Option<Ate>| match a {
             Some(a) => writeln!(
                 f,

@@ -47,18 +47,15 @@ pub fn rate_panel(
     tuning: &Tuning,
 ) -> Panel {
     let at: HashMap<u32, [f64; 2]> = experiences.iter().map(|e| (e.id, [e.pose.x, e.pose.y])).collect();
-    let rates = phases.iter().filter_map(|p| Some((*at.get(&p.id)?, cell.rate(p.hd(set), p.grid(set), tuning)))).collect();
+    let rates =
+        phases.iter().filter_map(|p| Some((*at.get(&p.id)?, cell.rate(p.hd(set), p.grid(set), tuning)))).collect();
     let mut segments = Vec::new();
     for l in links.unwrap_or(&[]) {
         if let (Some(a), Some(b)) = (at.get(&l.from), at.get(&l.to)) {
             segments.extend([Some(*a), Some(*b), None]);
         }
     }
-    Panel {
-        title: title.into(),
-        rates,
-        lines: vec![Polyline { points: segments, rgb: LINK_GREY, label: None }],
-    }
+    Panel { title: title.into(), rates, lines: vec![Polyline { points: segments, rgb: LINK_GREY, label: None }] }
 }
 
 fn record_panel(title: String, run: &RunRecord, cell: &Cell, set: PhaseSet, tuning: &Tuning) -> Panel {
@@ -139,7 +136,9 @@ pub fn write_paper_figures(dir: &Path, runs: &PaperRuns<'_>, tuning: &Tuning) ->
     let run = runs.closed_loop;
     let hd_0_pi = Cell::Hd(vec![0.0, PI]);
     let grid_00 = Cell::Grid([0.0, 0.0]);
-    let p = |t: &str, r: &RunRecord, c: &Cell, s| record_panel(format!("{t} {} {}", c.name(), set_name(s)), r, c, s, tuning);
+    let p = |t: &str, r: &RunRecord, c: &Cell, s| {
+        record_panel(format!("{t} {} {}", c.name(), set_name(s)), r, c, s, tuning)
+    };
 
     out(
         "fig2_local_vs_global.png",
@@ -187,7 +186,13 @@ pub fn write_paper_figures(dir: &Path, runs: &PaperRuns<'_>, tuning: &Tuning) ->
             .iter()
             .zip(letters)
             .map(|((lambda, r), l)| {
-                record_panel(format!("{l} grid (0, 0), spacing {lambda:.1} m"), r, &grid_00, PhaseSet::Corrected, tuning)
+                record_panel(
+                    format!("{l} grid (0, 0), spacing {lambda:.1} m"),
+                    r,
+                    &grid_00,
+                    PhaseSet::Corrected,
+                    tuning,
+                )
             })
             .collect();
         out("fig5_spacings.png", "Fig. 5: global grid patterns with different grid spacings", &fig5, fig5.len())?;
@@ -198,7 +203,14 @@ pub fn write_paper_figures(dir: &Path, runs: &PaperRuns<'_>, tuning: &Tuning) ->
             .quarters
             .iter()
             .zip(letters)
-            .map(|(s, l)| snapshot_panel(format!("{l} grid (0, 0) after {:.0}% of the run", 100.0 * s.fraction), s, &grid_00, tuning))
+            .map(|(s, l)| {
+                snapshot_panel(
+                    format!("{l} grid (0, 0) after {:.0}% of the run", 100.0 * s.fraction),
+                    s,
+                    &grid_00,
+                    tuning,
+                )
+            })
             .collect();
         out("fig6_evolution.png", "Fig. 6: evolution of the grid firing-rate map by quarter", &fig6, 2)?;
     }
@@ -237,7 +249,13 @@ mod tests {
             .map(|e| {
                 let [a, b] = frame.phase_of(e.pose.x, e.pose.y);
                 let g = [cogmap_core::angle::wrap_2pi(a), cogmap_core::angle::wrap_2pi(b)];
-                PhaseRecord { id: e.id, hd_created: e.pose.theta, grid_created: g, hd_corrected: 0.0, grid_corrected: g }
+                PhaseRecord {
+                    id: e.id,
+                    hd_created: e.pose.theta,
+                    grid_created: g,
+                    hd_corrected: 0.0,
+                    grid_corrected: g,
+                }
             })
             .collect();
         let panels: Vec<Panel> = [PhaseSet::Created, PhaseSet::Corrected, PhaseSet::Created]

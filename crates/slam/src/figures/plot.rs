@@ -104,7 +104,8 @@ pub fn render(path: &Path, title: &str, panels: &[Panel], layout: &Layout) -> Re
 /// The data range of everything in `panel`, padded and stretched to the drawing area's aspect ratio
 /// so that a metre is as long on both axes.
 fn equal_aspect_range(panel: &Panel, px: (u32, u32)) -> ((f64, f64), (f64, f64)) {
-    let pts = panel.rates.iter().map(|(p, _)| *p).chain(panel.lines.iter().flat_map(|l| l.points.iter().flatten().copied()));
+    let pts =
+        panel.rates.iter().map(|(p, _)| *p).chain(panel.lines.iter().flat_map(|l| l.points.iter().flatten().copied()));
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for [x, y] in pts.filter(|p| p[0].is_finite() && p[1].is_finite()) {
         (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));

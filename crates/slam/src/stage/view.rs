@@ -44,7 +44,11 @@ impl ViewStage {
     /// # Errors
     /// [`ViewError::InvalidParam`] naming the bad parameter.
     pub fn new(params: Params) -> Result<Self, ViewError> {
-        Ok(ViewStage { cells: LocalViewCells::new(params)?, counts: ViewCounts::default(), timings: ViewTimings::default() })
+        Ok(ViewStage {
+            cells: LocalViewCells::new(params)?,
+            counts: ViewCounts::default(),
+            timings: ViewTimings::default(),
+        })
     }
 
     /// Decodes a `sensor_msgs/CompressedImage` payload (JPEG at reduced scale, or PNG) and matches it.

@@ -18,7 +18,7 @@ use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 /// stage.push_odometry(Odometry::new(Stamp(0), 0.0, 0.0));
 /// stage.push_action(node(10, 0));
 /// stage.push_odometry(Odometry::new(Stamp(1_000_000_000), 0.2, 0.0));
-/// stage.push_action(node(1_000_000_000, 1));
+/// stage.push_action(node(1_500_000_000, 1));
 /// assert!(stage.poll().is_empty());
 /// assert_eq!(stage.map().experiences().len(), 1, "the second action waits for odometry after it");
 /// stage.flush();

@@ -21,6 +21,7 @@
 //! ```
 pub mod convert;
 pub mod node;
+pub mod offline;
 pub mod params;
 pub mod replay;
 pub mod rostest;

@@ -1,0 +1,308 @@
+//! rostest node of `tests/e2e*.test`: the four nodes on a bag against the offline pipeline on the
+//! same bag, in-process, with the same parameters (`~view`, `~attractor`, `~expmap` from
+//! `config/irat.yaml`).
+//!
+//! It records every `LocalView/Template`, `Attractor/TopologicalAction`, `ExperienceMap/Correction`
+//! and the latest `ExperienceMap/Map` and `Attractor/Phases`; the run is over when the replayer has
+//! left (its `/clock` publisher is gone) and nothing has arrived for `~quiet` s (default 4). Then
+//! each assertion is one JUnit case: counts, map, phases and actions equal to the offline run, and
+//! the map's ATE against `/overhead/pose` under `~max_ate_m`.
+//! Parameters: `~bag` (required), `~max_ate_m` (default 0.9), `~min_templates` (default 20),
+//! `~timeout` (s for the whole run, default 500), `~quiet`.
+use cogmap_core::{ActionKind, Stamp, TopologicalAction};
+use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
+use cogmap_ros::{node, offline, params, rostest::TestReport, topics, topics::Topics};
+use cogmap_slam::eval::{self, EvalOptions};
+use cogmap_slam::{ExperienceRecord, GroundTruthSample, RunRecord};
+use std::collections::HashMap;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// Positions, phases and angles must agree to this (radians or metres).
+const TOLERANCE: f64 = 1e-9;
+
+enum In {
+    Template,
+    Action(cogmap::TopologicalAction),
+    Map(cogmap::TopologicalMap),
+    Correction,
+    Phases(cogmap::ExperiencePhases),
+}
+
+#[derive(Default)]
+struct Seen {
+    templates: usize,
+    actions: Vec<TopologicalAction>,
+    bad_actions: Vec<String>,
+    map: Option<cogmap::TopologicalMap>,
+    maps: usize,
+    corrections: usize,
+    phases: Option<cogmap::ExperiencePhases>,
+}
+
+impl Seen {
+    fn take(&mut self, m: In) {
+        match m {
+            In::Template => self.templates += 1,
+            In::Action(a) => match convert::action(&a) {
+                Ok(a) => self.actions.push(a),
+                Err(e) => self.bad_actions.push(e.to_string()),
+            },
+            In::Map(m) => {
+                self.maps += 1;
+                self.map = Some(m);
+            }
+            In::Correction => self.corrections += 1,
+            In::Phases(p) => self.phases = Some(p),
+        }
+    }
+}
+
+fn main() {
+    let mut report = TestReport::from_env("e2e");
+    if let Err(e) = run(&mut report) {
+        report.case("setup", Err(format!("{e:#}")));
+    }
+    if let Err(e) = report.write() {
+        eprintln!("test_e2e: cannot write the JUnit XML: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn run(report: &mut TestReport) -> anyhow::Result<()> {
+    node::init("test_e2e");
+    let topics = Topics::from_param()?;
+    let bag: String = params::get_or("~bag", String::new())?;
+    anyhow::ensure!(!bag.is_empty(), "parameter ~bag is not set");
+    let slam = params::slam_params()?;
+    let max_ate: f64 = params::get_or("~max_ate_m", 0.9)?;
+    let min_templates: u64 = params::get_or("~min_templates", 20)?;
+    let timeout = Duration::from_secs_f64(params::get_or("~timeout", 500.0)?);
+    let quiet = Duration::from_secs_f64(params::get_or("~quiet", 4.0)?);
+
+    let (tx, rx) = mpsc::channel();
+    let _inputs = [
+        node::forward(&topics.template(), &tx, |_: cogmap::ViewTemplate| In::Template)?,
+        node::forward(&topics.action(), &tx, In::Action)?,
+        node::forward(&topics.map(), &tx, In::Map)?,
+        node::forward(&topics.correction(), &tx, |_: cogmap::MapCorrection| In::Correction)?,
+        node::forward(&topics.phases(), &tx, In::Phases)?,
+    ];
+    let (clock_tx, clock_rx) = mpsc::channel::<()>();
+    let clock = node::forward(topics::CLOCK, &clock_tx, |_: Clock| ())?;
+    drop(tx);
+
+    // The reference, in parallel with the ROS run.
+    let offline = {
+        let (bag, slam, topics) = (bag.clone(), slam.clone(), topics.clone());
+        std::thread::spawn(move || {
+            let t = Instant::now();
+            offline::run_bag(std::path::Path::new(&bag), slam, &topics).map(|r| (r, t.elapsed()))
+        })
+    };
+
+    let started = Instant::now();
+    let mut seen = Seen::default();
+    let mut last_input = Instant::now();
+    let mut replayer_seen = false;
+    let done = node::wait_until(timeout, || {
+        while let Ok(m) = rx.try_recv() {
+            seen.take(m);
+            last_input = Instant::now();
+        }
+        while clock_rx.try_recv().is_ok() {}
+        replayer_seen |= clock.publisher_count() > 0;
+        replayer_seen && clock.publisher_count() == 0 && last_input.elapsed() >= quiet
+    });
+    let ros_wall = started.elapsed();
+    if done.is_none() {
+        return Ok(()); // shut down: write what we have
+    }
+    report.check("pipeline_finishes", done == Some(true), || {
+        format!("the replayer did not finish and go quiet within {timeout:?} (replayer seen: {replayer_seen})")
+    });
+    eprintln!(
+        "test_e2e: ROS run {:.1} s wall: {} templates, {} actions, {} maps, {} corrections",
+        ros_wall.as_secs_f64(),
+        seen.templates,
+        seen.actions.len(),
+        seen.maps,
+        seen.corrections
+    );
+    let (off, off_wall) = offline.join().map_err(|_| anyhow::anyhow!("the offline run panicked"))??;
+    eprintln!(
+        "test_e2e: offline run {:.1} s wall ({} messages skipped{})",
+        off_wall.as_secs_f64(),
+        off.skipped,
+        off.first_skipped.as_deref().map(|s| format!(", first: {s}")).unwrap_or_default()
+    );
+    let reference = &off.result.record;
+    let counts = &off.result.summary.counts;
+
+    report.check("actions_decode", seen.bad_actions.is_empty(), || format!("{:?}", seen.bad_actions));
+    report.check("templates_created", counts.templates >= min_templates && seen.templates > 0, || {
+        format!("offline made {} templates (want >= {min_templates}); ROS published {}", counts.templates, seen.templates)
+    });
+    report.check("one_template_per_image", seen.templates as u64 == counts.images, || {
+        format!("ROS published {} templates for {} images of the bag", seen.templates, counts.images)
+    });
+    let creates = seen.actions.iter().filter(|a| a.kind == ActionKind::CreateNode).count();
+    let edges = seen.actions.iter().filter(|a| a.kind == ActionKind::CreateEdge).count();
+    report.check("experiences_created", creates > 1, || format!("{creates} CREATE_NODE actions"));
+    report.check("loop_closures", edges > 0, || "no CREATE_EDGE action".into());
+    report.check("corrections_received", seen.corrections > 0, || "no MapCorrection".into());
+    report.check("actions_equal_offline", same_actions(&seen.actions, &reference.actions).is_ok(), || {
+        same_actions(&seen.actions, &reference.actions).err().unwrap_or_default()
+    });
+
+    let ros_record = seen.map.as_ref().map(|m| record_from_ros(m, &seen.actions, &reference.ground_truth));
+    let map_diff = match &ros_record {
+        None => Err("no ExperienceMap/Map received".to_string()),
+        Some(r) => same_map(r, reference),
+    };
+    report.case("map_equals_offline", map_diff);
+    let phase_diff = match &seen.phases {
+        None => Err("no Attractor/Phases received".to_string()),
+        Some(p) => same_phases(p, reference),
+    };
+    report.case("phases_equal_offline", phase_diff);
+
+    let ate = ros_record.as_ref().and_then(|r| eval::evaluate(r, &EvalOptions::default()).ate);
+    let offline_ate = eval::evaluate(reference, &EvalOptions::default()).ate;
+    if let (Some(a), Some(o)) = (&ate, &offline_ate) {
+        eprintln!(
+            "test_e2e: ATE (ROS map) SE(2) rmse {:.4} m, Sim(2) rmse {:.4} m (scale {:.3}) over {} experiences; \
+             offline SE(2) rmse {:.4} m; threshold {max_ate} m",
+            a.se2.stats.rmse, a.sim2.stats.rmse, a.sim2.transform.scale, a.se2.stats.n, o.se2.stats.rmse
+        );
+    }
+    report.check("ate_under_threshold", ate.is_some_and(|a| a.se2.stats.rmse < max_ate), || match ate {
+        Some(a) => format!("SE(2)-aligned ATE rmse {:.4} m >= {max_ate} m", a.se2.stats.rmse),
+        None => "no ATE: no map or no ground truth".into(),
+    });
+    Ok(())
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= TOLERANCE
+}
+
+/// `Err` names the first difference between the two action streams.
+fn same_actions(ros: &[TopologicalAction], offline: &[TopologicalAction]) -> Result<(), String> {
+    for (k, (a, b)) in ros.iter().zip(offline).enumerate() {
+        let same = a.stamp == b.stamp
+            && a.kind == b.kind
+            && a.src_id == b.src_id
+            && a.dest_id == b.dest_id
+            && close(a.relative_rad, b.relative_rad);
+        if !same {
+            return Err(format!("action {k}: ROS {a:?}, offline {b:?}"));
+        }
+    }
+    if ros.len() != offline.len() {
+        return Err(format!("ROS published {} actions, offline made {}", ros.len(), offline.len()));
+    }
+    Ok(())
+}
+
+/// The ROS map as a [`RunRecord`] (creation stamps from the CREATE_NODE actions) for evaluation.
+fn record_from_ros(
+    map: &cogmap::TopologicalMap,
+    actions: &[TopologicalAction],
+    ground_truth: &[GroundTruthSample],
+) -> RunRecord {
+    let mut created_at: HashMap<u32, Stamp> = HashMap::new();
+    for a in actions.iter().filter(|a| a.kind == ActionKind::CreateNode) {
+        created_at.entry(a.dest_id).or_insert(a.stamp);
+    }
+    let experiences = map
+        .node
+        .iter()
+        .map(|n| {
+            let pose = convert::pose_from_msg(&n.pose);
+            let stamp = created_at.get(&n.id).copied().unwrap_or_default();
+            ExperienceRecord { id: n.id, stamp, pose, created: pose }
+        })
+        .collect();
+    let links = map
+        .edge
+        .iter()
+        .map(|e| {
+            let t = &e.transform.translation;
+            cogmap_slam::LinkRecord {
+                from: e.source_id,
+                to: e.destination_id,
+                d: t.x.hypot(t.y),
+                heading_rad: t.y.atan2(t.x),
+                facing_rad: convert::yaw(&e.transform.rotation),
+                delta_time_s: f64::from(e.duration.sec) + f64::from(e.duration.nsec) * 1e-9,
+                loop_closure: false,
+            }
+        })
+        .collect();
+    RunRecord { experiences, links, ground_truth: ground_truth.to_vec(), actions: actions.to_vec(), ..Default::default() }
+}
+
+/// `Err` names the first difference between the ROS map and the offline map.
+fn same_map(ros: &RunRecord, offline: &RunRecord) -> Result<(), String> {
+    if ros.experiences.len() != offline.experiences.len() || ros.links.len() != offline.links.len() {
+        return Err(format!(
+            "ROS map {} experiences / {} links, offline {} / {}",
+            ros.experiences.len(),
+            ros.links.len(),
+            offline.experiences.len(),
+            offline.links.len()
+        ));
+    }
+    let mut worst = 0.0f64;
+    for (a, b) in ros.experiences.iter().zip(&offline.experiences) {
+        let d = (a.pose.x - b.pose.x).abs().max((a.pose.y - b.pose.y).abs());
+        let dth = cogmap_core::angle::wrap_pi(a.pose.theta - b.pose.theta).abs();
+        worst = worst.max(d);
+        if a.id != b.id || d > TOLERANCE || dth > TOLERANCE {
+            return Err(format!("experience {}: ROS {:?}, offline {:?}", a.id, a.pose, b));
+        }
+    }
+    for (k, (a, b)) in ros.links.iter().zip(&offline.links).enumerate() {
+        let same = a.from == b.from
+            && a.to == b.to
+            && (a.d - b.d).abs() <= 1e-9
+            && (a.delta_time_s - b.delta_time_s).abs() <= 1e-6;
+        if !same {
+            return Err(format!("link {k}: ROS {a:?}, offline {b:?}"));
+        }
+    }
+    eprintln!("test_e2e: map equal: largest position difference {worst:.3e} m");
+    Ok(())
+}
+
+/// `Err` names the first difference between the ROS phases and the offline phases.
+fn same_phases(ros: &cogmap::ExperiencePhases, offline: &RunRecord) -> Result<(), String> {
+    if ros.id.len() != offline.phases.len() {
+        return Err(format!("ROS phases of {} experiences, offline {}", ros.id.len(), offline.phases.len()));
+    }
+    let circ = |a: f64, b: f64| cogmap_core::angle::wrap_pi(a - b).abs() <= TOLERANCE;
+    for (i, p) in offline.phases.iter().enumerate() {
+        let get = |v: &[f64]| v.get(i).copied().unwrap_or(f64::NAN);
+        let same = ros.id[i] == p.id
+            && circ(get(&ros.hd_created), p.hd_created)
+            && circ(get(&ros.grid_x_created), p.grid_created[0])
+            && circ(get(&ros.grid_y_created), p.grid_created[1])
+            && circ(get(&ros.hd_corrected), p.hd_corrected)
+            && circ(get(&ros.grid_x_corrected), p.grid_corrected[0])
+            && circ(get(&ros.grid_y_corrected), p.grid_corrected[1]);
+        if !same {
+            return Err(format!(
+                "experience {}: ROS hd {}/{} grid ({}, {})/({}, {}), offline {p:?}",
+                ros.id[i],
+                get(&ros.hd_created),
+                get(&ros.hd_corrected),
+                get(&ros.grid_x_created),
+                get(&ros.grid_y_created),
+                get(&ros.grid_x_corrected),
+                get(&ros.grid_y_corrected)
+            ));
+        }
+    }
+    Ok(())
+}

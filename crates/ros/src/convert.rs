@@ -175,11 +175,11 @@ mod tests {
     fn square() -> ExperienceMap {
         let mut m = ExperienceMap::new(cogmap_expmap::Params::default());
         let mut t = 0.0;
-        let mut odo = |m: &mut ExperienceMap, v: f64, w: f64, secs: f64| {
+        let odo = |m: &mut ExperienceMap, t: &mut f64, v: f64, w: f64, secs: f64| {
             let n = (secs / 0.05).round() as usize;
             for _ in 0..n {
-                t += 0.05;
-                m.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), v, w));
+                *t += 0.05;
+                m.on_odometry(&Odometry::new(Stamp::from_secs_f64(*t), v, w));
             }
         };
         let act = |t: f64, kind, src_id, dest_id| TopologicalAction {
@@ -192,11 +192,11 @@ mod tests {
         m.on_odometry(&Odometry::new(Stamp(0), 0.0, 0.0));
         m.on_action(&act(0.0, ActionKind::CreateNode, 0, 0)).unwrap();
         for k in 1..4u32 {
-            odo(&mut m, 0.2, 0.0, 5.0);
-            odo(&mut m, 0.0, std::f64::consts::FRAC_PI_2, 1.0);
+            odo(&mut m, &mut t, 0.2, 0.0, 5.0);
+            odo(&mut m, &mut t, 0.0, std::f64::consts::FRAC_PI_2, 1.0);
             m.on_action(&act(t, ActionKind::CreateNode, k - 1, k)).unwrap();
         }
-        odo(&mut m, 0.2, 0.0, 5.0);
+        odo(&mut m, &mut t, 0.2, 0.0, 5.0);
         m.on_action(&act(t, ActionKind::CreateEdge, 3, 0)).unwrap();
         m
     }

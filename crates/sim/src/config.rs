@@ -114,7 +114,9 @@ pub struct CameraParams {
     pub hfov_deg: f64,
     /// Height of the optical centre above the floor, metres (default: `0.05`).
     pub height_m: f64,
-    /// Per-frame gain spread: gain ~ U(1 − g, 1 + g), dimensionless (default: `0.05`).
+    /// Per-frame gain spread: gain ~ U(1 − g, 1 + g), dimensionless (default: `0.02`; at 0.05 the
+    /// frame-to-frame gain change alone used up half of the 0.03 match threshold and revisits were rarely
+    /// recognised).
     pub gain_spread: f64,
     /// Per-pixel Gaussian noise σ, in 8-bit levels (default: `3.0`, i.e. 3/255).
     pub pixel_noise: f64,
@@ -129,7 +131,7 @@ impl Default for CameraParams {
             height: 240,
             hfov_deg: 70.0,
             height_m: 0.05,
-            gain_spread: 0.05,
+            gain_spread: 0.02,
             pixel_noise: 3.0,
             jpeg_quality: 85,
         }

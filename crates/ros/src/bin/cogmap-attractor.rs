@@ -19,6 +19,8 @@ const ACTIVITY_CELLS: usize = 72;
 /// Each ring row is drawn this many pixels high.
 const RING_ROW_PX: usize = 12;
 
+// Each message is moved once through the channel; boxing the odometry would only add an allocation per message.
+#[allow(clippy::large_enum_variant)]
 enum In {
     Odom(nav_msgs::Odometry),
     Template(cogmap::ViewTemplate),

@@ -18,6 +18,8 @@ use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+// Each message is moved once through the channel; boxing the odometry would only add an allocation per message.
+#[allow(clippy::large_enum_variant)]
 enum In {
     Odom(nav_msgs::Odometry),
     Action(cogmap::TopologicalAction),

@@ -47,8 +47,7 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     report.check("attractor_connects", linked == Some(true), || "attractor did not connect within 30 s".into());
 
     for k in 0..=60 {
-        let mut m = nav_msgs::Odometry::default();
-        m.header = convert::header(t(0.05 * k as f64), "odom");
+        let m = nav_msgs::Odometry { header: convert::header(t(0.05 * k as f64), "odom"), ..Default::default() };
         node::send(&odom, &topics.odom(), m);
         std::thread::sleep(node::BURST_PAUSE);
     }

@@ -141,7 +141,10 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
 
     report.check("actions_decode", seen.bad_actions.is_empty(), || format!("{:?}", seen.bad_actions));
     report.check("templates_created", counts.templates >= min_templates && seen.templates > 0, || {
-        format!("offline made {} templates (want >= {min_templates}); ROS published {}", counts.templates, seen.templates)
+        format!(
+            "offline made {} templates (want >= {min_templates}); ROS published {}",
+            counts.templates, seen.templates
+        )
     });
     report.check("one_template_per_image", seen.templates as u64 == counts.images, || {
         format!("ROS published {} templates for {} images of the bag", seen.templates, counts.images)
@@ -240,7 +243,13 @@ fn record_from_ros(
             }
         })
         .collect();
-    RunRecord { experiences, links, ground_truth: ground_truth.to_vec(), actions: actions.to_vec(), ..Default::default() }
+    RunRecord {
+        experiences,
+        links,
+        ground_truth: ground_truth.to_vec(),
+        actions: actions.to_vec(),
+        ..Default::default()
+    }
 }
 
 /// `Err` names the first difference between the ROS map and the offline map.

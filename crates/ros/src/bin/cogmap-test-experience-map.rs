@@ -31,8 +31,8 @@ fn main() {
 fn square() -> (Vec<nav_msgs::Odometry>, Vec<TopologicalAction>) {
     let (mut odom, mut actions, mut t) = (Vec::new(), Vec::new(), 1000.0);
     let sample = |t: f64, v: f64, w: f64| {
-        let mut m = nav_msgs::Odometry::default();
-        m.header = convert::header(Stamp::from_secs_f64(t), "odom");
+        let mut m =
+            nav_msgs::Odometry { header: convert::header(Stamp::from_secs_f64(t), "odom"), ..Default::default() };
         (m.twist.twist.linear.x, m.twist.twist.angular.z) = (v, w);
         m
     };

@@ -7,7 +7,7 @@
 //! left (its `/clock` publisher is gone) and nothing has arrived for `~quiet` s (default 4). Then
 //! each assertion is one JUnit case: counts, map, phases and actions equal to the offline run, and
 //! the map's ATE against `/overhead/pose` under `~max_ate_m`.
-//! Parameters: `~bag` (required), `~max_ate_m` (default 0.9), `~min_templates` (default 20),
+//! Parameters: `~bag` (required), `~max_ate_m` (default 0.35), `~min_templates` (default 20),
 //! `~timeout` (s for the whole run, default 500), `~quiet`.
 use cogmap_core::{ActionKind, Stamp, TopologicalAction};
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
@@ -75,7 +75,7 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let bag: String = params::get_or("~bag", String::new())?;
     anyhow::ensure!(!bag.is_empty(), "parameter ~bag is not set");
     let slam = params::slam_params()?;
-    let max_ate: f64 = params::get_or("~max_ate_m", 0.9)?;
+    let max_ate: f64 = params::get_or("~max_ate_m", 0.35)?;
     let min_templates: u64 = params::get_or("~min_templates", 20)?;
     let timeout = Duration::from_secs_f64(params::get_or("~timeout", 500.0)?);
     let quiet = Duration::from_secs_f64(params::get_or("~quiet", 4.0)?);

@@ -238,50 +238,34 @@ impl Pipeline {
 
     /// Polls attractor and map until neither has anything to do.
     fn settle(&mut self) {
-        loop {
-            let t0 = Instant::now();
-            let actions = self.attractor.poll();
-            let t1 = Instant::now();
-            for a in &actions {
-                self.map.push_action(*a);
-            }
-            let corrections = self.map.poll();
-            self.timings.attractor_s += (t1 - t0).as_secs_f64();
-            self.timings.map_s += t1.elapsed().as_secs_f64();
-            let quiet = actions.is_empty() && corrections.is_empty();
-            self.actions.extend(actions);
-            self.corrections += corrections.len() as u64;
-            for c in corrections {
-                self.attractor.push_correction(c);
-            }
-            if quiet {
-                break;
-            }
-        }
+        while !self.round(false) {}
     }
 
     /// Flushes every stage until quiet, as the nodes do at shutdown.
     fn drain(&mut self) {
-        loop {
-            let t0 = Instant::now();
-            let actions = self.attractor.flush();
-            let t1 = Instant::now();
-            for a in &actions {
-                self.map.push_action(*a);
-            }
-            let corrections = self.map.flush();
-            self.timings.attractor_s += (t1 - t0).as_secs_f64();
-            self.timings.map_s += t1.elapsed().as_secs_f64();
-            let quiet = actions.is_empty() && corrections.is_empty();
-            self.actions.extend(actions);
-            self.corrections += corrections.len() as u64;
-            for c in corrections {
-                self.attractor.push_correction(c);
-            }
-            if quiet && self.attractor.waiting_for_correction().is_none() {
-                break;
-            }
+        while !(self.round(true) && self.attractor.waiting_for_correction().is_none()) {}
+    }
+
+    /// One round trip attractor → map → corrections back to the attractor, with `poll` (only inputs whose turn
+    /// has come) or, when `flush`, with `flush` (also what still waits for later input). Returns whether the
+    /// round was quiet (no action and no correction).
+    fn round(&mut self, flush: bool) -> bool {
+        let t0 = Instant::now();
+        let actions = if flush { self.attractor.flush() } else { self.attractor.poll() };
+        let t1 = Instant::now();
+        for a in &actions {
+            self.map.push_action(*a);
         }
+        let corrections = if flush { self.map.flush() } else { self.map.poll() };
+        self.timings.attractor_s += (t1 - t0).as_secs_f64();
+        self.timings.map_s += t1.elapsed().as_secs_f64();
+        let quiet = actions.is_empty() && corrections.is_empty();
+        self.actions.extend(actions);
+        self.corrections += corrections.len() as u64;
+        for c in corrections {
+            self.attractor.push_correction(c);
+        }
+        quiet
     }
 
     fn experiences(&self) -> Vec<ExperienceRecord> {

@@ -120,3 +120,15 @@ pub fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> Option<b
         std::thread::sleep(Duration::from_millis(10));
     }
 }
+
+/// A node's `main`: runs `run`, logs its error through rosout (with the whole cause chain) and turns the
+/// result into the process exit code, so no node panics on an error.
+pub fn main(run: impl FnOnce() -> anyhow::Result<()>) -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            rosrust::ros_err!("{e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

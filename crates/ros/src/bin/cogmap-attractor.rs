@@ -148,11 +148,5 @@ fn handle(stage: &mut AttractorStage, m: In) {
 }
 
 fn main() -> std::process::ExitCode {
-    match run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            rosrust::ros_err!("{e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    node::main(run)
 }

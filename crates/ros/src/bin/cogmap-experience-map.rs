@@ -168,11 +168,5 @@ fn log_problems(stage: &mut MapStage) {
 }
 
 fn main() -> std::process::ExitCode {
-    match run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            rosrust::ros_err!("{e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    node::main(run)
 }

@@ -86,11 +86,5 @@ fn publish_picture(stage: &ViewStage, to: &rosrust::Publisher<sensor_msgs::Image
 }
 
 fn main() -> std::process::ExitCode {
-    match run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            rosrust::ros_err!("{e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    node::main(run)
 }

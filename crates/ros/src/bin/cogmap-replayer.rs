@@ -165,11 +165,5 @@ fn run() -> anyhow::Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
-    match run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            rosrust::ros_err!("{e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    node::main(run)
 }

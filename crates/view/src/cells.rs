@@ -4,8 +4,9 @@ use std::f64::consts::TAU;
 
 use cogmap_core::{angle::wrap_pi, Stamp, ViewTemplate};
 
-use crate::input::{decode_compressed_scaled, ScaledImage};
-use crate::template::{self, Geometry, ONE};
+use crate::input::ScaledImage;
+use crate::prepare::{PreparedView, ViewPreparer};
+use crate::template::{self, Geometry, Pixels, ONE};
 use crate::{Image, Params, ViewError};
 
 /// The answer for one image: OpenRatSLAM's `{current_id, relative_rad}` plus the match error.
@@ -52,6 +53,8 @@ pub struct LocalViewCells {
     /// The latest view's template (empty before the first image).
     current: Vec<u16>,
     last: Option<ViewMatch>,
+    /// Decodes and builds the templates of [`LocalViewCells::observe_compressed`] (its buffer is reused).
+    preparer: ViewPreparer,
 }
 
 impl LocalViewCells {
@@ -60,9 +63,10 @@ impl LocalViewCells {
     /// # Errors
     /// [`ViewError::InvalidParam`] if [`Params::validate`] fails.
     pub fn new(params: Params) -> Result<Self, ViewError> {
-        params.validate()?;
+        let preparer = ViewPreparer::new(params.clone())?;
         let segments = Segments::new(&params);
         Ok(LocalViewCells {
+            preparer,
             params,
             templates: Vec::new(),
             means: Vec::new(),
@@ -109,7 +113,8 @@ impl LocalViewCells {
     /// # Errors
     /// [`ViewError::ImageSmallerThanCrop`], [`ViewError::CropSmallerThanTemplate`]; the state is unchanged.
     pub fn observe(&mut self, image: &Image) -> Result<ViewMatch, ViewError> {
-        self.observe_at_scale(image, 1, image.width(), image.height())
+        let view = self.preparer.image(image)?;
+        self.observe_prepared(&view)
     }
 
     /// Matches a possibly reduced-scale decode (see [`crate::input::decode_compressed_scaled`]); the crop and
@@ -118,17 +123,44 @@ impl LocalViewCells {
     /// # Errors
     /// As [`LocalViewCells::observe`].
     pub fn observe_scaled(&mut self, image: &ScaledImage) -> Result<ViewMatch, ViewError> {
-        self.observe_at_scale(&image.image, image.scale, image.full_width, image.full_height)
+        let view = self.preparer.scaled(image)?;
+        self.observe_prepared(&view)
     }
 
-    /// Decodes a `sensor_msgs/CompressedImage` payload and matches it: the fast path. JPEG is decoded at the
-    /// reduced scale [`LocalViewCells::jpeg_scale`], PNG at full size.
+    /// Decodes a `sensor_msgs/CompressedImage` payload and matches it: the fast path, equal to
+    /// [`ViewPreparer::compressed`] followed by [`LocalViewCells::observe_prepared`]. JPEG is decoded at full
+    /// size by zune-jpeg (jpeg-decoder for the variants it refuses), PNG by the `image` crate.
     ///
     /// # Errors
     /// [`ViewError::Decode`] for empty, corrupt or unsupported data; otherwise as [`LocalViewCells::observe`].
     pub fn observe_compressed(&mut self, format: &str, data: &[u8]) -> Result<ViewMatch, ViewError> {
-        let decoded = decode_compressed_scaled(format, data, |w, h| self.jpeg_scale(w, h))?;
-        self.observe_scaled(&decoded)
+        let view = self.preparer.compressed(format, data)?;
+        self.observe_prepared(&view)
+    }
+
+    /// Matches a view prepared (possibly on another thread) by a [`ViewPreparer`] with the same template size:
+    /// steps 4–5 of the match. The answer for a view depends only on the view and the templates stored so far,
+    /// so preparing ahead and observing in order gives exactly the answers of [`LocalViewCells::observe`].
+    ///
+    /// # Errors
+    /// [`ViewError::PreparedMismatch`] if the view has another number of pixels than `X·Y`; the state is
+    /// unchanged.
+    pub fn observe_prepared(&mut self, view: &PreparedView) -> Result<ViewMatch, ViewError> {
+        if view.view.len() != self.template_len() {
+            return Err(ViewError::PreparedMismatch { found: view.view.len(), expected: self.template_len() });
+        }
+        let m = self.answer(self.compare(&view.view, view.mean));
+        if m.is_new {
+            self.store(&view.view, view.mean);
+        }
+        self.current.clone_from(&view.view);
+        self.last = Some(m);
+        Ok(m)
+    }
+
+    /// A [`ViewPreparer`] for these cells' parameters, for preparing views on other threads.
+    pub fn preparer(&self) -> ViewPreparer {
+        self.preparer.clone()
     }
 
     /// The JPEG decode scale for a `width × height` image: the largest of 1, 2, 4, 8 that is at most half the
@@ -148,18 +180,7 @@ impl LocalViewCells {
     /// As [`LocalViewCells::observe`].
     pub fn view_values(&self, image: &ScaledImage) -> Result<(Vec<f64>, f64), ViewError> {
         let g = Geometry::new(&self.params, image.full_width, image.full_height)?;
-        template::build(&image.image, image.scale, &self.params, &g)
-    }
-
-    fn observe_at_scale(&mut self, image: &Image, scale: u32, width: u32, height: u32) -> Result<ViewMatch, ViewError> {
-        let (view, mean) = self.build_view(image, scale, width, height)?;
-        let m = self.answer(self.compare(&view, mean));
-        if m.is_new {
-            self.store(&view, mean);
-        }
-        self.current = view;
-        self.last = Some(m);
-        Ok(m)
+        template::build(Pixels::of(&image.image), image.scale, &self.params, &g)
     }
 
     /// The answer [`LocalViewCells::observe_scaled`] would give, without storing anything (the template
@@ -168,8 +189,8 @@ impl LocalViewCells {
     /// # Errors
     /// As [`LocalViewCells::observe`].
     pub fn recognise(&self, image: &ScaledImage) -> Result<ViewMatch, ViewError> {
-        let (view, mean) = self.build_view(&image.image, image.scale, image.full_width, image.full_height)?;
-        Ok(self.answer(self.compare(&view, mean)))
+        let v = self.preparer.scaled(image)?;
+        Ok(self.answer(self.compare(&v.view, v.mean)))
     }
 
     /// Stores the view of `image` as a new template without matching it, and returns its id; for restoring
@@ -179,14 +200,8 @@ impl LocalViewCells {
     /// # Errors
     /// As [`LocalViewCells::observe`].
     pub fn add_template(&mut self, image: &ScaledImage) -> Result<u32, ViewError> {
-        let (view, mean) = self.build_view(&image.image, image.scale, image.full_width, image.full_height)?;
-        Ok(self.store(&view, mean))
-    }
-
-    fn build_view(&self, image: &Image, scale: u32, width: u32, height: u32) -> Result<(Vec<u16>, f64), ViewError> {
-        let g = Geometry::new(&self.params, width, height)?;
-        let (values, mean) = template::build(image, scale, &self.params, &g)?;
-        Ok((template::quantise(&values), mean))
+        let v = self.preparer.scaled(image)?;
+        Ok(self.store(&v.view, v.mean))
     }
 
     fn store(&mut self, view: &[u16], mean: f64) -> u32 {

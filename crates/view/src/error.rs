@@ -47,6 +47,16 @@ pub enum ViewError {
         /// The scale given.
         scale: u32,
     },
+    /// A [`PreparedView`](crate::PreparedView) from a preparer with another template size.
+    #[error(
+        "prepared view has {found} pixels; these local view cells store {expected} (template_x_size·template_y_size)"
+    )]
+    PreparedMismatch {
+        /// Pixels of the prepared view.
+        found: usize,
+        /// `template_x_size · template_y_size` of the cells.
+        expected: usize,
+    },
     /// The compressed or raw image could not be decoded.
     #[error(transparent)]
     Decode(#[from] DecodeError),

@@ -78,11 +78,6 @@ impl Image {
     pub fn into_data(self) -> Vec<u8> {
         self.data
     }
-    /// One row's bytes.
-    pub(crate) fn row(&self, y: usize) -> &[u8] {
-        let w = self.width as usize * self.channels.count();
-        &self.data[y * w..(y + 1) * w]
-    }
 }
 
 #[cfg(test)]

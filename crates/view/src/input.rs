@@ -9,6 +9,7 @@
 //! and rejects every other encoding (16-bit, float, Bayer, YUV) with [`DecodeError::UnsupportedEncoding`].
 //! Since the template uses `(B+G+R)/3`, channel order only matters for the viewer image.
 use crate::{Channels, Image};
+use zune_core::bytestream::ZCursor;
 
 /// Why an image payload could not be decoded. Messages name the format or encoding and the sizes.
 #[derive(Debug, thiserror::Error)]
@@ -155,9 +156,12 @@ pub fn decode_compressed(format: &str, data: &[u8]) -> Result<Image, DecodeError
 /// Decodes a `CompressedImage` payload, JPEG at a reduced scale chosen by `choose_scale(full_width,
 /// full_height)` (rounded down to 1, 2, 4 or 8).
 ///
-/// A reduced JPEG decode keeps only the low-frequency `8/scale × 8/scale` DCT coefficients of each block
-/// (jpeg-decoder's `Decoder::scale`), which approximates the `scale × scale` box mean of the full decode at
-/// a fraction of the inverse-DCT and colour-conversion cost. PNG is always decoded at full size (`scale = 1`).
+/// At scale 1 JPEG goes through the fast decoder ([`decode_jpeg_fast`], zune-jpeg), and through
+/// jpeg-decoder only for what that refuses. A reduced JPEG decode (jpeg-decoder's `Decoder::scale`) keeps
+/// only the low-frequency `8/scale × 8/scale` DCT coefficients of each block, which approximates the
+/// `scale × scale` box mean of the full decode; since the entropy decoding dominates and zune-jpeg does it
+/// about twice as fast, the full zune-jpeg decode is the faster one for 416×240 frames (see the crate docs).
+/// PNG is always decoded at full size (`scale = 1`).
 ///
 /// # Errors
 /// As [`decode_compressed`].
@@ -167,15 +171,41 @@ pub fn decode_compressed_scaled(
     choose_scale: impl FnOnce(u32, u32) -> u32,
 ) -> Result<ScaledImage, DecodeError> {
     let kind = compressed_format(format, data)?;
-    // A decoder bug on hostile data must not take the node down: a panic becomes a corrupt-data error.
-    let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match kind {
-        CompressedFormat::Jpeg => decode_jpeg(format, data, choose_scale),
+    guarded(format, data, kind, || match kind {
+        CompressedFormat::Jpeg => match jpeg_fast_header(data) {
+            Some((w, h, _)) => {
+                let scale = choose_scale(w, h);
+                let mut pixels = Vec::new();
+                match (scale <= 1).then(|| decode_jpeg_fast(data, &mut pixels)).flatten() {
+                    Some((width, height, colour)) => {
+                        let image = if colour {
+                            Image::new(width, height, Channels::Bgr, rgb_to_bgr(&pixels, 3))?
+                        } else {
+                            Image::new(width, height, Channels::Mono, pixels)?
+                        };
+                        Ok(ScaledImage { image, scale: 1, full_width: width, full_height: height })
+                    }
+                    _ => decode_jpeg(format, data, |_, _| scale),
+                }
+            }
+            None => decode_jpeg(format, data, choose_scale),
+        },
         CompressedFormat::Png => {
             let image = decode_png(format, data)?;
             Ok(ScaledImage { full_width: image.width(), full_height: image.height(), image, scale: 1 })
         }
-    }));
-    decoded.unwrap_or_else(|_| {
+    })
+}
+
+/// Runs a decoder under `catch_unwind`: a decoder bug on hostile data must not take the node down, so a
+/// panic becomes a corrupt-data error naming the format and length.
+pub(crate) fn guarded<T>(
+    format: &str,
+    data: &[u8],
+    kind: CompressedFormat,
+    decode: impl FnOnce() -> Result<T, DecodeError>,
+) -> Result<T, DecodeError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode)).unwrap_or_else(|_| {
         let (format, len, message) = (format.to_owned(), data.len(), "the decoder panicked".to_owned());
         Err(match kind {
             CompressedFormat::Jpeg => DecodeError::Jpeg { format, len, message },
@@ -184,6 +214,60 @@ pub fn decode_compressed_scaled(
     })
 }
 
+fn zune_options(colour: bool) -> zune_core::options::DecoderOptions {
+    use zune_core::colorspace::ColorSpace;
+    zune_core::options::DecoderOptions::default().jpeg_set_out_colorspace(if colour {
+        ColorSpace::RGB
+    } else {
+        ColorSpace::Luma
+    })
+}
+
+/// zune-jpeg's decoder over a payload in memory.
+type ZuneDecoder<'a> = zune_jpeg::JpegDecoder<ZCursor<&'a [u8]>>;
+
+/// A zune-jpeg decoder for `data` with its headers read, and `(width, height, colour)`, if the JPEG is one
+/// that [`decode_jpeg_fast`] takes: 8-bit YCbCr or RGB (`colour`), or grey. `None` for anything else (CMYK,
+/// YCCK, headers zune-jpeg refuses).
+fn jpeg_fast_decoder(data: &[u8]) -> Option<(ZuneDecoder<'_>, u32, u32, bool)> {
+    use zune_core::colorspace::ColorSpace;
+    let mut decoder = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(data), zune_options(true));
+    decoder.decode_headers().ok()?;
+    let colour = match decoder.input_colorspace()? {
+        ColorSpace::YCbCr | ColorSpace::RGB => true,
+        ColorSpace::Luma => false,
+        _ => return None,
+    };
+    if !colour {
+        decoder.set_options(zune_options(false));
+    }
+    let (w, h) = decoder.dimensions()?;
+    Some((decoder, u32::try_from(w).ok()?, u32::try_from(h).ok()?, colour))
+}
+
+/// `(width, height, colour)` of a JPEG that [`decode_jpeg_fast`] takes (see [`jpeg_fast_decoder`]).
+fn jpeg_fast_header(data: &[u8]) -> Option<(u32, u32, bool)> {
+    jpeg_fast_decoder(data).map(|(_, w, h, colour)| (w, h, colour))
+}
+
+/// The fast JPEG decode: zune-jpeg (SIMD inverse DCT and colour conversion, single-threaded), full size, into
+/// `out` (resized, so one buffer serves every frame). Returns `(width, height, colour)`: colour pixels are
+/// **RGB** bytes (the template sums the channels, so no reordering is needed), grey ones one byte.
+///
+/// `None` when zune-jpeg refuses the data or the colour space is not 8-bit YCbCr, RGB or grey; the caller then
+/// uses jpeg-decoder, whose verdict (and error message) stands. Call it under [`guarded`].
+pub(crate) fn decode_jpeg_fast(data: &[u8], out: &mut Vec<u8>) -> Option<(u32, u32, bool)> {
+    let (mut decoder, w, h, colour) = jpeg_fast_decoder(data)?;
+    let len = decoder.output_buffer_size()?;
+    if len != w as usize * h as usize * if colour { 3 } else { 1 } {
+        return None;
+    }
+    out.resize(len, 0);
+    decoder.decode_into(out).ok()?;
+    Some((w, h, colour))
+}
+
+/// The jpeg-decoder path: every baseline and progressive variant, and the reduced-scale decode.
 fn decode_jpeg(
     format: &str,
     data: &[u8],

@@ -92,6 +92,7 @@ mod error;
 mod image;
 pub mod input;
 mod params;
+mod prepare;
 pub mod reference;
 mod template;
 
@@ -100,3 +101,4 @@ pub use error::ViewError;
 pub use image::{Channels, Image};
 pub use input::{decode_compressed, from_raw, DecodeError, ScaledImage};
 pub use params::Params;
+pub use prepare::{PreparedView, ViewPreparer};

@@ -2,6 +2,37 @@
 //! (`reference/openratslam.md` §1.4 steps 1–3).
 use crate::{Channels, Image, Params, ViewError};
 
+/// Borrowed 8-bit pixels, rows packed: one grey byte or three colour bytes per pixel. Colour order does not
+/// matter here (the template sums the three channels), so a decoder's RGB output is used as it is.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Pixels<'a> {
+    /// The pixel bytes, `width · height · bytes_per_pixel`.
+    pub data: &'a [u8],
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// 3 (colour, any channel order) or 1 (grey).
+    pub colour: bool,
+}
+
+impl<'a> Pixels<'a> {
+    /// The pixels of `image`.
+    pub fn of(image: &'a Image) -> Self {
+        Pixels {
+            data: image.data(),
+            width: image.width(),
+            height: image.height(),
+            colour: image.channels() == Channels::Bgr,
+        }
+    }
+
+    fn row(&self, y: usize) -> &'a [u8] {
+        let w = self.width as usize * if self.colour { 3 } else { 1 };
+        &self.data[y * w..(y + 1) * w]
+    }
+}
+
 /// The crop and block sizes for one full-size image.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Geometry {
@@ -82,7 +113,7 @@ fn axis_weights(min: u32, block: u32, blocks: usize, scale: u32) -> Vec<Vec<(usi
 ///
 /// Unlike OpenRatSLAM, whose zeroing loop `for (unsigned int i; …)` leaves `i` uninitialised (so the previous
 /// frame can leak in scaled by `1/(255·bx·by)`), every sum starts from zero.
-pub(crate) fn grey_blocks(image: &Image, scale: u32, g: &Geometry) -> Result<Vec<f64>, ViewError> {
+pub(crate) fn grey_blocks(image: Pixels<'_>, scale: u32, g: &Geometry) -> Result<Vec<f64>, ViewError> {
     if scale == 0 {
         return Err(ViewError::InvalidScale { scale });
     }
@@ -90,11 +121,15 @@ pub(crate) fn grey_blocks(image: &Image, scale: u32, g: &Geometry) -> Result<Vec
     let yw = axis_weights(g.y_min, g.by, g.y_size, scale);
     let (k_lo, k_hi) = (xw[0][0].0, xw[g.x_size - 1].last().map_or(0, |w| w.0) + 1);
     let last_row = yw[g.y_size - 1].last().map_or(0, |w| w.0);
-    if k_hi > image.width() as usize || last_row >= image.height() as usize {
+    let bpp = if image.colour { 3 } else { 1 };
+    if k_hi > image.width as usize
+        || last_row >= image.height as usize
+        || image.data.len() < image.width as usize * image.height as usize * bpp
+    {
         // only reachable when a reduced image does not match its stated full size
         return Err(ViewError::ImageSmallerThanCrop {
-            width: image.width() * scale,
-            height: image.height() * scale,
+            width: image.width * scale,
+            height: image.height * scale,
             x_min: g.x_min,
             x_max: g.x_min + g.bx * g.x_size as u32,
             y_min: g.y_min,
@@ -108,16 +143,13 @@ pub(crate) fn grey_blocks(image: &Image, scale: u32, g: &Geometry) -> Result<Vec
         column_sums.fill(0);
         for &(y, wy) in rows {
             let row = image.row(y);
-            match image.channels() {
-                Channels::Bgr => {
-                    for (sum, p) in column_sums.iter_mut().zip(row[3 * k_lo..3 * k_hi].chunks_exact(3)) {
-                        *sum += wy * u64::from(u16::from(p[0]) + u16::from(p[1]) + u16::from(p[2]));
-                    }
+            if image.colour {
+                for (sum, p) in column_sums.iter_mut().zip(row[3 * k_lo..3 * k_hi].chunks_exact(3)) {
+                    *sum += wy * u64::from(u16::from(p[0]) + u16::from(p[1]) + u16::from(p[2]));
                 }
-                Channels::Mono => {
-                    for (sum, &p) in column_sums.iter_mut().zip(&row[k_lo..k_hi]) {
-                        *sum += wy * 3 * u64::from(p);
-                    }
+            } else {
+                for (sum, &p) in column_sums.iter_mut().zip(&row[k_lo..k_hi]) {
+                    *sum += wy * 3 * u64::from(p);
                 }
             }
         }
@@ -174,7 +206,12 @@ pub(crate) fn normalise_patches(v: &mut [f64], x_size: usize, y_size: usize, k: 
 }
 
 /// Steps 1–3 on one image: the template's values in `[0, 1]` (row-major, `X·Y`) and their mean.
-pub(crate) fn build(image: &Image, scale: u32, params: &Params, g: &Geometry) -> Result<(Vec<f64>, f64), ViewError> {
+pub(crate) fn build(
+    image: Pixels<'_>,
+    scale: u32,
+    params: &Params,
+    g: &Geometry,
+) -> Result<(Vec<f64>, f64), ViewError> {
     let mut v = grey_blocks(image, scale, g)?;
     if params.vt_normalisation > 0.0 {
         normalise_global(&mut v, params.vt_normalisation);
@@ -221,13 +258,13 @@ mod tests {
         let p = params(2, 1);
         let g = Geometry::new(&p, 5, 3).unwrap();
         assert_eq!((g.bx, g.by), (2, 3));
-        let v = grey_blocks(&img, 1, &g).unwrap();
+        let v = grey_blocks(Pixels::of(&img), 1, &g).unwrap();
         // block 0: x 0..2, grey = 10x + y + 1 → mean over x∈{0,1}, y∈{0,1,2} = 5 + 1 + 1 = 7
         assert!((v[0] - 7.0 / 255.0).abs() < 1e-12, "{}", v[0] * 255.0);
         // block 1: x 2..4 → 25 + 1 + 1 = 27
         assert!((v[1] - 27.0 / 255.0).abs() < 1e-12);
         let mono = Image::new(2, 2, Channels::Mono, vec![0, 255, 51, 102]).unwrap();
-        let v = grey_blocks(&mono, 1, &Geometry::new(&params(1, 1), 2, 2).unwrap()).unwrap();
+        let v = grey_blocks(Pixels::of(&mono), 1, &Geometry::new(&params(1, 1), 2, 2).unwrap()).unwrap();
         assert!((v[0] - 0.4).abs() < 1e-12);
     }
 
@@ -242,7 +279,7 @@ mod tests {
         let g = Geometry::new(&p, 14, 14).unwrap();
         let full = Image::new(14, 14, Channels::Mono, vec![90; 196]).unwrap();
         let half = Image::new(7, 7, Channels::Mono, vec![90; 49]).unwrap();
-        assert_eq!(grey_blocks(&full, 1, &g).unwrap(), grey_blocks(&half, 2, &g).unwrap());
+        assert_eq!(grey_blocks(Pixels::of(&full), 1, &g).unwrap(), grey_blocks(Pixels::of(&half), 2, &g).unwrap());
     }
 
     #[test]

@@ -226,3 +226,35 @@ fn mutated_payloads_never_panic() {
     println!("mutated payloads: {ok} decoded, {err} rejected");
     assert!(err > 0 && ok + err == 300);
 }
+
+/// The fast path's JPEG decoder (zune-jpeg, full size) against jpeg-decoder's full-size decode of the same
+/// JPEG, and the decisions of a sequence matched through each.
+#[test]
+fn fast_jpeg_decode_matches_jpeg_decoder_full_decode() {
+    let cells = LocalViewCells::new(Params::default()).unwrap();
+    let frames = decoded();
+    for quality in [75, 90, 95] {
+        let (mut max_d, mut sum_d, mut n) = (0.0f64, 0.0, 0);
+        for (name, img) in &frames {
+            let data = jpeg(img, quality);
+            let fast = decode_compressed_scaled("jpeg", &data, |_, _| 1).unwrap();
+            let mut reference = jpeg_decoder::Decoder::new(&data[..]);
+            let rgb = reference.decode().unwrap_or_else(|e| panic!("{name}: {e}"));
+            let bgr: Vec<u8> = rgb.chunks_exact(3).flat_map(|p| [p[2], p[1], p[0]]).collect();
+            let slow = Image::new(416, 240, Channels::Bgr, bgr).unwrap();
+            let slow = ScaledImage { image: slow, scale: 1, full_width: 416, full_height: 240 };
+            let (a, _) = cells.view_values(&fast).unwrap();
+            let (b, _) = cells.view_values(&slow).unwrap();
+            for (x, y) in a.iter().zip(&b) {
+                max_d = max_d.max((x - y).abs());
+                sum_d += (x - y).abs();
+                n += 1;
+            }
+        }
+        let mean_d = sum_d / n as f64;
+        println!(
+            "JPEG q{quality}: zune-jpeg vs jpeg-decoder full decode: template max |Δ| {max_d:.5}, mean |Δ| {mean_d:.6}"
+        );
+        assert!(mean_d < 0.001 && max_d < 0.01, "q{quality}: max {max_d}, mean {mean_d}");
+    }
+}

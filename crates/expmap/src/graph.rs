@@ -140,6 +140,17 @@ impl PoseGraph {
         Ok(())
     }
 
+    /// Which edges are loop closures: `true` for every edge that closes a cycle of the edges before it
+    /// (Kruskal's rule over the edges in their order), `false` for the spanning forest of the first
+    /// arrivals, i.e. odometry. For an experience map's graph this is exactly [`Link::loop_closure`]
+    /// (a `CREATE_NODE` link reaches a new experience; a `CREATE_EDGE` link joins two it already has);
+    /// for a g2o file whose odometry edges come first it is the usual split.
+    ///
+    /// [`Link::loop_closure`]: crate::Link::loop_closure
+    pub fn loop_closures(&self) -> Vec<bool> {
+        loop_closures(self.poses.len(), &self.edges)
+    }
+
     /// The objective of Eq. (14) of Zeng et al., `½ Σ ρ(‖f_ij‖²_Ω)`, at the current poses.
     pub fn cost(&self, loss: Loss) -> f64 {
         cost_of(&self.poses, &self.edges, loss)
@@ -150,6 +161,29 @@ impl PoseGraph {
     pub fn aligned_rmse(&self, truth: &[Pose2]) -> f64 {
         aligned_rmse(&self.poses, truth)
     }
+}
+
+/// [`PoseGraph::loop_closures`] of `edges` over `n` poses (edge ends `< n`).
+pub(crate) fn loop_closures(n: usize, edges: &[Edge]) -> Vec<bool> {
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &mut [usize], mut k: usize) -> usize {
+        while parent[k] != k {
+            parent[k] = parent[parent[k]];
+            k = parent[k];
+        }
+        k
+    }
+    edges
+        .iter()
+        .map(|e| {
+            if e.from >= n || e.to >= n {
+                return false;
+            }
+            let (a, b) = (root(&mut parent, e.from), root(&mut parent, e.to));
+            parent[a.max(b)] = a.min(b);
+            a == b
+        })
+        .collect()
 }
 
 /// `½ Σ ρ(fᵀΩf)` over `edges` at `poses`.

@@ -43,8 +43,9 @@
 //! use cogmap_core::{ActionKind, Odometry, Stamp, TopologicalAction};
 //! use cogmap_expmap::{ExperienceMap, Params};
 //!
-//! // plain least squares (huber_delta = 0), the accumulator starting east
-//! let mut map = ExperienceMap::new(Params { exp_initial_em_deg: 0.0, huber_delta: 0.0, ..Params::default() });
+//! // plain least squares (huber_delta = 0, no guard), the accumulator starting east
+//! let mut map =
+//!     ExperienceMap::new(Params { exp_initial_em_deg: 0.0, huber_delta: 0.0, dcs_phi: 0.0, ..Params::default() });
 //! let act = |t: f64, kind, src_id, dest_id| TopologicalAction {
 //!     stamp: Stamp::from_secs_f64(t), kind, src_id, dest_id, relative_rad: 0.0,
 //! };
@@ -84,6 +85,6 @@ mod store;
 pub use error::{MapError, MapWarning};
 pub use graph::{aligned_rmse, relax, Edge, PoseGraph};
 pub use map::{Accumulator, Experience, ExperienceMap, Link};
-pub use params::{Backend, Loss, Params, SolverParams};
+pub use params::{dcs, Backend, Loss, Params, SolverParams};
 pub use solve::{solve, SolveReport, Solver, Termination};
 pub use store::{FORMAT, VERSION};

@@ -564,7 +564,7 @@ mod tests {
     fn huber_keeps_one_wrong_loop_closure_from_bending_a_large_loop() {
         let (graph, truth) = circle_with_wrong_closure();
         let mut ls = graph.clone();
-        solve(&mut ls, &SolverParams { loss: Loss::Trivial, ..Default::default() });
+        solve(&mut ls, &SolverParams { loss: Loss::Trivial, dcs_phi: 0.0, ..Default::default() });
         let mut huber = graph;
         let r = solve(&mut huber, &Params::default().solver());
         let (e_ls, e_h) = (max_error(&ls.poses, &truth), max_error(&huber.poses, &truth));

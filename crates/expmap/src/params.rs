@@ -57,12 +57,33 @@ impl Loss {
     }
 }
 
+/// Dynamic Covariance Scaling as a loss on top of `u = ρ(s)` (Agarwal et al. 2013): `(ψ(u), ψ'(u))` with
+///
+/// ```text
+/// ψ(u) = u                      for u ≤ Φ
+/// ψ(u) = 4Φu/(Φ + u) − Φ        for u > Φ,   ψ'(u) = (2Φ/(Φ + u))² = s²
+/// ```
+///
+/// so that the IRLS weight `ψ'` is DCS's `s² = min(1, 2Φ/(Φ + u))²`; `ψ` is C¹ at `Φ` and bounded by `3Φ`.
+/// `Φ ≤ 0` is the identity.
+pub fn dcs(phi: f64, u: f64) -> (f64, f64) {
+    if phi <= 0.0 || u <= phi {
+        (u, 1.0)
+    } else {
+        let s = 2.0 * phi / (phi + u);
+        (4.0 * phi * u / (phi + u) - phi, s * s)
+    }
+}
+
 /// Settings of the sparse Levenberg–Marquardt solver ([`solve`](crate::solve)), usable without a map.
 /// [`Params::solver`] builds one from the map's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverParams {
-    /// Robust loss.
+    /// Robust loss `ρ` of every link (the paper's Huber).
     pub loss: Loss,
+    /// `Φ` of the Dynamic Covariance Scaling guard on loop-closure links (see [`Params::dcs_phi`]); `0` or
+    /// negative turns the guard off.
+    pub dcs_phi: f64,
     /// Most LM iterations (accepted or rejected steps).
     pub max_iterations: usize,
     /// Wall-clock budget, seconds; the solve stops at the first iteration past it.
@@ -102,6 +123,18 @@ pub struct Params {
     /// links whose weighted error exceeds it pull with a bounded force. `0` or negative means plain least
     /// squares (default: `0.05`).
     pub huber_delta: f64,
+    /// `Φ` of the gross-outlier guard on loop-closure links: Dynamic Covariance Scaling (Agarwal et al.,
+    /// ICRA 2013) applied on top of Huber. A loop closure whose Huber loss `u = ρ(fᵀΩf)` exceeds `Φ` is
+    /// down-weighted by `s² = (2Φ/(Φ + u))²`, i.e. its loss becomes the redescending
+    /// `ψ(u) = 4Φu/(Φ + u) − Φ` (bounded by `3Φ`; `ψ = u` below `Φ`, so closures that agree with the map
+    /// are optimised exactly as the paper's Huber problem). Odometry links (the spanning tree of the links
+    /// in creation order, see [`PoseGraph::loop_closures`](crate::PoseGraph::loop_closures)) are never
+    /// guarded. Unit: the loss's (m²-equivalent with `weight_xy = 1`); with `huber_delta = 0.05` the guard
+    /// starts at a weighted residual norm of `(Φ + δ²)/(2δ)` ≈ 1.0 m for `Φ = 0.1` and halves the pull of
+    /// a closure at ≈ 3 m-equivalent (e.g. a 0.55 rad heading disagreement). Smaller `Φ` rejects wrong
+    /// closures sooner but also doubts a correct closure that ends a long drift; `0` or negative turns
+    /// the guard off (the plain Huber problem) (default: `0.1`).
+    pub dcs_phi: f64,
     /// Weight of the x and y residual terms, 1/m² (the information matrix diagonal) (default: `1.0`).
     pub weight_xy: f64,
     /// Weight of the wrapped θ residual term, 1/rad² (default: `10.0`: a link's heading is trusted more
@@ -131,6 +164,7 @@ impl Default for Params {
             exp_loops: 20,
             exp_correction: 0.5,
             huber_delta: 0.05,
+            dcs_phi: 0.1,
             weight_xy: 1.0,
             weight_theta: 10.0,
             max_iterations: 50,
@@ -149,6 +183,7 @@ impl Params {
     pub fn solver(&self) -> SolverParams {
         SolverParams {
             loss: if self.huber_delta > 0.0 { Loss::Huber { delta: self.huber_delta } } else { Loss::Trivial },
+            dcs_phi: self.dcs_phi,
             max_iterations: self.max_iterations,
             max_seconds: self.max_solve_seconds,
             function_tolerance: self.function_tolerance,

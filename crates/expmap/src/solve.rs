@@ -16,11 +16,13 @@
 //! The sparsity pattern of `H` (upper triangle, 3×3 blocks) and its symbolic factorisation are built once
 //! per pattern ([`Solver`] keeps them between solves) and only the numeric factorisation runs per
 //! iteration.
-use crate::graph::{cost_of, Edge, PoseGraph};
-use crate::params::{Backend, Loss, SolverParams};
+use crate::graph::{loop_closures, Edge, PoseGraph};
+use crate::params::{dcs, Backend, Loss, SolverParams};
 use cogmap_core::{angle, Pose2};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymbolicCholesky, SymmetricOrdering};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
@@ -108,6 +110,8 @@ struct Pattern {
     n_above: Vec<usize>,
     /// Per edge: `(ii, jj, ij)` slots.
     slots: Vec<(Slot, Slot, Slot)>,
+    /// Per edge: a loop closure ([`PoseGraph::loop_closures`]), guarded by DCS.
+    closure: Vec<bool>,
     symbolic: SymbolicCholesky<usize>,
     mem: MemBuffer,
 }
@@ -189,9 +193,28 @@ impl Pattern {
             })
             .collect();
         let n_above = above.iter().map(Vec::len).collect();
+        // AMD on the graph of 3×3 blocks (9× fewer entries than the scalar pattern, and a pose's three
+        // columns stay together), expanded to the scalar columns
+        let mut block_ptr = Vec::with_capacity(nv + 1);
+        let mut block_idx = Vec::new();
+        block_ptr.push(0);
+        for (c, list) in above.iter().enumerate() {
+            block_idx.extend_from_slice(list);
+            block_idx.push(c);
+            block_ptr.push(block_idx.len());
+        }
+        let (mut fwd, mut inv) = (vec![0usize; nv], vec![0usize; nv]);
+        {
+            let blocks = SymbolicSparseColMatRef::new_checked(nv, nv, &block_ptr, None, &block_idx);
+            let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(nv, block_idx.len())).ok()?;
+            amd::order(&mut fwd, &mut inv, blocks, amd::Control::default(), MemStack::new(&mut mem)).ok()?;
+        }
+        let fwd3: Vec<usize> = fwd.iter().flat_map(|&k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
+        let inv3: Vec<usize> = inv.iter().flat_map(|&k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
+        let perm = PermRef::new_checked(&fwd3, &inv3, n);
         let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
         let symbolic =
-            factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Amd, Default::default()).ok()?;
+            factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Custom(perm), Default::default()).ok()?;
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
@@ -206,6 +229,7 @@ impl Pattern {
             row_idx,
             n_above,
             slots,
+            closure: loop_closures(n_poses, &graph.edges),
             symbolic,
             mem,
         })
@@ -239,11 +263,72 @@ impl Pattern {
     }
 }
 
+/// The per-edge loss of the solver: the paper's `ρ` on every link, and on loop closures the DCS guard
+/// `ψ(ρ)` on top ([`dcs`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Kernel {
+    loss: Loss,
+    phi: f64,
+}
+
+impl Kernel {
+    fn new(params: &SolverParams) -> Kernel {
+        Kernel { loss: params.loss, phi: params.dcs_phi }
+    }
+
+    /// `(loss term, IRLS weight)` of an edge with squared weighted residual `s`.
+    fn eval(self, s: f64, closure: bool) -> (f64, f64) {
+        let (rho, w) = self.loss.eval(s);
+        if closure {
+            let (psi, dpsi) = dcs(self.phi, rho);
+            (psi, dpsi * w)
+        } else {
+            (rho, w)
+        }
+    }
+
+    /// The objective `½ Σ ρ_k(‖f_k‖²_Ω)` over `edges` at `poses`.
+    fn cost(self, poses: &[Pose2], edges: &[Edge], closure: &[bool]) -> f64 {
+        0.5 * edges
+            .iter()
+            .zip(closure)
+            .map(|(e, &lc)| self.eval(e.squared_norm(&e.residual(&poses[e.from], &poses[e.to])), lc).0)
+            .sum::<f64>()
+    }
+}
+
+/// The end of the last converged solve, to recognise a graph that only grew by links that cost (almost)
+/// nothing, such as new experiences placed exactly by their odometry links.
+#[derive(Debug)]
+struct Converged {
+    poses: Vec<Pose2>,
+    edges: Vec<Edge>,
+    fixed: usize,
+    kernel: Kernel,
+    cost: f64,
+}
+
 /// A reusable solver: keeps the sparsity pattern and symbolic factorisation of the last graph shape, so
-/// re-solving a graph whose edges did not change skips the symbolic analysis.
+/// re-solving a graph whose edges did not change skips the symbolic analysis, and the end of the last
+/// converged solve, so that a graph which only grew by links already satisfied (to within the function
+/// tolerance) is not re-solved.
 #[derive(Debug, Default)]
 pub struct Solver {
     pattern: Option<Pattern>,
+    converged: Option<Converged>,
+    work: Work,
+}
+
+/// Buffers reused between solves.
+#[derive(Debug, Default)]
+struct Work {
+    h: Vec<f64>,
+    a: Vec<f64>,
+    g: Vec<f64>,
+    delta: Vec<f64>,
+    diag: Vec<f64>,
+    l_values: Vec<f64>,
+    candidate: Vec<Pose2>,
 }
 
 type M3 = [[f64; 3]; 3];
@@ -272,15 +357,14 @@ fn mat_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
     [0, 1, 2].map(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2])
 }
 
-/// Jacobians `(∂f/∂e_i, ∂f/∂e_j)` of [`Edge::residual`].
-fn jacobians(e: &Edge, pi: &Pose2) -> (M3, M3) {
+/// `∂f/∂e_i` of [`Edge::residual`] (`∂f/∂e_j` is the identity).
+fn jacobian_from(e: &Edge, pi: &Pose2) -> M3 {
     let (s, c) = pi.theta.sin_cos();
     let tx = c * e.delta.x - s * e.delta.y;
     let ty = s * e.delta.x + c * e.delta.y;
-    let ji = [[-1.0, 0.0, ty], [0.0, -1.0, -tx], [0.0, 0.0, -1.0]];
-    let jj = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    (ji, jj)
+    [[-1.0, 0.0, ty], [0.0, -1.0, -tx], [0.0, 0.0, -1.0]]
 }
+
 
 impl Solver {
     /// A solver with no cached pattern.
@@ -289,58 +373,86 @@ impl Solver {
     }
 
     /// Fills the upper triangle of `H` and `g` at `poses`; returns the cost.
-    fn linearize(pat: &Pattern, graph: &PoseGraph, poses: &[Pose2], loss: Loss, h: &mut [f64], g: &mut [f64]) -> f64 {
+    fn linearize(pat: &Pattern, graph: &PoseGraph, kernel: Kernel, h: &mut [f64], g: &mut [f64]) -> f64 {
         h.iter_mut().for_each(|v| *v = 0.0);
         g.iter_mut().for_each(|v| *v = 0.0);
         let mut cost = 0.0;
-        for (e, &(sii, sjj, sij)) in graph.edges.iter().zip(&pat.slots) {
+        let poses = &graph.poses;
+        for ((e, &(sii, sjj, sij)), &lc) in graph.edges.iter().zip(&pat.slots).zip(&pat.closure) {
             let (pi, pj) = (&poses[e.from], &poses[e.to]);
             let f = e.residual(pi, pj);
-            let s = e.squared_norm(&f);
-            let (rho, w) = loss.eval(s);
+            let (rho, w) = kernel.eval(e.squared_norm(&f), lc);
             cost += 0.5 * rho;
+            // IRLS (Ceres' choice for ρ'' < 0): gradient ρ'·JᵀΩf, Hessian ρ'·JᵀΩJ
             let om = e.information.map(|row| row.map(|v| v * w));
-            let (mut ji, jj) = jacobians(e, pi);
+            let gf = mat_vec(&om, &f);
+            let mut ji = jacobian_from(e, pi);
             let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
             if e.from == e.to {
                 for (r, row) in ji.iter_mut().enumerate() {
                     row[r] += 1.0;
                 }
             }
-            let jit_om = mul(&transpose(&ji), &om);
+            let jit = transpose(&ji);
+            let jit_om = mul(&jit, &om);
             if vi != usize::MAX {
                 pat.add_block(h, sii, &mul(&jit_om, &ji));
-                let gi = mat_vec(&jit_om, &f);
+                let gi = mat_vec(&jit, &gf);
                 for a in 0..3 {
                     g[3 * vi + a] += gi[a];
                 }
             }
             if e.from != e.to && vj != usize::MAX {
-                // Jj = I: H_jj = Ω, H_ij = Jiᵀ Ω, g_j = Ω f
-                let _ = jj;
+                // ∂f/∂e_j = I: H_jj = Ω, H_ij = Jiᵀ Ω, g_j = Ω f
                 pat.add_block(h, sjj, &om);
                 pat.add_block(h, sij, &jit_om);
-                let gj = mat_vec(&om, &f);
                 for a in 0..3 {
-                    g[3 * vj + a] += gj[a];
+                    g[3 * vj + a] += gf[a];
                 }
             }
         }
         cost
     }
 
+    /// Whether `graph` is the last converged solution plus edges (and poses) whose added cost is within
+    /// the function tolerance; returns the cost then. Re-solving could lower the cost by no more than what
+    /// was added plus what the converged solve left, so the solve has converged at its start.
+    fn extends_converged(&self, graph: &PoseGraph, kernel: Kernel, tolerance: f64) -> Option<f64> {
+        let c = self.converged.as_ref()?;
+        let (np, ne) = (c.poses.len(), c.edges.len());
+        let same = c.kernel == kernel
+            && c.fixed == graph.fixed
+            && graph.poses.len() >= np
+            && graph.edges.len() >= ne
+            && graph.poses[..np] == c.poses[..]
+            && graph.edges[..ne] == c.edges[..];
+        if !same {
+            return None;
+        }
+        let closure = loop_closures(graph.poses.len(), &graph.edges);
+        let added = kernel.cost(&graph.poses, &graph.edges[ne..], &closure[ne..]);
+        let cost = c.cost + added;
+        (added <= tolerance * cost).then_some(cost)
+    }
+
     /// Optimises `graph` in place by sparse Levenberg–Marquardt, warm-started from its current poses,
-    /// holding `graph.fixed` fixed; θ stays wrapped into `(−π, π]`.
+    /// holding `graph.fixed` fixed; θ stays wrapped into `(−π, π]`. The objective is Eq. (14) of Zeng et
+    /// al. with `params.loss` on every edge and, when `params.dcs_phi > 0`, the DCS guard on the loop
+    /// closures ([`PoseGraph::loop_closures`]); the report's costs are of that objective.
+    ///
+    /// Before any factorisation the solve stops ([`Termination::FunctionTolerance`], 0 iterations) when
+    /// the graph is the previous converged solution of this solver plus edges that add at most
+    /// `function_tolerance · cost`, and ([`Termination::GradientTolerance`]) when the gradient at the
+    /// start is within `gradient_tolerance`.
     pub fn solve(&mut self, graph: &mut PoseGraph, params: &SolverParams) -> SolveReport {
         let start = Instant::now();
-        let loss = params.loss;
+        let kernel = Kernel::new(params);
         let valid = graph.validate().is_ok();
-        let initial_cost = if valid { cost_of(&graph.poses, &graph.edges, loss) } else { f64::NAN };
         let mut report = SolveReport {
             iterations: 0,
             accepted: 0,
-            initial_cost,
-            final_cost: initial_cost,
+            initial_cost: f64::NAN,
+            final_cost: f64::NAN,
             seconds: 0.0,
             symbolic_seconds: 0.0,
             factor_seconds: 0.0,
@@ -351,7 +463,18 @@ impl Solver {
             report.termination = Termination::InvalidGraph;
             return report;
         }
+        if let Some(cost) = self.extends_converged(graph, kernel, params.function_tolerance) {
+            report.initial_cost = cost;
+            report.final_cost = cost;
+            report.termination = Termination::FunctionTolerance;
+            report.seconds = start.elapsed().as_secs_f64();
+            return report;
+        }
+        self.converged = None;
         if graph.edges.is_empty() || graph.poses.len() < 2 {
+            let cost = kernel.cost(&graph.poses, &graph.edges, &loop_closures(graph.poses.len(), &graph.edges));
+            report.initial_cost = cost;
+            report.final_cost = cost;
             report.seconds = start.elapsed().as_secs_f64();
             return report;
         }
@@ -361,21 +484,27 @@ impl Solver {
             report.symbolic_seconds = t.elapsed().as_secs_f64();
         }
         let Some(pat) = self.pattern.as_mut() else {
+            let cost = kernel.cost(&graph.poses, &graph.edges, &loop_closures(graph.poses.len(), &graph.edges));
+            report.initial_cost = cost;
+            report.final_cost = cost;
             report.seconds = start.elapsed().as_secs_f64();
             return report;
         };
         let n = pat.col_ptr.len() - 1;
         let nnz = pat.row_idx.len();
-        let mut h = vec![0.0; nnz];
-        let mut a = vec![0.0; nnz];
-        let mut g = vec![0.0; n];
-        let mut delta = vec![0.0; n];
-        let mut diag = vec![0.0; n];
-        let mut l_values = vec![0.0; pat.symbolic.len_val()];
-        let mut candidate = graph.poses.clone();
+        let w = &mut self.work;
+        w.h.resize(nnz, 0.0);
+        w.a.resize(nnz, 0.0);
+        w.g.resize(n, 0.0);
+        w.delta.resize(n, 0.0);
+        w.diag.resize(n, 0.0);
+        w.l_values.resize(pat.symbolic.len_val(), 0.0);
+        w.candidate.clone_from(&graph.poses);
+        let Work { h, a, g, delta, diag, l_values, candidate } = w;
         let mut radius = params.initial_trust_region_radius;
         let mut decrease = 2.0;
-        let mut cost = initial_cost;
+        let mut cost = kernel.cost(&graph.poses, &graph.edges, &pat.closure);
+        report.initial_cost = cost;
         let mut linearized = false;
         report.termination = Termination::MaxIterations;
         while report.iterations < params.max_iterations {
@@ -384,7 +513,7 @@ impl Solver {
                 break;
             }
             if !linearized {
-                cost = Self::linearize(pat, graph, &graph.poses, loss, &mut h, &mut g);
+                cost = Self::linearize(pat, graph, kernel, h, g);
                 linearized = true;
                 if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
                     report.termination = Termination::GradientTolerance;
@@ -395,17 +524,17 @@ impl Solver {
                 }
             }
             report.iterations += 1;
-            a.copy_from_slice(&h);
+            a.copy_from_slice(h);
             for k in 0..n {
                 a[pat.col_ptr[k + 1] - 1] += diag[k] / radius;
             }
             let t_factor = Instant::now();
             let step_ok = {
                 let sym = SymbolicSparseColMatRef::new_checked(n, n, &pat.col_ptr, None, &pat.row_idx);
-                let mat = SparseColMatRef::new(sym, &a);
+                let mat = SparseColMatRef::new(sym, a);
                 let stack = MemStack::new(&mut pat.mem);
                 match pat.symbolic.factorize_numeric_llt(
-                    &mut l_values,
+                    l_values,
                     mat,
                     Side::Upper,
                     LltRegularization::default(),
@@ -414,10 +543,10 @@ impl Solver {
                     Default::default(),
                 ) {
                     Ok(llt) => {
-                        for (d, gk) in delta.iter_mut().zip(&g) {
+                        for (d, gk) in delta.iter_mut().zip(g.iter()) {
                             *d = -gk;
                         }
-                        let rhs = MatMut::from_column_major_slice_mut(&mut delta, n, 1);
+                        let rhs = MatMut::from_column_major_slice_mut(delta, n, 1);
                         llt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut pat.mem));
                         delta.iter().all(|v| v.is_finite())
                     }
@@ -448,16 +577,16 @@ impl Solver {
                     Pose2::new(p.x + delta[3 * v], p.y + delta[3 * v + 1], angle::wrap_pi(p.theta + delta[3 * v + 2]))
                 };
             }
-            let new_cost = cost_of(&candidate, &graph.edges, loss);
+            let new_cost = kernel.cost(candidate, &graph.edges, &pat.closure);
             // model decrease −gᵀδ − ½δᵀHδ = ½(−gᵀδ + δᵀDδ/μ) since (H + D/μ)δ = −g
-            let g_delta: f64 = g.iter().zip(&delta).map(|(a, b)| a * b).sum();
-            let d_delta: f64 = diag.iter().zip(&delta).map(|(d, x)| d * x * x).sum();
+            let g_delta: f64 = g.iter().zip(delta.iter()).map(|(a, b)| a * b).sum();
+            let d_delta: f64 = diag.iter().zip(delta.iter()).map(|(d, x)| d * x * x).sum();
             let model = 0.5 * (-g_delta + d_delta / radius);
             let actual = cost - new_cost;
             let converged = actual.abs() <= params.function_tolerance * cost;
             let gain = if model > 0.0 { actual / model } else { -1.0 };
             if new_cost.is_finite() && (gain > 1e-3 || (converged && actual > 0.0)) {
-                std::mem::swap(&mut graph.poses, &mut candidate);
+                std::mem::swap(&mut graph.poses, candidate);
                 cost = new_cost;
                 linearized = false;
                 report.accepted += 1;
@@ -477,6 +606,18 @@ impl Solver {
             }
         }
         report.final_cost = cost;
+        if matches!(
+            report.termination,
+            Termination::FunctionTolerance | Termination::GradientTolerance | Termination::ParameterTolerance
+        ) {
+            self.converged = Some(Converged {
+                poses: graph.poses.clone(),
+                edges: graph.edges.clone(),
+                fixed: graph.fixed,
+                kernel,
+                cost,
+            });
+        }
         report.seconds = start.elapsed().as_secs_f64();
         report
     }

@@ -1,0 +1,168 @@
+//! Replays the map stage of a `cogmap run` through the solver: the run directory's `actions.csv` and
+//! `links.csv` give, in order, every `CREATE_NODE` (a new experience placed by its odometry link) and every
+//! `CREATE_EDGE` (a loop-closure link unless it duplicates one, then an optimisation), exactly the
+//! sequence of graphs the experience map optimised. One persistent [`Solver`], warm-started, as
+//! `ExperienceMap` does; the graph is rebuilt before each solve as `ExperienceMap::pose_graph` does.
+//!
+//! Run: `cogmap run bags/irat_synth.bag --out /tmp/exp-run` once, then
+//! `COGMAP_RUN_DIR=/tmp/exp-run cargo bench -p cogmap-expmap --bench replay` (default directory
+//! `/tmp/exp-run`; without it the bench says so and exits). Prints the total solve time (target: the
+//! 16-minute synthetic bag's map stage ≤ 3 s), how the solves ended, and the baseline: the same replay
+//! with a fresh solver per solve (symbolic analysis every time, no early stop).
+use cogmap_core::Pose2;
+use cogmap_expmap::{Edge, Params, PoseGraph, Solver};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+struct Link {
+    from: usize,
+    to: usize,
+    delta: Pose2,
+    loop_closure: bool,
+}
+
+/// What to replay: `None` = a `CREATE_NODE`, `Some(has_link)` = a `CREATE_EDGE`.
+fn read(dir: &std::path::Path) -> Result<(Vec<Link>, Vec<(String, usize, usize)>), String> {
+    let text = |f: &str| std::fs::read_to_string(dir.join(f)).map_err(|e| format!("{}: {e}", dir.join(f).display()));
+    let links = text("links.csv")?
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            let num = |k: usize| v.get(k).and_then(|x| x.parse::<f64>().ok()).ok_or(format!("links.csv: bad line {l}"));
+            let (d, h) = (num(2)?, num(3)?);
+            Ok(Link {
+                from: num(0)? as usize,
+                to: num(1)? as usize,
+                delta: Pose2::new(d * h.cos(), d * h.sin(), num(4)?),
+                loop_closure: v.get(6) == Some(&"true"),
+            })
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let actions = text("actions.csv")?
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            let id = |k: usize| v.get(k).and_then(|x| x.parse::<usize>().ok()).ok_or(format!("actions.csv: bad line {l}"));
+            Ok((v.get(1).unwrap_or(&"").to_string(), id(2)?, id(3)?))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    Ok((links, actions))
+}
+
+struct Outcome {
+    seconds: f64,
+    solves: usize,
+    factorisations: usize,
+    symbolic: f64,
+    factor: f64,
+    skipped: usize,
+    terminations: BTreeMap<String, usize>,
+    poses: Vec<Pose2>,
+}
+
+fn replay(links: &[Link], actions: &[(String, usize, usize)], params: &Params, persistent: bool) -> Outcome {
+    let information = params.information();
+    let sp = params.solver();
+    let mut solver = Solver::new();
+    let mut poses: Vec<Pose2> = Vec::new();
+    let mut edges: Vec<Edge> = Vec::new();
+    let mut next = 0;
+    let mut out =
+        Outcome { seconds: 0.0, solves: 0, factorisations: 0, symbolic: 0.0, factor: 0.0, skipped: 0, terminations: BTreeMap::new(), poses: Vec::new() };
+    for (kind, src, dest) in actions {
+        let mut take = |closure: bool| {
+            if let Some(l) = links.get(next).filter(|l| l.loop_closure == closure) {
+                next += 1;
+                Some(Edge { from: l.from, to: l.to, delta: l.delta, information })
+            } else {
+                None
+            }
+        };
+        match kind.as_str() {
+            "CREATE_NODE" => {
+                if poses.is_empty() {
+                    poses.push(Pose2::new(0.0, 0.0, params.exp_initial_em_deg.to_radians()));
+                } else if let Some(e) = take(false) {
+                    let p = poses[e.from];
+                    let (s, c) = p.theta.sin_cos();
+                    poses.push(Pose2::new(
+                        p.x + c * e.delta.x - s * e.delta.y,
+                        p.y + s * e.delta.x + c * e.delta.y,
+                        cogmap_core::angle::wrap_pi(p.theta + e.delta.theta),
+                    ));
+                    edges.push(e);
+                }
+            }
+            "CREATE_EDGE" => {
+                if let Some(e) = take(true) {
+                    debug_assert_eq!((e.from, e.to), (*src, *dest));
+                    edges.push(e);
+                }
+                let t = Instant::now();
+                let mut graph = PoseGraph { poses: poses.clone(), ids: Vec::new(), edges: edges.clone(), fixed: 0 };
+                let r = if persistent {
+                    solver.solve(&mut graph, &sp)
+                } else {
+                    Solver::new().solve(&mut graph, &sp)
+                };
+                poses.clone_from(&graph.poses);
+                out.seconds += t.elapsed().as_secs_f64();
+                out.solves += 1;
+                out.factorisations += r.iterations;
+                out.symbolic += r.symbolic_seconds;
+                out.factor += r.factor_seconds;
+                out.skipped += usize::from(r.iterations == 0);
+                *out.terminations.entry(format!("{:?}", r.termination)).or_default() += 1;
+                if std::env::var("REPLAY_DIAG").is_ok() && persistent && r.iterations > 0 {
+                    println!("DIAG n {} e {} it {} acc {} {:?} cost {:.4e} -> {:.4e} sym {:.2} ms fac {:.2} ms all {:.2} ms", poses.len(), edges.len(), r.iterations, r.accepted, r.termination, r.initial_cost, r.final_cost, r.symbolic_seconds*1e3, r.factor_seconds*1e3, r.seconds*1e3);
+                }
+            }
+            _ => {}
+        }
+    }
+    out.poses = poses;
+    out
+}
+
+fn main() {
+    let dir = PathBuf::from(std::env::var("COGMAP_RUN_DIR").unwrap_or_else(|_| "/tmp/exp-run".into()));
+    let (links, actions) = match read(&dir) {
+        Ok(v) => v,
+        Err(e) => {
+            println!("replay: no run directory ({e}); run `cogmap run bags/irat_synth.bag --out {}` first", dir.display());
+            return;
+        }
+    };
+    let params = Params::default();
+    let n_edge = actions.iter().filter(|a| a.0 == "CREATE_EDGE").count();
+    println!(
+        "replay of {}: {} actions ({} CREATE_EDGE), {} links ({} loop closures)",
+        dir.display(),
+        actions.len(),
+        n_edge,
+        links.len(),
+        links.iter().filter(|l| l.loop_closure).count()
+    );
+    let base = replay(&links, &actions, &params, false);
+    let new = replay(&links, &actions, &params, true);
+    for (name, o) in [("fresh solver per solve (baseline)", &base), ("persistent solver (the map's)", &new)] {
+        println!(
+            "{name:34} {:8.3} s (symbolic {:.3} s, factor {:.3} s)  {} solves ({} stopped at once), {} LM iterations ({:.2} per solve), {:.3} ms per solve  {:?}",
+            o.seconds,
+            o.symbolic,
+            o.factor,
+            o.solves,
+            o.skipped,
+            o.factorisations,
+            o.factorisations as f64 / o.solves.max(1) as f64,
+            1e3 * o.seconds / o.solves.max(1) as f64,
+            o.terminations
+        );
+    }
+    let max_diff = base.poses.iter().zip(&new.poses).map(|(a, b)| (a.x - b.x).hypot(a.y - b.y)).fold(0.0, f64::max);
+    println!("ratio persistent/baseline {:.3}; largest position difference of the final maps {max_diff:.2e} m", new.seconds / base.seconds);
+    println!("target: map stage <= 3 s: {}", if new.seconds <= 3.0 { "met" } else { "NOT met" });
+}

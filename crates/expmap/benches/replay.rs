@@ -56,9 +56,12 @@ struct Outcome {
     seconds: f64,
     solves: usize,
     factorisations: usize,
+    iterations: usize,
+    cpu: f64,
     symbolic: f64,
     factor: f64,
     skipped: usize,
+    skipped_seconds: f64,
     terminations: BTreeMap<String, usize>,
     poses: Vec<Pose2>,
 }
@@ -71,7 +74,7 @@ fn replay(links: &[Link], actions: &[(String, usize, usize)], params: &Params, p
     let mut edges: Vec<Edge> = Vec::new();
     let mut next = 0;
     let mut out =
-        Outcome { seconds: 0.0, solves: 0, factorisations: 0, symbolic: 0.0, factor: 0.0, skipped: 0, terminations: BTreeMap::new(), poses: Vec::new() };
+        Outcome { seconds: 0.0, solves: 0, factorisations: 0, iterations: 0, cpu: 0.0, symbolic: 0.0, factor: 0.0, skipped: 0, skipped_seconds: 0.0, terminations: BTreeMap::new(), poses: Vec::new() };
     for (kind, src, dest) in actions {
         let mut take = |closure: bool| {
             if let Some(l) = links.get(next).filter(|l| l.loop_closure == closure) {
@@ -102,6 +105,7 @@ fn replay(links: &[Link], actions: &[(String, usize, usize)], params: &Params, p
                     edges.push(e);
                 }
                 let t = Instant::now();
+                let c = cpu_seconds();
                 let mut graph = PoseGraph { poses: poses.clone(), ids: Vec::new(), edges: edges.clone(), fixed: 0 };
                 let r = if persistent {
                     solver.solve(&mut graph, &sp)
@@ -110,11 +114,16 @@ fn replay(links: &[Link], actions: &[(String, usize, usize)], params: &Params, p
                 };
                 poses.clone_from(&graph.poses);
                 out.seconds += t.elapsed().as_secs_f64();
+                out.cpu += cpu_seconds() - c;
                 out.solves += 1;
-                out.factorisations += r.iterations;
+                out.factorisations += r.factorizations;
+                out.iterations += r.iterations;
                 out.symbolic += r.symbolic_seconds;
                 out.factor += r.factor_seconds;
                 out.skipped += usize::from(r.iterations == 0);
+                if r.iterations == 0 {
+                    out.skipped_seconds += r.seconds;
+                }
                 *out.terminations.entry(format!("{:?}", r.termination)).or_default() += 1;
                 if std::env::var("REPLAY_DIAG").is_ok() && persistent && r.iterations > 0 {
                     println!("DIAG n {} e {} it {} acc {} {:?} cost {:.4e} -> {:.4e} sym {:.2} ms fac {:.2} ms all {:.2} ms", poses.len(), edges.len(), r.iterations, r.accepted, r.termination, r.initial_cost, r.final_cost, r.symbolic_seconds*1e3, r.factor_seconds*1e3, r.seconds*1e3);
@@ -127,6 +136,15 @@ fn replay(links: &[Link], actions: &[(String, usize, usize)], params: &Params, p
     out
 }
 
+/// CPU time of this thread, seconds (`/proc/thread-self/schedstat`), so that figures on a shared machine
+/// are not inflated by waiting for a core.
+fn cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<u64>().ok()))
+        .map_or(f64::NAN, |ns| ns as f64 * 1e-9)
+}
+
 fn main() {
     let dir = PathBuf::from(std::env::var("COGMAP_RUN_DIR").unwrap_or_else(|_| "/tmp/exp-run".into()));
     let (links, actions) = match read(&dir) {
@@ -136,7 +154,13 @@ fn main() {
             return;
         }
     };
-    let params = Params::default();
+    let mut params = Params::default();
+    if let Some(v) = std::env::var("EXPMAP_PHI").ok().and_then(|v| v.parse().ok()) {
+        params.dcs_phi = v;
+    }
+    if let Some(v) = std::env::var("EXPMAP_FTOL").ok().and_then(|v| v.parse().ok()) {
+        params.function_tolerance = v;
+    }
     let n_edge = actions.iter().filter(|a| a.0 == "CREATE_EDGE").count();
     println!(
         "replay of {}: {} actions ({} CREATE_EDGE), {} links ({} loop closures)",
@@ -150,19 +174,23 @@ fn main() {
     let new = replay(&links, &actions, &params, true);
     for (name, o) in [("fresh solver per solve (baseline)", &base), ("persistent solver (the map's)", &new)] {
         println!(
-            "{name:34} {:8.3} s (symbolic {:.3} s, factor {:.3} s)  {} solves ({} stopped at once), {} LM iterations ({:.2} per solve), {:.3} ms per solve  {:?}",
+            "{name:34} {:7.3} s ({:.3} s CPU; symbolic {:.3} s, factor+solve {:.3} s)  {} solves ({} stopped at once), {} iterations, {} factorisations ({:.2} per solve), {:.3} ms per solve  {:?}",
             o.seconds,
+            o.cpu,
             o.symbolic,
             o.factor,
             o.solves,
             o.skipped,
+            o.iterations,
             o.factorisations,
             o.factorisations as f64 / o.solves.max(1) as f64,
             1e3 * o.seconds / o.solves.max(1) as f64,
             o.terminations
         );
     }
+    println!("solves that stopped at once took {:.3} s in the solver", new.skipped_seconds);
     let max_diff = base.poses.iter().zip(&new.poses).map(|(a, b)| (a.x - b.x).hypot(a.y - b.y)).fold(0.0, f64::max);
     println!("ratio persistent/baseline {:.3}; largest position difference of the final maps {max_diff:.2e} m", new.seconds / base.seconds);
-    println!("target: map stage <= 3 s: {}", if new.seconds <= 3.0 { "met" } else { "NOT met" });
+    let verdict = |t: f64| if t <= 3.0 { "met" } else { "NOT met" };
+    println!("target: map stage <= 3 s: wall {}, CPU {}", verdict(new.seconds), verdict(new.cpu));
 }

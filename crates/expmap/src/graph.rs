@@ -27,10 +27,17 @@ impl Edge {
     ///
     /// with `d·(cos h, sin h) = (delta.x, delta.y)`, so `d·cos(θ_i + h) = cos θ_i·δx − sin θ_i·δy`.
     pub fn residual(&self, pi: &Pose2, pj: &Pose2) -> [f64; 3] {
+        self.residual_and_rotated(pi, pj).0
+    }
+
+    /// [`residual`](Self::residual) and the measured displacement rotated into the world, `(tx, ty)`
+    /// (the Jacobian's entries), from one `sin_cos`.
+    pub(crate) fn residual_and_rotated(&self, pi: &Pose2, pj: &Pose2) -> ([f64; 3], (f64, f64)) {
         let (s, c) = pi.theta.sin_cos();
         let tx = c * self.delta.x - s * self.delta.y;
         let ty = s * self.delta.x + c * self.delta.y;
-        [pj.x - pi.x - tx, pj.y - pi.y - ty, angle::wrap_pi(pj.theta - pi.theta - self.delta.theta)]
+        let dth = pj.theta - pi.theta - self.delta.theta;
+        ([pj.x - pi.x - tx, pj.y - pi.y - ty, wrap_pi_lazily(dth)], (tx, ty))
     }
 
     /// The squared weighted residual norm `s = fᵀ Ω f`.
@@ -160,6 +167,16 @@ impl PoseGraph {
     /// positions (Umeyama without scale); metres.
     pub fn aligned_rmse(&self, truth: &[Pose2]) -> f64 {
         aligned_rmse(&self.poses, truth)
+    }
+}
+
+/// [`angle::wrap_pi`], skipped (it is an fmod) for an angle already inside `(−π, π)`: the solver wraps
+/// every edge's and pose's angle in every iteration.
+pub(crate) fn wrap_pi_lazily(a: f64) -> f64 {
+    if a.abs() < std::f64::consts::PI {
+        a
+    } else {
+        angle::wrap_pi(a)
     }
 }
 

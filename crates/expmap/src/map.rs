@@ -309,6 +309,7 @@ impl ExperienceMap {
         self.store_poses(&graph);
         let report = SolveReport {
             iterations: self.params.exp_loops,
+            factorizations: 0,
             accepted: self.params.exp_loops,
             initial_cost,
             final_cost: graph.cost(loss),

@@ -16,14 +16,14 @@
 //! The sparsity pattern of `H` (upper triangle, 3×3 blocks) and its symbolic factorisation are built once
 //! per pattern ([`Solver`] keeps them between solves) and only the numeric factorisation runs per
 //! iteration.
-use crate::graph::{loop_closures, Edge, PoseGraph};
+use crate::graph::{loop_closures, wrap_pi_lazily, Edge, PoseGraph};
 use crate::params::{dcs, Backend, Loss, SolverParams};
-use cogmap_core::{angle, Pose2};
+use cogmap_core::Pose2;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::perm::PermRef;
 use faer::sparse::linalg::amd;
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymbolicCholesky, SymmetricOrdering};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 use serde::{Deserialize, Serialize};
@@ -59,6 +59,9 @@ pub enum Termination {
 pub struct SolveReport {
     /// LM iterations (linear solves, accepted or not), or relaxation passes.
     pub iterations: usize,
+    /// Of `iterations`: numeric factorisations (the others are chord steps that reuse the last one).
+    #[serde(default)]
+    pub factorizations: usize,
     /// Accepted LM steps.
     pub accepted: usize,
     /// Objective `½ Σ ρ(‖f‖²)` before.
@@ -112,6 +115,8 @@ struct Pattern {
     slots: Vec<(Slot, Slot, Slot)>,
     /// Per edge: a loop closure ([`PoseGraph::loop_closures`]), guarded by DCS.
     closure: Vec<bool>,
+    /// Elimination order of the variable blocks (`order[k]` is eliminated `k`-th).
+    order: Vec<usize>,
     symbolic: SymbolicCholesky<usize>,
     mem: MemBuffer,
 }
@@ -135,7 +140,9 @@ impl Pattern {
             && self.endpoints.iter().zip(&graph.edges).all(|(&(a, b), e)| a == e.from && b == e.to)
     }
 
-    fn build(graph: &PoseGraph) -> Option<Pattern> {
+    /// The pattern of `graph`, ordered by AMD, or by `reuse` (a previous pattern's [`order`](Self::order),
+    /// which must be a permutation of `0..reuse.len()` with `reuse.len()` ≤ the variable count).
+    fn build(graph: &PoseGraph, reuse: Option<&[usize]>) -> Option<Pattern> {
         let n_poses = graph.poses.len();
         let mut var = vec![usize::MAX; n_poses];
         let mut nv = 0;
@@ -194,20 +201,29 @@ impl Pattern {
             .collect();
         let n_above = above.iter().map(Vec::len).collect();
         // AMD on the graph of 3×3 blocks (9× fewer entries than the scalar pattern, and a pose's three
-        // columns stay together), expanded to the scalar columns
-        let mut block_ptr = Vec::with_capacity(nv + 1);
-        let mut block_idx = Vec::new();
-        block_ptr.push(0);
-        for (c, list) in above.iter().enumerate() {
-            block_idx.extend_from_slice(list);
-            block_idx.push(c);
-            block_ptr.push(block_idx.len());
-        }
-        let (mut fwd, mut inv) = (vec![0usize; nv], vec![0usize; nv]);
-        {
-            let blocks = SymbolicSparseColMatRef::new_checked(nv, nv, &block_ptr, None, &block_idx);
-            let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(nv, block_idx.len())).ok()?;
-            amd::order(&mut fwd, &mut inv, blocks, amd::Control::default(), MemStack::new(&mut mem)).ok()?;
+        // columns stay together), expanded to the scalar columns; or the caller's ordering of the first
+        // variables, the new ones appended (eliminated last)
+        let fwd: Vec<usize> = match reuse {
+            Some(old) if old.len() <= nv => old.iter().copied().chain(old.len()..nv).collect(),
+            _ => {
+                let mut block_ptr = Vec::with_capacity(nv + 1);
+                let mut block_idx = Vec::new();
+                block_ptr.push(0);
+                for (c, list) in above.iter().enumerate() {
+                    block_idx.extend_from_slice(list);
+                    block_idx.push(c);
+                    block_ptr.push(block_idx.len());
+                }
+                let (mut fwd, mut inv) = (vec![0usize; nv], vec![0usize; nv]);
+                let blocks = SymbolicSparseColMatRef::new_checked(nv, nv, &block_ptr, None, &block_idx);
+                let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(nv, block_idx.len())).ok()?;
+                amd::order(&mut fwd, &mut inv, blocks, amd::Control::default(), MemStack::new(&mut mem)).ok()?;
+                fwd
+            }
+        };
+        let mut inv = vec![0usize; nv];
+        for (k, &v) in fwd.iter().enumerate() {
+            inv[v] = k;
         }
         let fwd3: Vec<usize> = fwd.iter().flat_map(|&k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
         let inv3: Vec<usize> = inv.iter().flat_map(|&k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
@@ -230,6 +246,7 @@ impl Pattern {
             n_above,
             slots,
             closure: loop_closures(n_poses, &graph.edges),
+            order: fwd,
             symbolic,
             mem,
         })
@@ -315,8 +332,16 @@ struct Converged {
 #[derive(Debug, Default)]
 pub struct Solver {
     pattern: Option<Pattern>,
+    amd: Option<AmdRecord>,
     converged: Option<Converged>,
     work: Work,
+}
+
+/// The graph size and fill when AMD last ran.
+#[derive(Debug, Clone, Copy)]
+struct AmdRecord {
+    n_vars: usize,
+    fill: f64,
 }
 
 /// Buffers reused between solves.
@@ -325,6 +350,7 @@ struct Work {
     h: Vec<f64>,
     a: Vec<f64>,
     g: Vec<f64>,
+    g_new: Vec<f64>,
     delta: Vec<f64>,
     diag: Vec<f64>,
     l_values: Vec<f64>,
@@ -357,11 +383,8 @@ fn mat_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
     [0, 1, 2].map(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2])
 }
 
-/// `∂f/∂e_i` of [`Edge::residual`] (`∂f/∂e_j` is the identity).
-fn jacobian_from(e: &Edge, pi: &Pose2) -> M3 {
-    let (s, c) = pi.theta.sin_cos();
-    let tx = c * e.delta.x - s * e.delta.y;
-    let ty = s * e.delta.x + c * e.delta.y;
+/// `∂f/∂e_i` of [`Edge::residual`] from the rotated displacement `(tx, ty)` (`∂f/∂e_j` is the identity).
+fn jacobian_from((tx, ty): (f64, f64)) -> M3 {
     [[-1.0, 0.0, ty], [0.0, -1.0, -tx], [0.0, 0.0, -1.0]]
 }
 
@@ -372,21 +395,59 @@ impl Solver {
         Solver::default()
     }
 
-    /// Fills the upper triangle of `H` and `g` at `poses`; returns the cost.
-    fn linearize(pat: &Pattern, graph: &PoseGraph, kernel: Kernel, h: &mut [f64], g: &mut [f64]) -> f64 {
+    /// The cost and gradient `g` at `graph.poses`, without `H`.
+    fn gradient(pat: &Pattern, poses: &[Pose2], edges: &[Edge], kernel: Kernel, g: &mut [f64]) -> f64 {
+        g.iter_mut().for_each(|v| *v = 0.0);
+        let mut cost = 0.0;
+        for (e, &lc) in edges.iter().zip(&pat.closure) {
+            let (f, t) = e.residual_and_rotated(&poses[e.from], &poses[e.to]);
+            let (rho, w) = kernel.eval(e.squared_norm(&f), lc);
+            cost += 0.5 * rho;
+            let gf = mat_vec(&e.information, &f).map(|v| v * w);
+            let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
+            if vi != usize::MAX {
+                let mut ji = jacobian_from(t);
+                if e.from == e.to {
+                    for (r, row) in ji.iter_mut().enumerate() {
+                        row[r] += 1.0;
+                    }
+                }
+                let gi = mat_vec(&transpose(&ji), &gf);
+                for a in 0..3 {
+                    g[3 * vi + a] += gi[a];
+                }
+            }
+            if e.from != e.to && vj != usize::MAX {
+                for a in 0..3 {
+                    g[3 * vj + a] += gf[a];
+                }
+            }
+        }
+        cost
+    }
+
+    /// Fills the upper triangle of `H`, `g` and the LM scaling `diag = clamp(diag H, 1e-6, 1e32)` at
+    /// `graph.poses`; returns the cost.
+    fn linearize(
+        pat: &Pattern,
+        graph: &PoseGraph,
+        kernel: Kernel,
+        h: &mut [f64],
+        g: &mut [f64],
+        diag: &mut [f64],
+    ) -> f64 {
         h.iter_mut().for_each(|v| *v = 0.0);
         g.iter_mut().for_each(|v| *v = 0.0);
         let mut cost = 0.0;
         let poses = &graph.poses;
         for ((e, &(sii, sjj, sij)), &lc) in graph.edges.iter().zip(&pat.slots).zip(&pat.closure) {
-            let (pi, pj) = (&poses[e.from], &poses[e.to]);
-            let f = e.residual(pi, pj);
+            let (f, t) = e.residual_and_rotated(&poses[e.from], &poses[e.to]);
             let (rho, w) = kernel.eval(e.squared_norm(&f), lc);
             cost += 0.5 * rho;
             // IRLS (Ceres' choice for ρ'' < 0): gradient ρ'·JᵀΩf, Hessian ρ'·JᵀΩJ
             let om = e.information.map(|row| row.map(|v| v * w));
             let gf = mat_vec(&om, &f);
-            let mut ji = jacobian_from(e, pi);
+            let mut ji = jacobian_from(t);
             let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
             if e.from == e.to {
                 for (r, row) in ji.iter_mut().enumerate() {
@@ -411,7 +472,34 @@ impl Solver {
                 }
             }
         }
+        for (k, d) in diag.iter_mut().enumerate() {
+            *d = h[pat.col_ptr[k + 1] - 1].clamp(1e-6, 1e32);
+        }
         cost
+    }
+
+    /// The pattern of `graph`. A graph that grows (the online map: poses appended, the fixed one the
+    /// same) keeps the previous AMD ordering with the new poses eliminated last, which skips the
+    /// ordering (about a third of the symbolic analysis); AMD runs afresh once the poses have grown by
+    /// 10 % since the last AMD or the factor's fill (entries of `L` per entry of `H`) is 20 % above
+    /// what AMD gave.
+    fn grown_pattern(&mut self, graph: &PoseGraph) -> Option<Pattern> {
+        let nv = graph.poses.len().saturating_sub(1);
+        let fill = |p: &Pattern| p.symbolic.len_val() as f64 / p.row_idx.len().max(1) as f64;
+        let reuse = self.pattern.as_ref().zip(self.amd.as_ref()).filter(|(p, a)| {
+            p.fixed == graph.fixed && p.n_poses <= graph.poses.len() && nv * 10 <= a.n_vars * 11
+        });
+        if let Some((old, amd)) = reuse {
+            let fresh_fill = amd.fill;
+            if let Some(p) = Pattern::build(graph, Some(&old.order)) {
+                if fill(&p) <= 1.2 * fresh_fill {
+                    return Some(p);
+                }
+            }
+        }
+        let p = Pattern::build(graph, None)?;
+        self.amd = Some(AmdRecord { n_vars: p.order.len(), fill: fill(&p) });
+        Some(p)
     }
 
     /// Whether `graph` is the last converged solution plus edges (and poses) whose added cost is within
@@ -450,6 +538,7 @@ impl Solver {
         let valid = graph.validate().is_ok();
         let mut report = SolveReport {
             iterations: 0,
+            factorizations: 0,
             accepted: 0,
             initial_cost: f64::NAN,
             final_cost: f64::NAN,
@@ -480,7 +569,7 @@ impl Solver {
         }
         if !self.pattern.as_ref().is_some_and(|p| p.matches(graph)) {
             let t = Instant::now();
-            self.pattern = Pattern::build(graph);
+            self.pattern = self.grown_pattern(graph);
             report.symbolic_seconds = t.elapsed().as_secs_f64();
         }
         let Some(pat) = self.pattern.as_mut() else {
@@ -496,52 +585,67 @@ impl Solver {
         w.h.resize(nnz, 0.0);
         w.a.resize(nnz, 0.0);
         w.g.resize(n, 0.0);
+        w.g_new.resize(n, 0.0);
         w.delta.resize(n, 0.0);
         w.diag.resize(n, 0.0);
         w.l_values.resize(pat.symbolic.len_val(), 0.0);
         w.candidate.clone_from(&graph.poses);
-        let Work { h, a, g, delta, diag, l_values, candidate } = w;
+        let Work { h, a, g, g_new, delta, diag, l_values, candidate } = w;
         let mut radius = params.initial_trust_region_radius;
         let mut decrease = 2.0;
         let mut cost = kernel.cost(&graph.poses, &graph.edges, &pat.closure);
         report.initial_cost = cost;
-        let mut linearized = false;
+        // `g` (and `cost`) are of the current poses; `h`, `diag` too when `fresh_h`; `l_values` holds a
+        // factorisation of `h + diag/radius` at some earlier poses when `factored`
+        let mut have_g = false;
+        let mut fresh_h = false;
+        let mut factored = false;
         report.termination = Termination::MaxIterations;
         while report.iterations < params.max_iterations {
             if start.elapsed().as_secs_f64() > params.max_seconds {
                 report.termination = Termination::TimeBudget;
                 break;
             }
-            if !linearized {
-                cost = Self::linearize(pat, graph, kernel, h, g);
-                linearized = true;
+            if !have_g {
+                if factored {
+                    cost = Self::gradient(pat, &graph.poses, &graph.edges, kernel, g);
+                } else {
+                    cost = Self::linearize(pat, graph, kernel, h, g, diag);
+                    fresh_h = true;
+                }
+                have_g = true;
                 if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
                     report.termination = Termination::GradientTolerance;
                     break;
                 }
-                for (k, d) in diag.iter_mut().enumerate() {
-                    *d = h[pat.col_ptr[k + 1] - 1].clamp(1e-6, 1e32);
-                }
             }
+            // a chord step reuses the last factorisation with the new gradient (IRLS converges linearly
+            // anyway, and a triangular solve costs a fraction of a factorisation); a full step factors
+            // `h + diag/radius` at the current poses
+            let chord = factored && !fresh_h;
             report.iterations += 1;
-            a.copy_from_slice(h);
-            for k in 0..n {
-                a[pat.col_ptr[k + 1] - 1] += diag[k] / radius;
-            }
             let t_factor = Instant::now();
             let step_ok = {
                 let sym = SymbolicSparseColMatRef::new_checked(n, n, &pat.col_ptr, None, &pat.row_idx);
-                let mat = SparseColMatRef::new(sym, a);
-                let stack = MemStack::new(&mut pat.mem);
-                match pat.symbolic.factorize_numeric_llt(
-                    l_values,
-                    mat,
-                    Side::Upper,
-                    LltRegularization::default(),
-                    Par::Seq,
-                    stack,
-                    Default::default(),
-                ) {
+                let llt = if chord {
+                    Ok(LltRef::new(&pat.symbolic, l_values))
+                } else {
+                    a.copy_from_slice(h);
+                    for k in 0..n {
+                        a[pat.col_ptr[k + 1] - 1] += diag[k] / radius;
+                    }
+                    report.factorizations += 1;
+                    pat.symbolic.factorize_numeric_llt(
+                        l_values,
+                        SparseColMatRef::new(sym, a),
+                        Side::Upper,
+                        LltRegularization::default(),
+                        Par::Seq,
+                        MemStack::new(&mut pat.mem),
+                        Default::default(),
+                    )
+                };
+                match llt {
                     Ok(llt) => {
                         for (d, gk) in delta.iter_mut().zip(g.iter()) {
                             *d = -gk;
@@ -554,6 +658,7 @@ impl Solver {
                 }
             };
             report.factor_seconds += t_factor.elapsed().as_secs_f64();
+            factored = step_ok;
             if !step_ok {
                 radius /= decrease;
                 decrease *= 2.0;
@@ -565,7 +670,7 @@ impl Solver {
             }
             let step_norm = delta.iter().map(|v| v * v).sum::<f64>().sqrt();
             let x_norm = graph.poses.iter().map(|p| p.x * p.x + p.y * p.y + p.theta * p.theta).sum::<f64>().sqrt();
-            if step_norm <= params.parameter_tolerance * (x_norm + params.parameter_tolerance) {
+            if !chord && step_norm <= params.parameter_tolerance * (x_norm + params.parameter_tolerance) {
                 report.termination = Termination::ParameterTolerance;
                 break;
             }
@@ -574,30 +679,47 @@ impl Solver {
                 candidate[k] = if v == usize::MAX {
                     *p
                 } else {
-                    Pose2::new(p.x + delta[3 * v], p.y + delta[3 * v + 1], angle::wrap_pi(p.theta + delta[3 * v + 2]))
+                    Pose2::new(p.x + delta[3 * v], p.y + delta[3 * v + 1], wrap_pi_lazily(p.theta + delta[3 * v + 2]))
                 };
             }
-            let new_cost = kernel.cost(candidate, &graph.edges, &pat.closure);
-            // model decrease −gᵀδ − ½δᵀHδ = ½(−gᵀδ + δᵀDδ/μ) since (H + D/μ)δ = −g
+            // cost and gradient at the candidate in one pass (most steps are accepted)
+            let new_cost = Self::gradient(pat, candidate, &graph.edges, kernel, g_new);
+            // model decrease −gᵀδ − ½δᵀHδ = ½(−gᵀδ + δᵀDδ/μ) since (H + D/μ)δ = −g (H, D, μ of the factored
+            // matrix, which a chord step keeps)
             let g_delta: f64 = g.iter().zip(delta.iter()).map(|(a, b)| a * b).sum();
             let d_delta: f64 = diag.iter().zip(delta.iter()).map(|(d, x)| d * x * x).sum();
             let model = 0.5 * (-g_delta + d_delta / radius);
             let actual = cost - new_cost;
             let converged = actual.abs() <= params.function_tolerance * cost;
             let gain = if model > 0.0 { actual / model } else { -1.0 };
-            if new_cost.is_finite() && (gain > 1e-3 || (converged && actual > 0.0)) {
+            // a chord step must also be predicted well to end the solve or to be kept
+            let accept = new_cost.is_finite() && (gain > if chord { 0.25 } else { 1e-3 } || (!chord && converged && actual > 0.0));
+            if accept {
                 std::mem::swap(&mut graph.poses, candidate);
+                std::mem::swap(g, g_new);
                 cost = new_cost;
-                linearized = false;
+                have_g = true;
+                fresh_h = false;
                 report.accepted += 1;
-                radius = (radius / (1.0f64 / 3.0).max(1.0 - (2.0 * gain - 1.0).powi(3))).min(1e16);
-                decrease = 2.0;
+                if !chord {
+                    radius = (radius / (1.0f64 / 3.0).max(1.0 - (2.0 * gain - 1.0).powi(3))).min(1e16);
+                    decrease = 2.0;
+                }
+            } else if chord {
+                // the stale factorisation no longer models the cost: factor afresh at these poses
+                factored = false;
+                have_g = false;
+                continue;
             } else {
                 radius /= decrease;
                 decrease *= 2.0;
             }
-            if converged {
+            if converged && (accept || !chord) {
                 report.termination = Termination::FunctionTolerance;
+                break;
+            }
+            if accept && g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
+                report.termination = Termination::GradientTolerance;
                 break;
             }
             if radius < 1e-32 {
@@ -627,6 +749,7 @@ impl Solver {
 mod tests {
     use super::*;
     use crate::graph::Edge;
+    use cogmap_core::angle;
 
     const I3: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 

@@ -3,7 +3,7 @@
 //! Every topic of the bag is republished under its own name with the bag's type, MD5 and
 //! definition (raw bytes, never re-encoded), plus `/clock` (bag time, at most every 10 ms).
 //! Parameters: `~bag` (required), `~rate` (1 = real time, 10 = ten times, 0 = as fast as the pipeline
-//! keeps up: at most `~window` images (default 1) in flight until their `LocalView/Template`
+//! keeps up: at most `~window` images (default 8) in flight until their `LocalView/Template`
 //! arrives), `~start` / `~duration` (s from the bag's first message; duration 0 = to the end),
 //! `~loop` (replay again; stamps then repeat, so only for viewing), `~wait_timeout` (s to wait
 //! before the first message for the pipeline's subscribers: one on the image topic, two on odometry
@@ -11,6 +11,7 @@
 //! topic, is an error (exit 1).
 use anyhow::{bail, Context};
 use cogmap_bag::BagReader;
+use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
 use cogmap_ros::replay::{header_stamp, progress_line, Pace, Slice};
 use cogmap_ros::{node, params, topics, topics::Topics};
@@ -31,7 +32,7 @@ fn run() -> anyhow::Result<()> {
     let pace = Pace::new(params::get_or("~rate", 1.0)?);
     let (start, duration): (f64, f64) = (params::get_or("~start", 0.0)?, params::get_or("~duration", 0.0)?);
     let repeat: bool = params::get_or("~loop", false)?;
-    let window: usize = params::get_or::<usize>("~window", 1)?.max(1);
+    let window: usize = params::get_or::<usize>("~window", 8)?.max(1);
     let bag = BagReader::open(&path).with_context(|| format!("cannot open bag {path}"))?;
     let info = bag.info();
     if info.messages == 0 {
@@ -108,15 +109,7 @@ fn run() -> anyhow::Result<()> {
                 }
             } else if image_topics.iter().any(|t| *t == *m.topic) && ack.publisher_count() > 0 {
                 // Rate 0: bound the images in flight; a template answers every image up to its stamp.
-                let answered = node::wait_until(Duration::from_secs(10), || {
-                    while let Ok(s) = acks.try_recv() {
-                        while in_flight.front().is_some_and(|&f| f <= s) {
-                            in_flight.pop_front();
-                        }
-                    }
-                    in_flight.len() < window
-                });
-                match answered {
+                match wait_for_room(&acks, &mut in_flight, window, Duration::from_secs(10)) {
                     None => break 'replay,
                     Some(false) => {
                         rosrust::ros_warn!("no LocalView/Template for 10 s; is local_view running? continuing");
@@ -128,7 +121,7 @@ fn run() -> anyhow::Result<()> {
             if !rosrust::is_ok() {
                 break 'replay;
             }
-            if last_clock.is_none_or(|c: cogmap_core::Stamp| m.time.seconds_since(c) >= 0.01) {
+            if last_clock.is_none_or(|c: Stamp| m.time.seconds_since(c) >= 0.01) {
                 node::send(&clock, topics::CLOCK, Clock { clock: convert::stamp_to_ros(m.time) });
                 last_clock = Some(m.time);
             }
@@ -140,10 +133,6 @@ fn run() -> anyhow::Result<()> {
                     *counts.entry(m.topic.to_string()).or_default() += 1;
                     sent += 1;
                 }
-            }
-            if pace.rate() == 0.0 {
-                // rosrust 0.9 subscribers drop what runs more than 8 messages ahead (see node::BURST_PAUSE).
-                std::thread::sleep(Duration::from_micros(300));
             }
             if last_log.elapsed() >= Duration::from_secs(5) {
                 last_log = Instant::now();
@@ -162,6 +151,37 @@ fn run() -> anyhow::Result<()> {
         rosrust::ros_info!("published {n:8} on {topic}");
     }
     Ok(())
+}
+
+/// Blocks until fewer than `window` images are in flight (`Some(true)`), `timeout` passes without
+/// room (`Some(false)`) or the node shuts down (`None`). Each acknowledgement is a template stamp and
+/// answers every image up to it. It waits on the channel itself, so an answer frees the slot at once.
+fn wait_for_room(
+    acks: &mpsc::Receiver<Stamp>,
+    in_flight: &mut VecDeque<Stamp>,
+    window: usize,
+    timeout: Duration,
+) -> Option<bool> {
+    let deadline = Instant::now() + timeout;
+    while in_flight.len() >= window {
+        if !rosrust::is_ok() {
+            return None;
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Some(false);
+        }
+        match acks.recv_timeout(left.min(Duration::from_millis(100))) {
+            Ok(s) => {
+                while in_flight.front().is_some_and(|&f| f <= s) {
+                    in_flight.pop_front();
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => return Some(false),
+        }
+    }
+    Some(true)
 }
 
 fn main() -> std::process::ExitCode {

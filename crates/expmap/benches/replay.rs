@@ -22,8 +22,11 @@ struct Link {
     loop_closure: bool,
 }
 
-/// What to replay: `None` = a `CREATE_NODE`, `Some(has_link)` = a `CREATE_EDGE`.
-fn read(dir: &std::path::Path) -> Result<(Vec<Link>, Vec<(String, usize, usize)>), String> {
+/// An action of `actions.csv`: kind, `src_id`, `dest_id`.
+type Action = (String, usize, usize);
+
+/// The links and actions of a run directory.
+fn read(dir: &std::path::Path) -> Result<(Vec<Link>, Vec<Action>), String> {
     let text = |f: &str| std::fs::read_to_string(dir.join(f)).map_err(|e| format!("{}: {e}", dir.join(f).display()));
     let links = text("links.csv")?
         .lines()
@@ -45,7 +48,8 @@ fn read(dir: &std::path::Path) -> Result<(Vec<Link>, Vec<(String, usize, usize)>
         .skip(1)
         .map(|l| {
             let v: Vec<&str> = l.split(',').collect();
-            let id = |k: usize| v.get(k).and_then(|x| x.parse::<usize>().ok()).ok_or(format!("actions.csv: bad line {l}"));
+            let id =
+                |k: usize| v.get(k).and_then(|x| x.parse::<usize>().ok()).ok_or(format!("actions.csv: bad line {l}"));
             Ok((v.get(1).unwrap_or(&"").to_string(), id(2)?, id(3)?))
         })
         .collect::<Result<Vec<_>, String>>()?;
@@ -66,15 +70,26 @@ struct Outcome {
     poses: Vec<Pose2>,
 }
 
-fn replay(links: &[Link], actions: &[(String, usize, usize)], params: &Params, persistent: bool) -> Outcome {
+fn replay(links: &[Link], actions: &[Action], params: &Params, persistent: bool) -> Outcome {
     let information = params.information();
     let sp = params.solver();
     let mut solver = Solver::new();
     let mut poses: Vec<Pose2> = Vec::new();
     let mut edges: Vec<Edge> = Vec::new();
     let mut next = 0;
-    let mut out =
-        Outcome { seconds: 0.0, solves: 0, factorisations: 0, iterations: 0, cpu: 0.0, symbolic: 0.0, factor: 0.0, skipped: 0, skipped_seconds: 0.0, terminations: BTreeMap::new(), poses: Vec::new() };
+    let mut out = Outcome {
+        seconds: 0.0,
+        solves: 0,
+        factorisations: 0,
+        iterations: 0,
+        cpu: 0.0,
+        symbolic: 0.0,
+        factor: 0.0,
+        skipped: 0,
+        skipped_seconds: 0.0,
+        terminations: BTreeMap::new(),
+        poses: Vec::new(),
+    };
     for (kind, src, dest) in actions {
         let mut take = |closure: bool| {
             if let Some(l) = links.get(next).filter(|l| l.loop_closure == closure) {
@@ -107,11 +122,7 @@ fn replay(links: &[Link], actions: &[(String, usize, usize)], params: &Params, p
                 let t = Instant::now();
                 let c = cpu_seconds();
                 let mut graph = PoseGraph { poses: poses.clone(), ids: Vec::new(), edges: edges.clone(), fixed: 0 };
-                let r = if persistent {
-                    solver.solve(&mut graph, &sp)
-                } else {
-                    Solver::new().solve(&mut graph, &sp)
-                };
+                let r = if persistent { solver.solve(&mut graph, &sp) } else { Solver::new().solve(&mut graph, &sp) };
                 poses.clone_from(&graph.poses);
                 out.seconds += t.elapsed().as_secs_f64();
                 out.cpu += cpu_seconds() - c;
@@ -125,9 +136,6 @@ fn replay(links: &[Link], actions: &[(String, usize, usize)], params: &Params, p
                     out.skipped_seconds += r.seconds;
                 }
                 *out.terminations.entry(format!("{:?}", r.termination)).or_default() += 1;
-                if std::env::var("REPLAY_DIAG").is_ok() && persistent && r.iterations > 0 {
-                    println!("DIAG n {} e {} it {} acc {} {:?} cost {:.4e} -> {:.4e} sym {:.2} ms fac {:.2} ms all {:.2} ms", poses.len(), edges.len(), r.iterations, r.accepted, r.termination, r.initial_cost, r.final_cost, r.symbolic_seconds*1e3, r.factor_seconds*1e3, r.seconds*1e3);
-                }
             }
             _ => {}
         }
@@ -150,16 +158,17 @@ fn main() {
     let (links, actions) = match read(&dir) {
         Ok(v) => v,
         Err(e) => {
-            println!("replay: no run directory ({e}); run `cogmap run bags/irat_synth.bag --out {}` first", dir.display());
+            println!(
+                "replay: no run directory ({e}); run `cogmap run bags/irat_synth.bag --out {}` first",
+                dir.display()
+            );
             return;
         }
     };
+    // `EXPMAP_PHI` overrides `dcs_phi` (to see what the guard costs or gains)
     let mut params = Params::default();
     if let Some(v) = std::env::var("EXPMAP_PHI").ok().and_then(|v| v.parse().ok()) {
         params.dcs_phi = v;
-    }
-    if let Some(v) = std::env::var("EXPMAP_FTOL").ok().and_then(|v| v.parse().ok()) {
-        params.function_tolerance = v;
     }
     let n_edge = actions.iter().filter(|a| a.0 == "CREATE_EDGE").count();
     println!(
@@ -190,7 +199,10 @@ fn main() {
     }
     println!("solves that stopped at once took {:.3} s in the solver", new.skipped_seconds);
     let max_diff = base.poses.iter().zip(&new.poses).map(|(a, b)| (a.x - b.x).hypot(a.y - b.y)).fold(0.0, f64::max);
-    println!("ratio persistent/baseline {:.3}; largest position difference of the final maps {max_diff:.2e} m", new.seconds / base.seconds);
+    println!(
+        "ratio persistent/baseline {:.3}; largest position difference of the final maps {max_diff:.2e} m",
+        new.seconds / base.seconds
+    );
     let verdict = |t: f64| if t <= 3.0 { "met" } else { "NOT met" };
     println!("target: map stage <= 3 s: wall {}, CPU {}", verdict(new.seconds), verdict(new.cpu));
 }

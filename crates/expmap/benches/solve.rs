@@ -4,16 +4,19 @@
 //! ~0.1 m apart, lap radius varying by ±5 cm), odometry links with σ = 1 cm / 0.01 rad, ~8 % of the
 //! experiences with a loop-closure link to the previous lap (σ = 5 mm / 5 mrad) and ~0.2 % wrong loop
 //! closures (to a random experience, measured as "same place"). All links weigh `Ω = diag(1, 1, 10)`
-//! and LM uses Huber δ = 0.05, the map's defaults. For each graph:
-//! - Huber LM cold (from dead reckoning) and warm (from the optimum without the newest loop closure,
-//!   after adding it), times as the median of several runs;
+//! and LM uses the map's defaults: Huber δ = 0.05 with the DCS guard `Φ = dcs_phi` on loop closures.
+//! For each graph:
+//! - LM cold (from dead reckoning, a fresh [`Solver`]) and warm (the map's situation: the solver that
+//!   converged on the graph without the newest loop closure, which is then appended), times as the
+//!   median of several runs; the same without the guard (the paper's Huber problem, the baseline of
+//!   the robustness target) and on the graph without the wrong closures (the clean reference);
 //! - OpenRatSLAM relaxation: 20 passes (what one action does), 2 000 passes from dead reckoning, and,
 //!   up to 3 000 experiences, online (20 passes after every action, the way OpenRatSLAM runs it);
 //! - position RMSE against the generated ground truth after SE(2) alignment.
 //!
 //! Run: `cargo bench -p cogmap-expmap --bench solve`.
 use cogmap_core::{angle, Pose2};
-use cogmap_expmap::{aligned_rmse, relax, solve, Edge, Loss, Params, PoseGraph, SolveReport, SolverParams};
+use cogmap_expmap::{aligned_rmse, relax, solve, Edge, Loss, Params, PoseGraph, SolveReport, Solver, SolverParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -150,11 +153,53 @@ fn relax_online(p: &Problem) -> (Vec<Pose2>, f64) {
     (poses, start.elapsed().as_secs_f64())
 }
 
+/// The warm re-solve: per run a solver converges on `without` (untimed), then solves `with` (the
+/// same graph plus the newest closure appended, from that optimum).
+fn timed_warm(
+    without: &PoseGraph,
+    newest: Edge,
+    params: &SolverParams,
+    reps: usize,
+) -> (PoseGraph, SolveReport, (f64, f64)) {
+    let to_convergence = SolverParams { max_iterations: 1000, max_seconds: 120.0, ..*params };
+    let (mut wall, mut cpu) = (Vec::new(), Vec::new());
+    let mut out = None;
+    for _ in 0..reps {
+        let mut solver = Solver::new();
+        let mut g = without.clone();
+        solver.solve(&mut g, &to_convergence);
+        g.edges.push(newest);
+        let c = cpu_seconds();
+        let r = solver.solve(&mut g, params);
+        cpu.push(cpu_seconds() - c);
+        wall.push(r.seconds);
+        out = Some((g, r));
+    }
+    let (g, r) = out.expect("reps > 0");
+    (g, r, (median(wall), median(cpu)))
+}
+
+fn verdict(ok: bool) -> &'static str {
+    if ok {
+        "met"
+    } else {
+        "NOT met"
+    }
+}
+
 fn main() {
-    // the map's defaults: Huber δ = 0.05, Ω = diag(1, 1, 10)
-    let lm = Params::default().solver();
-    let ls = SolverParams { loss: Loss::Trivial, ..SolverParams::default() };
-    println!("expmap solve benchmark ({} experiences a lap; times are medians; RMSE after SE(2) alignment)", PER_LAP);
+    // the map's defaults: Huber δ = 0.05, DCS Φ on loop closures, Ω = diag(1, 1, 10)
+    // `EXPMAP_PHI` overrides `dcs_phi`
+    let mut lm = Params::default().solver();
+    if let Some(v) = std::env::var("EXPMAP_PHI").ok().and_then(|v| v.parse().ok()) {
+        lm.dcs_phi = v;
+    }
+    let huber = SolverParams { dcs_phi: 0.0, ..lm };
+    let ls = SolverParams { loss: Loss::Trivial, dcs_phi: 0.0, ..lm };
+    println!(
+        "expmap solve benchmark ({} experiences a lap; times are medians, wall (thread CPU); RMSE after SE(2) alignment; DCS Φ = {})",
+        PER_LAP, lm.dcs_phi
+    );
     for (n, reps) in [(1_000usize, 9usize), (3_000, 5), (10_000, 3)] {
         let p = generate(n, 7 + n as u64);
         let g = &p.graph;
@@ -167,91 +212,84 @@ fn main() {
             p.wrong
         );
         let dr = aligned_rmse(&g.poses, &p.truth);
-        println!("dead reckoning          RMSE {dr:8.4} m   cost {:.4e}", g.cost(lm.loss));
-
+        println!("dead reckoning               RMSE {dr:8.4} m");
+        let line = |name: &str, t: (f64, f64), r: &SolveReport, rmse: f64| {
+            println!(
+                "{name:28} {}  {:3} it, {:3} factorisations ({:?}; symbolic {:.2} ms, factor+solve {:.2} ms)  cost {:.4e} -> {:.4e}  RMSE {rmse:.4} m",
+                ms(t),
+                r.iterations,
+                r.factorizations,
+                r.termination,
+                r.symbolic_seconds * 1e3,
+                r.factor_seconds * 1e3,
+                r.initial_cost,
+                r.final_cost
+            )
+        };
         let (cold, rc, t_cold) = timed_solve(g, &lm, reps);
         let rmse_lm = aligned_rmse(&cold.poses, &p.truth);
-        println!(
-            "Huber LM cold           {}  {:3} it ({} accepted, {:?}; symbolic {:.2} ms, factor {:.2} ms)  cost {:.4e} -> {:.4e}  RMSE {rmse_lm:.4} m",
-            ms(t_cold),
-            rc.iterations,
-            rc.accepted,
-            rc.termination,
-            rc.symbolic_seconds * 1e3,
-            rc.factor_seconds * 1e3,
-            rc.initial_cost,
-            rc.final_cost
-        );
-        let (cold_ls, rls, t_ls) = timed_solve(g, &ls, reps);
-        println!(
-            "plain LS cold           {}  {:3} it  cost {:.4e}  RMSE {:.4} m",
-            ms(t_ls),
-            rls.iterations,
-            rls.final_cost,
-            aligned_rmse(&cold_ls.poses, &p.truth)
-        );
-
+        line("LM cold (Huber + DCS)", t_cold, &rc, rmse_lm);
         let (clean, rcl, t_clean) = timed_solve(&p.clean, &lm, reps);
-        println!(
-            "Huber LM, no wrong LC   {}  {:3} it  cost {:.4e}  RMSE {:.4} m",
-            ms(t_clean),
-            rcl.iterations,
-            rcl.final_cost,
-            aligned_rmse(&clean.poses, &p.truth)
-        );
+        let rmse_clean = aligned_rmse(&clean.poses, &p.truth);
+        line("LM cold, no wrong LC", t_clean, &rcl, rmse_clean);
+        let (cold_h, rh, t_h) = timed_solve(g, &huber, reps);
+        let rmse_h = aligned_rmse(&cold_h.poses, &p.truth);
+        line("Huber only cold (no guard)", t_h, &rh, rmse_h);
+        let (clean_h, rhc, t_hc) = timed_solve(&p.clean, &huber, reps);
+        let rmse_hc = aligned_rmse(&clean_h.poses, &p.truth);
+        line("Huber only, no wrong LC", t_hc, &rhc, rmse_hc);
+        let (cold_ls, rls, t_ls) = timed_solve(g, &ls, reps);
+        line("plain LS cold", t_ls, &rls, aligned_rmse(&cold_ls.poses, &p.truth));
 
-        // warm: optimum without the newest loop closure, then add it
         let mut without = g.clone();
         let newest = without.edges.remove(p.last_closure);
-        // the previous optimum, solved to convergence (as the online map's repeated solves get there)
-        let to_convergence = SolverParams { max_iterations: 1000, max_seconds: 120.0, ..lm };
-        let (mut before, _, _) = timed_solve(&without, &to_convergence, 1);
-        before.edges.insert(p.last_closure, newest);
-        let (warm, rw, t_warm) = timed_solve(&before, &lm, reps);
-        println!(
-            "Huber LM warm (+1 LC)   {}  {:3} it  cost {:.4e} -> {:.4e}  RMSE {:.4} m",
-            ms(t_warm),
-            rw.iterations,
-            rw.initial_cost,
-            rw.final_cost,
-            aligned_rmse(&warm.poses, &p.truth)
-        );
+        let (warm, rw, t_warm) = timed_warm(&without, newest, &lm, reps);
+        line("LM warm (+1 LC)", t_warm, &rw, aligned_rmse(&warm.poses, &p.truth));
 
         let mut r20 = g.clone();
         let t = Instant::now();
         relax(&mut r20, 20, 0.5);
         let t20 = t.elapsed().as_secs_f64();
         let rmse20 = aligned_rmse(&r20.poses, &p.truth);
-        println!("relaxation 20 passes    {:8.2} ms  RMSE {rmse20:.4} m  cost {:.4e}", t20 * 1e3, r20.cost(lm.loss));
+        println!("relaxation 20 passes         {:8.2} ms  RMSE {rmse20:.4} m", t20 * 1e3);
         let mut r2k = g.clone();
         let t = Instant::now();
         relax(&mut r2k, 2000, 0.5);
         let t2k = t.elapsed().as_secs_f64();
         let rmse2k = aligned_rmse(&r2k.poses, &p.truth);
-        println!("relaxation 2000 passes  {:8.2} ms  RMSE {rmse2k:.4} m  cost {:.4e}", t2k * 1e3, r2k.cost(lm.loss));
-        let mut best_relax = rmse2k;
+        println!("relaxation 2000 passes       {:8.2} ms  RMSE {rmse2k:.4} m", t2k * 1e3);
+        let mut best_relax = rmse2k.min(rmse20);
         if n <= 3_000 {
             let (online, t_on) = relax_online(&p);
             let rmse_on = aligned_rmse(&online, &p.truth);
             best_relax = best_relax.min(rmse_on);
-            println!("relaxation online       {:8.2} ms total over {n} actions  RMSE {rmse_on:.4} m", t_on * 1e3);
+            println!("relaxation online            {:8.2} ms total over {n} actions  RMSE {rmse_on:.4} m", t_on * 1e3);
         }
-        let target = if n == 1_000 {
-            Some(8.0)
-        } else if n == 10_000 {
-            Some(300.0)
-        } else {
-            None
-        };
         println!(
-            "ratios: warm/cold time {:.3} wall, {:.3} CPU (target <= 0.20)   LM RMSE / best relaxation RMSE {:.3}",
+            "ratios: warm/cold {:.3} wall, {:.3} CPU; cold vs Huber only {:.3} wall; RMSE with/without wrong LC {:.3} (Huber only {:.3}); LM RMSE / best relaxation {:.3}",
             t_warm.0 / t_cold.0,
             t_warm.1 / t_cold.1,
+            t_cold.0 / t_h.0,
+            rmse_lm / rmse_clean,
+            rmse_h / rmse_hc,
             rmse_lm / best_relax
         );
-        if let Some(limit) = target {
-            let verdict = |t: f64| if t * 1e3 <= limit { "met" } else { "NOT met" };
-            println!("target: cold <= {limit} ms: wall {}, CPU {}", verdict(t_cold.0), verdict(t_cold.1));
+        if let Some(limit) = match n {
+            1_000 => Some(8.0),
+            10_000 => Some(300.0),
+            _ => None,
+        } {
+            println!(
+                "target: cold <= {limit} ms: wall {}, CPU {}",
+                verdict(t_cold.0 * 1e3 <= limit),
+                verdict(t_cold.1 * 1e3 <= limit)
+            );
         }
+        println!(
+            "target: warm <= 0.20 cold: wall {}, CPU {}",
+            verdict(t_warm.0 <= 0.2 * t_cold.0),
+            verdict(t_warm.1 <= 0.2 * t_cold.1)
+        );
+        println!("target: RMSE with wrong LC <= 1.5 x without: {}", verdict(rmse_lm <= 1.5 * rmse_clean));
     }
 }

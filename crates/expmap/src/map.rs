@@ -581,6 +581,66 @@ mod tests {
         assert!(r.final_cost <= r.initial_cost);
     }
 
+    /// Two laps of a circle of radius 3 m, 60 experiences a lap, odometry with a small deterministic
+    /// error (1 cm, 5 mrad, alternating), correct closures from every 6th experience of lap 2 to lap 1,
+    /// and `wrong` gross wrong closures claiming that experiences a quarter to a half lap apart are the
+    /// same place. Poses start at dead reckoning.
+    fn two_laps_with_wrong_closures(wrong: usize) -> (PoseGraph, Vec<Pose2>) {
+        let (per_lap, n) = (60, 120);
+        let truth: Vec<Pose2> = (0..n)
+            .map(|k| {
+                let phi = TAU * k as f64 / per_lap as f64;
+                Pose2::new(3.0 * phi.cos(), 3.0 * phi.sin(), angle::wrap_pi(phi + FRAC_PI_2))
+            })
+            .collect();
+        let between = |a: &Pose2, b: &Pose2| {
+            let (s, c) = a.theta.sin_cos();
+            let (dx, dy) = (b.x - a.x, b.y - a.y);
+            Pose2::new(c * dx + s * dy, -s * dx + c * dy, angle::wrap_pi(b.theta - a.theta))
+        };
+        let info = Params::default().information();
+        let mut edges = Vec::new();
+        let mut poses = vec![truth[0]];
+        for k in 1..n {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let mut d = between(&truth[k - 1], &truth[k]);
+            d.x += 0.01 * sign;
+            d.theta += 0.005 * sign + 0.002;
+            let p = poses[k - 1];
+            let (s, c) = p.theta.sin_cos();
+            poses.push(Pose2::new(p.x + c * d.x - s * d.y, p.y + s * d.x + c * d.y, angle::wrap_pi(p.theta + d.theta)));
+            edges.push(Edge { from: k - 1, to: k, delta: d, information: info });
+            if k >= per_lap && k % 6 == 0 {
+                let j = k - per_lap;
+                edges.push(Edge { from: k, to: j, delta: between(&truth[k], &truth[j]), information: info });
+            }
+        }
+        for w in 0..wrong {
+            let k = per_lap + 7 + 13 * w;
+            edges.push(Edge { from: k, to: k - per_lap + 15 + 5 * w, delta: Pose2::default(), information: info });
+        }
+        (PoseGraph { poses, edges, ..Default::default() }, truth)
+    }
+
+    #[test]
+    fn dcs_guard_keeps_several_gross_wrong_closures_from_bending_the_map() {
+        let params = Params::default().solver();
+        let (clean, truth) = two_laps_with_wrong_closures(0);
+        let (graph, _) = two_laps_with_wrong_closures(3);
+        assert_eq!(graph.loop_closures().iter().filter(|&&c| c).count(), 10 + 3);
+        assert!(!graph.loop_closures()[..59].iter().any(|&c| c), "odometry is never guarded");
+        let (mut reference, mut guarded, mut huber) = (clean, graph.clone(), graph);
+        solve(&mut reference, &params);
+        let r = solve(&mut guarded, &params);
+        solve(&mut huber, &SolverParams { dcs_phi: 0.0, ..params });
+        let rmse = |g: &PoseGraph| g.aligned_rmse(&truth);
+        let (e_ref, e_g, e_h) = (rmse(&reference), rmse(&guarded), rmse(&huber));
+        println!("RMSE: clean {e_ref:.4} m, 3 wrong closures with the guard {e_g:.4} m, Huber only {e_h:.4} m; {r:?}");
+        assert!(e_ref < 0.05, "{e_ref}");
+        assert!(e_g < 1.5 * e_ref.max(0.01), "guarded {e_g} vs clean {e_ref}");
+        assert!(e_h > 5.0 * e_g, "Huber alone is bent: {e_h} vs {e_g}");
+    }
+
     #[test]
     fn warm_start_converges_in_fewer_iterations_than_cold() {
         // the circle without the wrong closure, solved from dead reckoning with a drifting heading

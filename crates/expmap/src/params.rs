@@ -124,16 +124,19 @@ pub struct Params {
     /// squares (default: `0.05`).
     pub huber_delta: f64,
     /// `Φ` of the gross-outlier guard on loop-closure links: Dynamic Covariance Scaling (Agarwal et al.,
-    /// ICRA 2013) applied on top of Huber. A loop closure whose Huber loss `u = ρ(fᵀΩf)` exceeds `Φ` is
-    /// down-weighted by `s² = (2Φ/(Φ + u))²`, i.e. its loss becomes the redescending
-    /// `ψ(u) = 4Φu/(Φ + u) − Φ` (bounded by `3Φ`; `ψ = u` below `Φ`, so closures that agree with the map
-    /// are optimised exactly as the paper's Huber problem). Odometry links (the spanning tree of the links
-    /// in creation order, see [`PoseGraph::loop_closures`](crate::PoseGraph::loop_closures)) are never
-    /// guarded. Unit: the loss's (m²-equivalent with `weight_xy = 1`); with `huber_delta = 0.05` the guard
-    /// starts at a weighted residual norm of `(Φ + δ²)/(2δ)` ≈ 1.0 m for `Φ = 0.1` and halves the pull of
-    /// a closure at ≈ 3 m-equivalent (e.g. a 0.55 rad heading disagreement). Smaller `Φ` rejects wrong
-    /// closures sooner but also doubts a correct closure that ends a long drift; `0` or negative turns
-    /// the guard off (the plain Huber problem) (default: `0.1`).
+    /// ICRA 2013) on top of Huber. A loop closure whose Huber loss `u = ρ(fᵀΩf)` exceeds `Φ` is
+    /// down-weighted by `s² = (2Φ/(Φ + u))²`: its loss becomes the redescending `ψ(u) = 4Φu/(Φ + u) − Φ`
+    /// ([`dcs`](crate::dcs), bounded by `3Φ`; `ψ = u` up to `Φ`, so closures that agree with the map are
+    /// optimised exactly as in the paper's Huber problem). Odometry links (the spanning tree of the links
+    /// in creation order, [`PoseGraph::loop_closures`](crate::PoseGraph::loop_closures)) are never
+    /// guarded. Unit: the loss's (m²-equivalent with `weight_xy = 1`). With `huber_delta = 0.05` and
+    /// `Φ = 0.1` the guard starts at a weighted residual norm of `(Φ + δ²)/(2δ)` ≈ 1.0 m-equivalent,
+    /// halves a closure's pull at ≈ 1.9 m (a 0.59 rad heading disagreement with `weight_theta = 10`) and
+    /// cuts it to a tenth at ≈ 5.3 m. What it trades: a smaller `Φ` rejects more wrong closures but also
+    /// doubts a correct one that ends a long drift — on the 16-minute synthetic iRat bag (all closures
+    /// correct, the largest residual at the optimum 0.41 m-equivalent) `Φ = 0.02` or `0.01` leave loops
+    /// open at their first closure and the ATE goes from 0.28 m to 0.56 m / 0.63 m, while `Φ = 0.1`
+    /// leaves that run as it is. `0` or negative turns the guard off (default: `0.1`).
     pub dcs_phi: f64,
     /// Weight of the x and y residual terms, 1/m² (the information matrix diagonal) (default: `1.0`).
     pub weight_xy: f64,
@@ -210,6 +213,20 @@ mod tests {
         assert_eq!(p.exp_initial_em_deg, 140.0);
         let e = serde_json::from_str::<Params>(r#"{"exp_loop": 10}"#).unwrap_err().to_string();
         assert!(e.contains("exp_loop"), "{e}");
+    }
+
+    #[test]
+    fn dcs_is_the_identity_up_to_phi_and_redescends_beyond() {
+        assert_eq!(dcs(0.1, 0.05), (0.05, 1.0));
+        assert_eq!(dcs(0.0, 5.0), (5.0, 1.0), "Φ = 0 is off");
+        // u = 0.3: s = 2·0.1/0.4 = 0.5, weight s² = 0.25, ψ = 4·0.1·0.3/0.4 − 0.1 = 0.2
+        let (psi, w) = dcs(0.1, 0.3);
+        assert!((w - 0.25).abs() < 1e-12 && (psi - 0.2).abs() < 1e-12, "{psi} {w}");
+        // ψ' is the weight, ψ is C¹ at Φ and bounded by 3Φ
+        let h = 1e-6;
+        assert!(((dcs(0.1, 0.3 + h).0 - dcs(0.1, 0.3 - h).0) / (2.0 * h) - w).abs() < 1e-6);
+        assert!((dcs(0.1, 0.1 + h).0 - 0.1).abs() < 2e-6 && (dcs(0.1, 0.1 + h).1 - 1.0).abs() < 1e-4);
+        assert!(dcs(0.1, 1e12).0 < 0.3 && dcs(0.1, 1e12).0 > 0.299);
     }
 
     #[test]

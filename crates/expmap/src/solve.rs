@@ -388,7 +388,6 @@ fn jacobian_from((tx, ty): (f64, f64)) -> M3 {
     [[-1.0, 0.0, ty], [0.0, -1.0, -tx], [0.0, 0.0, -1.0]]
 }
 
-
 impl Solver {
     /// A solver with no cached pattern.
     pub fn new() -> Solver {
@@ -486,9 +485,11 @@ impl Solver {
     fn grown_pattern(&mut self, graph: &PoseGraph) -> Option<Pattern> {
         let nv = graph.poses.len().saturating_sub(1);
         let fill = |p: &Pattern| p.symbolic.len_val() as f64 / p.row_idx.len().max(1) as f64;
-        let reuse = self.pattern.as_ref().zip(self.amd.as_ref()).filter(|(p, a)| {
-            p.fixed == graph.fixed && p.n_poses <= graph.poses.len() && nv * 10 <= a.n_vars * 11
-        });
+        let reuse = self
+            .pattern
+            .as_ref()
+            .zip(self.amd.as_ref())
+            .filter(|(p, a)| p.fixed == graph.fixed && p.n_poses <= graph.poses.len() && nv * 10 <= a.n_vars * 11);
         if let Some((old, amd)) = reuse {
             let fresh_fill = amd.fill;
             if let Some(p) = Pattern::build(graph, Some(&old.order)) {
@@ -693,7 +694,8 @@ impl Solver {
             let converged = actual.abs() <= params.function_tolerance * cost;
             let gain = if model > 0.0 { actual / model } else { -1.0 };
             // a chord step must also be predicted well to end the solve or to be kept
-            let accept = new_cost.is_finite() && (gain > if chord { 0.25 } else { 1e-3 } || (!chord && converged && actual > 0.0));
+            let accept = new_cost.is_finite()
+                && (gain > if chord { 0.25 } else { 1e-3 } || (!chord && converged && actual > 0.0));
             if accept {
                 std::mem::swap(&mut graph.poses, candidate);
                 std::mem::swap(g, g_new);
@@ -812,6 +814,71 @@ mod tests {
         g.edges.push(Edge { from: 1, to: 3, delta: Pose2::new(1.0, 1.0, std::f64::consts::PI), information: I3 });
         let r = s.solve(&mut g, &SolverParams::default());
         assert!(r.final_cost < 1e-10, "{r:?}");
+    }
+
+    #[test]
+    fn a_graph_grown_by_satisfied_links_stops_at_once_and_a_new_closure_does_not() {
+        let mut s = Solver::new();
+        let mut g = square(Pose2::new(0.2, -0.1, 0.05));
+        let params = SolverParams::default();
+        let first = s.solve(&mut g, &params);
+        assert!(first.iterations > 0 && first.factorizations > 0, "{first:?}");
+        // a new pose placed exactly by its odometry link from pose 2
+        let d = Pose2::new(0.5, 0.0, 0.0);
+        let p2 = g.poses[2];
+        let (sn, cs) = p2.theta.sin_cos();
+        g.poses.push(Pose2::new(p2.x + cs * d.x - sn * d.y, p2.y + sn * d.x + cs * d.y, p2.theta));
+        g.edges.push(Edge { from: 2, to: 4, delta: d, information: I3 });
+        let before = g.poses.clone();
+        let r = s.solve(&mut g, &params);
+        assert_eq!((r.iterations, r.termination), (0, Termination::FunctionTolerance), "{r:?}");
+        assert_eq!(g.poses, before);
+        assert!((r.final_cost - first.final_cost).abs() < 1e-12);
+        // a closure 4 → 0 that disagrees by 0.3 m is solved
+        g.edges.push(Edge { from: 4, to: 0, delta: Pose2::new(0.3, 0.0, 0.0), information: I3 });
+        let r = s.solve(&mut g, &params);
+        assert!(r.iterations > 0 && r.final_cost < r.initial_cost, "{r:?}");
+        // and gives what a fresh solver gives
+        let mut fresh = g.clone();
+        fresh.poses = before;
+        let rf = solve(&mut fresh, &params);
+        assert!((rf.final_cost - r.final_cost).abs() < 1e-6 * r.final_cost.max(1e-9), "{rf:?} vs {r:?}");
+    }
+
+    #[test]
+    fn a_kept_ordering_solves_a_growing_chain_like_a_fresh_one() {
+        // a chain of 200 poses with a closure every 20, grown 5 poses (≤ 10 %, so the AMD ordering is
+        // kept) at a time with one solver from 100
+        let n = 200;
+        let step = Pose2::new(0.1, 0.0, 0.05);
+        let mut full = PoseGraph::default();
+        let mut p = Pose2::default();
+        for k in 0..n {
+            full.poses.push(p);
+            let (sn, cs) = p.theta.sin_cos();
+            p = Pose2::new(
+                p.x + cs * step.x - sn * step.y,
+                p.y + sn * step.x + cs * step.y,
+                angle::wrap_pi(p.theta + step.theta),
+            );
+            if k + 1 < n {
+                full.edges.push(Edge { from: k, to: k + 1, delta: step, information: I3 });
+            }
+            if k >= 20 && k % 20 == 0 {
+                full.edges.push(Edge { from: k, to: k - 20, delta: Pose2::new(0.05, 0.02, 0.01), information: I3 });
+            }
+        }
+        let mut s = Solver::new();
+        let params = SolverParams::default();
+        let mut grown = PoseGraph::default();
+        for m in (100..=n).step_by(5) {
+            grown.poses.extend_from_slice(&full.poses[grown.poses.len()..m]);
+            grown.edges = full.edges.iter().filter(|e| e.from < m && e.to < m).copied().collect();
+            let r = s.solve(&mut grown, &params);
+            let mut fresh = grown.clone();
+            let rf = solve(&mut fresh, &params);
+            assert!((r.final_cost - rf.final_cost).abs() <= 1e-4 * rf.final_cost, "{m}: {r:?} vs {rf:?}");
+        }
     }
 
     #[test]

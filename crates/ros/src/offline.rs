@@ -4,9 +4,7 @@
 //! [`cogmap_slam::Pipeline`] and returns its [`RunResult`]. The end-to-end rostest runs it in-process
 //! beside the four nodes on the same bag and asserts that both produce the same map.
 use crate::topics::{Topics, OVERHEAD_POSE};
-use cogmap_bag::BagReader;
-use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
-use cogmap_slam::{Pipeline, PipelineError, RunResult, SlamParams};
+use cogmap_slam::{PipelineError, RunResult, SlamParams};
 use std::path::{Path, PathBuf};
 
 /// Why the offline run failed.
@@ -24,6 +22,19 @@ pub enum OfflineError {
     /// The pipeline refused its parameters.
     #[error(transparent)]
     Pipeline(#[from] PipelineError),
+    /// The bag → pipeline loop failed otherwise (a reader or worker thread died).
+    #[error(transparent)]
+    Io(cogmap_io::IoError),
+}
+
+impl From<cogmap_io::IoError> for OfflineError {
+    fn from(e: cogmap_io::IoError) -> Self {
+        match e {
+            cogmap_io::IoError::Bag { path, source } => OfflineError::Bag { path, source },
+            cogmap_io::IoError::Pipeline(p) => OfflineError::Pipeline(p),
+            other => OfflineError::Io(other),
+        }
+    }
 }
 
 /// What [`run_bag`] returns: the run and the messages it had to skip.
@@ -38,49 +49,21 @@ pub struct OfflineRun {
 }
 
 /// Runs the pipeline with `params` over the camera (`<root>/camera/image/compressed`), odometry
-/// (`<root>/odom`) and ground-truth ([`OVERHEAD_POSE`]) messages of `bag`, in bag order.
+/// (`<root>/odom`) and ground-truth ([`OVERHEAD_POSE`]) messages of `bag`, in bag order: the loop of
+/// `cogmap run` ([`cogmap_io::run_bag`]) with the nodes' topic names.
 ///
 /// # Errors
 /// [`OfflineError::Bag`] if the bag cannot be opened or is damaged; [`OfflineError::Pipeline`] for
 /// invalid parameters.
 pub fn run_bag(bag: &Path, params: SlamParams, topics: &Topics) -> Result<OfflineRun, OfflineError> {
-    let bag_err = |source| OfflineError::Bag { path: bag.to_path_buf(), source };
-    let reader = BagReader::open(bag).map_err(bag_err)?;
-    let info = reader.info();
-    let (camera, odom) = (format!("/{}", topics.camera_compressed()), format!("/{}", topics.odom()));
-    let wanted = [camera.as_str(), odom.as_str(), OVERHEAD_POSE];
-    let mut pipeline = Pipeline::new(params)?.with_span(info.start, info.end);
-    let (mut skipped, mut first_skipped) = (0u64, None::<String>);
-    let mut note = |e: String| {
-        skipped += 1;
-        first_skipped.get_or_insert(e);
+    let options = cogmap_io::RunOptions {
+        topics: cogmap_io::BagTopics {
+            camera: format!("/{}", topics.camera_compressed()),
+            odom: format!("/{}", topics.odom()),
+            ground_truth: OVERHEAD_POSE.into(),
+        },
+        ..cogmap_io::RunOptions::default()
     };
-    for m in reader.messages(&wanted) {
-        let m = m.map_err(bag_err)?;
-        let topic = &*m.topic;
-        if topic == camera {
-            match m.decode::<sensor_msgs::CompressedImage>() {
-                Ok(img) => {
-                    let stamp = convert::stamp_from_ros(img.header.stamp);
-                    if let Err(e) = pipeline.push_compressed_image(stamp, &img.format, &img.data) {
-                        note(format!("{topic} at {stamp}: {e}"));
-                    }
-                }
-                Err(e) => note(format!("{topic} at {}: {e}", m.time)),
-            }
-        } else if topic == odom {
-            match m.decode::<nav_msgs::Odometry>() {
-                Ok(o) => pipeline.push_odometry(convert::odometry(&o)),
-                Err(e) => note(format!("{topic} at {}: {e}", m.time)),
-            }
-        } else if topic == OVERHEAD_POSE {
-            match m.decode::<geometry_msgs::PoseStamped>() {
-                Ok(p) => {
-                    pipeline.push_ground_truth(convert::stamp_from_ros(p.header.stamp), convert::pose_from_msg(&p.pose))
-                }
-                Err(e) => note(format!("{topic} at {}: {e}", m.time)),
-            }
-        }
-    }
-    Ok(OfflineRun { result: pipeline.finish(), skipped, first_skipped })
+    let run = cogmap_io::run_bag(bag, params, &options, |_| {})?;
+    Ok(OfflineRun { result: run.result, skipped: run.skipped, first_skipped: run.first_skipped })
 }

@@ -4,7 +4,7 @@ use crate::stage::{AttractorStage, MapStage, StageCounts, ViewCounts, ViewStage}
 use crate::{ConfigError, SlamParams};
 use cogmap_core::{ActionKind, Odometry, Pose2, Stamp, TopologicalAction};
 use cogmap_expmap::SolveReport;
-use cogmap_view::{Image, ViewError};
+use cogmap_view::{Image, PreparedView, ViewError, ViewPreparer};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
@@ -12,9 +12,11 @@ use std::time::Instant;
 /// Wall-clock seconds per stage.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Timings {
-    /// Decoding compressed images.
+    /// Preparing views: decoding compressed images and building their templates. Summed over the worker
+    /// threads when views are prepared ahead ([`Pipeline::push_prepared_image`]), so then it overlaps the
+    /// other stages and is not part of `total_s`'s critical path.
     pub decode_s: f64,
-    /// Local view matching.
+    /// Local view matching (on the pipeline's thread).
     pub view_s: f64,
     /// The attractor stage (path integration, injection, decisions, phase corrections).
     pub attractor_s: f64,
@@ -176,6 +178,27 @@ impl Pipeline {
         self.before(stamp);
         let vt = self.view.handle_compressed(stamp, format, data);
         self.template(vt)
+    }
+
+    /// One image whose view was prepared ahead, possibly on another thread, by [`Pipeline::view_preparer`]'s
+    /// [`ViewPreparer::compressed`] (or the error that gave). Pushed in the same order, prepared views give
+    /// exactly the run of [`Pipeline::push_compressed_image`].
+    ///
+    /// # Errors
+    /// As [`Pipeline::push_compressed_image`].
+    pub fn push_prepared_image(
+        &mut self,
+        stamp: Stamp,
+        prepared: Result<PreparedView, ViewError>,
+    ) -> Result<(), ViewError> {
+        self.before(stamp);
+        let vt = self.view.handle_prepared(stamp, prepared);
+        self.template(vt)
+    }
+
+    /// A [`ViewPreparer`] for this pipeline's view parameters (one per worker thread).
+    pub fn view_preparer(&self) -> ViewPreparer {
+        self.view.preparer()
     }
 
     /// One decoded image.

@@ -1,8 +1,6 @@
 //! `cogmap run`: the SLAM pipeline offline on a bag (logic in `cogmap_slam::Pipeline`).
 use anyhow::Context;
-use cogmap_bag::BagReader;
-use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
-use cogmap_slam::{eval, Pipeline, RunResult, SlamParams};
+use cogmap_slam::{eval, RunResult, SlamParams};
 use std::path::{Path, PathBuf};
 
 /// Camera topic read by the pipeline.
@@ -113,56 +111,30 @@ fn progress_bar(msg: &'static str, unit: &str) -> anyhow::Result<indicatif::Prog
 }
 
 /// Runs the pipeline with `params` over the camera, odometry and ground-truth messages of `bag`,
-/// in bag order. Messages that do not decode are counted and reported, not fatal.
+/// in bag order (`cogmap_io::run_bag`, views prepared ahead on worker threads). Messages that do not decode
+/// are counted and reported, not fatal.
 ///
 /// # Errors
 /// The bag cannot be opened or is damaged; the parameters are invalid.
 pub fn run_bag(bag: &Path, params: SlamParams, label: &'static str) -> anyhow::Result<RunResult> {
-    let reader = BagReader::open(bag).with_context(|| format!("opening {}", bag.display()))?;
-    let info = reader.info();
-    let topics = [CAMERA_TOPIC, ODOM_TOPIC, POSE_TOPIC];
-    let total: u64 = info.topics.iter().filter(|t| topics.contains(&t.topic.as_str())).map(|t| t.count).sum();
     let bar = progress_bar(label, "messages")?;
-    bar.set_length(total);
-    let mut pipeline = Pipeline::new(params)?.with_span(info.start, info.end);
-    let (mut bad, mut first_bad) = (0u64, None::<String>);
-    let mut note = |e: String| {
-        bad += 1;
-        first_bad.get_or_insert(e);
+    let options = cogmap_io::RunOptions {
+        topics: cogmap_io::BagTopics {
+            camera: CAMERA_TOPIC.into(),
+            odom: ODOM_TOPIC.into(),
+            ground_truth: POSE_TOPIC.into(),
+        },
+        ..cogmap_io::RunOptions::default()
     };
-    for (k, m) in reader.messages(&topics).enumerate() {
-        let m = m.with_context(|| format!("reading {}", bag.display()))?;
-        match &*m.topic {
-            CAMERA_TOPIC => match m.decode::<sensor_msgs::CompressedImage>() {
-                Ok(img) => {
-                    let stamp = convert::stamp_from_ros(img.header.stamp);
-                    if let Err(e) = pipeline.push_compressed_image(stamp, &img.format, &img.data) {
-                        note(format!("{CAMERA_TOPIC} at {stamp}: {e}"));
-                    }
-                }
-                Err(e) => note(e.to_string()),
-            },
-            ODOM_TOPIC => match m.decode::<nav_msgs::Odometry>() {
-                Ok(o) => pipeline.push_odometry(convert::odometry(&o)),
-                Err(e) => note(e.to_string()),
-            },
-            POSE_TOPIC => match m.decode::<geometry_msgs::PoseStamped>() {
-                Ok(p) => {
-                    pipeline.push_ground_truth(convert::stamp_from_ros(p.header.stamp), convert::pose_from_msg(&p.pose))
-                }
-                Err(e) => note(e.to_string()),
-            },
-            _ => {}
-        }
-        if k % 512 == 0 {
-            bar.set_position(k as u64);
-        }
-    }
+    let run = cogmap_io::run_bag(bag, params, &options, |p| {
+        bar.set_length(p.total);
+        bar.set_position(p.done);
+    })?;
     bar.finish_and_clear();
-    if bad > 0 {
-        eprintln!("cogmap: {bad} messages skipped; the first: {}", first_bad.unwrap_or_default());
+    if run.skipped > 0 {
+        eprintln!("cogmap: {} messages skipped; the first: {}", run.skipped, run.first_skipped.unwrap_or_default());
     }
-    Ok(pipeline.finish())
+    Ok(run.result)
 }
 
 /// A few lines for humans: counts, speed, accuracy and coherence.

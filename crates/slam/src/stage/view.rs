@@ -1,7 +1,6 @@
 //! [`ViewStage`]: local view cells with image decoding, one template per image.
 use cogmap_core::{Stamp, ViewTemplate};
-use cogmap_view::input::decode_compressed_scaled;
-use cogmap_view::{Image, LocalViewCells, Params, ViewError};
+use cogmap_view::{Image, LocalViewCells, Params, PreparedView, ViewError, ViewPreparer};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -20,11 +19,15 @@ pub struct ViewCounts {
 }
 
 /// Wall-clock time the view stage spent, seconds.
+///
+/// With views prepared on worker threads ([`ViewStage::handle_prepared`]) `decode_s` is the sum of the
+/// workers' preparation times (thread seconds that overlap the matching, not time on the matcher's thread);
+/// with [`ViewStage::handle_compressed`] it is spent on the calling thread. `match_s` is always the matcher's.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ViewTimings {
-    /// Decoding compressed images.
+    /// Preparing views: decoding compressed images and building their templates (steps 1–3).
     pub decode_s: f64,
-    /// Building templates and matching them.
+    /// Matching prepared views against the stored templates (steps 4–5).
     pub match_s: f64,
 }
 
@@ -34,6 +37,8 @@ pub struct ViewTimings {
 #[derive(Debug)]
 pub struct ViewStage {
     cells: LocalViewCells,
+    /// Decodes the images of [`ViewStage::handle_compressed`] (its buffer is reused).
+    preparer: ViewPreparer,
     counts: ViewCounts,
     timings: ViewTimings,
 }
@@ -44,25 +49,49 @@ impl ViewStage {
     /// # Errors
     /// [`ViewError::InvalidParam`] naming the bad parameter.
     pub fn new(params: Params) -> Result<Self, ViewError> {
+        let cells = LocalViewCells::new(params)?;
         Ok(ViewStage {
-            cells: LocalViewCells::new(params)?,
+            preparer: cells.preparer(),
+            cells,
             counts: ViewCounts::default(),
             timings: ViewTimings::default(),
         })
     }
 
-    /// Decodes a `sensor_msgs/CompressedImage` payload (JPEG at reduced scale, or PNG) and matches it.
+    /// Decodes a `sensor_msgs/CompressedImage` payload (JPEG or PNG, full size) and matches it: the same as
+    /// [`ViewStage::preparer`]'s [`ViewPreparer::compressed`] followed by [`ViewStage::handle_prepared`].
     ///
     /// # Errors
     /// [`ViewError::Decode`] for bad data, or a crop that does not fit the image; counted as skipped.
     pub fn handle_compressed(&mut self, stamp: Stamp, format: &str, data: &[u8]) -> Result<ViewTemplate, ViewError> {
+        let prepared = self.preparer.compressed(format, data);
+        self.handle_prepared(stamp, prepared)
+    }
+
+    /// A [`ViewPreparer`] for this stage's parameters: [`ViewPreparer::compressed`] on a worker thread and then
+    /// [`ViewStage::handle_prepared`] here, in image order, gives exactly what [`ViewStage::handle_compressed`]
+    /// gives.
+    pub fn preparer(&self) -> ViewPreparer {
+        self.cells.preparer()
+    }
+
+    /// Matches a view prepared by a [`ViewPreparer`] (or the error preparing it gave, which is counted as
+    /// skipped like any other).
+    ///
+    /// # Errors
+    /// The preparation's error, or [`ViewError::PreparedMismatch`] for a view of another template size.
+    pub fn handle_prepared(
+        &mut self,
+        stamp: Stamp,
+        prepared: Result<PreparedView, ViewError>,
+    ) -> Result<ViewTemplate, ViewError> {
         self.counts.images += 1;
         let t0 = Instant::now();
-        let decoded = decode_compressed_scaled(format, data, |w, h| self.cells.jpeg_scale(w, h));
-        let t1 = Instant::now();
-        self.timings.decode_s += (t1 - t0).as_secs_f64();
-        let result = decoded.map_err(ViewError::from).and_then(|img| self.cells.observe_scaled(&img));
-        self.timings.match_s += t1.elapsed().as_secs_f64();
+        let result = prepared.and_then(|view| {
+            self.timings.decode_s += view.decode_seconds() + view.build_seconds();
+            self.cells.observe_prepared(&view)
+        });
+        self.timings.match_s += t0.elapsed().as_secs_f64();
         self.finish(stamp, result)
     }
 

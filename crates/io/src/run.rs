@@ -1,0 +1,298 @@
+//! [`run_bag`]: bag messages → [`Item`]s (on worker threads or inline) → the pipeline, in bag order.
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::thread;
+
+use cogmap_bag::{BagError, BagMessage, BagReader};
+use cogmap_core::{Odometry, Pose2, Stamp};
+use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
+use cogmap_slam::{Pipeline, PipelineError, RunResult, SlamParams};
+use cogmap_view::{PreparedView, ViewError, ViewPreparer};
+
+/// The three topics [`run_bag`] reads (absolute names, as stored in the bag).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BagTopics {
+    /// `sensor_msgs/CompressedImage` from the camera (default: `/irat_red/camera/image/compressed`).
+    pub camera: String,
+    /// `nav_msgs/Odometry` (default: `/irat_red/odom`).
+    pub odom: String,
+    /// `geometry_msgs/PoseStamped` ground truth, for evaluation only (default: `/overhead/pose`).
+    pub ground_truth: String,
+}
+
+impl Default for BagTopics {
+    fn default() -> Self {
+        BagTopics {
+            camera: "/irat_red/camera/image/compressed".into(),
+            odom: "/irat_red/odom".into(),
+            ground_truth: "/overhead/pose".into(),
+        }
+    }
+}
+
+/// How [`run_bag`] reads the bag.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunOptions {
+    /// The topics (default: the iRat bag's, [`BagTopics::default`]).
+    pub topics: BagTopics,
+    /// Worker threads that decode messages and prepare views ahead of the pipeline; 0 does everything on the
+    /// calling thread (default: one less than the available cores, at least 1, at most 4).
+    pub workers: usize,
+    /// Messages in flight between the reader, the workers and the pipeline, at least one per worker
+    /// (default: `64`).
+    pub look_ahead: usize,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        let cores = thread::available_parallelism().map_or(1, |n| n.get());
+        RunOptions { topics: BagTopics::default(), workers: cores.saturating_sub(1).clamp(1, 4), look_ahead: 64 }
+    }
+}
+
+/// How far [`run_bag`] got: messages handed to the pipeline so far out of those on the three topics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Progress {
+    /// Messages handled.
+    pub done: u64,
+    /// Messages on the three topics in the bag (from its index).
+    pub total: u64,
+}
+
+/// What [`run_bag`] returns: the run and the messages it had to skip.
+#[derive(Debug)]
+pub struct BagRun {
+    /// The pipeline's result.
+    pub result: RunResult,
+    /// Messages that did not decode, and images the view stage refused.
+    pub skipped: u64,
+    /// The first of them, described with topic and stamp.
+    pub first_skipped: Option<String>,
+}
+
+/// Why [`run_bag`] failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum IoError {
+    /// The bag cannot be opened, or is damaged.
+    #[error("bag {path}: {source}")]
+    Bag {
+        /// The bag.
+        path: PathBuf,
+        /// The reader's error.
+        source: BagError,
+    },
+    /// The pipeline refused its parameters.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// A reader or worker thread stopped without handing over all its messages (it panicked).
+    #[error("bag {path}: the {thread} thread stopped early ({received} of {sent} messages reached the pipeline)")]
+    Thread {
+        /// The bag.
+        path: PathBuf,
+        /// `reader` or `worker`.
+        thread: &'static str,
+        /// Messages the reader dealt out.
+        sent: u64,
+        /// Messages the pipeline received.
+        received: u64,
+    },
+}
+
+/// One bag message, decoded and (for images) prepared: what the pipeline is fed.
+enum Item {
+    Image(Stamp, Result<PreparedView, ViewError>),
+    Odometry(Odometry),
+    GroundTruth(Stamp, Pose2),
+    /// A message that did not decode, described.
+    Skipped(String),
+    /// The bag reader's error: the run stops here.
+    Failed(BagError),
+    /// A message on none of the three topics (cannot happen: the reader asks for those only).
+    Other,
+}
+
+/// Decodes one message and prepares its view: the part of the loop that needs no pipeline state.
+fn prepare(topics: &BagTopics, preparer: &mut ViewPreparer, m: Result<BagMessage, BagError>) -> Item {
+    let m = match m {
+        Ok(m) => m,
+        Err(e) => return Item::Failed(e),
+    };
+    let topic = &*m.topic;
+    if topic == topics.camera {
+        match m.decode::<sensor_msgs::CompressedImage>() {
+            Ok(img) => {
+                Item::Image(convert::stamp_from_ros(img.header.stamp), preparer.compressed(&img.format, &img.data))
+            }
+            Err(e) => Item::Skipped(e.to_string()),
+        }
+    } else if topic == topics.odom {
+        match m.decode::<nav_msgs::Odometry>() {
+            Ok(o) => Item::Odometry(convert::odometry(&o)),
+            Err(e) => Item::Skipped(e.to_string()),
+        }
+    } else if topic == topics.ground_truth {
+        match m.decode::<geometry_msgs::PoseStamped>() {
+            Ok(p) => Item::GroundTruth(convert::stamp_from_ros(p.header.stamp), convert::pose_from_msg(&p.pose)),
+            Err(e) => Item::Skipped(e.to_string()),
+        }
+    } else {
+        Item::Other
+    }
+}
+
+/// The pipeline and what it skipped: the part of the loop that runs in bag order.
+struct Feeder<'a> {
+    pipeline: Pipeline,
+    camera: &'a str,
+    skipped: u64,
+    first_skipped: Option<String>,
+}
+
+impl Feeder<'_> {
+    fn skip(&mut self, why: String) {
+        self.skipped += 1;
+        self.first_skipped.get_or_insert(why);
+    }
+
+    /// Feeds one item; a bag error ends the run.
+    fn feed(&mut self, item: Item) -> Result<(), BagError> {
+        match item {
+            Item::Image(stamp, prepared) => {
+                if let Err(e) = self.pipeline.push_prepared_image(stamp, prepared) {
+                    self.skip(format!("{} at {stamp}: {e}", self.camera));
+                }
+            }
+            Item::Odometry(o) => self.pipeline.push_odometry(o),
+            Item::GroundTruth(stamp, pose) => self.pipeline.push_ground_truth(stamp, pose),
+            Item::Skipped(why) => self.skip(why),
+            Item::Failed(e) => return Err(e),
+            Item::Other => {}
+        }
+        Ok(())
+    }
+}
+
+/// Runs the pipeline with `params` over the camera, odometry and ground-truth messages of `bag`, in bag
+/// order, with views prepared ahead on [`RunOptions::workers`] threads (see the crate docs). Messages that do
+/// not decode and images that give no template are counted and the first is described; they do not stop the
+/// run. `progress` is called every 512 messages and once at the end.
+///
+/// # Errors
+/// [`IoError::Bag`] if the bag cannot be opened or is damaged (the run stops at the damage);
+/// [`IoError::Pipeline`] for invalid parameters; [`IoError::Thread`] if a thread died.
+pub fn run_bag(
+    bag: &Path,
+    params: SlamParams,
+    options: &RunOptions,
+    mut progress: impl FnMut(Progress),
+) -> Result<BagRun, IoError> {
+    let bag_err = |source| IoError::Bag { path: bag.to_path_buf(), source };
+    let reader = BagReader::open(bag).map_err(bag_err)?;
+    let info = reader.info();
+    let topics = &options.topics;
+    let wanted = [topics.camera.as_str(), topics.odom.as_str(), topics.ground_truth.as_str()];
+    let total = info.topics.iter().filter(|t| wanted.contains(&t.topic.as_str())).map(|t| t.count).sum();
+    let pipeline = Pipeline::new(params)?.with_span(info.start, info.end);
+    let mut preparer = pipeline.view_preparer();
+    let mut feeder = Feeder { pipeline, camera: &topics.camera, skipped: 0, first_skipped: None };
+    let mut done = 0u64;
+    let mut report = |done: u64| {
+        if done & 511 == 0 {
+            // every 512 messages
+            progress(Progress { done, total });
+        }
+    };
+    if options.workers == 0 {
+        for m in reader.messages(&wanted) {
+            feeder.feed(prepare(topics, &mut preparer, m)).map_err(bag_err)?;
+            done += 1;
+            report(done);
+        }
+    } else {
+        let workers = options.workers;
+        let depth = (options.look_ahead / (2 * workers)).max(1);
+        thread::scope(|s| -> Result<(), IoError> {
+            let (mut jobs, mut results) = (Vec::new(), Vec::new());
+            let mut handles = Vec::new();
+            for _ in 0..workers {
+                let (job_tx, job_rx) = sync_channel::<Result<BagMessage, BagError>>(depth);
+                let (item_tx, item_rx) = sync_channel::<Item>(depth);
+                let mut preparer = preparer.clone();
+                handles.push(s.spawn(move || work(topics, &mut preparer, job_rx, item_tx)));
+                jobs.push(job_tx);
+                results.push(item_rx);
+            }
+            let reader = &reader;
+            let wanted = &wanted;
+            let dealer = s.spawn(move || deal(reader.messages(wanted), jobs));
+            let outcome = collect(&mut feeder, &results, &mut done, &mut report);
+            // On an error, hang up first, so that the reader and the workers stop instead of blocking.
+            drop(results);
+            let sent = dealer.join();
+            // join every worker (no short circuit), then look at the outcomes
+            let joined: Vec<bool> = handles.into_iter().map(|h| h.join().is_ok()).collect();
+            let workers_ok = joined.iter().all(|&ok| ok);
+            outcome.map_err(bag_err)?;
+            let thread = match sent {
+                Ok(sent) if sent == done && workers_ok => return Ok(()),
+                Ok(_) => "worker",
+                Err(_) => "reader",
+            };
+            Err(IoError::Thread { path: bag.to_path_buf(), thread, sent: sent.unwrap_or(0), received: done })
+        })?;
+    }
+    progress(Progress { done, total });
+    let Feeder { pipeline, skipped, first_skipped, .. } = feeder;
+    Ok(BagRun { result: pipeline.finish(), skipped, first_skipped })
+}
+
+/// The reader thread: deals message `k` to worker `k mod W`; returns how many it dealt. Stops after an
+/// error (dealt like a message, so that it reaches the pipeline in order) or when the pipeline hangs up.
+fn deal(
+    messages: impl Iterator<Item = Result<BagMessage, BagError>>,
+    jobs: Vec<SyncSender<Result<BagMessage, BagError>>>,
+) -> u64 {
+    let mut sent = 0u64;
+    for (k, m) in messages.enumerate() {
+        let failed = m.is_err();
+        if jobs[k % jobs.len()].send(m).is_err() {
+            break;
+        }
+        sent += 1;
+        if failed {
+            break;
+        }
+    }
+    sent
+}
+
+/// A worker thread: prepares the messages it is dealt, in the order dealt.
+fn work(
+    topics: &BagTopics,
+    preparer: &mut ViewPreparer,
+    jobs: Receiver<Result<BagMessage, BagError>>,
+    items: SyncSender<Item>,
+) {
+    for m in jobs {
+        if items.send(prepare(topics, preparer, m)).is_err() {
+            return;
+        }
+    }
+}
+
+/// The calling thread: item `k` from worker `k mod W`, fed in order, until every worker has finished.
+fn collect(
+    feeder: &mut Feeder<'_>,
+    results: &[Receiver<Item>],
+    done: &mut u64,
+    report: &mut impl FnMut(u64),
+) -> Result<(), BagError> {
+    for k in 0.. {
+        let Ok(item) = results[k % results.len()].recv() else { break };
+        feeder.feed(item)?;
+        *done += 1;
+        report(*done);
+    }
+    Ok(())
+}

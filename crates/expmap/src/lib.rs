@@ -9,8 +9,9 @@
 //! f = [x_j − x_i − d·cos(θ_i + h),  y_j − y_i − d·sin(θ_i + h),  wrap(θ_j − θ_i − facing)]   (Eq. 15)
 //! ```
 //!
-//! with `ρ` = Huber (Ceres' convention), experience 0 fixed, solved by a sparse Levenberg–Marquardt over
-//! faer's sparse Cholesky (AMD ordering, symbolic factorisation once per sparsity pattern).
+//! with `ρ` = Huber (Ceres' convention) on every link and, on loop closures only, a guard against gross
+//! outliers (Dynamic Covariance Scaling on top of Huber, [`Params::dcs_phi`]); experience 0 fixed; solved
+//! by a sparse Levenberg–Marquardt over faer's sparse Cholesky ([`Solver`]).
 //!
 //! Principal types:
 //! - [`ExperienceMap`]: fed [`Odometry`](cogmap_core::Odometry) and
@@ -36,8 +37,43 @@
 //!   Huber (test `huber_keeps_one_wrong_loop_closure_from_bending_a_large_loop`).
 //! - Soft inconsistencies (ids out of lockstep, `src_id` not current) are applied as OpenRatSLAM does and
 //!   reported through [`ExperienceMap::take_warnings`]; only actions that cannot be applied are errors.
-//! - Huber does not save the map from several grossly wrong closures (the benchmark shows the optimum
-//!   folding); switchable constraints or GNC would be the next step.
+//! - Huber alone does not save the map from several grossly wrong closures (its pull is bounded, not
+//!   zero: in the benchmark the 0.2 % wrong closures fold the 3 000- and 10 000-experience optima to
+//!   5.5× and 14× the RMSE without them). Loop closures (the links outside the spanning tree of the
+//!   links in creation order, [`PoseGraph::loop_closures`]; odometry is never an outlier) therefore get
+//!   Dynamic Covariance Scaling on top of Huber, `ψ(ρ(s))` with `ψ' = min(1, 2Φ/(Φ + ρ))²` ([`dcs`]):
+//!   a redescending loss, identical to Huber for closures the map agrees with. Measured alternatives:
+//!   DCS on the raw `s` (replacing Huber on closures) and smaller `Φ` reject more in the benchmark but
+//!   leave loops open on the iRat run (the first closure after a long drift looks like an outlier at its
+//!   warm start: ATE 0.28 → 0.56–0.63 m with `Φ` = 0.02–0.01); a Huber stage before the guarded stage
+//!   (graduated) re-folds the warm online map and spends the iteration budget. Test
+//!   `dcs_guard_keeps_several_gross_wrong_closures_from_bending_the_map`: two laps with three gross wrong
+//!   closures, RMSE 9 mm with the guard (6.5 mm without the wrong closures), 126 mm with Huber alone.
+//! - Solver ([`Solver`], kept by the map between optimisations): AMD on the graph of 3×3 blocks, kept
+//!   while the graph grows (new poses eliminated last; AMD again after 10 % growth or 20 % more fill);
+//!   chord steps that reuse the last numeric factorisation with the new gradient (IRLS converges
+//!   linearly anyway; a failed chord step refactors); cost and gradient of a candidate in one pass; and
+//!   a solve that stops before any factorisation when the graph is the last converged solution plus
+//!   links that add at most `function_tolerance · cost` (experiences placed by their odometry, a
+//!   `CREATE_EDGE` that duplicates a link). The IRLS Hessian is Ceres' choice; the exact Hessian of
+//!   Huber's linear part (zero along the residual) was measured and converges worse.
+//!
+//! ## Figures
+//!
+//! `cargo bench -p cogmap-expmap --bench solve` (synthetic laps, 8 % closures, 0.2 % gross wrong ones;
+//! machine shared, load ≈ 4 on 2 cores; "was" = before issue #6, measured unloaded):
+//!
+//! | experiences | cold (was) | warm +1 closure (was) | warm/cold (was) | RMSE, clean | Huber only | relaxation |
+//! |---|---|---|---|---|---|---|
+//! | 1 000 | 2.8 ms (6.7) | 1.1 ms (1.6) | 0.41 (0.24) | 0.049 m, 0.039 | 0.052 m | 0.23 m |
+//! | 3 000 | 16 ms (33) | 8.3 ms (8.4) | 0.52 (0.25) | 0.125 m, 0.065 | 0.353 m | 0.40 m |
+//! | 10 000 | 99 ms (326) | 19 ms (25) | 0.19 (0.08) | 0.291 m, 0.079 | 1.103 m | 0.67 m |
+//!
+//! The remaining 10 000-experience error is one wrong closure only 0.89 m-equivalent off (0.38 m,
+//! 0.25 rad), which the map absorbs at a cost below any `Φ` that keeps the iRat loops closed.
+//! `cargo bench -p cogmap-expmap --bench replay` replays a `cogmap run` directory's map stage (3 198
+//! optimisations, 866 of them after a new link, on up to 3 755 experiences): 7.4 s wall / 5.0 s CPU on
+//! the loaded machine, 0.46 of a fresh solver per solve; 2 322 solves stop at once.
 //!
 //! ```
 //! use cogmap_core::{ActionKind, Odometry, Stamp, TopologicalAction};

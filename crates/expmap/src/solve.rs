@@ -13,9 +13,15 @@
 //! follows Ceres' `LevenbergMarquardtStrategy`: start at `1e4`; on a step with gain ratio `ρ > 1e-3`,
 //! `μ ← μ / max(1/3, 1 − (2ρ − 1)³)`, otherwise `μ ← μ / ν`, `ν ← 2ν`.
 //!
+//! `ρ'` is the per-edge loss's: Huber, and on loop closures Huber under the DCS guard
+//! ([`dcs`](crate::dcs)).
+//!
 //! The sparsity pattern of `H` (upper triangle, 3×3 blocks) and its symbolic factorisation are built once
-//! per pattern ([`Solver`] keeps them between solves) and only the numeric factorisation runs per
-//! iteration.
+//! per pattern ([`Solver`] keeps them between solves, and keeps the block AMD ordering while the graph
+//! grows). After an accepted step the next one is a chord step: the last numeric factorisation of
+//! `H + D/μ` with the new gradient, kept if its gain ratio exceeds 0.25 (then `μ` is left alone),
+//! otherwise `H` is rebuilt and factored at the current poses. The function-tolerance test ends a solve
+//! on a full step, or on a chord step that was kept.
 use crate::graph::{loop_closures, wrap_pi_lazily, Edge, PoseGraph};
 use crate::params::{dcs, Backend, Loss, SolverParams};
 use cogmap_core::Pose2;

@@ -27,10 +27,9 @@ use crate::params::{dcs, Backend, Loss, SolverParams};
 use cogmap_core::Pose2;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::perm::PermRef;
 use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -114,7 +113,8 @@ struct Pattern {
     /// Variable block of each pose (`usize::MAX` for the fixed one).
     var: Vec<usize>,
     col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    /// The upper triangle of `H` (`col_ptr` again and the row indices), checked once.
+    structure: SymbolicSparseColMat<usize>,
     /// Neighbour count (blocks above the diagonal) of each column block.
     n_above: Vec<usize>,
     /// Per edge: `(ii, jj, ij)` slots.
@@ -132,7 +132,7 @@ impl std::fmt::Debug for Pattern {
         f.debug_struct("Pattern")
             .field("n_poses", &self.n_poses)
             .field("n_edges", &self.endpoints.len())
-            .field("nnz_upper", &self.row_idx.len())
+            .field("nnz_upper", &self.structure.row_idx().len())
             .field("nnz_factor", &self.symbolic.len_val())
             .finish_non_exhaustive()
     }
@@ -147,7 +147,9 @@ impl Pattern {
     }
 
     /// The pattern of `graph`, ordered by AMD, or by `reuse` (a previous pattern's [`order`](Self::order),
-    /// which must be a permutation of `0..reuse.len()` with `reuse.len()` ≤ the variable count).
+    /// which must be a permutation of `0..reuse.len()` with `reuse.len()` ≤ the variable count). The
+    /// variables are numbered in elimination order, so `H` is assembled already permuted and faer's
+    /// factorisation and solves (identity ordering) permute nothing per iteration.
     fn build(graph: &PoseGraph, reuse: Option<&[usize]>) -> Option<Pattern> {
         let n_poses = graph.poses.len();
         let mut var = vec![usize::MAX; n_poses];
@@ -161,17 +163,53 @@ impl Pattern {
         if nv == 0 {
             return None;
         }
-        let mut above: Vec<Vec<usize>> = vec![Vec::new(); nv];
-        for e in &graph.edges {
-            let (a, b) = (var[e.from], var[e.to]);
-            if a != usize::MAX && b != usize::MAX && a != b {
-                above[a.max(b)].push(a.min(b));
+        let blocks_above = |var: &[usize]| {
+            let mut above: Vec<Vec<usize>> = vec![Vec::new(); nv];
+            for e in &graph.edges {
+                let (a, b) = (var[e.from], var[e.to]);
+                if a != usize::MAX && b != usize::MAX && a != b {
+                    above[a.max(b)].push(a.min(b));
+                }
             }
+            for list in &mut above {
+                list.sort_unstable();
+                list.dedup();
+            }
+            above
+        };
+        // AMD on the graph of 3×3 blocks (9× fewer entries than the scalar pattern, and a pose's three
+        // columns stay together); or the caller's ordering of the first variables, the new ones appended
+        // (eliminated last)
+        let fwd: Vec<usize> = match reuse {
+            Some(old) if old.len() <= nv => old.iter().copied().chain(old.len()..nv).collect(),
+            _ => {
+                let above = blocks_above(&var);
+                let mut block_ptr = Vec::with_capacity(nv + 1);
+                let mut block_idx = Vec::new();
+                block_ptr.push(0);
+                for (c, list) in above.iter().enumerate() {
+                    block_idx.extend_from_slice(list);
+                    block_idx.push(c);
+                    block_ptr.push(block_idx.len());
+                }
+                let (mut fwd, mut inv) = (vec![0usize; nv], vec![0usize; nv]);
+                let blocks = SymbolicSparseColMatRef::new_checked(nv, nv, &block_ptr, None, &block_idx);
+                let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(nv, block_idx.len())).ok()?;
+                amd::order(&mut fwd, &mut inv, blocks, amd::Control::default(), MemStack::new(&mut mem)).ok()?;
+                fwd
+            }
+        };
+        let mut position = vec![usize::MAX; nv];
+        for (k, &v) in fwd.iter().enumerate() {
+            position[v] = k;
         }
-        for list in &mut above {
-            list.sort_unstable();
-            list.dedup();
+        if position.contains(&usize::MAX) {
+            return None;
         }
+        for v in var.iter_mut().filter(|v| **v != usize::MAX) {
+            *v = position[*v];
+        }
+        let above = blocks_above(&var);
         let n = 3 * nv;
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::new();
@@ -206,37 +244,14 @@ impl Pattern {
             })
             .collect();
         let n_above = above.iter().map(Vec::len).collect();
-        // AMD on the graph of 3×3 blocks (9× fewer entries than the scalar pattern, and a pose's three
-        // columns stay together), expanded to the scalar columns; or the caller's ordering of the first
-        // variables, the new ones appended (eliminated last)
-        let fwd: Vec<usize> = match reuse {
-            Some(old) if old.len() <= nv => old.iter().copied().chain(old.len()..nv).collect(),
-            _ => {
-                let mut block_ptr = Vec::with_capacity(nv + 1);
-                let mut block_idx = Vec::new();
-                block_ptr.push(0);
-                for (c, list) in above.iter().enumerate() {
-                    block_idx.extend_from_slice(list);
-                    block_idx.push(c);
-                    block_ptr.push(block_idx.len());
-                }
-                let (mut fwd, mut inv) = (vec![0usize; nv], vec![0usize; nv]);
-                let blocks = SymbolicSparseColMatRef::new_checked(nv, nv, &block_ptr, None, &block_idx);
-                let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(nv, block_idx.len())).ok()?;
-                amd::order(&mut fwd, &mut inv, blocks, amd::Control::default(), MemStack::new(&mut mem)).ok()?;
-                fwd
-            }
-        };
-        let mut inv = vec![0usize; nv];
-        for (k, &v) in fwd.iter().enumerate() {
-            inv[v] = k;
-        }
-        let fwd3: Vec<usize> = fwd.iter().flat_map(|&k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
-        let inv3: Vec<usize> = inv.iter().flat_map(|&k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
-        let perm = PermRef::new_checked(&fwd3, &inv3, n);
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let symbolic =
-            factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Custom(perm), Default::default()).ok()?;
+        let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
+        let symbolic = factorize_symbolic_cholesky(
+            structure.as_ref(),
+            Side::Upper,
+            SymmetricOrdering::Identity,
+            Default::default(),
+        )
+        .ok()?;
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
@@ -248,7 +263,7 @@ impl Pattern {
             endpoints: graph.edges.iter().map(|e| (e.from, e.to)).collect(),
             var,
             col_ptr,
-            row_idx,
+            structure,
             n_above,
             slots,
             closure: loop_closures(n_poses, &graph.edges),
@@ -408,7 +423,8 @@ impl Solver {
             let (f, t) = e.residual_and_rotated(&poses[e.from], &poses[e.to]);
             let (rho, w) = kernel.eval(e.squared_norm(&f), lc);
             cost += 0.5 * rho;
-            let gf = mat_vec(&e.information, &f).map(|v| v * w);
+            let of = mat_vec(&e.information, &f);
+            let gf = [w * of[0], w * of[1], w * of[2]];
             let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
             if vi != usize::MAX {
                 let mut ji = jacobian_from(t);
@@ -490,7 +506,7 @@ impl Solver {
     /// what AMD gave.
     fn grown_pattern(&mut self, graph: &PoseGraph) -> Option<Pattern> {
         let nv = graph.poses.len().saturating_sub(1);
-        let fill = |p: &Pattern| p.symbolic.len_val() as f64 / p.row_idx.len().max(1) as f64;
+        let fill = |p: &Pattern| p.symbolic.len_val() as f64 / p.structure.row_idx().len().max(1) as f64;
         let reuse = self
             .pattern
             .as_ref()
@@ -587,7 +603,7 @@ impl Solver {
             return report;
         };
         let n = pat.col_ptr.len() - 1;
-        let nnz = pat.row_idx.len();
+        let nnz = pat.structure.row_idx().len();
         let w = &mut self.work;
         w.h.resize(nnz, 0.0);
         w.a.resize(nnz, 0.0);
@@ -633,7 +649,7 @@ impl Solver {
             report.iterations += 1;
             let t_factor = Instant::now();
             let step_ok = {
-                let sym = SymbolicSparseColMatRef::new_checked(n, n, &pat.col_ptr, None, &pat.row_idx);
+                let sym = pat.structure.as_ref();
                 let llt = if chord {
                     Ok(LltRef::new(&pat.symbolic, l_values))
                 } else {
@@ -811,10 +827,10 @@ mod tests {
         let mut s = Solver::new();
         let mut g = square(Pose2::default());
         s.solve(&mut g, &SolverParams::default());
-        let before = s.pattern.as_ref().map(|p| p.row_idx.len());
+        let before = s.pattern.as_ref().map(|p| p.structure.row_idx().len());
         g.poses[2].x += 0.5;
         let r = s.solve(&mut g, &SolverParams::default());
-        assert_eq!(s.pattern.as_ref().map(|p| p.row_idx.len()), before);
+        assert_eq!(s.pattern.as_ref().map(|p| p.structure.row_idx().len()), before);
         assert!(r.final_cost < 1e-12, "{r:?}");
         // a new edge changes the pattern
         g.edges.push(Edge { from: 1, to: 3, delta: Pose2::new(1.0, 1.0, std::f64::consts::PI), information: I3 });

@@ -65,15 +65,17 @@
 //!
 //! | experiences | cold (was) | warm +1 closure (was) | warm/cold (was) | RMSE, clean | Huber only | relaxation |
 //! |---|---|---|---|---|---|---|
-//! | 1 000 | 2.8 ms (6.7) | 1.1 ms (1.6) | 0.41 (0.24) | 0.049 m, 0.039 | 0.052 m | 0.23 m |
-//! | 3 000 | 16 ms (33) | 8.3 ms (8.4) | 0.52 (0.25) | 0.125 m, 0.065 | 0.353 m | 0.40 m |
-//! | 10 000 | 99 ms (326) | 19 ms (25) | 0.19 (0.08) | 0.291 m, 0.079 | 1.103 m | 0.67 m |
+//! | 1 000 | 2.4 ms (6.7) | 1.0 ms (1.6) | 0.43 (0.24) | 0.049 m, 0.039 | 0.052 m | 0.23 m |
+//! | 3 000 | 12.5 ms (33) | 8.2 ms (8.4) | 0.65 (0.25) | 0.125 m, 0.065 | 0.353 m | 0.40 m |
+//! | 10 000 | 116 ms (326) | 15 ms (25) | 0.13 (0.08) | 0.291 m, 0.079 | 1.103 m | 0.67 m |
 //!
 //! The remaining 10 000-experience error is one wrong closure only 0.89 m-equivalent off (0.38 m,
 //! 0.25 rad), which the map absorbs at a cost below any `Φ` that keeps the iRat loops closed.
 //! `cargo bench -p cogmap-expmap --bench replay` replays a `cogmap run` directory's map stage (3 198
-//! optimisations, 866 of them after a new link, on up to 3 755 experiences): 7.4 s wall / 5.0 s CPU on
-//! the loaded machine, 0.46 of a fresh solver per solve; 2 322 solves stop at once.
+//! optimisations, 876 of them after a new link, on up to 3 755 experiences): 4.0 s (4.0 s CPU) with the
+//! map's persistent solver, 0.28 of a fresh solver per solve; 2 322 solves stop at once. In `cogmap run`
+//! on the 16-minute synthetic bag the map stage takes 7.4 s against 21.6–23.0 s before, on the same
+//! loaded machine (the rest is building the corrections and sharing two cores with the other stages).
 //!
 //! ```
 //! use cogmap_core::{ActionKind, Odometry, Stamp, TopologicalAction};

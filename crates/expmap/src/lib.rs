@@ -72,8 +72,8 @@
 //! The remaining 10 000-experience error is one wrong closure only 0.89 m-equivalent off (0.38 m,
 //! 0.25 rad), which the map absorbs at a cost below any `Φ` that keeps the iRat loops closed.
 //! `cargo bench -p cogmap-expmap --bench replay` replays a `cogmap run` directory's map stage (3 198
-//! optimisations, 876 of them after a new link, on up to 3 755 experiences): 4.0 s (4.0 s CPU) with the
-//! map's persistent solver, 0.28 of a fresh solver per solve; 2 322 solves stop at once. In `cogmap run`
+//! optimisations on up to 3 755 experiences, 866 of them after a new loop-closure link): 4.0 s (4.0 s
+//! CPU) with the map's persistent solver, 0.28 of a fresh solver per solve; 2 322 solves stop at once. In `cogmap run`
 //! on the 16-minute synthetic bag the map stage takes 7.4 s against 21.6–23.0 s before, on the same
 //! loaded machine (the rest is building the corrections and sharing two cores with the other stages).
 //!

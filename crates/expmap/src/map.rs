@@ -81,6 +81,9 @@ pub struct ExperienceMap {
     last_solve: Option<SolveReport>,
     warnings: Vec<MapWarning>,
     solver: Solver,
+    /// The graph last optimised ([`pose_graph`](ExperienceMap::pose_graph) kept between optimisations:
+    /// links are only appended, so each optimisation appends the new ones instead of rebuilding it).
+    graph: PoseGraph,
 }
 
 fn kind_name(kind: ActionKind) -> &'static str {
@@ -108,6 +111,7 @@ impl ExperienceMap {
             last_solve: None,
             warnings: Vec::new(),
             solver: Solver::new(),
+            graph: PoseGraph::default(),
         }
     }
 
@@ -291,9 +295,25 @@ impl ExperienceMap {
         if self.params.backend == Backend::Relaxation {
             return self.relax();
         }
-        let mut graph = self.pose_graph();
-        let report = self.solver.solve(&mut graph, &self.params.solver());
-        self.store_poses(&graph);
+        let information = self.params.information();
+        let graph = &mut self.graph;
+        if graph.edges.len() > self.links.len() {
+            graph.edges.clear();
+        }
+        let known = graph.edges.len();
+        graph.edges.extend(self.links[known..].iter().map(|l| Edge {
+            from: l.from as usize,
+            to: l.to as usize,
+            delta: l.delta(),
+            information,
+        }));
+        graph.poses.clear();
+        graph.poses.extend(self.experiences.iter().map(|e| e.pose));
+        graph.fixed = 0;
+        let report = self.solver.solve(graph, &self.params.solver());
+        for (e, p) in self.experiences.iter_mut().zip(&self.graph.poses) {
+            e.pose = *p;
+        }
         self.last_solve = Some(report);
         report
     }

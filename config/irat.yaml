@@ -36,6 +36,12 @@ view:
   vt_min_patch_normalisation_std: 0.0
   # Panoramic images: match over all circular offsets and report the offset as relative_rad (default: false).
   vt_panoramic: false
+  # Hysteresis (cogmap; not an OpenRatSLAM key): the previous view's template stays the answer while it still matches
+  # (error <= vt_match_threshold); only a view that no longer matches it is compared with every template. OpenRatSLAM
+  # (false) takes the best template, which on a revisit switches halfway between two templates' places, before the
+  # robot reaches the second: closures come early and the map shrinks. 16-minute synthetic bag: ATE 0.278 -> 0.190 m
+  # (Huber LM), 0.273 -> 0.180 m (relaxation) (default: true).
+  vt_keep_match: true
 
 attractor:
   # Bayesian attractor network: HD ring, grid torus, experience decisions, phase correction (cogmap-attractor).
@@ -145,6 +151,11 @@ expmap:
   # Weight of the wrapped θ residual term, 1/rad² (default: 10.0: a link's heading is trusted more than its
   # position, which keeps a single wrong loop closure from folding a loop; see the crate tests).
   weight_theta: 10.0
+  # Weight of the x and y residual terms of a loop-closure link, 1/m²: a closure's position is only as good as place
+  # recognition (σ ≈ 2 cm along the path on the synthetic bag, against ~0.5 mm of odometry over a 1.5 cm link), so it
+  # weighs less than an odometry link's; its heading keeps weight_theta. 16-minute synthetic bag: ATE 0.190 m at 1.0,
+  # 0.162 at 0.1, 0.152 at 0.03 (default: 0.03).
+  closure_weight_xy: 0.03
   # Most LM iterations per optimisation (default: 50).
   max_iterations: 50
   # Wall-clock budget of one optimisation, seconds (default: 1.0).

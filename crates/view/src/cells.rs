@@ -251,14 +251,29 @@ impl LocalViewCells {
     ///   far: first `Σ_r |Σ_c view − Σ_c T|` over whole rows, then the same over column segments of about 8
     ///   (`|Σ a − Σ b| ≤ Σ |a − b|`, the "successive elimination" of block matching);
     /// - the sum over rows stops as soon as it exceeds the best so far (OpenRatSLAM's early exit).
+    ///
+    /// With [`Params::vt_keep_match`], the previous view's template is compared alone first, and if it still
+    /// matches (error `≤ vt_match_threshold`) it is the answer without a search.
     fn compare(&self, view: &[u16], mean: f64) -> Option<Best> {
+        let seed = self.last.map(|m| m.id as usize).filter(|&i| i < self.means.len());
+        if let (true, Some(seed)) = (self.params.vt_keep_match, seed) {
+            let kept = self.search(view, mean, seed, false);
+            if kept.is_some_and(|b| b.error <= self.params.vt_match_threshold) {
+                return kept;
+            }
+        }
+        self.search(view, mean, seed.unwrap_or(0), true)
+    }
+
+    /// The best (template, offset) among `first` and, if `all`, every other stored template.
+    fn search(&self, view: &[u16], mean: f64, first: usize, all: bool) -> Option<Best> {
         let p = &self.params;
         let (x, y) = (p.template_x_size as usize, p.template_y_size as usize);
         let n = x * y;
         let prefilter = p.vt_match_threshold + PREFILTER_EPSILON;
         let count = self.means.len();
-        let seed = self.last.map(|m| m.id as usize).filter(|&i| i < count);
-        let order = seed.into_iter().chain((0..count).filter(move |&i| Some(i) != seed));
+        let seed = Some(first).filter(|&i| i < count);
+        let order = seed.into_iter().chain((0..count).filter(move |&i| all && Some(i) != seed));
         let mut best = Search { sad: u64::MAX, at: None };
         if p.vt_panoramic {
             for index in order.filter(|&i| (mean - self.means[i]).abs() <= prefilter) {
@@ -440,7 +455,7 @@ mod tests {
             template_y_size: 2,
             vt_shift_match: shift,
             vt_panoramic: panoramic,
-            ..Params::default()
+            ..Params::openratslam()
         }
     }
 
@@ -581,6 +596,27 @@ mod tests {
         let m = lv.observe(&image(12, 2, |_, _| 105)).unwrap(); // 5/255 from both
         assert_eq!((m.id, m.is_new), (0, false));
         assert!((m.error - 5.0 / 255.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn keep_match_holds_the_previous_template_until_it_stops_matching() {
+        let flat = |level: u8| image(12, 2, move |_, _| level);
+        let run = |keep: bool| {
+            let mut lv = LocalViewCells::new(Params { vt_keep_match: keep, ..small(2, false) }).unwrap();
+            for level in [100, 106] {
+                let s = ScaledImage { image: flat(level), scale: 1, full_width: 12, full_height: 2 };
+                lv.add_template(&s).unwrap();
+            }
+            [100, 104, 110].map(|level| {
+                let m = lv.observe(&flat(level)).unwrap();
+                (m.id, (m.error * 255.0).round() as u32)
+            })
+        };
+        // OpenRatSLAM: 104 is nearer 106 (2/255) than 100 (4/255), so it switches early.
+        assert_eq!(run(false), [(0, 0), (1, 2), (1, 4)]);
+        // Kept: 104 still matches template 0 (4/255 ≤ 0.03); 110 does not (10/255 > 0.03), then the search.
+        assert_eq!(run(true), [(0, 0), (0, 4), (1, 4)]);
+        assert!(10.0 / 255.0 > Params::default().vt_match_threshold && Params::default().vt_keep_match);
     }
 
     #[test]

@@ -6,7 +6,8 @@ use crate::ViewError;
 /// Parameters of the local view match, named exactly as OpenRatSLAM's config keys.
 ///
 /// `Default` is the iRat configuration (`config_irataus.txt.in`) plus the code defaults it leaves in force
-/// (`reference/openratslam.md` §1.3). Crop bounds are in pixels of the full-resolution image; the crop is
+/// (`reference/openratslam.md` §1.3), with one cogmap key, [`Params::vt_keep_match`], on;
+/// [`Params::openratslam`] turns it off for OpenRatSLAM's behaviour exactly. Crop bounds are in pixels of the full-resolution image; the crop is
 /// `x ∈ [image_crop_x_min, image_crop_x_max)`, `y ∈ [image_crop_y_min, image_crop_y_max)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -42,6 +43,19 @@ pub struct Params {
     /// Panoramic images: match over all circular offsets and report the offset as `relative_rad`
     /// (default: `false`).
     pub vt_panoramic: bool,
+    /// Hysteresis (cogmap; not an OpenRatSLAM key): while the previous view's template still matches the
+    /// new view (error `≤ vt_match_threshold`) it stays the answer, and only a view that no longer matches it
+    /// is compared with every template. OpenRatSLAM (`false`) always answers with the best template.
+    ///
+    /// Why: a template is learned where the previous one stopped matching, but on a revisit the best template
+    /// changes halfway between the two places where they were learned, before the robot reaches the second.
+    /// Every switch then puts the robot on an experience it has not reached yet, and the experience map,
+    /// which resets the robot onto that experience, shrinks. Keeping the match until it fails moves the switch
+    /// back to where the template was learned. On the 16-minute synthetic iRat bag (3 267 templates either
+    /// way) the map's ATE drops from 0.278 to 0.190 m with Huber LM and from 0.273 to 0.180 m with
+    /// OpenRatSLAM's relaxation, and the number of CREATE_EDGE actions from 3 215 to 1 918. It also skips the
+    /// full search for most frames (default: `true`).
+    pub vt_keep_match: bool,
 }
 
 impl Default for Params {
@@ -60,11 +74,17 @@ impl Default for Params {
             vt_patch_normalise: 0,
             vt_min_patch_normalisation_std: 0.0,
             vt_panoramic: false,
+            vt_keep_match: true,
         }
     }
 }
 
 impl Params {
+    /// OpenRatSLAM's iRat configuration exactly: [`Params::default`] with [`Params::vt_keep_match`] off.
+    pub fn openratslam() -> Params {
+        Params { vt_keep_match: false, ..Params::default() }
+    }
+
     /// Checks the values that would make matching meaningless or index out of range.
     ///
     /// # Errors

@@ -73,8 +73,8 @@ fn frames_are_416_by_240_colour() {
 
 #[test]
 fn irat_sequences_never_share_a_template() {
-    let mut cells = LocalViewCells::new(Params::default()).unwrap();
-    let mut reference = ReferenceCells::new(Params::default()).unwrap();
+    let mut cells = LocalViewCells::new(Params::openratslam()).unwrap();
+    let mut reference = ReferenceCells::new(Params::openratslam()).unwrap();
     let (mut a, mut b) = (Vec::new(), Vec::new());
     for (name, img) in decoded() {
         let m = cells.observe(&img).unwrap();
@@ -113,7 +113,7 @@ fn quantised_matching_keeps_the_f64_decisions() {
         }
     }
     // pairwise best errors: threshold 1 so that every view matches template 0 and reports its best error
-    let all = Params { vt_match_threshold: 1.0, ..Params::default() };
+    let all = Params { vt_match_threshold: 1.0, ..Params::openratslam() };
     let (mut max_d, mut sum_d, mut n) = (0.0f64, 0.0, 0);
     for anchor in views.iter().step_by(3) {
         let mut fast = LocalViewCells::new(all.clone()).unwrap();
@@ -131,8 +131,8 @@ fn quantised_matching_keeps_the_f64_decisions() {
     println!("u16 vs f64 best error over {n} pairs: max |Δ| {max_d:.2e}, mean |Δ| {:.2e}", sum_d / n as f64);
     assert!(max_d < 1e-5, "max {max_d}");
     // decisions with the iRat threshold along the sequence
-    let mut fast = LocalViewCells::new(Params::default()).unwrap();
-    let mut slow = ReferenceCells::new(Params::default()).unwrap();
+    let mut fast = LocalViewCells::new(Params::openratslam()).unwrap();
+    let mut slow = ReferenceCells::new(Params::openratslam()).unwrap();
     let mut near = 0;
     for (i, v) in views.iter().enumerate() {
         let (f, s) = (fast.observe(v).unwrap(), slow.observe(v).unwrap());

@@ -266,17 +266,22 @@ impl ExperienceMap {
         self.accum = Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(th + relative_rad), time_s: 0.0 };
     }
 
-    /// The map as a pose graph: experience poses, link constraints with `Ω = diag(w_xy, w_xy, w_θ)`,
-    /// experience 0 fixed.
+    /// The map as a pose graph: experience poses, link constraints with [`Params::link_information`]
+    /// (`Ω = diag(w_xy, w_xy, w_θ)`, loop closures with `closure_weight_xy`), experience 0 fixed.
     pub fn pose_graph(&self) -> PoseGraph {
-        let information = self.params.information();
+        let p = &self.params;
         PoseGraph {
             poses: self.experiences.iter().map(|e| e.pose).collect(),
             ids: Vec::new(),
             edges: self
                 .links
                 .iter()
-                .map(|l| Edge { from: l.from as usize, to: l.to as usize, delta: l.delta(), information })
+                .map(|l| Edge {
+                    from: l.from as usize,
+                    to: l.to as usize,
+                    delta: l.delta(),
+                    information: p.link_information(l.loop_closure),
+                })
                 .collect(),
             fixed: 0,
         }
@@ -494,6 +499,14 @@ mod tests {
         assert_eq!((l.from, l.to, l.loop_closure), (2, 0, true));
         assert!((l.facing_rad - angle::signed_delta(th2, facing + 0.3)).abs() < 1e-12, "{l:?}");
         assert_eq!(map.current_experience(), Some(0));
+        // the closure weighs its position by closure_weight_xy, the odometry links by weight_xy
+        let info: Vec<[f64; 3]> = map
+            .pose_graph()
+            .edges
+            .iter()
+            .map(|e| [e.information[0][0], e.information[1][1], e.information[2][2]])
+            .collect();
+        assert_eq!(info, [[1.0, 1.0, 10.0], [1.0, 1.0, 10.0], [0.03, 0.03, 10.0]]);
         let th0 = map.experiences()[0].pose.theta;
         assert_eq!(*map.accumulator(), Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(th0 + 0.3), time_s: 0.0 });
         assert_eq!(corr.stamp, Stamp::from_secs_f64(100.0));
@@ -534,7 +547,9 @@ mod tests {
 
     #[test]
     fn relaxation_backend_runs_after_every_action() {
-        let mut map = ExperienceMap::new(Params { backend: Backend::Relaxation, ..Params::default() });
+        // the relaxation weighs every link alike, so its cost only falls when the cost does too
+        let params = Params { backend: Backend::Relaxation, closure_weight_xy: 1.0, ..Params::default() };
+        let mut map = ExperienceMap::new(params);
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));
         map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
         let r = map.last_solve().copied().expect("relaxed after CREATE_NODE");

@@ -143,6 +143,17 @@ pub struct Params {
     /// Weight of the wrapped θ residual term, 1/rad² (default: `10.0`: a link's heading is trusted more
     /// than its position, which keeps a single wrong loop closure from folding a loop; see the crate tests).
     pub weight_theta: f64,
+    /// Weight of the x and y residual terms of a loop-closure link (`CREATE_EDGE`), 1/m² (default: `0.03`).
+    ///
+    /// A closure's position is only as good as place recognition: the robot is somewhere in the matched
+    /// view's place field, not on the experience itself. Measured on the 16-minute synthetic iRat bag, the
+    /// robot is 2.0 cm (σ, along its path) from the matched experience at a closure, against ~0.5 mm of
+    /// odometry error over a typical 1.5 cm odometry link; closures also come early (−5 mm on average), so at
+    /// full weight they pull the map together. Their heading keeps `weight_theta`: the view fixes it to a
+    /// template column (~1°). On that bag the ATE is 0.190 m at `1.0` (every link alike), 0.162 m at `0.1`,
+    /// 0.152 m at `0.03` and 0.148 m at `0.01` (Sim(2) ATE best at `0.03`: 0.058 m). The relaxation back
+    /// end does not weigh links.
+    pub closure_weight_xy: f64,
     /// Most LM iterations per optimisation (default: `50`).
     pub max_iterations: usize,
     /// Wall-clock budget of one optimisation, seconds (default: `1.0`).
@@ -170,6 +181,7 @@ impl Default for Params {
             dcs_phi: 0.1,
             weight_xy: 1.0,
             weight_theta: 10.0,
+            closure_weight_xy: 0.03,
             max_iterations: 50,
             max_solve_seconds: 1.0,
             function_tolerance: 1e-6,
@@ -196,9 +208,16 @@ impl Params {
         }
     }
 
-    /// The information matrix `Ω = diag(weight_xy, weight_xy, weight_theta)` of a map link.
+    /// The information matrix `Ω = diag(weight_xy, weight_xy, weight_theta)` of an odometry link.
     pub fn information(&self) -> [[f64; 3]; 3] {
         [[self.weight_xy, 0.0, 0.0], [0.0, self.weight_xy, 0.0], [0.0, 0.0, self.weight_theta]]
+    }
+
+    /// The information matrix of a link: [`Params::information`] for an odometry link, and for a
+    /// loop-closure link `Ω = diag(closure_weight_xy, closure_weight_xy, weight_theta)`.
+    pub fn link_information(&self, loop_closure: bool) -> [[f64; 3]; 3] {
+        let xy = if loop_closure { self.closure_weight_xy } else { self.weight_xy };
+        [[xy, 0.0, 0.0], [0.0, xy, 0.0], [0.0, 0.0, self.weight_theta]]
     }
 }
 

@@ -129,6 +129,7 @@ impl SlamParams {
             ("expmap.exp_correction", m.exp_correction),
             ("expmap.weight_xy", m.weight_xy),
             ("expmap.weight_theta", m.weight_theta),
+            ("expmap.closure_weight_xy", m.closure_weight_xy),
             ("expmap.max_solve_seconds", m.max_solve_seconds),
             ("expmap.max_odometry_gap_s", m.max_odometry_gap_s),
         ] {

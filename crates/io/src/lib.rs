@@ -8,7 +8,7 @@
 //! - [`BagTopics`]: camera (`sensor_msgs/CompressedImage`), odometry (`nav_msgs/Odometry`) and ground-truth
 //!   (`geometry_msgs/PoseStamped`) topics; `Default` is the iRat bag's.
 //! - [`RunOptions`]: topics, worker threads and look-ahead.
-//! - [`run_bag`] → [`BagRun`]: the pipeline's [`RunResult`] and the messages skipped (the first named with
+//! - [`run_bag`] → [`BagRun`]: the pipeline's [`RunResult`](cogmap_slam::RunResult) and the messages skipped (the first named with
 //!   topic and stamp); [`Progress`] reports go to a callback (the command's progress bar).
 //!
 //! ## Views prepared ahead

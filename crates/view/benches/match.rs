@@ -78,6 +78,29 @@ fn cpu_seconds() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
+/// The whole process's CPU time (user + system, every thread), seconds, from `/proc/self/stat`; 0 if
+/// unavailable. jpeg-decoder hands its inverse DCT to threads it spawns per image, which the thread's own
+/// clock does not see.
+fn process_cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let fields: Vec<&str> = stat.rsplit_once(')').map_or("", |r| r.1).split_whitespace().collect();
+    let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// Per-call `(wall µs, process CPU µs)` of `f` over at least `seconds`, as [`time`] but counting every thread.
+fn time_process<T>(seconds: f64, mut f: impl FnMut(usize) -> T) -> (f64, f64) {
+    black_box(f(0));
+    let (start, cpu0) = (Instant::now(), process_cpu_seconds());
+    let mut i = 0;
+    while i < 3 || start.elapsed().as_secs_f64() < seconds {
+        black_box(f(i));
+        i += 1;
+    }
+    let wall = start.elapsed().as_secs_f64() * 1e6 / i as f64;
+    (wall, (process_cpu_seconds() - cpu0) * 1e6 / i as f64)
+}
+
 /// Per-call time of `f`, repeated for at least `seconds` of wall time after one warm-up call:
 /// `(wall µs, CPU µs)`. The machine is shared, so CPU time is the steadier figure.
 fn time<T>(seconds: f64, mut f: impl FnMut(usize) -> T) -> (f64, f64) {
@@ -107,13 +130,18 @@ fn main() {
     println!("local view cells, iRat params, {n} real 416×240 frames as JPEG q90 ({avg} bytes avg)");
     println!("figures: wall / CPU µs per frame (CPU = this thread's user+system time)");
 
-    println!("\n-- decode --");
-    let t_full = time(1.0, |i| decode_compressed("jpeg", &jpegs[i % n]).unwrap());
-    println!("JPEG full scale            {}", cell(t_full));
+    println!("\n-- decode (CPU of the whole process: jpeg-decoder spawns threads per image) --");
+    let t_full = time_process(1.0, |i| decode_compressed("jpeg", &jpegs[i % n]).unwrap());
+    println!("fast: zune-jpeg full size  {}", cell(t_full));
     for scale in [2, 4, 8] {
-        let t = time(1.0, |i| decode_compressed_scaled("jpeg", &jpegs[i % n], |_, _| scale).unwrap());
-        println!("JPEG 1/{scale} scale             {}  ({:.2}× faster by CPU)", cell(t), t_full.1 / t.1);
+        let t = time_process(1.0, |i| decode_compressed_scaled("jpeg", &jpegs[i % n], |_, _| scale).unwrap());
+        println!("jpeg-decoder 1/{scale} scale     {}  (fast path {:.2}× faster by CPU)", cell(t), t.1 / t_full.1);
     }
+    let t_ref = time_process(1.0, |i| jpeg_decoder::Decoder::new(&jpegs[i % n][..]).decode().unwrap());
+    println!("jpeg-decoder full size     {}  (fast path {:.2}× faster by CPU)", cell(t_ref), t_ref.1 / t_full.1);
+    let mut preparer = cells.preparer();
+    let t_prep = time_process(1.0, |i| preparer.compressed("jpeg", &jpegs[i % n]).unwrap());
+    println!("prepare (decode + build)   {}", cell(t_prep));
     let pngs: Vec<Vec<u8>> = frames
         .iter()
         .map(|f| {
@@ -178,21 +206,18 @@ fn main() {
             t_slow_off.1 / t_off.1.max(0.1)
         );
         // whole frame: JPEG payload → ViewMatch, as the node does it (observe_compressed without storing)
-        let whole = time(1.0, |i| {
-            let img = decode_compressed_scaled("jpeg", &query_jpeg[i % q], |w, h| fast.jpeg_scale(w, h)).unwrap();
-            fast.recognise(&img).unwrap()
+        let whole = time_process(1.0, |i| {
+            let img = decode_compressed("jpeg", &query_jpeg[i % q]).unwrap();
+            fast.recognise(&full(&img)).unwrap()
         });
-        let naive = (t_full.0 + t_build_ref.0 + t_slow.0, t_full.1 + t_build_ref.1 + t_slow.1);
+        let naive = (t_ref.0 + t_build_ref.0 + t_slow.0, t_ref.1 + t_build_ref.1 + t_slow.1);
         whole_rows.push((count, whole, naive));
     }
 
-    println!(
-        "\n-- whole frame: JPEG bytes → ViewMatch (decode at jpeg_scale = {}, build, compare) --",
-        cells.jpeg_scale(416, 240)
-    );
+    println!("\n-- whole frame: JPEG bytes → ViewMatch (fast full-size decode, build, compare) --");
     for (count, whole, naive) in whole_rows {
         println!(
-            "{count:5} templates: fast {}   naive f64 (full decode + f64 build + f64 compare) {}   ratio {:.1}",
+            "{count:5} templates: fast {}   naive f64 (jpeg-decoder full + f64 build + f64 compare) {}   ratio {:.1}",
             cell(whole),
             cell(naive),
             naive.1 / whole.1

@@ -156,7 +156,7 @@ pub fn decode_compressed(format: &str, data: &[u8]) -> Result<Image, DecodeError
 /// Decodes a `CompressedImage` payload, JPEG at a reduced scale chosen by `choose_scale(full_width,
 /// full_height)` (rounded down to 1, 2, 4 or 8).
 ///
-/// At scale 1 JPEG goes through the fast decoder ([`decode_jpeg_fast`], zune-jpeg), and through
+/// At scale 1 JPEG goes through the fast decoder (zune-jpeg, 8-bit YCbCr or grey), and through
 /// jpeg-decoder only for what that refuses. A reduced JPEG decode (jpeg-decoder's `Decoder::scale`) keeps
 /// only the low-frequency `8/scale × 8/scale` DCT coefficients of each block, which approximates the
 /// `scale × scale` box mean of the full decode; since the entropy decoding dominates and zune-jpeg does it

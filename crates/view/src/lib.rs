@@ -9,8 +9,12 @@
 //! - [`Params`]: OpenRatSLAM's `[ratslam]` `image_crop_*`, `template_*_size` and `vt_*` keys, same names.
 //! - [`LocalViewCells`]: the stored templates and the matcher. [`LocalViewCells::observe`] takes a decoded
 //!   [`Image`]; [`LocalViewCells::observe_compressed`] takes a `sensor_msgs/CompressedImage` payload and is the
-//!   fast path (JPEG decoded at reduced scale). Both return a [`ViewMatch`] `{ id, relative_rad, error, is_new }`.
+//!   fast path. Both return a [`ViewMatch`] `{ id, relative_rad, error, is_new }`.
 //!   [`LocalViewCells::side_by_side`] draws the view and its match for the viewer.
+//! - [`ViewPreparer`] → [`PreparedView`] → [`LocalViewCells::observe_prepared`]: the same match split in two.
+//!   Decoding and steps 1–3 need only the parameters, so a `ViewPreparer` (one per thread) can prepare views
+//!   ahead on worker threads while the matcher takes them in order; the answers are exactly those of
+//!   `observe_compressed` (`cogmap-io` does this for bags).
 //! - [`input`]: [`decode_compressed`] (JPEG, PNG) and [`from_raw`] (raw `bgr8`, `rgb8`, `bgra8`, `rgba8`,
 //!   `mono8`) into an [`Image`] (`Bgr` or `Mono` bytes).
 //! - [`reference::ReferenceCells`]: a literal `f64` transcription of OpenRatSLAM, the yardstick for tests and
@@ -39,18 +43,24 @@
 //! same decisions as [`reference::ReferenceCells`]. One byte per pixel (`round(255·v)`) was tried first:
 //! it moved errors by up to 2e-4 and flipped a decision (0.02996 vs 0.03001), hence 16 bits.
 //!
-//! [`LocalViewCells::observe_compressed`] decodes JPEG at `1/`[`LocalViewCells::jpeg_scale`] in the DCT
-//! domain (2 for iRat's 6×7-pixel blocks). Against the full decode of the same JPEG that moves template
-//! pixels by 0.0010 on average (max 0.012) at 1/2, 0.0043 (max 0.086) at 1/4 and 0.014 (max 0.20) at 1/8,
-//! so 1/4 and 1/8 are only chosen when blocks are 8 or 16 pixels across. At 1/2 the decisions on the real
-//! frames equal the full decode's, but near the threshold they can differ: use [`decode_compressed`] +
-//! [`LocalViewCells::observe`] where exact OpenRatSLAM behaviour matters more than ~15 % of the frame time.
+//! [`LocalViewCells::observe_compressed`] decodes 8-bit YCbCr and grey JPEG at full size with zune-jpeg
+//! (single-threaded, SIMD inverse DCT), into a buffer reused from frame to frame; other JPEG variants (CMYK
+//! is refused with an error) go to jpeg-decoder, and decoder panics become errors. Against jpeg-decoder's full
+//! decode of the same JPEG, zune-jpeg moves template pixels by 0.00008 on average (max 0.0016) on the real
+//! frames (`tests/real_frames.rs`). Until December 2026 the fast path was jpeg-decoder at 1/2 scale in the
+//! DCT domain (mean 0.0010, max 0.012 from the full decode): its entropy decoding is as slow as a full
+//! decode, and above 128 output columns it hands the inverse DCT to threads it spawns for every image, which
+//! cost more than the decode (about 14 s of system time over the 17 311 frames of the synthetic bag). The
+//! reduced decode stays available through [`input::decode_compressed_scaled`] (1/2: mean 0.0010, max 0.012;
+//! 1/4: 0.0043, max 0.086; 1/8: 0.014, max 0.20).
 //!
 //! `cargo bench -p cogmap-view --bench match` times every step on the real frames against the `f64`
-//! transcription. On the shared 2-core development machine (load average ≈ 12, CPU time per frame): JPEG
-//! decode ≈ 0.57 ms full size, 0.49 ms at 1/2; template build 0.04 ms (0.017 ms at 1/2); compare with 1000
-//! stored templates ≈ 0.12 ms, 5× faster than the `f64` transcription; the whole frame from JPEG bytes
-//! ≈ 0.8 ms, most of it the JPEG entropy decoding that no scale avoids.
+//! transcription. On the shared 2-core development machine (load ≈ 3.5; decode figures are the CPU of the
+//! whole process, since jpeg-decoder uses other threads): zune-jpeg full size 0.64 ms per frame, jpeg-decoder
+//! 1/2 scale 1.06 ms and full size 1.20 ms (libjpeg-turbo 2.1, measured outside the crate on the synthetic
+//! bag's frames: 0.45 ms at 1/2, 0.32 ms when stopped after the crop's rows); template build 0.055 ms at full
+//! size; compare with 1000 stored templates ≈ 0.09 ms, 6.5× faster than the `f64` transcription; the whole
+//! frame from JPEG bytes ≈ 0.77 ms, most of it the JPEG entropy decoding.
 //!
 //! ## Deviations from OpenRatSLAM
 //! - The zeroing loop `for (unsigned int i; …)` of `convert_view_to_view_template` leaves `i` uninitialised,

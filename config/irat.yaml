@@ -146,6 +146,13 @@ expmap:
   # Huber δ of Ceres' HuberLoss on each link's weighted residual norm √(fᵀΩf), metres-equivalent; links whose
   # weighted error exceeds it pull with a bounded force. 0 or negative means plain least squares (default: 0.05).
   huber_delta: 0.05
+  # Φ of the gross-outlier guard on loop-closure links: Dynamic Covariance Scaling (Agarwal et al. 2013) on top of
+  # Huber. A closure whose Huber loss u = ρ(fᵀΩf) exceeds Φ is down-weighted by s² = (2Φ/(Φ+u))² (loss 4Φu/(Φ+u) − Φ,
+  # bounded by 3Φ); below Φ it is the paper's Huber. Odometry links are never guarded. Unit: the loss's
+  # (m²-equivalent); with huber_delta 0.05, Φ = 0.1 starts at a weighted residual of ≈1 m and halves a closure's pull
+  # at ≈1.9 m. Smaller Φ rejects more wrong closures but leaves loops open after a long drift (0.02 on the 16-minute
+  # synthetic bag: ATE 0.28 -> 0.56 m). 0 turns it off (default: 0.1).
+  dcs_phi: 0.1
   # Weight of the x and y residual terms, 1/m² (the information matrix diagonal) (default: 1.0).
   weight_xy: 1.0
   # Weight of the wrapped θ residual term, 1/rad² (default: 10.0: a link's heading is trusted more than its

@@ -273,16 +273,7 @@ impl ExperienceMap {
         PoseGraph {
             poses: self.experiences.iter().map(|e| e.pose).collect(),
             ids: Vec::new(),
-            edges: self
-                .links
-                .iter()
-                .map(|l| Edge {
-                    from: l.from as usize,
-                    to: l.to as usize,
-                    delta: l.delta(),
-                    information: p.link_information(l.loop_closure),
-                })
-                .collect(),
+            edges: self.links.iter().map(|l| link_edge(p, l)).collect(),
             fixed: 0,
         }
     }
@@ -300,18 +291,13 @@ impl ExperienceMap {
         if self.params.backend == Backend::Relaxation {
             return self.relax();
         }
-        let information = self.params.information();
+        let p = &self.params;
         let graph = &mut self.graph;
         if graph.edges.len() > self.links.len() {
             graph.edges.clear();
         }
         let known = graph.edges.len();
-        graph.edges.extend(self.links[known..].iter().map(|l| Edge {
-            from: l.from as usize,
-            to: l.to as usize,
-            delta: l.delta(),
-            information,
-        }));
+        graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l)));
         graph.poses.clear();
         graph.poses.extend(self.experiences.iter().map(|e| e.pose));
         graph.fixed = 0;
@@ -412,6 +398,11 @@ impl PartialEq for ExperienceMap {
             && self.accum == other.accum
             && self.clock == other.clock
     }
+}
+
+/// A link as a pose-graph constraint, weighted by [`Params::link_information`].
+fn link_edge(p: &Params, l: &Link) -> Edge {
+    Edge { from: l.from as usize, to: l.to as usize, delta: l.delta(), information: p.link_information(l.loop_closure) }
 }
 
 #[cfg(test)]

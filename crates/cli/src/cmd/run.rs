@@ -1,5 +1,6 @@
 //! `cogmap run`: the SLAM pipeline offline on a bag (logic in `cogmap_slam::Pipeline`).
 use anyhow::Context;
+use cogmap_slam::figures::{write_paper_figures, PaperRuns, Tuning};
 use cogmap_slam::{eval, RunResult, SlamParams};
 use std::path::{Path, PathBuf};
 
@@ -20,9 +21,12 @@ pub struct Args {
     /// The bag to run on [default: bags/irat_synth.bag, simulated first if it does not exist].
     pub bag: Option<PathBuf>,
     /// Output directory: map.g2o, experiences.csv, links.csv, actions.csv, phases.csv,
-    /// ground_truth.csv, summary.json.
+    /// ground_truth.csv, summary.json, and the figures one run makes (Figs. 2, 4, 6, map vs ground truth).
     #[arg(long, default_value = "runs/latest")]
     pub out: PathBuf,
+    /// Do not draw the figures.
+    #[arg(long)]
+    pub no_figures: bool,
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -171,6 +175,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let result = run_bag(&bag, params, "running")?;
     result.write(&args.out).with_context(|| format!("writing the run to {}", args.out.display()))?;
     println!("{}", human_summary(&result));
+    if !args.no_figures {
+        // Figs. 3 and 5 need runs with other parameters: `cogmap figures` makes the whole set.
+        let runs =
+            PaperRuns { closed_loop: &result.record, open_loop: None, spacings: &[], quarters: &result.snapshots };
+        for f in write_paper_figures(&args.out, &runs, &Tuning::default())? {
+            println!("wrote {}", f.display());
+        }
+    }
     println!("wrote {}", args.out.display());
     Ok(())
 }

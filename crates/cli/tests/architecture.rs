@@ -57,7 +57,7 @@ fn algorithm_crates_have_no_ros_below_them() {
     for core in ["cogmap-core", "cogmap-view", "cogmap-attractor", "cogmap-expmap", "cogmap-slam"] {
         assert!(g.contains_key(core), "{core} is missing from the workspace");
         let deps = closure(&g, core);
-        for forbidden in ["rosrust", "rosbag", "cogmap-msgs", "cogmap-bag", "cogmap-ros"] {
+        for forbidden in ["rosrust", "rosbag", "cogmap-msgs", "cogmap-bag", "cogmap-io", "cogmap-ros"] {
             assert!(!deps.contains(forbidden), "{core} depends (transitively) on {forbidden}");
         }
     }
@@ -74,10 +74,15 @@ fn layout_has_every_crate_of_the_design() {
         "cogmap-attractor",
         "cogmap-expmap",
         "cogmap-slam",
+        "cogmap-io",
         "cogmap-ros",
         "cogmap",
     ] {
         assert!(g.contains_key(c), "crate {c} missing");
+    }
+    // The one bag -> pipeline loop is shared: both the command and the nodes' offline reference use it.
+    for user in ["cogmap", "cogmap-ros"] {
+        assert!(g.get(user).is_some_and(|d| d.contains("cogmap-io")), "{user} does not use cogmap-io");
     }
     // The nodes reach ROS; the check above is not vacuous.
     assert!(closure(&g, "cogmap-msgs").contains("rosrust"));

@@ -355,8 +355,15 @@ pub struct Solver {
     pattern: Option<Pattern>,
     amd: Option<AmdRecord>,
     converged: Option<Converged>,
+    /// The numeric factorisation in `work.l_values`: of `H + D/μ` on `pattern` (`D` in `work.diag`),
+    /// with this `μ`; `None` when there is none.
+    factor: Option<f64>,
     work: Work,
 }
+
+/// At most this many links appended since the last factorisation are solved by the low-rank update
+/// ([`Solver::low_rank`]); more, and the grown pattern is factored afresh.
+const MAX_LOW_RANK_LINKS: usize = 8;
 
 /// The graph size and fill when AMD last ran.
 #[derive(Debug, Clone, Copy)]
@@ -376,6 +383,11 @@ struct Work {
     diag: Vec<f64>,
     l_values: Vec<f64>,
     candidate: Vec<Pose2>,
+    /// Low-rank update: `U` and `Z = A⁻¹U` (column-major, `n × 3k`), `G = UᵀZ`, `S = I + CG`.
+    u: Vec<f64>,
+    z: Vec<f64>,
+    small: Vec<f64>,
+    rhs: Vec<f64>,
 }
 
 type M3 = [[f64; 3]; 3];
@@ -404,6 +416,43 @@ fn mat_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
     [0, 1, 2].map(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2])
 }
 
+/// Solves the dense column-major `m × m` system `a x = b` in place (`b` becomes `x`) by Gaussian
+/// elimination with partial pivoting; `false` when `a` is singular to working precision.
+fn solve_dense(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
+    for c in 0..m {
+        let Some(p) = (c..m).max_by(|&i, &j| a[c * m + i].abs().total_cmp(&a[c * m + j].abs())) else {
+            return false;
+        };
+        let pivot = a[c * m + p];
+        if pivot.is_nan() || pivot.abs() <= 1e-300 {
+            return false;
+        }
+        if p != c {
+            for col in c..m {
+                a.swap(col * m + c, col * m + p);
+            }
+            b.swap(c, p);
+        }
+        for r in c + 1..m {
+            let f = a[c * m + r] / pivot;
+            if f != 0.0 {
+                for col in c + 1..m {
+                    a[col * m + r] -= f * a[col * m + c];
+                }
+                b[r] -= f * b[c];
+            }
+        }
+    }
+    for c in (0..m).rev() {
+        let x = b[c] / a[c * m + c];
+        b[c] = x;
+        for r in 0..c {
+            b[r] -= a[c * m + r] * x;
+        }
+    }
+    b.iter().all(|v| v.is_finite())
+}
+
 /// `∂f/∂e_i` of [`Edge::residual`] from the rotated displacement `(tx, ty)` (`∂f/∂e_j` is the identity).
 fn jacobian_from((tx, ty): (f64, f64)) -> M3 {
     [[-1.0, 0.0, ty], [0.0, -1.0, -tx], [0.0, 0.0, -1.0]]
@@ -416,10 +465,17 @@ impl Solver {
     }
 
     /// The cost and gradient `g` at `graph.poses`, without `H`.
-    fn gradient(pat: &Pattern, poses: &[Pose2], edges: &[Edge], kernel: Kernel, g: &mut [f64]) -> f64 {
+    fn gradient(
+        pat: &Pattern,
+        poses: &[Pose2],
+        edges: &[Edge],
+        closure: &[bool],
+        kernel: Kernel,
+        g: &mut [f64],
+    ) -> f64 {
         g.iter_mut().for_each(|v| *v = 0.0);
         let mut cost = 0.0;
-        for (e, &lc) in edges.iter().zip(&pat.closure) {
+        for (e, &lc) in edges.iter().zip(closure) {
             let (f, t) = e.residual_and_rotated(&poses[e.from], &poses[e.to]);
             let (rho, w) = kernel.eval(e.squared_norm(&f), lc);
             cost += 0.5 * rho;
@@ -546,6 +602,190 @@ impl Solver {
         (added <= tolerance * cost).then_some(cost)
     }
 
+    /// Solves a graph that is the last factored pattern's graph plus `k ≤ 8` new links between existing
+    /// poses (a new loop closure) without a new symbolic analysis or numeric factorisation. Each new
+    /// link adds `J_cᵀ W J_c` (`W = ρ'·Ω`, `J_c` = `[∂f/∂e_i, I]` on its two pose blocks) to the normal
+    /// equations, a rank-3 term `U C Uᵀ` with `U = J_cᵀ`, `C = W`; stacked, rank `3k`. With `A` the kept
+    /// factorisation of `H + D/μ`, the step of `(A + U C Uᵀ) δ = −g` is, by the Woodbury identity in the
+    /// form that needs no `C⁻¹` (a DCS weight may vanish),
+    ///
+    /// ```text
+    /// y = A⁻¹(−g),  Z = A⁻¹U,  (I + C·UᵀZ) t = C·Uᵀy,  δ = y − Z t
+    /// ```
+    ///
+    /// (`I + C·UᵀZ` is similar to `I + C^½ UᵀA⁻¹U C^½`, so it is regular): `3k + 1` triangular solves and
+    /// a `3k × 3k` system. `U` and `C` are taken at the current poses every iteration, `A` stays: these
+    /// are chord steps of the approximate Hessian `A + U C Uᵀ`, kept when their gain ratio exceeds 0.25,
+    /// and the solve ends by the function (or gradient) tolerance on a kept step, as a chord step ends it.
+    ///
+    /// Returns `true` when the solve converged here (`report` filled in, the kept factorisation and
+    /// pattern left for the next solve, which may add more links up to 8 in all); `false` when it does
+    /// not apply or a step was poor, with `graph.poses` at the last accepted step: the caller then
+    /// factors the grown pattern afresh.
+    fn low_rank(
+        &mut self,
+        graph: &mut PoseGraph,
+        params: &SolverParams,
+        kernel: Kernel,
+        start: Instant,
+        report: &mut SolveReport,
+    ) -> bool {
+        let (Some(pat), Some(radius)) = (self.pattern.as_mut(), self.factor) else {
+            return false;
+        };
+        let ne = pat.endpoints.len();
+        let applies = pat.n_poses == graph.poses.len()
+            && pat.fixed == graph.fixed
+            && graph.edges.len() > ne
+            && graph.edges.len() - ne <= MAX_LOW_RANK_LINKS
+            && pat.endpoints.iter().zip(&graph.edges).all(|(&(a, b), e)| a == e.from && b == e.to)
+            && graph.edges[ne..].iter().all(|e| e.from != e.to);
+        let n = pat.col_ptr.len() - 1;
+        let w = &mut self.work;
+        if !applies || w.l_values.len() != pat.symbolic.len_val() || w.diag.len() != n {
+            return false;
+        }
+        let m = 3 * (graph.edges.len() - ne);
+        let Ok(mut mem) = MemBuffer::try_new(pat.symbolic.solve_in_place_scratch::<f64>(m, Par::Seq)) else {
+            return false;
+        };
+        let closure = loop_closures(graph.poses.len(), &graph.edges);
+        w.g.resize(n, 0.0);
+        w.g_new.resize(n, 0.0);
+        w.delta.resize(n, 0.0);
+        w.u.resize(n * m, 0.0);
+        w.z.resize(n * m, 0.0);
+        w.small.resize(m * m, 0.0);
+        w.rhs.resize(m, 0.0);
+        w.candidate.clone_from(&graph.poses);
+        let Work { g, g_new, delta, diag, l_values, candidate, u, z, small, rhs, .. } = w;
+        let llt = LltRef::new(&pat.symbolic, l_values);
+        let mut cost = Self::gradient(pat, &graph.poses, &graph.edges, &closure, kernel, g);
+        report.initial_cost = cost;
+        report.final_cost = cost;
+        if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
+            report.termination = Termination::GradientTolerance;
+            return true;
+        }
+        // per new link: its two variable blocks (usize::MAX when fixed) and C = ρ'·Ω
+        let mut blocks: Vec<(usize, usize, M3)> = Vec::with_capacity(m / 3);
+        while report.iterations < params.max_iterations {
+            if start.elapsed().as_secs_f64() > params.max_seconds {
+                return false;
+            }
+            report.iterations += 1;
+            let t_factor = Instant::now();
+            // U = J_cᵀ at the current poses, column-major n × m
+            u.iter_mut().for_each(|v| *v = 0.0);
+            blocks.clear();
+            for (k, (e, &lc)) in graph.edges[ne..].iter().zip(&closure[ne..]).enumerate() {
+                let (f, t) = e.residual_and_rotated(&graph.poses[e.from], &graph.poses[e.to]);
+                let (_, wt) = kernel.eval(e.squared_norm(&f), lc);
+                let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
+                let ji = jacobian_from(t);
+                for p in 0..3 {
+                    let col = &mut u[(3 * k + p) * n..(3 * k + p + 1) * n];
+                    if vi != usize::MAX {
+                        // column p of J_iᵀ is row p of J_i
+                        col[3 * vi..3 * vi + 3].copy_from_slice(&ji[p]);
+                    }
+                    if vj != usize::MAX {
+                        col[3 * vj + p] = 1.0;
+                    }
+                }
+                blocks.push((vi, vj, e.information.map(|row| row.map(|v| v * wt))));
+            }
+            // Z = A⁻¹U and y = A⁻¹(−g)
+            z.copy_from_slice(u);
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(z, n, m),
+                Par::Seq,
+                MemStack::new(&mut mem),
+            );
+            for (d, gk) in delta.iter_mut().zip(g.iter()) {
+                *d = -gk;
+            }
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(delta, n, 1),
+                Par::Seq,
+                MemStack::new(&mut mem),
+            );
+            // S = I + C·UᵀZ (column-major m × m) and rhs = C·Uᵀy; U's column 3k + p is nonzero only on
+            // link k's two blocks
+            let ut_dot = |k: usize, p: usize, x: &[f64]| -> f64 {
+                let (vi, vj, _) = blocks[k];
+                let col = &u[(3 * k + p) * n..(3 * k + p + 1) * n];
+                let mut s = 0.0;
+                for v in [vi, vj].into_iter().filter(|&v| v != usize::MAX) {
+                    s += (0..3).map(|a| col[3 * v + a] * x[3 * v + a]).sum::<f64>();
+                }
+                s
+            };
+            for b in 0..=m {
+                let x: &[f64] = if b < m { &z[b * n..(b + 1) * n] } else { delta };
+                for (k, &(_, _, c)) in blocks.iter().enumerate() {
+                    let q = [0, 1, 2].map(|p| ut_dot(k, p, x));
+                    let cq = mat_vec(&c, &q);
+                    for p in 0..3 {
+                        if b < m {
+                            small[b * m + 3 * k + p] = cq[p] + if 3 * k + p == b { 1.0 } else { 0.0 };
+                        } else {
+                            rhs[3 * k + p] = cq[p];
+                        }
+                    }
+                }
+            }
+            if !solve_dense(small, rhs, m) {
+                report.factor_seconds += t_factor.elapsed().as_secs_f64();
+                return false;
+            }
+            for (b, &tb) in rhs.iter().enumerate() {
+                for (d, zb) in delta.iter_mut().zip(&z[b * n..(b + 1) * n]) {
+                    *d -= zb * tb;
+                }
+            }
+            report.factor_seconds += t_factor.elapsed().as_secs_f64();
+            if !delta.iter().all(|v| v.is_finite()) {
+                return false;
+            }
+            for (k, p) in graph.poses.iter().enumerate() {
+                let v = pat.var[k];
+                candidate[k] = if v == usize::MAX {
+                    *p
+                } else {
+                    Pose2::new(p.x + delta[3 * v], p.y + delta[3 * v + 1], wrap_pi_lazily(p.theta + delta[3 * v + 2]))
+                };
+            }
+            let new_cost = Self::gradient(pat, candidate, &graph.edges, &closure, kernel, g_new);
+            // model decrease ½(−gᵀδ + δᵀDδ/μ), as for a chord step: (H̃ + D/μ)δ = −g with H̃ = H + UCUᵀ
+            let g_delta: f64 = g.iter().zip(delta.iter()).map(|(a, b)| a * b).sum();
+            let d_delta: f64 = diag.iter().zip(delta.iter()).map(|(d, x)| d * x * x).sum();
+            let model = 0.5 * (-g_delta + d_delta / radius);
+            let actual = cost - new_cost;
+            let gain = if model > 0.0 { actual / model } else { -1.0 };
+            if !(new_cost.is_finite() && gain > 0.25) {
+                return false;
+            }
+            let converged = actual.abs() <= params.function_tolerance * cost;
+            std::mem::swap(&mut graph.poses, candidate);
+            std::mem::swap(g, g_new);
+            cost = new_cost;
+            report.accepted += 1;
+            report.final_cost = cost;
+            if converged {
+                report.termination = Termination::FunctionTolerance;
+                return true;
+            }
+            if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
+                report.termination = Termination::GradientTolerance;
+                return true;
+            }
+        }
+        false
+    }
+
     /// Optimises `graph` in place by sparse Levenberg–Marquardt, warm-started from its current poses,
     /// holding `graph.fixed` fixed; θ stays wrapped into `(−π, π]`. The objective is Eq. (14) of Zeng et
     /// al. with `params.loss` on every edge and, when `params.dcs_phi > 0`, the DCS guard on the loop
@@ -590,8 +830,20 @@ impl Solver {
             report.seconds = start.elapsed().as_secs_f64();
             return report;
         }
+        if self.low_rank(graph, params, kernel, start, &mut report) {
+            self.converged = Some(Converged {
+                poses: graph.poses.clone(),
+                edges: graph.edges.clone(),
+                fixed: graph.fixed,
+                kernel,
+                cost: report.final_cost,
+            });
+            report.seconds = start.elapsed().as_secs_f64();
+            return report;
+        }
         if !self.pattern.as_ref().is_some_and(|p| p.matches(graph)) {
             let t = Instant::now();
+            self.factor = None;
             self.pattern = self.grown_pattern(graph);
             report.symbolic_seconds = t.elapsed().as_secs_f64();
         }
@@ -613,16 +865,19 @@ impl Solver {
         w.diag.resize(n, 0.0);
         w.l_values.resize(pat.symbolic.len_val(), 0.0);
         w.candidate.clone_from(&graph.poses);
-        let Work { h, a, g, g_new, delta, diag, l_values, candidate } = w;
+        let Work { h, a, g, g_new, delta, diag, l_values, candidate, .. } = w;
         let mut radius = params.initial_trust_region_radius;
         let mut decrease = 2.0;
         let mut cost = kernel.cost(&graph.poses, &graph.edges, &pat.closure);
-        report.initial_cost = cost;
+        if report.initial_cost.is_nan() {
+            report.initial_cost = cost;
+        }
         // `g` (and `cost`) are of the current poses; `h`, `diag` too when `fresh_h`; `l_values` holds a
         // factorisation of `h + diag/radius` at some earlier poses when `factored`
         let mut have_g = false;
         let mut fresh_h = false;
         let mut factored = false;
+        let mut factor_radius = radius;
         report.termination = Termination::MaxIterations;
         while report.iterations < params.max_iterations {
             if start.elapsed().as_secs_f64() > params.max_seconds {
@@ -631,7 +886,7 @@ impl Solver {
             }
             if !have_g {
                 if factored {
-                    cost = Self::gradient(pat, &graph.poses, &graph.edges, kernel, g);
+                    cost = Self::gradient(pat, &graph.poses, &graph.edges, &pat.closure, kernel, g);
                 } else {
                     cost = Self::linearize(pat, graph, kernel, h, g, diag);
                     fresh_h = true;
@@ -658,6 +913,7 @@ impl Solver {
                         a[pat.col_ptr[k + 1] - 1] += diag[k] / radius;
                     }
                     report.factorizations += 1;
+                    factor_radius = radius;
                     pat.symbolic.factorize_numeric_llt(
                         l_values,
                         SparseColMatRef::new(sym, a),
@@ -706,7 +962,7 @@ impl Solver {
                 };
             }
             // cost and gradient at the candidate in one pass (most steps are accepted)
-            let new_cost = Self::gradient(pat, candidate, &graph.edges, kernel, g_new);
+            let new_cost = Self::gradient(pat, candidate, &graph.edges, &pat.closure, kernel, g_new);
             // model decrease −gᵀδ − ½δᵀHδ = ½(−gᵀδ + δᵀDδ/μ) since (H + D/μ)δ = −g (H, D, μ of the factored
             // matrix, which a chord step keeps)
             let g_delta: f64 = g.iter().zip(delta.iter()).map(|(a, b)| a * b).sum();
@@ -752,6 +1008,7 @@ impl Solver {
             }
         }
         report.final_cost = cost;
+        self.factor = factored.then_some(factor_radius);
         if matches!(
             report.termination,
             Termination::FunctionTolerance | Termination::GradientTolerance | Termination::ParameterTolerance
@@ -911,5 +1168,137 @@ mod tests {
         let r = solve(&mut g, &SolverParams::default());
         assert_eq!(r.termination, Termination::InvalidGraph);
         assert_eq!(g, before);
+    }
+
+    #[test]
+    fn dense_solve_matches_a_known_solution() {
+        // column-major [[0, 2, 1], [1, 1, 0], [3, 0, 1]] (a zero first pivot), x = (1, −2, 3)
+        let mut a = vec![0.0, 1.0, 3.0, 2.0, 1.0, 0.0, 1.0, 0.0, 1.0];
+        let mut b = vec![-1.0, -1.0, 6.0];
+        assert!(solve_dense(&mut a, &mut b, 3));
+        for (x, want) in b.iter().zip([1.0, -2.0, 3.0]) {
+            assert!((x - want).abs() < 1e-12, "{b:?}");
+        }
+        let mut singular = vec![1.0, 2.0, 2.0, 4.0];
+        assert!(!solve_dense(&mut singular, &mut [1.0, 1.0], 2));
+    }
+
+    /// A chain of 40 poses with closures every 10, perturbed, solved by one solver; then one more closure.
+    fn chain_and_new_closure() -> (PoseGraph, Edge) {
+        let step = Pose2::new(0.2, 0.0, 0.15);
+        let mut g = PoseGraph::default();
+        let mut p = Pose2::default();
+        for k in 0..40usize {
+            let noise = 0.01 * ((k * 7 % 5) as f64 - 2.0);
+            g.poses.push(Pose2::new(p.x + noise, p.y - noise, angle::wrap_pi(p.theta + noise)));
+            let (sn, cs) = p.theta.sin_cos();
+            p = Pose2::new(
+                p.x + cs * step.x - sn * step.y,
+                p.y + sn * step.x + cs * step.y,
+                angle::wrap_pi(p.theta + step.theta),
+            );
+            if k + 1 < 40 {
+                g.edges.push(Edge {
+                    from: k,
+                    to: k + 1,
+                    delta: step,
+                    information: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 10.0]],
+                });
+            }
+            if k >= 10 && k % 10 == 0 {
+                g.edges.push(Edge { from: k, to: k - 10, delta: Pose2::new(0.03, -0.02, 0.01), information: I3 });
+            }
+        }
+        let closure = Edge { from: 35, to: 22, delta: Pose2::new(0.05, 0.04, -0.02), information: I3 };
+        (g, closure)
+    }
+
+    #[test]
+    fn the_low_rank_step_equals_the_step_of_the_updated_matrix() {
+        let (mut g, closure) = chain_and_new_closure();
+        let mut s = Solver::new();
+        let params = SolverParams::default();
+        s.solve(&mut g, &params);
+        assert!(s.factor.is_some(), "a factorisation is kept");
+        // the dense A = H + D/μ the kept factorisation is of
+        let pat = s.pattern.as_ref().expect("pattern");
+        let n = pat.col_ptr.len() - 1;
+        let mut dense = vec![0.0; n * n];
+        for c in 0..n {
+            for k in pat.col_ptr[c]..pat.col_ptr[c + 1] {
+                let r = pat.structure.row_idx()[k];
+                dense[c * n + r] = s.work.a[k];
+                dense[r * n + c] = s.work.a[k];
+            }
+        }
+        g.edges.push(closure);
+        // A + J_cᵀ W J_c and g at the warm start, then δ = −(A + J_cᵀ W J_c)⁻¹ g densely
+        let closures = loop_closures(g.poses.len(), &g.edges);
+        let kernel = Kernel::new(&params);
+        let mut grad = vec![0.0; n];
+        Solver::gradient(pat, &g.poses, &g.edges, &closures, kernel, &mut grad);
+        let (f, t) = closure.residual_and_rotated(&g.poses[closure.from], &g.poses[closure.to]);
+        let (_, wt) = kernel.eval(closure.squared_norm(&f), true);
+        let c = closure.information.map(|row| row.map(|v| v * wt));
+        let ji = jacobian_from(t);
+        let (vi, vj) = (pat.var[closure.from], pat.var[closure.to]);
+        let vars = pat.var.clone();
+        let blocks = [(vi, ji), (vj, I3)];
+        for &(va, ja) in &blocks {
+            for &(vb, jb) in &blocks {
+                let h = mul(&mul(&transpose(&ja), &c), &jb);
+                for a in 0..3 {
+                    for b in 0..3 {
+                        dense[(3 * vb + b) * n + 3 * va + a] += h[a][b];
+                    }
+                }
+            }
+        }
+        let mut want: Vec<f64> = grad.iter().map(|v| -v).collect();
+        assert!(solve_dense(&mut dense, &mut want, n));
+        let before = g.poses.clone();
+        let r = s.solve(&mut g, &SolverParams { max_iterations: 1, ..params });
+        assert_eq!((r.iterations, r.accepted, r.factorizations), (1, 1, 0), "{r:?}");
+        let mut largest = 0.0f64;
+        for (k, (p, q)) in g.poses.iter().zip(&before).enumerate() {
+            let v = vars[k];
+            let got = [p.x - q.x, p.y - q.y, angle::signed_delta(q.theta, p.theta)];
+            for a in 0..3 {
+                let w = if v == usize::MAX { 0.0 } else { want[3 * v + a] };
+                assert!((got[a] - w).abs() < 1e-9, "pose {k}: {got:?} vs {w}");
+                largest = largest.max(w.abs());
+            }
+        }
+        assert!(largest > 1e-3, "the step moves the poses: {largest}");
+    }
+
+    #[test]
+    fn a_warm_solve_after_a_new_closure_reaches_the_cold_cost_without_factoring() {
+        let (mut g, closure) = chain_and_new_closure();
+        let mut s = Solver::new();
+        let params = SolverParams::default();
+        s.solve(&mut g, &params);
+        g.edges.push(closure);
+        let mut cold = g.clone();
+        let r = s.solve(&mut g, &params);
+        assert_eq!(r.factorizations, 0, "{r:?}");
+        assert_eq!(r.termination, Termination::FunctionTolerance, "{r:?}");
+        assert!(r.final_cost < r.initial_cost, "{r:?}");
+        let rc = solve(&mut cold, &params);
+        assert!((r.final_cost - rc.final_cost).abs() <= 1e-4 * rc.final_cost, "{r:?} vs {rc:?}");
+        let rmse = aligned_rmse_of(&g.poses, &cold.poses);
+        assert!(rmse < 1e-3, "warm and cold optima differ by {rmse}");
+        // a second new closure adds to the same kept factorisation
+        let second = Edge { from: 38, to: 12, delta: Pose2::new(0.0, 0.02, 0.0), information: I3 };
+        g.edges.push(second);
+        cold.edges.push(second);
+        let r2 = s.solve(&mut g, &params);
+        let rc2 = solve(&mut cold, &params);
+        assert!((r2.final_cost - rc2.final_cost).abs() <= 1e-4 * rc2.final_cost, "{r2:?} vs {rc2:?}");
+    }
+
+    fn aligned_rmse_of(a: &[Pose2], b: &[Pose2]) -> f64 {
+        let s: f64 = a.iter().zip(b).map(|(p, q)| (p.x - q.x).powi(2) + (p.y - q.y).powi(2)).sum();
+        (s / a.len().max(1) as f64).sqrt()
     }
 }

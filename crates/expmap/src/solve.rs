@@ -22,6 +22,14 @@
 //! `H + D/μ` with the new gradient, kept if its gain ratio exceeds 0.25 (then `μ` is left alone),
 //! otherwise `H` is rebuilt and factored at the current poses. The function-tolerance test ends a solve
 //! on a full step, or on a chord step that was kept.
+//!
+//! A graph that only gained up to 8 links between existing poses since the last factorisation (a new
+//! loop closure) is solved without a new pattern: each link adds `J_cᵀ W J_c`, a rank-3 term `U C Uᵀ`,
+//! to the normal equations, and the step of the kept factorisation `A` plus that term follows from the
+//! Woodbury identity `(A + U C Uᵀ)⁻¹ = A⁻¹ − A⁻¹U (C⁻¹ + UᵀA⁻¹U)⁻¹ UᵀA⁻¹` (used as
+//! `δ = y − Z (I + C·UᵀZ)⁻¹ C·Uᵀy`, `y = −A⁻¹g`, `Z = A⁻¹U`: no `C⁻¹`); these are chord steps under the
+//! same acceptance, and a poor one hands over to a fresh factorisation of the grown pattern
+//! ([`Solver::solve`]).
 use crate::graph::{loop_closures, wrap_pi_lazily, Edge, PoseGraph};
 use crate::params::{dcs, Backend, Loss, SolverParams};
 use cogmap_core::Pose2;
@@ -795,6 +803,11 @@ impl Solver {
     /// the graph is the previous converged solution of this solver plus edges that add at most
     /// `function_tolerance · cost`, and ([`Termination::GradientTolerance`]) when the gradient at the
     /// start is within `gradient_tolerance`.
+    ///
+    /// When the graph is the last factored graph plus at most 8 new links between its poses, the steps
+    /// reuse that factorisation with the new links as a low-rank update (Woodbury identity; no
+    /// symbolic analysis, `factorizations` 0); the first poorly predicted step falls back to factoring
+    /// the grown pattern from the poses reached.
     pub fn solve(&mut self, graph: &mut PoseGraph, params: &SolverParams) -> SolveReport {
         let start = Instant::now();
         let kernel = Kernel::new(params);

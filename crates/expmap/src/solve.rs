@@ -621,10 +621,11 @@ impl Solver {
     /// y = A⁻¹(−g),  Z = A⁻¹U,  (I + C·UᵀZ) t = C·Uᵀy,  δ = y − Z t
     /// ```
     ///
-    /// (`I + C·UᵀZ` is similar to `I + C^½ UᵀA⁻¹U C^½`, so it is regular): `3k + 1` triangular solves and
-    /// a `3k × 3k` system. `U` and `C` are taken at the current poses every iteration, `A` stays: these
-    /// are chord steps of the approximate Hessian `A + U C Uᵀ`, kept when their gain ratio exceeds 0.25,
-    /// and the solve ends by the function (or gradient) tolerance on a kept step, as a chord step ends it.
+    /// (`I + C·UᵀZ` is similar to `I + C^½ UᵀA⁻¹U C^½`, so it is regular): `3k` triangular solves once,
+    /// then one and a `3k × 3k` system per iteration. `C` is taken at the current poses every iteration,
+    /// `U` (and `Z`) at the first, `A` stays: these are chord steps of the approximate Hessian
+    /// `A + U C Uᵀ`, kept when their gain ratio exceeds 0.25, and the solve ends by the function (or
+    /// gradient) tolerance on a kept step, as a chord step ends it.
     ///
     /// Returns `true` when the solve converged here (`report` filled in, the kept factorisation and
     /// pattern left for the next solve, which may add more links up to 8 in all); `false` when it does
@@ -677,21 +678,25 @@ impl Solver {
         }
         // per new link: its two variable blocks (usize::MAX when fixed) and C = ρ'·Ω
         let mut blocks: Vec<(usize, usize, M3)> = Vec::with_capacity(m / 3);
+        let mut have_z = false;
         while report.iterations < params.max_iterations {
             if start.elapsed().as_secs_f64() > params.max_seconds {
                 return false;
             }
             report.iterations += 1;
             let t_factor = Instant::now();
-            // U = J_cᵀ at the current poses, column-major n × m
-            u.iter_mut().for_each(|v| *v = 0.0);
+            // C = ρ'·Ω at the current poses; U = J_cᵀ (column-major n × m) and Z = A⁻¹U at the first
+            // iteration's (the Jacobian turns with θ only: the chord keeps it, like `A`)
+            if !have_z {
+                u.iter_mut().for_each(|v| *v = 0.0);
+            }
             blocks.clear();
             for (k, (e, &lc)) in graph.edges[ne..].iter().zip(&closure[ne..]).enumerate() {
                 let (f, t) = e.residual_and_rotated(&graph.poses[e.from], &graph.poses[e.to]);
                 let (_, wt) = kernel.eval(e.squared_norm(&f), lc);
                 let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
                 let ji = jacobian_from(t);
-                for p in 0..3 {
+                for p in (0..3).filter(|_| !have_z) {
                     let col = &mut u[(3 * k + p) * n..(3 * k + p + 1) * n];
                     if vi != usize::MAX {
                         // column p of J_iᵀ is row p of J_i
@@ -703,14 +708,17 @@ impl Solver {
                 }
                 blocks.push((vi, vj, e.information.map(|row| row.map(|v| v * wt))));
             }
-            // Z = A⁻¹U and y = A⁻¹(−g)
-            z.copy_from_slice(u);
-            llt.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(z, n, m),
-                Par::Seq,
-                MemStack::new(&mut mem),
-            );
+            // Z = A⁻¹U (once) and y = A⁻¹(−g)
+            if !have_z {
+                z.copy_from_slice(u);
+                llt.solve_in_place_with_conj(
+                    Conj::No,
+                    MatMut::from_column_major_slice_mut(z, n, m),
+                    Par::Seq,
+                    MemStack::new(&mut mem),
+                );
+                have_z = true;
+            }
             for (d, gk) in delta.iter_mut().zip(g.iter()) {
                 *d = -gk;
             }

@@ -19,7 +19,7 @@ fn png_size(path: &Path) -> (u32, u32) {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{} is not a PNG", path.display());
     assert_eq!(&bytes[12..16], b"IHDR");
-    let word = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().unwrap());
+    let word = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().expect("a 4-byte slice"));
     (word(16), word(20))
 }
 

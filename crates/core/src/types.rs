@@ -17,6 +17,36 @@ impl Pose2 {
     pub fn new(x: f64, y: f64, theta: f64) -> Self {
         Pose2 { x, y, theta }
     }
+
+    /// `other` in the frame of `self`, `self⁻¹ ⊕ other`:
+    /// `(R(−θ)·(p_other − p_self), wrap(θ_other − θ_self))`.
+    ///
+    /// ```
+    /// use cogmap_core::Pose2;
+    /// let a = Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
+    /// let d = a.between(&Pose2::new(1.0, 3.0, std::f64::consts::PI));
+    /// assert!((d.x - 1.0).abs() < 1e-12 && d.y.abs() < 1e-12);
+    /// assert!((d.theta - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    /// ```
+    pub fn between(&self, other: &Pose2) -> Pose2 {
+        let (s, c) = self.theta.sin_cos();
+        let (dx, dy) = (other.x - self.x, other.y - self.y);
+        Pose2::new(c * dx + s * dy, -s * dx + c * dy, crate::angle::wrap_pi(other.theta - self.theta))
+    }
+
+    /// The pose `d` (given in the frame of `self`) in the world, `self ⊕ d`: the inverse of
+    /// [`Pose2::between`], `a.compose(&a.between(&b)) == b` up to rounding and the wrap of `θ`.
+    ///
+    /// ```
+    /// use cogmap_core::Pose2;
+    /// let (a, b) = (Pose2::new(0.5, -1.0, 2.0), Pose2::new(-0.3, 0.7, -2.5));
+    /// let back = a.compose(&a.between(&b));
+    /// assert!((back.x - b.x).abs() < 1e-12 && (back.y - b.y).abs() < 1e-12 && (back.theta - b.theta).abs() < 1e-12);
+    /// ```
+    pub fn compose(&self, d: &Pose2) -> Pose2 {
+        let (s, c) = self.theta.sin_cos();
+        Pose2::new(self.x + c * d.x - s * d.y, self.y + s * d.x + c * d.y, crate::angle::wrap_pi(self.theta + d.theta))
+    }
 }
 
 /// The local view cells' answer for one image: the contents of `ViewTemplate.msg`.

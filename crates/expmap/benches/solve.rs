@@ -24,18 +24,6 @@ use std::time::Instant;
 
 const PER_LAP: usize = 100;
 
-/// `b` in the frame of `a`.
-fn between(a: &Pose2, b: &Pose2) -> Pose2 {
-    let (s, c) = a.theta.sin_cos();
-    let (dx, dy) = (b.x - a.x, b.y - a.y);
-    Pose2::new(c * dx + s * dy, -s * dx + c * dy, angle::wrap_pi(b.theta - a.theta))
-}
-
-fn compose(a: &Pose2, d: &Pose2) -> Pose2 {
-    let (s, c) = a.theta.sin_cos();
-    Pose2::new(a.x + c * d.x - s * d.y, a.y + s * d.x + c * d.y, angle::wrap_pi(a.theta + d.theta))
-}
-
 struct Problem {
     truth: Vec<Pose2>,
     graph: PoseGraph,
@@ -69,14 +57,14 @@ fn generate(n: usize, seed: u64) -> Problem {
     let mut wrong = 0;
     let mut wrong_edges = Vec::new();
     for k in 1..n {
-        let t = between(&truth[k - 1], &truth[k]);
+        let t = truth[k - 1].between(&truth[k]);
         let m =
             Pose2::new(t.x + odo_xy.sample(&mut rng), t.y + odo_xy.sample(&mut rng), t.theta + odo_th.sample(&mut rng));
-        poses.push(compose(&poses[k - 1], &m));
+        poses.push(poses[k - 1].compose(&m));
         edges.push(Edge { from: k - 1, to: k, delta: m, information: w });
         if k >= PER_LAP && rng.gen_bool(p_closure.min(1.0)) {
             let j = k - PER_LAP;
-            let t = between(&truth[k], &truth[j]);
+            let t = truth[k].between(&truth[j]);
             let m =
                 Pose2::new(t.x + lc.sample(&mut rng), t.y + lc.sample(&mut rng), t.theta + lc.sample(&mut rng) * 1.0);
             closures.push(edges.len());
@@ -140,7 +128,7 @@ fn relax_online(p: &Problem) -> (Vec<Pose2>, f64) {
     let mut e = 0;
     for k in 0..g.poses.len() {
         // a new experience is placed by its odometry link from the previous one
-        let pose = if k == 0 { g.poses[0] } else { compose(&poses[k - 1], &g.edges[e].delta) };
+        let pose = if k == 0 { g.poses[0] } else { poses[k - 1].compose(&g.edges[e].delta) };
         poses.push(pose);
         sub.poses = poses.clone();
         while e < g.edges.len() && g.edges[e].from.max(g.edges[e].to) <= k {

@@ -567,16 +567,11 @@ mod tests {
                 Pose2::new(3.0 * phi.cos(), 3.0 * phi.sin(), angle::wrap_pi(phi + FRAC_PI_2))
             })
             .collect();
-        let between = |a: &Pose2, b: &Pose2| {
-            let (s, c) = a.theta.sin_cos();
-            let (dx, dy) = (b.x - a.x, b.y - a.y);
-            Pose2::new(c * dx + s * dy, -s * dx + c * dy, angle::wrap_pi(b.theta - a.theta))
-        };
         let info = Params::default().information();
         let mut edges: Vec<Edge> = (0..n)
             .map(|k| {
                 let j = (k + 1) % n;
-                Edge { from: k, to: j, delta: between(&truth[k], &truth[j]), information: info }
+                Edge { from: k, to: j, delta: truth[k].between(&truth[j]), information: info }
             })
             .collect();
         edges.push(Edge { from: 15, to: 45, delta: Pose2::default(), information: info });
@@ -619,17 +614,12 @@ mod tests {
                 Pose2::new(3.0 * phi.cos(), 3.0 * phi.sin(), angle::wrap_pi(phi + FRAC_PI_2))
             })
             .collect();
-        let between = |a: &Pose2, b: &Pose2| {
-            let (s, c) = a.theta.sin_cos();
-            let (dx, dy) = (b.x - a.x, b.y - a.y);
-            Pose2::new(c * dx + s * dy, -s * dx + c * dy, angle::wrap_pi(b.theta - a.theta))
-        };
         let info = Params::default().information();
         let mut edges = Vec::new();
         let mut poses = vec![truth[0]];
         for k in 1..n {
             let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-            let mut d = between(&truth[k - 1], &truth[k]);
+            let mut d = truth[k - 1].between(&truth[k]);
             d.x += 0.01 * sign;
             d.theta += 0.005 * sign + 0.002;
             let p = poses[k - 1];
@@ -638,7 +628,7 @@ mod tests {
             edges.push(Edge { from: k - 1, to: k, delta: d, information: info });
             if k >= per_lap && k % 6 == 0 {
                 let j = k - per_lap;
-                edges.push(Edge { from: k, to: j, delta: between(&truth[k], &truth[j]), information: info });
+                edges.push(Edge { from: k, to: j, delta: truth[k].between(&truth[j]), information: info });
             }
         }
         for w in 0..wrong {

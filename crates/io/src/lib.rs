@@ -10,6 +10,7 @@
 //! - [`RunOptions`]: topics, worker threads and look-ahead.
 //! - [`run_bag`] → [`BagRun`]: the pipeline's [`RunResult`](cogmap_slam::RunResult) and the messages skipped (the first named with
 //!   topic and stamp); [`Progress`] reports go to a callback (the command's progress bar).
+//! - [`link_record`]: a recorded `TopologicalEdge` as the run's [`LinkRecord`](cogmap_slam::LinkRecord).
 //!
 //! ## Views prepared ahead
 //! Decoding a camera image and building its view template (about 0.6 ms per iRat frame, OpenRatSLAM steps
@@ -29,6 +30,8 @@
 //! ```
 #![deny(missing_docs)]
 
+mod records;
 mod run;
 
+pub use records::link_record;
 pub use run::{run_bag, BagRun, BagTopics, IoError, Progress, RunOptions};

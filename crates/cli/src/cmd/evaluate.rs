@@ -5,7 +5,7 @@ use cogmap_bag::BagReader;
 use cogmap_core::{ActionKind, Pose2, Stamp};
 use cogmap_msgs::{cogmap, convert, geometry_msgs};
 use cogmap_slam::eval::{self, EvalOptions};
-use cogmap_slam::{ExperienceRecord, GroundTruthSample, LinkRecord, NeuralFrame, PhaseRecord, RunRecord, SlamParams};
+use cogmap_slam::{ExperienceRecord, GroundTruthSample, NeuralFrame, PhaseRecord, RunRecord, SlamParams};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -132,18 +132,7 @@ fn record_from_bag(bag: &Path, frame: NeuralFrame) -> anyhow::Result<RunRecord> 
     let links = map
         .edge
         .iter()
-        .map(|e| {
-            let t = &e.transform.translation;
-            LinkRecord {
-                from: e.source_id,
-                to: e.destination_id,
-                d: t.x.hypot(t.y),
-                heading_rad: t.y.atan2(t.x),
-                facing_rad: convert::yaw(&e.transform.rotation),
-                delta_time_s: f64::from(e.duration.sec) + f64::from(e.duration.nsec) * 1e-9,
-                loop_closure: closures.contains(&(e.source_id, e.destination_id)),
-            }
-        })
+        .map(|e| cogmap_io::link_record(e, closures.contains(&(e.source_id, e.destination_id))))
         .collect();
     let phases = phases
         .map(|p| {

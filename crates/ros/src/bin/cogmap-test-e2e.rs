@@ -227,22 +227,7 @@ fn record_from_ros(
             ExperienceRecord { id: n.id, stamp, pose, created: pose }
         })
         .collect();
-    let links = map
-        .edge
-        .iter()
-        .map(|e| {
-            let t = &e.transform.translation;
-            cogmap_slam::LinkRecord {
-                from: e.source_id,
-                to: e.destination_id,
-                d: t.x.hypot(t.y),
-                heading_rad: t.y.atan2(t.x),
-                facing_rad: convert::yaw(&e.transform.rotation),
-                delta_time_s: f64::from(e.duration.sec) + f64::from(e.duration.nsec) * 1e-9,
-                loop_closure: false,
-            }
-        })
-        .collect();
+    let links = map.edge.iter().map(|e| cogmap_io::link_record(e, false)).collect();
     RunRecord {
         experiences,
         links,

@@ -1,11 +1,12 @@
-# cogmap: every parameter of the SLAM pipeline on the iRat 2011 Australia data set.
+# cogmap: every parameter of the SLAM pipeline with its default, the iRat 2011 Australia values.
 #
-# Read by `cogmap run --config`, `cogmap figures` and the ROS nodes (rosparam load). One section per
-# algorithm crate; a missing key takes its default, an unknown key is an error that names it.
-# Values here are the crates' defaults (the iRat values) unless a comment says "tuned".
+# Generated from the code by `cogmap params` (do not edit by hand: a test fails when this file and the code
+# differ; to run with other values, copy it and pass the copy with --config or rosparam load). Read by
+# `cogmap run --config`, `cogmap figures` and the ROS nodes. One section per algorithm; a missing key takes
+# its default, an unknown key is an error that names it.
 
 view:
-  # Local view cells (cogmap-view; OpenRatSLAM [ratslam] keys of the same names).
+  # Local view cells.
   # First image column of the crop, pixels (default: 0).
   image_crop_x_min: 0
   # One past the last image column of the crop, pixels; -1 means the image width (default: -1).
@@ -22,8 +23,8 @@ view:
   vt_shift_match: 4
   # Step between the shifts (offsets) tried, template pixels (default: 1).
   vt_step_match: 1
-  # Largest mean absolute difference (grey levels in [0, 1]) at which a view still matches a stored template; above
-  # it a new template is made (default: 0.03).
+  # Largest mean absolute difference (grey levels in [0, 1]) at which a view still matches a stored template; above it
+  # a new template is made (default: 0.03).
   vt_match_threshold: 0.03
   # Global normalisation target mean: if > 0, every template pixel becomes clip(v·vt_normalisation/mean(v), 0, 1); 0
   # is off (default: 0).
@@ -31,47 +32,53 @@ view:
   # Patch normalisation half-width k, template pixels: if > 0, each pixel is normalised by the mean and standard
   # deviation of its (2k+1)² neighbourhood; 0 is off (default: 0).
   vt_patch_normalise: 0
-  # Smallest patch standard deviation (grey levels in [0, 1]) that is normalised; flatter patches become 0.5
-  # (default: 0).
+  # Smallest patch standard deviation (grey levels in [0, 1]) that is normalised; flatter patches become 0.5 (default:
+  # 0).
   vt_min_patch_normalisation_std: 0.0
   # Panoramic images: match over all circular offsets and report the offset as relative_rad (default: false).
   vt_panoramic: false
-  # Hysteresis (cogmap; not an OpenRatSLAM key): the previous view's template stays the answer while it still matches
-  # (error <= vt_match_threshold); only a view that no longer matches it is compared with every template. OpenRatSLAM
-  # (false) takes the best template, which on a revisit switches halfway between two templates' places, before the
-  # robot reaches the second: closures come early and the map shrinks. 16-minute synthetic bag: ATE 0.278 -> 0.190 m
-  # (Huber LM), 0.273 -> 0.180 m (relaxation) (default: true).
+  # Hysteresis (cogmap; not an OpenRatSLAM key): while the previous view's template still matches the new view (error
+  # ≤ vt_match_threshold) it stays the answer, and only a view that no longer matches it is compared with every
+  # template. OpenRatSLAM (false) always answers with the best template.
+  #
+  # Why: a template is learned where the previous one stopped matching, but on a revisit the best template changes
+  # halfway between the two places where they were learned, before the robot reaches the second. Every switch then
+  # puts the robot on an experience it has not reached yet, and the experience map, which resets the robot onto that
+  # experience, shrinks. Keeping the match until it fails moves the switch back to where the template was learned. On
+  # the 16-minute synthetic iRat bag (3 267 templates either way) the map's ATE drops from 0.278 to 0.190 m with Huber
+  # LM and from 0.273 to 0.180 m with OpenRatSLAM's relaxation, and the number of CREATE_EDGE actions from 3 215 to 1
+  # 918. It also skips the full search for most frames (default: true).
   vt_keep_match: true
 
 attractor:
-  # Bayesian attractor network: HD ring, grid torus, experience decisions, phase correction (cogmap-attractor).
+  # Bayesian attractor network.
   # Total neural activity energy E of global inhibition (Eq. (2) of Zeng et al.): after every step w_inte + w_cali =
   # E. It sets the integrator's weight against which an injection competes; only the ratio inject_weight/energy
   # matters. Unit: 1/rad² (default: 100.0).
   energy: 100.0
-  # Mutual inhibition of the integrator by the calibration cell, Δ_inte (Eq. (3)): per odometry step w_inte ← w_inte
-  # − Δ_inte·w_cali. Small, so that a strong cue barely weakens the integrator (default: 0.002).
+  # Mutual inhibition of the integrator by the calibration cell, Δ_inte (Eq. (3)): per odometry step w_inte ←
+  # w_inte − Δ_inte·w_cali. Small, so that a strong cue barely weakens the integrator (default: 0.002).
   delta_inte: 0.002
-  # Mutual inhibition of the calibration cell by the integrator, Δ_cali (Eq. (3)): per odometry step w_cali ← w_cali
-  # − Δ_cali·w_inte. It sets how fast a cue fades once the view stops injecting: with E = 100 a rejected cue of
-  # weight 100 decays to the floor in about 10 steps (~0.5 s of iRat odometry) (default: 0.2).
+  # Mutual inhibition of the calibration cell by the integrator, Δ_cali (Eq. (3)): per odometry step w_cali ←
+  # w_cali − Δ_cali·w_inte. It sets how fast a cue fades once the view stops injecting: with E = 100 a rejected
+  # cue of weight 100 decays to the floor in about 10 steps (~0.5 s of iRat odometry) (default: 0.2).
   delta_cali: 0.2
-  # Smallest weight either cell keeps after mutual inhibition, so that no weight reaches zero and every weighted
-  # mean stays defined. Unit: 1/rad² (default: 0.001).
-  weight_floor: 1e-3
+  # Smallest weight either cell keeps after mutual inhibition, so that no weight reaches zero and every weighted mean
+  # stays defined. Unit: 1/rad² (default: 0.001).
+  weight_floor: 0.001
   # Injected weight 1/σ²_inject of a familiar view before OpenRatSLAM's decay law (Eq. (5); the analogue of
   # pc_vt_inject_energy): w = inject_weight·(30 − e^{1.2·decay})/30. Equal to energy, a fresh recall pulls the
   # estimate about halfway (w/(E + w) ≈ 0.47) and is accepted for conflicts up to threshold·(1 + w/E) ≈ 0.94 rad.
-  # DESIGN §4 starts from 400: as coherent without false recalls, but with 2 % of views recalled at a wrong place
-  # one recall then pulls the network close enough to the wrong experience for a false loop closure (18 per run on
-  # the loop, 56–62 on the iRat path, against none with 100). Unit: 1/rad² (default: 100.0).
+  # DESIGN §4 starts from 400: as coherent without false recalls, but with 2 % of views recalled at a wrong place one
+  # recall then pulls the network close enough to the wrong experience for a false loop closure (18 per run on the
+  # loop, 56–62 on the iRat path, against none with 100). Unit: 1/rad² (default: 100.0).
   inject_weight: 100.0
-  # Familiarity threshold of the phase estimate (Eq. (6)): if |μ_cc − μ_cali| < threshold the robot is in a familiar
-  # place and μ_inte ← μ_cc. Larger conflicts are ignored as cue conflicts; since |μ_cc − μ_cali| =
-  # gap·w_inte/(w_inte + w_cali), a fresh recall is accepted for a gap up to threshold·(1 + inject_weight/energy) (≈
-  # 0.94 rad with the defaults; on the torus the gap is the torus distance). 0.3 does better with ideal views on the
-  # iRat path (0.24 rad on x) but 4× worse in the simulated maze with real view cells (0.55 rad); 0.7 is as good as
-  # 0.5 there. Unit: rad (default: 0.5).
+  # Familiarity threshold of the phase estimate (Eq. (6)): if |μ_cc − μ_cali| < threshold the robot is in a
+  # familiar place and μ_inte ← μ_cc. Larger conflicts are ignored as cue conflicts; since |μ_cc − μ_cali| =
+  # gap·w_inte/(w_inte + w_cali), a fresh recall is accepted for a gap up to threshold·(1 + inject_weight/energy)
+  # (≈ 0.94 rad with the defaults; on the torus the gap is the torus distance). 0.3 does better with ideal views on
+  # the iRat path (0.24 rad on x) but 4× worse in the simulated maze with real view cells (0.55 rad); 0.7 is as good
+  # as 0.5 there. Unit: rad (default: 0.5).
   familiarity_threshold_rad: 0.5
   # One familiarity decision for the place: the integrators take μ_cc only when the HD ring and the grid torus both
   # pass the threshold, so that a view whose heading contradicts the ring cannot drag the torus to an aliased grid
@@ -94,7 +101,7 @@ attractor:
   initial_hd_phase_rad: 0.0
   # Grid phases (φx, φy) at start: the grid cell at (0, 0) fires at the map origin, as in the paper's Fig. 5. Unit:
   # rad (default: [0.0, 0.0]).
-  initial_grid_phase_rad: [0.0, 0.0]
+  initial_grid_phase_rad: [0.0,0.0]
   # The experience map's initial heading (OpenRatSLAM exp_initial_em_deg). The grid integrates along θ̂ + θ_0 with
   # θ_0 = exp_initial_em_deg − initial_hd_phase, i.e. along the experience-map heading. Unit: degrees (default:
   # 140.0, iRat).
@@ -119,20 +126,23 @@ attractor:
   # CREATE_NODE (default: true).
   closed_loop: true
   # On a loop closure (CREATE_EDGE) set the network to the matched experience's corrected phases, as the experience
-  # map sets the robot onto that experience. The stored phases are only coherent if φ'_n − v_scale·R(θ_rot)·p_org,n
-  # is the same for every experience, i.e. if the network and the map move together; a recall pulls the network only
-  # part of the way, so without this the two drift apart by the remainder at every closure (default: true).
+  # map sets the robot onto that experience. The stored phases are only coherent if φ'_n −
+  # v_scale·R(θ_rot)·p_org,n is the same for every experience, i.e. if the network and the map move together; a
+  # recall pulls the network only part of the way, so without this the two drift apart by the remainder at every
+  # closure (default: true).
   recalibrate_on_closure: true
   # Shift the network's current state with the current experience when a MapCorrection moves it, so that the network
   # stays coherent with the robot's pose in the corrected map (see crate::Attractor::apply_correction) (default:
   # true).
+  #
+  # MapCorrection: cogmap_core::MapCorrection
   recalibrate_on_correction: true
   # Longest odometry interval integrated as one step; longer gaps are skipped (cogmap_core::OdometryRejection::Gap).
   # Unit: s (default: 2.0).
   max_odometry_gap_s: 2.0
 
 expmap:
-  # Experience map: links from odometry, Huber least-squares optimisation (cogmap-expmap).
+  # Experience map.
   # Which back end corrects the map (default: huber_lm).
   backend: huber_lm
   # Heading of the odometry accumulator before the first experience, degrees; OpenRatSLAM's exp_initial_em_deg
@@ -146,34 +156,45 @@ expmap:
   # Huber δ of Ceres' HuberLoss on each link's weighted residual norm √(fᵀΩf), metres-equivalent; links whose
   # weighted error exceeds it pull with a bounded force. 0 or negative means plain least squares (default: 0.05).
   huber_delta: 0.05
-  # Φ of the gross-outlier guard on loop-closure links: Dynamic Covariance Scaling (Agarwal et al. 2013) on top of
-  # Huber. A closure whose Huber loss u = ρ(fᵀΩf) exceeds Φ is down-weighted by s² = (2Φ/(Φ+u))² (loss 4Φu/(Φ+u) − Φ,
-  # bounded by 3Φ); below Φ it is the paper's Huber. Odometry links are never guarded. Unit: the loss's
-  # (m²-equivalent); with huber_delta 0.05, Φ = 0.1 starts at a weighted residual of ≈1 m and halves a closure's pull
-  # at ≈1.9 m. Smaller Φ rejects more wrong closures but leaves loops open after a long drift (0.02 on the 16-minute
-  # synthetic bag: ATE 0.28 -> 0.56 m). 0 turns it off (default: 0.1).
+  # Φ of the gross-outlier guard on loop-closure links: Dynamic Covariance Scaling (Agarwal et al., ICRA 2013) on top
+  # of Huber. A loop closure whose Huber loss u = ρ(fᵀΩf) exceeds Φ is down-weighted by s² = (2Φ/(Φ + u))²:
+  # its loss becomes the redescending ψ(u) = 4Φu/(Φ + u) − Φ (dcs, bounded by 3Φ; ψ = u up to Φ, so closures
+  # that agree with the map are optimised exactly as in the paper's Huber problem). Odometry links (the spanning tree
+  # of the links in creation order, PoseGraph::loop_closures) are never guarded. Unit: the loss's (m²-equivalent with
+  # weight_xy = 1). With huber_delta = 0.05 and Φ = 0.1 the guard starts at a weighted residual norm of (Φ +
+  # δ²)/(2δ) ≈ 1.0 m-equivalent, halves a closure's pull at ≈ 1.9 m (a 0.59 rad heading disagreement with
+  # weight_theta = 10) and cuts it to a tenth at ≈ 5.3 m. What it trades: a smaller Φ rejects more wrong closures
+  # but also doubts a correct one that ends a long drift — on the 16-minute synthetic iRat bag (all closures
+  # correct, the largest residual at the optimum 0.41 m-equivalent) Φ = 0.02 or 0.01 leave loops open at their first
+  # closure and the ATE goes from 0.28 m to 0.56 m / 0.63 m, while Φ = 0.1 leaves that run as it is. 0 or negative
+  # turns the guard off (default: 0.1).
   dcs_phi: 0.1
   # Weight of the x and y residual terms, 1/m² (the information matrix diagonal) (default: 1.0).
   weight_xy: 1.0
   # Weight of the wrapped θ residual term, 1/rad² (default: 10.0: a link's heading is trusted more than its
   # position, which keeps a single wrong loop closure from folding a loop; see the crate tests).
   weight_theta: 10.0
-  # Weight of the x and y residual terms of a loop-closure link, 1/m²: a closure's position is only as good as place
-  # recognition (σ ≈ 2 cm along the path on the synthetic bag, against ~0.5 mm of odometry over a 1.5 cm link), so it
-  # weighs less than an odometry link's; its heading keeps weight_theta. 16-minute synthetic bag: ATE 0.190 m at 1.0,
-  # 0.162 at 0.1, 0.152 at 0.03 (default: 0.03).
+  # Weight of the x and y residual terms of a loop-closure link (CREATE_EDGE), 1/m² (default: 0.03).
+  #
+  # A closure's position is only as good as place recognition: the robot is somewhere in the matched view's place
+  # field, not on the experience itself. Measured on the 16-minute synthetic iRat bag, the robot is 2.0 cm (σ, along
+  # its path) from the matched experience at a closure, against ~0.5 mm of odometry error over a typical 1.5 cm
+  # odometry link; closures also come early (−5 mm on average), so at full weight they pull the map together. Their
+  # heading keeps weight_theta: the view fixes it to a template column (~1°). On that bag the ATE is 0.190 m at 1.0
+  # (every link alike), 0.162 m at 0.1, 0.152 m at 0.03 and 0.148 m at 0.01 (Sim(2) ATE best at 0.03: 0.058 m). The
+  # relaxation back end does not weigh links.
   closure_weight_xy: 0.03
   # Most LM iterations per optimisation (default: 50).
   max_iterations: 50
   # Wall-clock budget of one optimisation, seconds (default: 1.0).
   max_solve_seconds: 1.0
   # Relative cost change that ends the optimisation, Ceres' function_tolerance (default: 1e-6).
-  function_tolerance: 1e-6
+  function_tolerance: 1.0e-6
   # Gradient max-norm that ends the optimisation, Ceres' gradient_tolerance (default: 1e-10).
-  gradient_tolerance: 1e-10
+  gradient_tolerance: 1.0e-10
   # Relative step size that ends the optimisation, Ceres' parameter_tolerance (default: 1e-8).
-  parameter_tolerance: 1e-8
+  parameter_tolerance: 1.0e-8
   # Initial LM trust-region radius, Ceres' initial_trust_region_radius (default: 1e4).
-  initial_trust_region_radius: 1e4
+  initial_trust_region_radius: 10000.0
   # Longest odometry interval integrated as one step, seconds; longer gaps are skipped (default: 2.0).
   max_odometry_gap_s: 2.0

@@ -26,7 +26,7 @@ use std::f64::consts::TAU;
 ///
 /// Sweeps: `cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture` and
 /// `... --test irat_trajectory -- --ignored --nocapture`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
     /// Total neural activity energy `E` of global inhibition (Eq. (2) of Zeng et al.): after every step

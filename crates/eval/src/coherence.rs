@@ -5,8 +5,8 @@
 //! `r_n = wrap(φ_n − v_scale·R(θ_rot)·p_n − c)` with `c` the circular mean of `φ_n − v_scale·R(θ_rot)·p_n`,
 //! per axis; the coherence is the root mean square of `r_n`. 0 is perfectly coherent; phases that do
 //! not depend on position (uniform on the circle) give `π/√3 ≈ 1.81` rad.
-use crate::record::NeuralFrame;
 use cogmap_core::{angle, Pose2};
+use cogmap_pipeline::NeuralFrame;
 use serde::{Deserialize, Serialize};
 
 /// Circular RMS residuals of one phase set against one set of positions, radians.

@@ -1,6 +1,6 @@
 //! Ground truth as a function of time: linear interpolation of `/overhead/pose` between samples.
-use crate::record::GroundTruthSample;
 use cogmap_core::{angle, Pose2, Stamp};
+use cogmap_pipeline::GroundTruthSample;
 
 /// Ground-truth poses sorted by stamp, interpolated at any stamp between two close samples.
 #[derive(Debug, Clone, Default)]

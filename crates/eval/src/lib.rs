@@ -1,8 +1,12 @@
-//! Evaluation of a run (DESIGN §6): ATE against ground truth, loop-closure precision and the
-//! coherence of the stored HD and grid phases.
+//! # cogmap-eval
+//!
+//! Evaluation of a run against ground truth: ATE, loop-closure precision and the coherence of the stored HD
+//! and grid phases (the measures are defined in `docs/ARCHITECTURE.md`, "Evaluation").
 //!
 //! Every metric reads a [`RunRecord`]; [`evaluate`] computes all of them at once into an
 //! [`Evaluation`], which prints as text (`Display`) and serialises as JSON.
+#![deny(missing_docs)]
+
 mod align;
 mod ate;
 mod coherence;
@@ -15,8 +19,8 @@ pub use coherence::{circular_rms_about_mean, coherence, Coherence};
 pub use ground_truth::GroundTruth;
 pub use tum::to_tum;
 
-use crate::record::{ExperienceRecord, PhaseSet, RunRecord};
 use cogmap_core::{ActionKind, Pose2, Stamp};
+use cogmap_pipeline::{Experience, PhaseSet, RunRecord};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::fmt;
@@ -117,7 +121,7 @@ pub struct Evaluation {
 }
 
 /// The experiences that ground truth covers, with ground truth at their creation stamps.
-pub fn matched_ground_truth(record: &RunRecord, gt: &GroundTruth) -> Vec<(ExperienceRecord, Pose2)> {
+pub fn matched_ground_truth(record: &RunRecord, gt: &GroundTruth) -> Vec<(Experience, Pose2)> {
     record.experiences.iter().filter_map(|e| Some((*e, gt.at(e.stamp)?))).collect()
 }
 
@@ -145,9 +149,9 @@ pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
     let counts = EvalCounts {
         experiences: record.experiences.len(),
         links: record.links.len(),
-        loop_closure_links: record.links.iter().filter(|l| l.loop_closure).count(),
+        loop_closure_links: record.loop_closure_links(),
         create_node: record.actions.iter().filter(|a| a.kind == ActionKind::CreateNode).count(),
-        create_edge: record.loop_closures(),
+        create_edge: record.create_edge_actions(),
         with_phases: record.phases.len(),
         ground_truth_samples: gt.len(),
         matched_ground_truth: matched.len(),
@@ -180,7 +184,7 @@ fn loop_closures(record: &RunRecord, gt: &GroundTruth, tolerance_m: f64) -> Loop
 
 fn coherence_report(
     record: &RunRecord,
-    matched: &[(ExperienceRecord, Pose2)],
+    matched: &[(Experience, Pose2)],
     se2: Option<Similarity2>,
 ) -> Option<CoherenceReport> {
     let frame = record.neural?;

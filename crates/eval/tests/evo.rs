@@ -2,12 +2,12 @@
 //!
 //! The test makes a Python venv with evo on first use (`<target>/evo-venv`, or `$COGMAP_EVO_VENV`),
 //! exports a run's experience trajectory and matched ground truth with
-//! [`cogmap_slam::eval::tum_trajectories`], and asserts evo's RMSE, mean and max equal
-//! [`cogmap_slam::eval::evaluate`]'s within 1e-6 m. It fails — never skips — when evo cannot be
+//! [`cogmap_eval::tum_trajectories`], and asserts evo's RMSE, mean and max equal
+//! [`cogmap_eval::evaluate`]'s within 1e-6 m. It fails — never skips — when evo cannot be
 //! installed: it needs `python3-venv` and access to PyPI.
 use cogmap_core::{Pose2, Stamp};
-use cogmap_slam::eval::{evaluate, tum_trajectories, AteStats, EvalOptions};
-use cogmap_slam::{ExperienceRecord, GroundTruthSample, RunRecord};
+use cogmap_eval::{evaluate, tum_trajectories, AteStats, EvalOptions};
+use cogmap_pipeline::{Experience, GroundTruthSample, RunRecord};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -74,7 +74,7 @@ fn run_record() -> RunRecord {
             let (bx, by) = (0.02 * t.sqrt() * (0.3 * t).cos(), 0.01 * (0.17 * t).sin() * t.sqrt());
             let (x, y) = (0.93 * (c * g.x - s * g.y) + 3.0 + bx, 0.93 * (s * g.x + c * g.y) - 1.0 + by);
             let pose = Pose2::new(x, y, g.theta + 0.7);
-            ExperienceRecord { id: i, stamp: Stamp::from_secs_f64(1000.0 + t), pose, created: pose }
+            Experience { id: i, stamp: Stamp::from_secs_f64(1000.0 + t), pose, created: pose }
         })
         .collect();
     RunRecord { experiences, ground_truth, ..RunRecord::default() }

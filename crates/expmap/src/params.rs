@@ -2,7 +2,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Which back end corrects the map.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Backend {
     /// Huber-robust non-linear least squares (Eq. (14)–(15) of Zeng et al.) by sparse Levenberg–Marquardt,
@@ -27,7 +27,7 @@ impl std::str::FromStr for Backend {
 }
 
 /// The robust loss `ρ` applied to each link's squared weighted residual `s = fᵀ Ω f`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Loss {
     /// Plain least squares, `ρ(s) = s`.
@@ -106,7 +106,7 @@ impl Default for SolverParams {
 
 /// Every setting of the experience map. `Default` = the iRat values of OpenRatSLAM's
 /// `config_irataus.txt` and the solver settings of Zeng et al. (Ceres' defaults).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
     /// Which back end corrects the map (default: `huber_lm`).

@@ -1,17 +1,21 @@
+//! # cogmap-figures
+//!
 //! Firing-rate maps and the paper's figures (Zeng et al., Figs. 2–6) plus the map against ground truth.
 //!
 //! A firing-rate map draws every experience at its (optimised) experience-map position, coloured
 //! with the jet colormap by the rate a chosen HD or grid cell would fire with at the experience's
 //! stored phase ([`Cell::rate`]). [`write_paper_figures`] makes the whole set from a few runs.
+#![deny(missing_docs)]
+
 mod plot;
 mod rate;
 
 pub use plot::{figure_size, render, Layout, Panel, Polyline};
 pub use rate::{grid_rate, hd_rate, jet, Cell, Tuning};
 
-use crate::eval::{umeyama, Alignment, GroundTruth};
-use crate::record::{PhaseSet, RunRecord, Snapshot};
-use crate::{ExperienceRecord, PhaseRecord};
+use cogmap_eval::{umeyama, Alignment, GroundTruth};
+use cogmap_pipeline::{Experience, PhaseRecord};
+use cogmap_pipeline::{PhaseSet, RunRecord, Snapshot};
 use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -39,9 +43,9 @@ const LINK_GREY: [u8; 3] = [215, 215, 215];
 /// experience's pose, with the map's links in light grey beneath.
 pub fn rate_panel(
     title: impl Into<String>,
-    experiences: &[ExperienceRecord],
+    experiences: &[Experience],
     phases: &[PhaseRecord],
-    links: Option<&[crate::LinkRecord]>,
+    links: Option<&[cogmap_pipeline::Link]>,
     cell: &Cell,
     set: PhaseSet,
     tuning: &Tuning,
@@ -71,14 +75,14 @@ fn snapshot_panel(title: String, s: &Snapshot, cell: &Cell, tuning: &Tuning) -> 
 /// experiences' creation stamps). `None` without ground truth.
 pub fn map_vs_ground_truth_panels(run: &RunRecord, max_gap_s: f64) -> Option<[Panel; 2]> {
     let gt = GroundTruth::new(&run.ground_truth, max_gap_s);
-    let matched = crate::eval::matched_ground_truth(run, &gt);
+    let matched = cogmap_eval::matched_ground_truth(run, &gt);
     let gt_xy: Vec<[f64; 2]> = matched.iter().map(|(_, g)| [g.x, g.y]).collect();
     let truth = Polyline {
         points: run.ground_truth.iter().map(|s| Some([s.pose.x, s.pose.y])).collect(),
         rgb: [150, 150, 150],
         label: Some("ground truth".into()),
     };
-    let panel = |title: &str, pose: &dyn Fn(&ExperienceRecord) -> [f64; 2]| -> Option<Panel> {
+    let panel = |title: &str, pose: &dyn Fn(&Experience) -> [f64; 2]| -> Option<Panel> {
         let est: Vec<[f64; 2]> = matched.iter().map(|(e, _)| pose(e)).collect();
         let t = umeyama(&est, &gt_xy, Alignment::Se2)?;
         let at: HashMap<u32, [f64; 2]> = run.experiences.iter().map(|e| (e.id, t.apply(pose(e)))).collect();
@@ -236,14 +240,14 @@ mod tests {
     #[test]
     fn a_figure_is_a_png_of_the_stated_size() {
         let dir = tempfile::tempdir().unwrap();
-        let experiences: Vec<ExperienceRecord> = (0..200)
+        let experiences: Vec<Experience> = (0..200)
             .map(|i| {
                 let t = f64::from(i) * 0.05;
                 let pose = Pose2::new(t.cos() * 2.0, t.sin() * 1.5, t);
-                ExperienceRecord { id: i, stamp: Stamp(i64::from(i)), pose, created: pose }
+                Experience { id: i, stamp: Stamp(i64::from(i)), pose, created: pose }
             })
             .collect();
-        let frame = crate::NeuralFrame { grid_spacing_m: 0.5, theta_rot_rad: 0.0 };
+        let frame = cogmap_pipeline::NeuralFrame { grid_spacing_m: 0.5, theta_rot_rad: 0.0 };
         let phases: Vec<PhaseRecord> = experiences
             .iter()
             .map(|e| {

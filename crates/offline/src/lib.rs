@@ -1,16 +1,15 @@
-//! # cogmap-io: a bag into the offline pipeline
+//! # cogmap-offline: cogmap without ROS
 //!
-//! The one place where a ROS 1 bag is fed to [`cogmap_slam::Pipeline`]: `cogmap run` (and `figures`) and the
-//! ROS end-to-end test's offline reference both call [`run_bag`]. It sits between the message crates
-//! (`cogmap-bag`, `cogmap-msgs`) and the algorithm crates, which must not know about bags (DESIGN.md §1).
+//! Everything the `cogmap` command does with files, between the message crates (`cogmap-bag`, `cogmap-msgs`)
+//! and the pipeline, which must not know about bags:
 //!
-//! ## Principal types
-//! - [`BagTopics`]: camera (`sensor_msgs/CompressedImage`), odometry (`nav_msgs/Odometry`) and ground-truth
-//!   (`geometry_msgs/PoseStamped`) topics; `Default` is the iRat bag's.
-//! - [`RunOptions`]: topics, worker threads and look-ahead.
-//! - [`run_bag`] → [`BagRun`]: the pipeline's [`RunResult`](cogmap_slam::RunResult) and the messages skipped (the first named with
-//!   topic and stamp); [`Progress`] reports go to a callback (the command's progress bar).
-//! - [`link_record`]: a recorded `TopologicalEdge` as the run's [`LinkRecord`](cogmap_slam::LinkRecord).
+//! - [`run_bag`] → [`BagRun`]: the one place where a ROS 1 bag is fed to [`cogmap_pipeline::Pipeline`]
+//!   (`cogmap run`, `cogmap figures` and the ROS end-to-end test's offline reference call it); [`BagTopics`]
+//!   names the camera, odometry and ground-truth topics, [`RunOptions`] the worker threads and look-ahead,
+//!   and [`Progress`] reports go to a callback (the command's progress bar).
+//! - [`rundir`]: the run directory (`map.g2o`, CSV files, `summary.json`) written and read back.
+//! - [`recorded`]: a run record rebuilt from a recorded ROS run (cogmap's or OpenRatSLAM's), with loop
+//!   closures counted from the map.
 //!
 //! ## Views prepared ahead
 //! Decoding a camera image and building its view template (about 0.6 ms per iRat frame, OpenRatSLAM steps
@@ -22,16 +21,18 @@
 //! bounded: at most [`RunOptions::look_ahead`] messages are in flight.
 //!
 //! ```no_run
-//! use cogmap_io::{run_bag, RunOptions};
-//! use cogmap_slam::SlamParams;
+//! use cogmap_offline::{run_bag, RunOptions};
+//! use cogmap_pipeline::SlamParams;
 //! let run = run_bag("bags/irat_synth.bag".as_ref(), SlamParams::default(), &RunOptions::default(), |_| {})?;
 //! println!("{} templates, {} skipped", run.result.summary.counts.templates, run.skipped);
-//! # Ok::<(), cogmap_io::IoError>(())
+//! # Ok::<(), cogmap_offline::IoError>(())
 //! ```
 #![deny(missing_docs)]
 
+pub mod recorded;
 mod records;
 mod run;
+pub mod rundir;
 
-pub use records::link_record;
+pub use records::map_edge;
 pub use run::{run_bag, BagRun, BagTopics, IoError, Progress, RunOptions};

@@ -6,7 +6,7 @@ use std::thread;
 use cogmap_bag::{BagError, BagMessage, BagReader};
 use cogmap_core::{Odometry, Pose2, Stamp};
 use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
-use cogmap_slam::{Pipeline, PipelineError, RunResult, SlamParams};
+use cogmap_pipeline::{Pipeline, PipelineError, RunResult, SlamParams};
 use cogmap_view::{PreparedView, ViewError, ViewPreparer};
 
 /// The three topics [`run_bag`] reads (absolute names, as stored in the bag).

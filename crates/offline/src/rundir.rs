@@ -1,10 +1,9 @@
 //! The run directory: `map.g2o`, `experiences.csv`, `links.csv`, `actions.csv`, `phases.csv`,
-//! `ground_truth.csv`, `summary.json`; written by [`RunResult::write`], read back by
-//! [`RunRecord::read_dir`]. Stamps are written as `sec.nsec` (exact), numbers in Rust's shortest
+//! `ground_truth.csv`, `summary.json`; written by [`write`], read back by
+//! [`read_dir`]. Stamps are written as `sec.nsec` (exact), numbers in Rust's shortest
 //! round-trip form, so reading gives back the same values.
-use crate::pipeline::{RunResult, Summary};
-use crate::record::{ExperienceRecord, GroundTruthSample, LinkRecord, PhaseRecord, RunRecord};
 use cogmap_core::{ActionKind, Pose2, Stamp, TopologicalAction};
+use cogmap_pipeline::{Experience, GroundTruthSample, Link, PhaseRecord, RunRecord, RunResult, Summary};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -53,132 +52,128 @@ fn write_file(dir: &Path, name: &str, text: &str) -> Result<PathBuf, RecordError
     Ok(path)
 }
 
-impl RunRecord {
-    /// The CSV files of the record, `(file name, contents)`.
-    pub fn to_csv(&self) -> Vec<(&'static str, String)> {
-        let mut e = format!("{EXPERIENCES}\n");
-        for x in &self.experiences {
-            let (p, c) = (x.pose, x.created);
-            let _ = writeln!(e, "{},{},{},{},{},{},{},{}", x.id, x.stamp, p.x, p.y, p.theta, c.x, c.y, c.theta);
-        }
-        let mut l = format!("{LINKS}\n");
-        for x in &self.links {
-            let _ = writeln!(
-                l,
-                "{},{},{},{},{},{},{}",
-                x.from, x.to, x.d, x.heading_rad, x.facing_rad, x.delta_time_s, x.loop_closure
-            );
-        }
-        let mut a = format!("{ACTIONS}\n");
-        for x in &self.actions {
-            let _ = writeln!(a, "{},{},{},{},{}", x.stamp, action_name(x.kind), x.src_id, x.dest_id, x.relative_rad);
-        }
-        let mut ph = format!("{PHASES}\n");
-        for x in &self.phases {
-            let _ = writeln!(
-                ph,
-                "{},{},{},{},{},{},{}",
-                x.id,
-                x.hd_created,
-                x.grid_created[0],
-                x.grid_created[1],
-                x.hd_corrected,
-                x.grid_corrected[0],
-                x.grid_corrected[1]
-            );
-        }
-        let mut g = format!("{GROUND_TRUTH}\n");
-        for x in &self.ground_truth {
-            let _ = writeln!(g, "{},{},{},{}", x.stamp, x.pose.x, x.pose.y, x.pose.theta);
-        }
-        vec![("experiences.csv", e), ("links.csv", l), ("actions.csv", a), ("phases.csv", ph), ("ground_truth.csv", g)]
+/// The CSV files of the record, `(file name, contents)`.
+pub fn to_csv(record: &RunRecord) -> Vec<(&'static str, String)> {
+    let mut e = format!("{EXPERIENCES}\n");
+    for x in &record.experiences {
+        let (p, c) = (x.pose, x.created);
+        let _ = writeln!(e, "{},{},{},{},{},{},{},{}", x.id, x.stamp, p.x, p.y, p.theta, c.x, c.y, c.theta);
     }
-
-    /// Reads a run directory written by [`RunResult::write`]. `phases.csv` and `ground_truth.csv` may be
-    /// missing (empty), `summary.json` too (then [`RunRecord::neural`] is `None`).
-    ///
-    /// # Errors
-    /// [`RecordError::Io`] for a missing `experiences.csv`, `links.csv` or `actions.csv`;
-    /// [`RecordError::Parse`] naming file and line.
-    pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
-        let experiences = read_csv(&dir.join("experiences.csv"), EXPERIENCES, true, |f| {
-            Ok(ExperienceRecord {
-                id: f.u32(0)?,
-                stamp: f.stamp(1)?,
-                pose: Pose2::new(f.f64(2)?, f.f64(3)?, f.f64(4)?),
-                created: Pose2::new(f.f64(5)?, f.f64(6)?, f.f64(7)?),
-            })
-        })?;
-        let links = read_csv(&dir.join("links.csv"), LINKS, true, |f| {
-            Ok(LinkRecord {
-                from: f.u32(0)?,
-                to: f.u32(1)?,
-                d: f.f64(2)?,
-                heading_rad: f.f64(3)?,
-                facing_rad: f.f64(4)?,
-                delta_time_s: f.f64(5)?,
-                loop_closure: f.get(6)?.parse().map_err(|_| "loop_closure is not true/false".to_string())?,
-            })
-        })?;
-        let actions = read_csv(&dir.join("actions.csv"), ACTIONS, true, |f| {
-            let kind = match f.get(1)? {
-                "CREATE_NODE" => ActionKind::CreateNode,
-                "CREATE_EDGE" => ActionKind::CreateEdge,
-                "SET_NODE" => ActionKind::SetNode,
-                other => return Err(format!("unknown action {other:?}")),
-            };
-            Ok(TopologicalAction {
-                stamp: f.stamp(0)?,
-                kind,
-                src_id: f.u32(2)?,
-                dest_id: f.u32(3)?,
-                relative_rad: f.f64(4)?,
-            })
-        })?;
-        let phases = read_csv(&dir.join("phases.csv"), PHASES, false, |f| {
-            Ok(PhaseRecord {
-                id: f.u32(0)?,
-                hd_created: f.f64(1)?,
-                grid_created: [f.f64(2)?, f.f64(3)?],
-                hd_corrected: f.f64(4)?,
-                grid_corrected: [f.f64(5)?, f.f64(6)?],
-            })
-        })?;
-        let ground_truth = read_csv(&dir.join("ground_truth.csv"), GROUND_TRUTH, false, |f| {
-            Ok(GroundTruthSample { stamp: f.stamp(0)?, pose: Pose2::new(f.f64(1)?, f.f64(2)?, f.f64(3)?) })
-        })?;
-        let summary_path = dir.join("summary.json");
-        let neural = match std::fs::read_to_string(&summary_path) {
-            Ok(text) => {
-                let s: Summary = serde_json::from_str(&text).map_err(|e| RecordError::Parse {
-                    path: summary_path.clone(),
-                    line: e.line(),
-                    message: e.to_string(),
-                })?;
-                Some(s.neural)
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-            Err(source) => return Err(RecordError::Io { path: summary_path, source }),
-        };
-        Ok(RunRecord { experiences, links, phases, actions, ground_truth, neural })
+    let mut l = format!("{LINKS}\n");
+    for x in &record.links {
+        let _ = writeln!(
+            l,
+            "{},{},{},{},{},{},{}",
+            x.from, x.to, x.d, x.heading_rad, x.facing_rad, x.delta_time_s, x.loop_closure
+        );
     }
+    let mut a = format!("{ACTIONS}\n");
+    for x in &record.actions {
+        let _ = writeln!(a, "{},{},{},{},{}", x.stamp, action_name(x.kind), x.src_id, x.dest_id, x.relative_rad);
+    }
+    let mut ph = format!("{PHASES}\n");
+    for x in &record.phases {
+        let _ = writeln!(
+            ph,
+            "{},{},{},{},{},{},{}",
+            x.id,
+            x.hd_created,
+            x.grid_created[0],
+            x.grid_created[1],
+            x.hd_corrected,
+            x.grid_corrected[0],
+            x.grid_corrected[1]
+        );
+    }
+    let mut g = format!("{GROUND_TRUTH}\n");
+    for x in &record.ground_truth {
+        let _ = writeln!(g, "{},{},{},{}", x.stamp, x.pose.x, x.pose.y, x.pose.theta);
+    }
+    vec![("experiences.csv", e), ("links.csv", l), ("actions.csv", a), ("phases.csv", ph), ("ground_truth.csv", g)]
 }
 
-impl RunResult {
-    /// Writes the run directory (created if missing) and returns the files written.
-    ///
-    /// # Errors
-    /// [`RecordError::Io`] naming the file.
-    pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
-        std::fs::create_dir_all(dir).map_err(|source| RecordError::Io { path: dir.into(), source })?;
-        let mut written = vec![write_file(dir, "map.g2o", &self.g2o)?];
-        for (name, text) in self.record.to_csv() {
-            written.push(write_file(dir, name, &text)?);
+/// Reads a run directory written by [`write`]. `phases.csv` and `ground_truth.csv` may be
+/// missing (empty), `summary.json` too (then [`RunRecord::neural`](cogmap_pipeline::RunRecord::neural) is `None`).
+///
+/// # Errors
+/// [`RecordError::Io`] for a missing `experiences.csv`, `links.csv` or `actions.csv`;
+/// [`RecordError::Parse`] naming file and line.
+pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
+    let experiences = read_csv(&dir.join("experiences.csv"), EXPERIENCES, true, |f| {
+        Ok(Experience {
+            id: f.u32(0)?,
+            stamp: f.stamp(1)?,
+            pose: Pose2::new(f.f64(2)?, f.f64(3)?, f.f64(4)?),
+            created: Pose2::new(f.f64(5)?, f.f64(6)?, f.f64(7)?),
+        })
+    })?;
+    let links = read_csv(&dir.join("links.csv"), LINKS, true, |f| {
+        Ok(Link {
+            from: f.u32(0)?,
+            to: f.u32(1)?,
+            d: f.f64(2)?,
+            heading_rad: f.f64(3)?,
+            facing_rad: f.f64(4)?,
+            delta_time_s: f.f64(5)?,
+            loop_closure: f.get(6)?.parse().map_err(|_| "loop_closure is not true/false".to_string())?,
+        })
+    })?;
+    let actions = read_csv(&dir.join("actions.csv"), ACTIONS, true, |f| {
+        let kind = match f.get(1)? {
+            "CREATE_NODE" => ActionKind::CreateNode,
+            "CREATE_EDGE" => ActionKind::CreateEdge,
+            "SET_NODE" => ActionKind::SetNode,
+            other => return Err(format!("unknown action {other:?}")),
+        };
+        Ok(TopologicalAction {
+            stamp: f.stamp(0)?,
+            kind,
+            src_id: f.u32(2)?,
+            dest_id: f.u32(3)?,
+            relative_rad: f.f64(4)?,
+        })
+    })?;
+    let phases = read_csv(&dir.join("phases.csv"), PHASES, false, |f| {
+        Ok(PhaseRecord {
+            id: f.u32(0)?,
+            hd_created: f.f64(1)?,
+            grid_created: [f.f64(2)?, f.f64(3)?],
+            hd_corrected: f.f64(4)?,
+            grid_corrected: [f.f64(5)?, f.f64(6)?],
+        })
+    })?;
+    let ground_truth = read_csv(&dir.join("ground_truth.csv"), GROUND_TRUTH, false, |f| {
+        Ok(GroundTruthSample { stamp: f.stamp(0)?, pose: Pose2::new(f.f64(1)?, f.f64(2)?, f.f64(3)?) })
+    })?;
+    let summary_path = dir.join("summary.json");
+    let neural = match std::fs::read_to_string(&summary_path) {
+        Ok(text) => {
+            let s: Summary = serde_json::from_str(&text).map_err(|e| RecordError::Parse {
+                path: summary_path.clone(),
+                line: e.line(),
+                message: e.to_string(),
+            })?;
+            Some(s.neural)
         }
-        let summary = serde_json::to_string_pretty(&self.summary).unwrap_or_default();
-        written.push(write_file(dir, "summary.json", &summary)?);
-        Ok(written)
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(source) => return Err(RecordError::Io { path: summary_path, source }),
+    };
+    Ok(RunRecord { experiences, links, phases, actions, ground_truth, neural })
+}
+
+/// Writes the run directory (created if missing) and returns the files written.
+///
+/// # Errors
+/// [`RecordError::Io`] naming the file.
+pub fn write(run: &RunResult, dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
+    std::fs::create_dir_all(dir).map_err(|source| RecordError::Io { path: dir.into(), source })?;
+    let mut written = vec![write_file(dir, "map.g2o", &run.g2o)?];
+    for (name, text) in to_csv(&run.record) {
+        written.push(write_file(dir, name, &text)?);
     }
+    let summary = serde_json::to_string_pretty(&run.summary).unwrap_or_default();
+    written.push(write_file(dir, "summary.json", &summary)?);
+    Ok(written)
 }
 
 /// One CSV row's fields.

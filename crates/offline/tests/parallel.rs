@@ -2,8 +2,8 @@
 //! naming the bag in both modes.
 #![allow(clippy::unwrap_used)] // tests on a bag they make themselves
 
-use cogmap_io::{run_bag, BagRun, IoError, RunOptions};
-use cogmap_slam::SlamParams;
+use cogmap_offline::{run_bag, BagRun, IoError, RunOptions};
+use cogmap_pipeline::SlamParams;
 use cogmap_view::ViewMatch;
 use std::path::Path;
 

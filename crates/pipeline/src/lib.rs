@@ -1,23 +1,22 @@
-//! # cogmap-slam
+//! # cogmap-pipeline
 //!
-//! The SLAM system of Zeng, Li & Si in one process, and what is measured and drawn from it:
+//! The SLAM system of Zeng, Li & Si in one process: local view cells, the Bayesian attractor network and the
+//! experience map wired exactly as the ROS nodes wire them, so that an offline run and a ROS run of the same bag
+//! make the same map.
 //!
 //! - [`SlamParams`]: every parameter (`config/irat.yaml`), one section per algorithm crate.
-//! - [`stage`]: [`ViewStage`], [`AttractorStage`] and [`MapStage`], the handlers that the ROS nodes and
-//!   the offline pipeline share; each orders its inputs by header stamp (DESIGN §7).
+//! - [`stage`]: [`ViewStage`], [`AttractorStage`] and [`MapStage`], the handlers that the ROS nodes and the
+//!   offline pipeline share; each orders its inputs by header stamp.
 //! - [`Pipeline`]: the offline run: push a bag's messages in bag order, [`Pipeline::finish`] gives a
-//!   [`RunResult`] (map, phases, actions, ground truth, quarter snapshots, counts and timings) that
-//!   [`RunResult::write`] stores as a run directory.
-//! - [`eval`]: ATE after SE(2)/Sim(2) alignment, loop-closure precision and phase coherence of a
-//!   [`RunRecord`], plus TUM export for evo.
-//! - [`figures`]: firing-rate maps and the paper's Figs. 2–6 as PNG.
+//!   [`RunResult`] (map, phases, actions, ground truth, quarter snapshots, counts and timings).
+//! - [`RunRecord`]: what a run leaves for evaluation (`cogmap-eval`) and figures (`cogmap-figures`).
 //!
-//! No ROS here: bags are read by the `cogmap` command, which converts messages with
-//! `cogmap_msgs::convert` and pushes plain `cogmap_core` values.
+//! No ROS, bags, files or plotting here: `cogmap-offline` feeds a bag in and writes the run directory; the
+//! `cogmap-ros` nodes call the stages.
 //!
 //! ```
 //! use cogmap_core::{Odometry, Pose2, Stamp};
-//! use cogmap_slam::{eval, Pipeline, SlamParams};
+//! use cogmap_pipeline::{Pipeline, SlamParams};
 //! use cogmap_view::{Channels, Image};
 //!
 //! // A robot driving straight at 0.2 m/s, heading 140° (the iRat map's initial heading), past a
@@ -33,24 +32,19 @@
 //!     p.push_image(t, &img)?;
 //! }
 //! let run = p.finish();
-//! let e = eval::evaluate(&run.record, &eval::EvalOptions::default());
+//! let e = cogmap_eval::evaluate(&run.record, &cogmap_eval::EvalOptions::default());
 //! assert!(e.ate.unwrap().se2.stats.rmse < 0.01, "odometry is perfect here");
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![deny(missing_docs)]
 
-pub mod eval;
-pub mod figures;
-mod output;
+mod config_doc;
 mod params;
 mod pipeline;
 mod record;
 pub mod stage;
 
-pub use output::{parse_stamp, RecordError};
 pub use params::{ConfigError, SlamParams};
 pub use pipeline::{Pipeline, PipelineError, RunCounts, RunResult, Summary, Timings};
-pub use record::{
-    ExperienceRecord, GroundTruthSample, LinkRecord, NeuralFrame, PhaseRecord, PhaseSet, RunRecord, Snapshot,
-};
+pub use record::{Experience, GroundTruthSample, Link, NeuralFrame, PhaseRecord, PhaseSet, RunRecord, Snapshot};
 pub use stage::{AttractorStage, MapStage, StageCounts, ViewStage};

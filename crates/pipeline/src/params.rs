@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 /// ```
 ///
 /// A missing section or key takes its default (the iRat values); an unknown key is an error.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SlamParams {
     /// Local view cells (default: [`cogmap_view::Params::default`]).
@@ -74,7 +74,7 @@ impl SlamParams {
     /// # Errors
     /// As [`SlamParams::from_yaml_file`], without `Io`.
     pub fn from_yaml_str(text: &str, origin: &Path) -> Result<SlamParams, ConfigError> {
-        let de = serde_yaml::Deserializer::from_str(text);
+        let de = serde_yaml_ng::Deserializer::from_str(text);
         let params: SlamParams = serde_path_to_error::deserialize(de).map_err(|e| ConfigError::Parse {
             path: origin.into(),
             key: e.path().to_string(),
@@ -84,9 +84,16 @@ impl SlamParams {
         Ok(params)
     }
 
+    /// The parameters as commented YAML: every key with its value, each under its documentation (meaning,
+    /// unit, default). `config/irat.yaml` is exactly `SlamParams::default().documented_yaml()` (a test holds
+    /// it to that; `cogmap params` prints it).
+    pub fn documented_yaml(&self) -> String {
+        crate::config_doc::documented_yaml(self)
+    }
+
     /// The parameters as YAML (every key, current values).
     pub fn to_yaml(&self) -> String {
-        serde_yaml::to_string(self).unwrap_or_default()
+        serde_yaml_ng::to_string(self).unwrap_or_default()
     }
 
     /// Checks every section's values and that the keys the attractor and the experience map share agree
@@ -178,20 +185,9 @@ mod tests {
 #[cfg(test)]
 mod config_files {
     use super::*;
-    use std::collections::BTreeSet;
 
     fn config_dir() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config")
-    }
-
-    fn keys(v: &serde_yaml::Value, prefix: &str, out: &mut BTreeSet<String>) {
-        if let serde_yaml::Value::Mapping(m) = v {
-            for (k, v) in m {
-                let k = format!("{prefix}{}", k.as_str().unwrap_or("?"));
-                keys(v, &format!("{k}."), out);
-                out.insert(k);
-            }
-        }
     }
 
     #[test]
@@ -207,16 +203,23 @@ mod config_files {
         assert!(n >= 1, "config/irat.yaml at least");
     }
 
+    /// One source for every default (issue #12): the file is the code's documented defaults, to the byte,
+    /// so a changed default, key or doc comment fails here until `cogmap params > config/irat.yaml` is run.
     #[test]
-    fn irat_yaml_names_every_parameter_with_the_default_value() {
+    fn irat_yaml_is_generated_from_the_code() {
         let path = config_dir().join("irat.yaml");
         let text = std::fs::read_to_string(&path).unwrap();
-        let (mut file_keys, mut default_keys) = (BTreeSet::new(), BTreeSet::new());
-        keys(&serde_yaml::from_str(&text).unwrap(), "", &mut file_keys);
-        keys(&serde_yaml::to_value(SlamParams::default()).unwrap(), "", &mut default_keys);
-        let missing: Vec<_> = default_keys.difference(&file_keys).collect();
-        assert!(missing.is_empty(), "config/irat.yaml lacks {missing:?}");
-        let loaded = SlamParams::from_yaml_file(&path).unwrap();
-        assert_eq!(loaded, SlamParams::default(), "config/irat.yaml's values differ from the crates' defaults");
+        let generated = SlamParams::default().documented_yaml();
+        if text != generated {
+            let first = text.lines().zip(generated.lines()).position(|(a, b)| a != b);
+            let line = first.unwrap_or(text.lines().count().min(generated.lines().count()));
+            panic!(
+                "config/irat.yaml differs from the code's defaults at line {}: file {:?}, code {:?}; regenerate it: \
+                 cargo run --release -p cogmap -- params > config/irat.yaml",
+                line + 1,
+                text.lines().nth(line),
+                generated.lines().nth(line)
+            );
+        }
     }
 }

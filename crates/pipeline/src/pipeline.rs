@@ -1,5 +1,5 @@
 //! [`Pipeline`]: the offline run, the three stages wired exactly as the ROS nodes are.
-use crate::record::{ExperienceRecord, GroundTruthSample, LinkRecord, NeuralFrame, PhaseRecord, RunRecord, Snapshot};
+use crate::record::{Experience, GroundTruthSample, Link, NeuralFrame, PhaseRecord, RunRecord, Snapshot};
 use crate::stage::{AttractorStage, MapStage, StageCounts, ViewCounts, ViewStage};
 use crate::{ConfigError, SlamParams};
 use cogmap_core::{ActionKind, Odometry, Pose2, Stamp, TopologicalAction};
@@ -106,7 +106,7 @@ pub enum PipelineError {
 ///
 /// ```
 /// use cogmap_core::{Odometry, Stamp};
-/// use cogmap_slam::{Pipeline, SlamParams};
+/// use cogmap_pipeline::{Pipeline, SlamParams};
 /// use cogmap_view::{Channels, Image};
 /// let mut p = Pipeline::new(SlamParams::default())?;
 /// for k in 0..40u32 {
@@ -291,13 +291,8 @@ impl Pipeline {
         quiet
     }
 
-    fn experiences(&self) -> Vec<ExperienceRecord> {
-        self.map
-            .map()
-            .experiences()
-            .iter()
-            .map(|e| ExperienceRecord { id: e.id, stamp: e.stamp, pose: e.pose, created: e.created })
-            .collect()
+    fn experiences(&self) -> Vec<Experience> {
+        self.map.map().experiences().to_vec()
     }
 
     fn phases(&self) -> Vec<PhaseRecord> {
@@ -342,19 +337,7 @@ impl Pipeline {
         self.timings.view_s = vt.match_s;
         self.timings.total_s = self.started.elapsed().as_secs_f64();
         let map = self.map.map();
-        let links: Vec<LinkRecord> = map
-            .links()
-            .iter()
-            .map(|l| LinkRecord {
-                from: l.from,
-                to: l.to,
-                d: l.d,
-                heading_rad: l.heading_rad,
-                facing_rad: l.facing_rad,
-                delta_time_s: l.delta_time_s,
-                loop_closure: l.loop_closure,
-            })
-            .collect();
+        let links: Vec<Link> = map.links().to_vec();
         let mut g2o = Vec::new();
         // Writing into a Vec cannot fail.
         let _ = cogmap_expmap::g2o::write_map(map, &mut g2o);

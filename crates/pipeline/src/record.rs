@@ -6,37 +6,7 @@ use cogmap_core::{ActionKind, Pose2, Stamp, TopologicalAction};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
-/// One experience of the experience map.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ExperienceRecord {
-    /// Experience id (0, 1, 2, … in order of creation).
-    pub id: u32,
-    /// Stamp of the action that created it (the view template's stamp).
-    pub stamp: Stamp,
-    /// Pose after the latest optimisation (`p_opt`, `θ_opt`).
-    pub pose: Pose2,
-    /// Pose at creation (`p_org`, `θ_org`): dead reckoning from the experience it was linked from.
-    pub created: Pose2,
-}
-
-/// One link of the experience map.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LinkRecord {
-    /// Experience the link starts at.
-    pub from: u32,
-    /// Experience the link ends at.
-    pub to: u32,
-    /// Odometric distance, metres.
-    pub d: f64,
-    /// Direction of `to` seen from `from`, in `from`'s frame, radians.
-    pub heading_rad: f64,
-    /// Heading change from `from` to `to`, radians.
-    pub facing_rad: f64,
-    /// Time the robot took along the link, seconds.
-    pub delta_time_s: f64,
-    /// `true` when the link closes a loop (made by a CREATE_EDGE).
-    pub loop_closure: bool,
-}
+pub use cogmap_expmap::{Experience, Link};
 
 /// The attractor network's stored phases of one experience, radians in `[0, 2π)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -119,7 +89,7 @@ pub struct Snapshot {
     /// Fraction of the run's bag time elapsed, `(0, 1]`.
     pub fraction: f64,
     /// Experiences with their poses at that moment.
-    pub experiences: Vec<ExperienceRecord>,
+    pub experiences: Vec<Experience>,
     /// Stored phases at that moment.
     pub phases: Vec<PhaseRecord>,
 }
@@ -128,9 +98,9 @@ pub struct Snapshot {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RunRecord {
     /// Experiences in id order.
-    pub experiences: Vec<ExperienceRecord>,
+    pub experiences: Vec<Experience>,
     /// Links in creation order.
-    pub links: Vec<LinkRecord>,
+    pub links: Vec<Link>,
     /// Stored phases in id order (empty when the run did not record them).
     pub phases: Vec<PhaseRecord>,
     /// Every action the attractor emitted, in order.
@@ -142,8 +112,14 @@ pub struct RunRecord {
 }
 
 impl RunRecord {
-    /// The number of CREATE_EDGE actions (loop closures).
-    pub fn loop_closures(&self) -> usize {
+    /// The number of CREATE_EDGE actions (loop closures the attractor asked for; a map refuses one along a
+    /// link it already has, so [`RunRecord::loop_closure_links`] can be fewer).
+    pub fn create_edge_actions(&self) -> usize {
         self.actions.iter().filter(|a| a.kind == ActionKind::CreateEdge).count()
+    }
+
+    /// The number of loop-closure links in the map.
+    pub fn loop_closure_links(&self) -> usize {
+        self.links.iter().filter(|l| l.loop_closure).count()
     }
 }

@@ -3,7 +3,8 @@
 //! header stamps: two runs give identical maps and phases, and so does a run whose images arrive late
 //! (as they do from a local view node on ROS).
 use cogmap_core::{Odometry, Pose2, Stamp};
-use cogmap_slam::{eval, Pipeline, RunResult, SlamParams};
+use cogmap_eval as eval;
+use cogmap_pipeline::{Pipeline, RunResult, SlamParams};
 use cogmap_view::{Channels, Image};
 use std::f64::consts::TAU;
 

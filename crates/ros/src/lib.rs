@@ -2,7 +2,7 @@
 //!
 //! cogmap's four ROS 1 nodes (rosrust) and the helpers they and the rostest nodes share. The nodes
 //! are thin adapters in the cartographer_ros sense: constants, conversions and wiring. All
-//! algorithm work happens in `cogmap-slam`'s stages, which the offline pipeline calls in the same
+//! algorithm work happens in `cogmap-pipeline`'s stages, which the offline pipeline calls in the same
 //! order, so a ROS run and an offline run of one bag give the same map.
 //!
 //! - [`topics`]: every topic name (relative to `~topic_root`, default `irat_red`) and queue size;
@@ -21,7 +21,6 @@
 //! ```
 pub mod convert;
 pub mod node;
-pub mod offline;
 pub mod params;
 pub mod replay;
 pub mod rostest;

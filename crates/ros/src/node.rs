@@ -96,13 +96,6 @@ pub fn send<T: Message>(publisher: &rosrust::Publisher<T>, topic: &str, msg: T) 
     }
 }
 
-/// Pause between the messages of a burst. rosrust 0.9's subscriber moves each TCP connection's
-/// messages through a bounded channel of 8 with `try_send` and silently drops what does not fit
-/// (`tcpros/subscriber.rs`, `join_connection`), whatever the queue size: a publisher that sends
-/// hundreds of messages at once loses most of them. Test nodes pace their bursts with this; the
-/// replayer bounds what is in flight (`~window`).
-pub const BURST_PAUSE: Duration = Duration::from_millis(2);
-
 /// Polls `done` every 10 ms until it is true (`Some(true)`), `timeout` passes (`Some(false)`) or
 /// the node is shut down (`None`).
 pub fn wait_until(timeout: Duration, mut done: impl FnMut() -> bool) -> Option<bool> {

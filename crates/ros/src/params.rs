@@ -5,7 +5,7 @@
 //! [`section`]: a missing section gives `Params::default()` (the iRat values), an unknown or
 //! mistyped key is an error that names it. XML-RPC values pass through `serde_json::Value`, so an
 //! integer written where a float is expected (`rate: 1`) is accepted, as YAML users expect.
-use cogmap_slam::SlamParams;
+use cogmap_pipeline::SlamParams;
 use serde::de::DeserializeOwned;
 
 /// A parameter that could not be read.

@@ -177,6 +177,20 @@ fn xml_escape(s: &str) -> String {
     out
 }
 
+/// The `main` of every Rust rostest node: runs `run` with the suite's [`TestReport`] (from
+/// `--gtest_output=xml:PATH`), records an error it returns as the failed case `setup`, writes the JUnit file
+/// and exits non-zero only when the file cannot be written (rostest reads the cases from the file).
+pub fn main(suite: &str, run: impl FnOnce(&mut TestReport) -> anyhow::Result<()>) {
+    let mut report = TestReport::from_env(suite);
+    if let Err(e) = run(&mut report) {
+        report.case("setup", Err(format!("{e:#}")));
+    }
+    if let Err(e) = report.write() {
+        eprintln!("test_{suite}: cannot write the JUnit XML: {e}");
+        std::process::exit(1);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,7 +9,7 @@ use crate::ViewError;
 /// (`reference/openratslam.md` §1.3), with one cogmap key, [`Params::vt_keep_match`], on;
 /// [`Params::openratslam`] turns it off for OpenRatSLAM's behaviour exactly. Crop bounds are in pixels of the full-resolution image; the crop is
 /// `x ∈ [image_crop_x_min, image_crop_x_max)`, `y ∈ [image_crop_y_min, image_crop_y_max)`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
     /// First image column of the crop, pixels (default: `0`).

@@ -1,12 +1,11 @@
 //! `cogmap evaluate`: ATE, loop-closure precision and phase coherence of a run directory or of a bag
-//! recorded from a ROS run (logic in `cogmap_slam::eval`).
+//! recorded from a ROS run (logic in `cogmap-eval` and `cogmap_offline::recorded`).
 use anyhow::Context;
 use cogmap_bag::BagReader;
-use cogmap_core::{ActionKind, Pose2, Stamp};
+use cogmap_eval::{self as eval, EvalOptions};
 use cogmap_msgs::{cogmap, convert, geometry_msgs};
-use cogmap_slam::eval::{self, EvalOptions};
-use cogmap_slam::{ExperienceRecord, GroundTruthSample, NeuralFrame, PhaseRecord, RunRecord, SlamParams};
-use std::collections::HashMap;
+use cogmap_offline::recorded::RecordedRun;
+use cogmap_pipeline::{GroundTruthSample, NeuralFrame, RunRecord, SlamParams};
 use std::path::{Path, PathBuf};
 
 /// Map topic of a cogmap ROS run.
@@ -45,7 +44,8 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (record, out) = match (&args.dir, &args.bag) {
         (Some(dir), _) => (
-            RunRecord::read_dir(dir).with_context(|| format!("reading the run directory {}", dir.display()))?,
+            cogmap_offline::rundir::read_dir(dir)
+                .with_context(|| format!("reading the run directory {}", dir.display()))?,
             Some(args.out.clone().unwrap_or_else(|| dir.clone())),
         ),
         (None, Some(bag)) => {
@@ -82,79 +82,37 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A [`RunRecord`] from a recorded ROS run: the last map, every action (creation stamps, loop
-/// closures), the last phases and correction (creation-time poses), and the ground truth.
+/// A [`RunRecord`] from a recorded ROS run: the last map, every action (creation stamps), the last phases and
+/// correction (creation-time poses), and the ground truth; loop closures counted from the map
+/// ([`cogmap_offline::recorded`]). Prints what the last map lacks.
 fn record_from_bag(bag: &Path, frame: NeuralFrame) -> anyhow::Result<RunRecord> {
     let reader = BagReader::open(bag).with_context(|| format!("opening {}", bag.display()))?;
     let topics =
         [MAP_TOPIC, CORRECTION_TOPIC, ACTION_TOPIC, RATSLAM_ACTION_TOPIC, PHASES_TOPIC, super::run::POSE_TOPIC];
-    let (mut map, mut correction, mut phases) = (None, None, None);
-    let (mut actions, mut ground_truth) = (Vec::new(), Vec::new());
+    let mut rec = RecordedRun::default();
+    rec.set_neural_frame(Some(frame));
     for m in reader.messages(&topics) {
         let m = m.with_context(|| format!("reading {}", bag.display()))?;
+        let at = || format!("{} at {}", m.topic, m.time);
         match &*m.topic {
-            MAP_TOPIC => map = Some(m.decode::<cogmap::TopologicalMap>()?),
-            CORRECTION_TOPIC => correction = Some(convert::correction(&m.decode::<cogmap::MapCorrection>()?)),
-            PHASES_TOPIC => phases = Some(m.decode::<cogmap::ExperiencePhases>()?),
+            MAP_TOPIC => rec.push_map_msg(&m.decode::<cogmap::TopologicalMap>().with_context(at)?),
+            CORRECTION_TOPIC => {
+                rec.push_correction(convert::correction(&m.decode::<cogmap::MapCorrection>().with_context(at)?))
+            }
+            PHASES_TOPIC => rec.set_phases_msg(&m.decode::<cogmap::ExperiencePhases>().with_context(at)?),
             ACTION_TOPIC | RATSLAM_ACTION_TOPIC => {
-                let a = m.decode::<cogmap::TopologicalAction>()?;
-                actions.push(convert::action(&a).with_context(|| format!("{} at {}", m.topic, m.time))?);
+                rec.push_action_msg(&m.decode::<cogmap::TopologicalAction>().with_context(at)?)
             }
             _ => {
-                let p = m.decode::<geometry_msgs::PoseStamped>()?;
-                ground_truth.push(GroundTruthSample {
+                let p = m.decode::<geometry_msgs::PoseStamped>().with_context(at)?;
+                rec.push_ground_truth(GroundTruthSample {
                     stamp: convert::stamp_from_ros(p.header.stamp),
                     pose: convert::pose_from_msg(&p.pose),
                 });
             }
         }
     }
-    let map = map.with_context(|| format!("{} has no {MAP_TOPIC} message", bag.display()))?;
-    actions.sort_by_key(|a| a.stamp);
-    let mut created_at: HashMap<u32, Stamp> = HashMap::new();
-    for a in actions.iter().filter(|a| a.kind == ActionKind::CreateNode) {
-        created_at.entry(a.dest_id).or_insert(a.stamp);
-    }
-    let created_pose: HashMap<u32, Pose2> =
-        correction.iter().flat_map(|c| c.entries.iter().map(|e| (e.id, e.created))).collect();
-    let mut experiences: Vec<ExperienceRecord> = map
-        .node
-        .iter()
-        .filter_map(|n| {
-            let pose = convert::pose_from_msg(&n.pose);
-            let stamp = *created_at.get(&n.id)?;
-            Some(ExperienceRecord { id: n.id, stamp, pose, created: created_pose.get(&n.id).copied().unwrap_or(pose) })
-        })
-        .collect();
-    experiences.sort_by_key(|e| e.id);
-    let closures: std::collections::HashSet<(u32, u32)> =
-        actions.iter().filter(|a| a.kind == ActionKind::CreateEdge).map(|a| (a.src_id, a.dest_id)).collect();
-    let links = map
-        .edge
-        .iter()
-        .map(|e| cogmap_io::link_record(e, closures.contains(&(e.source_id, e.destination_id))))
-        .collect();
-    let phases = phases
-        .map(|p| {
-            (0..p.id.len())
-                .filter_map(|i| {
-                    Some(PhaseRecord {
-                        id: p.id[i],
-                        hd_created: *p.hd_created.get(i)?,
-                        grid_created: [*p.grid_x_created.get(i)?, *p.grid_y_created.get(i)?],
-                        hd_corrected: *p.hd_corrected.get(i)?,
-                        grid_corrected: [*p.grid_x_corrected.get(i)?, *p.grid_y_corrected.get(i)?],
-                    })
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    if experiences.len() < map.node.len() {
-        eprintln!(
-            "cogmap: {} of {} map nodes have no CREATE_NODE action in the bag (left out)",
-            map.node.len() - experiences.len(),
-            map.node.len()
-        );
-    }
-    Ok(RunRecord { experiences, links, phases, actions, ground_truth, neural: Some(frame) })
+    let (record, report) = rec.finish().with_context(|| format!("{} has no {MAP_TOPIC} message", bag.display()))?;
+    println!("{}: {report}", bag.display());
+    Ok(record)
 }

@@ -1,10 +1,10 @@
 //! `cogmap figures`: the paper's firing-rate figures and the evaluation, from one command (logic in
-//! `cogmap_slam::figures` and `cogmap_slam::eval`).
+//! `cogmap_figures` and `cogmap_eval`).
 use super::run::{bag_or_default, human_summary, run_bag, ParamArgs};
 use anyhow::Context;
-use cogmap_slam::eval::{self, EvalOptions, Evaluation};
-use cogmap_slam::figures::{write_paper_figures, PaperRuns, Tuning};
-use cogmap_slam::RunResult;
+use cogmap_eval::{self as eval, EvalOptions, Evaluation};
+use cogmap_figures::{write_paper_figures, PaperRuns, Tuning};
+use cogmap_pipeline::RunResult;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -62,7 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
 
     let spacing = base.attractor.grid_spacing_m;
-    let mut variants: Vec<(&'static str, cogmap_slam::SlamParams)> = vec![("closed_loop", base.clone())];
+    let mut variants: Vec<(&'static str, cogmap_pipeline::SlamParams)> = vec![("closed_loop", base.clone())];
     let mut open = base.clone();
     open.attractor.closed_loop = false;
     variants.push(("no_loop_closure", open));
@@ -87,13 +87,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eprintln!("== {name}\n{}", human_summary(&r));
         if args.keep_runs {
             let dir = args.out.join("runs").join(name);
-            r.write(&dir).with_context(|| format!("writing {}", dir.display()))?;
+            cogmap_offline::rundir::write(&r, &dir).with_context(|| format!("writing {}", dir.display()))?;
         }
         results.push((name, r));
     }
     let get = |n: &str| results.iter().find(|(k, _)| *k == n).map(|(_, r)| r);
     let main = get("closed_loop").context("the closed-loop run")?;
-    let spacings: Vec<(f64, &cogmap_slam::RunRecord)> =
+    let spacings: Vec<(f64, &cogmap_pipeline::RunRecord)> =
         names_by_spacing.iter().filter_map(|(l, n)| Some((*l, &get(n)?.record))).collect();
     let runs = PaperRuns {
         closed_loop: &main.record,

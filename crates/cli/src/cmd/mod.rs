@@ -3,5 +3,6 @@ pub mod bag;
 pub mod evaluate;
 pub mod figures;
 pub mod optimize;
+pub mod params;
 pub mod run;
 pub mod simulate;

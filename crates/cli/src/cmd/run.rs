@@ -1,7 +1,8 @@
-//! `cogmap run`: the SLAM pipeline offline on a bag (logic in `cogmap_slam::Pipeline`).
+//! `cogmap run`: the SLAM pipeline offline on a bag (logic in `cogmap_pipeline::Pipeline`).
 use anyhow::Context;
-use cogmap_slam::figures::{write_paper_figures, PaperRuns, Tuning};
-use cogmap_slam::{eval, RunResult, SlamParams};
+use cogmap_eval as eval;
+use cogmap_figures::{write_paper_figures, PaperRuns, Tuning};
+use cogmap_pipeline::{RunResult, SlamParams};
 use std::path::{Path, PathBuf};
 
 /// Camera topic read by the pipeline.
@@ -115,22 +116,22 @@ fn progress_bar(msg: &'static str, unit: &str) -> anyhow::Result<indicatif::Prog
 }
 
 /// Runs the pipeline with `params` over the camera, odometry and ground-truth messages of `bag`,
-/// in bag order (`cogmap_io::run_bag`, views prepared ahead on worker threads). Messages that do not decode
+/// in bag order (`cogmap_offline::run_bag`, views prepared ahead on worker threads). Messages that do not decode
 /// are counted and reported, not fatal.
 ///
 /// # Errors
 /// The bag cannot be opened or is damaged; the parameters are invalid.
 pub fn run_bag(bag: &Path, params: SlamParams, label: &'static str) -> anyhow::Result<RunResult> {
     let bar = progress_bar(label, "messages")?;
-    let options = cogmap_io::RunOptions {
-        topics: cogmap_io::BagTopics {
+    let options = cogmap_offline::RunOptions {
+        topics: cogmap_offline::BagTopics {
             camera: CAMERA_TOPIC.into(),
             odom: ODOM_TOPIC.into(),
             ground_truth: POSE_TOPIC.into(),
         },
-        ..cogmap_io::RunOptions::default()
+        ..cogmap_offline::RunOptions::default()
     };
-    let run = cogmap_io::run_bag(bag, params, &options, |p| {
+    let run = cogmap_offline::run_bag(bag, params, &options, |p| {
         bar.set_length(p.total);
         bar.set_position(p.done);
     })?;
@@ -173,7 +174,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let params = args.params.load()?;
     let bag = bag_or_default(args.bag)?;
     let result = run_bag(&bag, params, "running")?;
-    result.write(&args.out).with_context(|| format!("writing the run to {}", args.out.display()))?;
+    cogmap_offline::rundir::write(&result, &args.out)
+        .with_context(|| format!("writing the run to {}", args.out.display()))?;
     println!("{}", human_summary(&result));
     if !args.no_figures {
         // Figs. 3 and 5 need runs with other parameters: `cogmap figures` makes the whole set.

@@ -9,7 +9,7 @@ use cogmap_core::{ActionKind, MapCorrection, OdomStep, Odometry, Stamp, Topologi
 ///
 /// ```
 /// use cogmap_core::{Odometry, Stamp, ViewTemplate};
-/// use cogmap_slam::AttractorStage;
+/// use cogmap_pipeline::AttractorStage;
 /// let mut stage = AttractorStage::new(cogmap_attractor::Params::default());
 /// stage.push_template(ViewTemplate { stamp: Stamp(100), id: 0, relative_rad: 0.0 });
 /// assert!(stage.poll().is_empty(), "the template waits for the odometry after it");

@@ -12,7 +12,7 @@ use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 ///
 /// ```
 /// use cogmap_core::{ActionKind, Odometry, Stamp, TopologicalAction};
-/// use cogmap_slam::MapStage;
+/// use cogmap_pipeline::MapStage;
 /// let mut stage = MapStage::new(cogmap_expmap::Params::default());
 /// let node = |t, id| TopologicalAction { stamp: Stamp(t), kind: ActionKind::CreateNode, src_id: 0, dest_id: id, relative_rad: 0.0 };
 /// stage.push_odometry(Odometry::new(Stamp(0), 0.0, 0.0));

@@ -9,8 +9,8 @@
 //! holds it back. Parameters of the network: the `~attractor` section of `config/irat.yaml`.
 use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, nav_msgs, sensor_msgs};
+use cogmap_pipeline::AttractorStage;
 use cogmap_ros::{convert as ros_convert, node, params, topics::Topics};
-use cogmap_slam::AttractorStage;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 

@@ -7,8 +7,8 @@
 //! `~view` section of `config/irat.yaml`.
 use cogmap_core::Stamp;
 use cogmap_msgs::{convert, sensor_msgs};
+use cogmap_pipeline::ViewStage;
 use cogmap_ros::{convert as ros_convert, node, params, topics::Topics};
-use cogmap_slam::ViewStage;
 use std::sync::mpsc;
 use std::time::Duration;
 

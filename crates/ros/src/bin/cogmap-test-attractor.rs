@@ -5,7 +5,11 @@
 //! half a grid spacing → its grid phase by π; experience 1 unmoved → unchanged).
 use cogmap_core::{angle::signed_delta, ActionKind, CorrectionEntry, MapCorrection, Pose2, Stamp, TopologicalAction};
 use cogmap_msgs::{cogmap, convert, nav_msgs};
-use cogmap_ros::{node, rostest::TestReport, topics::Topics};
+use cogmap_ros::{
+    node,
+    rostest::{self, TestReport},
+    topics::Topics,
+};
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -15,14 +19,7 @@ enum In {
 }
 
 fn main() {
-    let mut report = TestReport::from_env("attractor");
-    if let Err(e) = run(&mut report) {
-        report.case("setup", Err(format!("{e:#}")));
-    }
-    if let Err(e) = report.write() {
-        eprintln!("test_attractor: cannot write the JUnit XML: {e}");
-        std::process::exit(1);
-    }
+    rostest::main("attractor", run);
 }
 
 fn t(s: f64) -> Stamp {
@@ -49,12 +46,10 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     for k in 0..=60 {
         let m = nav_msgs::Odometry { header: convert::header(t(0.05 * k as f64), "odom"), ..Default::default() };
         node::send(&odom, &topics.odom(), m);
-        std::thread::sleep(node::BURST_PAUSE);
     }
     for (s, id) in [(0.5, 0u32), (1.0, 1), (1.5, 0), (2.0, 2)] {
         let vt = cogmap_core::ViewTemplate { stamp: t(s), id, relative_rad: 0.0 };
         node::send(&templates, &topics.template(), convert::view_template_msg(&vt));
-        std::thread::sleep(node::BURST_PAUSE);
     }
     let (mut actions, mut phases) = (Vec::<TopologicalAction>::new(), Vec::<cogmap::ExperiencePhases>::new());
     let collect = |actions: &mut Vec<TopologicalAction>, phases: &mut Vec<cogmap::ExperiencePhases>| {

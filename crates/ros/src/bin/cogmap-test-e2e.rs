@@ -9,12 +9,17 @@
 //! the map's ATE against `/overhead/pose` under `~max_ate_m`.
 //! Parameters: `~bag` (required), `~max_ate_m` (default 0.35), `~min_templates` (default 20),
 //! `~timeout` (s for the whole run, default 500), `~quiet`.
-use cogmap_core::{ActionKind, Stamp, TopologicalAction};
+use cogmap_core::{ActionKind, TopologicalAction};
+use cogmap_eval::EvalOptions;
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
-use cogmap_ros::{node, offline, params, rostest::TestReport, topics, topics::Topics};
-use cogmap_slam::eval::{self, EvalOptions};
-use cogmap_slam::{ExperienceRecord, GroundTruthSample, RunRecord};
-use std::collections::HashMap;
+use cogmap_offline::recorded::RecordedRun;
+use cogmap_pipeline::{GroundTruthSample, RunRecord};
+use cogmap_ros::{
+    node, params,
+    rostest::{self, TestReport},
+    topics,
+    topics::Topics,
+};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -59,14 +64,7 @@ impl Seen {
 }
 
 fn main() {
-    let mut report = TestReport::from_env("e2e");
-    if let Err(e) = run(&mut report) {
-        report.case("setup", Err(format!("{e:#}")));
-    }
-    if let Err(e) = report.write() {
-        eprintln!("test_e2e: cannot write the JUnit XML: {e}");
-        std::process::exit(1);
-    }
+    rostest::main("e2e", run);
 }
 
 fn run(report: &mut TestReport) -> anyhow::Result<()> {
@@ -97,7 +95,15 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         let (bag, slam, topics) = (bag.clone(), slam.clone(), topics.clone());
         std::thread::spawn(move || {
             let t = Instant::now();
-            offline::run_bag(std::path::Path::new(&bag), slam, &topics).map(|r| (r, t.elapsed()))
+            let options = cogmap_offline::RunOptions {
+                topics: cogmap_offline::BagTopics {
+                    camera: format!("/{}", topics.camera_compressed()),
+                    odom: format!("/{}", topics.odom()),
+                    ground_truth: topics::OVERHEAD_POSE.into(),
+                },
+                ..cogmap_offline::RunOptions::default()
+            };
+            cogmap_offline::run_bag(std::path::Path::new(&bag), slam, &options, |_| {}).map(|r| (r, t.elapsed()))
         })
     };
 
@@ -161,7 +167,8 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let ros_record = seen.map.as_ref().map(|m| record_from_ros(m, &seen.actions, &reference.ground_truth));
     let map_diff = match &ros_record {
         None => Err("no ExperienceMap/Map received".to_string()),
-        Some(r) => same_map(r, reference),
+        Some(Err(e)) => Err(format!("{e:#}")),
+        Some(Ok(r)) => same_map(r, reference),
     };
     report.case("map_equals_offline", map_diff);
     let phase_diff = match &seen.phases {
@@ -170,8 +177,11 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     };
     report.case("phases_equal_offline", phase_diff);
 
-    let ate = ros_record.as_ref().and_then(|r| eval::evaluate(r, &EvalOptions::default()).ate);
-    let offline_ate = eval::evaluate(reference, &EvalOptions::default()).ate;
+    let ate = ros_record
+        .as_ref()
+        .and_then(|r| r.as_ref().ok())
+        .and_then(|r| cogmap_eval::evaluate(r, &EvalOptions::default()).ate);
+    let offline_ate = cogmap_eval::evaluate(reference, &EvalOptions::default()).ate;
     if let (Some(a), Some(o)) = (&ate, &offline_ate) {
         eprintln!(
             "test_e2e: ATE (ROS map) SE(2) rmse {:.4} m, Sim(2) rmse {:.4} m (scale {:.3}) over {} experiences; \
@@ -208,33 +218,19 @@ fn same_actions(ros: &[TopologicalAction], offline: &[TopologicalAction]) -> Res
     Ok(())
 }
 
-/// The ROS map as a [`RunRecord`] (creation stamps from the CREATE_NODE actions) for evaluation.
+/// The ROS map as a [`RunRecord`] for evaluation: the same builder as `cogmap evaluate --bag`.
 fn record_from_ros(
     map: &cogmap::TopologicalMap,
     actions: &[TopologicalAction],
     ground_truth: &[GroundTruthSample],
-) -> RunRecord {
-    let mut created_at: HashMap<u32, Stamp> = HashMap::new();
-    for a in actions.iter().filter(|a| a.kind == ActionKind::CreateNode) {
-        created_at.entry(a.dest_id).or_insert(a.stamp);
-    }
-    let experiences = map
-        .node
-        .iter()
-        .map(|n| {
-            let pose = convert::pose_from_msg(&n.pose);
-            let stamp = created_at.get(&n.id).copied().unwrap_or_default();
-            ExperienceRecord { id: n.id, stamp, pose, created: pose }
-        })
-        .collect();
-    let links = map.edge.iter().map(|e| cogmap_io::link_record(e, false)).collect();
-    RunRecord {
-        experiences,
-        links,
-        ground_truth: ground_truth.to_vec(),
-        actions: actions.to_vec(),
-        ..Default::default()
-    }
+) -> anyhow::Result<RunRecord> {
+    let mut rec = RecordedRun::default();
+    rec.push_map_msg(map);
+    actions.iter().for_each(|a| rec.push_action(*a));
+    ground_truth.iter().for_each(|g| rec.push_ground_truth(*g));
+    let (record, report) = rec.finish().ok_or_else(|| anyhow::anyhow!("no map"))?;
+    eprintln!("test_e2e: ROS map: {report}");
+    Ok(record)
 }
 
 /// `Err` names the first difference between the ROS map and the offline map.
@@ -261,7 +257,9 @@ fn same_map(ros: &RunRecord, offline: &RunRecord) -> Result<(), String> {
         let same = a.from == b.from
             && a.to == b.to
             && (a.d - b.d).abs() <= 1e-9
-            && (a.delta_time_s - b.delta_time_s).abs() <= 1e-6;
+            && (a.delta_time_s - b.delta_time_s).abs() <= 1e-6
+            // The loop closures rebuilt from the published map (cogmap_offline::recorded) are the map's own.
+            && a.loop_closure == b.loop_closure;
         if !same {
             return Err(format!("link {k}: ROS {a:?}, offline {b:?}"));
         }

@@ -5,7 +5,11 @@
 //! `~map_file` has every experience and link, at the same poses.
 use cogmap_core::{ActionKind, Stamp, TopologicalAction};
 use cogmap_msgs::{cogmap, convert, nav_msgs, visualization_msgs};
-use cogmap_ros::{node, rostest::TestReport, topics::Topics};
+use cogmap_ros::{
+    node,
+    rostest::{self, TestReport},
+    topics::Topics,
+};
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -16,14 +20,7 @@ enum In {
 }
 
 fn main() {
-    let mut report = TestReport::from_env("experience_map");
-    if let Err(e) = run(&mut report) {
-        report.case("setup", Err(format!("{e:#}")));
-    }
-    if let Err(e) = report.write() {
-        eprintln!("test_experience_map: cannot write the JUnit XML: {e}");
-        std::process::exit(1);
-    }
+    rostest::main("experience_map", run);
 }
 
 /// Odometry samples (20 Hz) and actions of the square: 5 s at 0.2 m/s per side, then a 1 s turn
@@ -103,11 +100,9 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let edge_stamp = acts[4].stamp;
     for m in samples {
         node::send(&odom, &topics.odom(), m);
-        std::thread::sleep(node::BURST_PAUSE);
     }
     for a in &acts {
         node::send(&actions, &topics.action(), convert::action_msg(a));
-        std::thread::sleep(node::BURST_PAUSE);
     }
     let mut seen = Seen::default();
     let closure_drawn =

@@ -3,7 +3,11 @@
 //! local view cells must give (A = 0, B = 1, A again = 0, C = 2), and that a TemplateImage comes.
 use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, sensor_msgs};
-use cogmap_ros::{node, rostest::TestReport, topics::Topics};
+use cogmap_ros::{
+    node,
+    rostest::{self, TestReport},
+    topics::Topics,
+};
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -24,14 +28,7 @@ fn card(kind: u32) -> anyhow::Result<Vec<u8>> {
 }
 
 fn main() {
-    let mut report = TestReport::from_env("local_view");
-    if let Err(e) = run(&mut report) {
-        report.case("setup", Err(format!("{e:#}")));
-    }
-    if let Err(e) = report.write() {
-        eprintln!("test_local_view: cannot write the JUnit XML: {e}");
-        std::process::exit(1);
-    }
+    rostest::main("local_view", run);
 }
 
 enum In {
@@ -60,7 +57,6 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
             data: cards[c].clone(),
         };
         node::send(&images, &topics.camera_compressed(), msg);
-        std::thread::sleep(node::BURST_PAUSE);
     }
     let (mut got, mut pictures) = (Vec::new(), Vec::new());
     node::wait_until(Duration::from_secs(20), || {

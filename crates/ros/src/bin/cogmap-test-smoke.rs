@@ -3,7 +3,12 @@
 //!
 //! Parameters: `~expect_template_id` (default 7), `~timeout` seconds (default 20).
 use cogmap_msgs::{cogmap, convert};
-use cogmap_ros::{node, params, rostest::TestReport, smoke, topics::Topics};
+use cogmap_ros::{
+    node, params,
+    rostest::{self, TestReport},
+    smoke,
+    topics::Topics,
+};
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -13,14 +18,7 @@ enum In {
 }
 
 fn main() {
-    let mut report = TestReport::from_env("smoke");
-    if let Err(e) = run(&mut report) {
-        report.case("setup", Err(format!("{e:#}")));
-    }
-    if let Err(e) = report.write() {
-        eprintln!("test_smoke: cannot write the JUnit XML: {e}");
-        std::process::exit(1);
-    }
+    rostest::main("smoke", run);
 }
 
 fn run(report: &mut TestReport) -> anyhow::Result<()> {

@@ -7,7 +7,8 @@
 //! messages), and [`RecordedRun::finish`] scores the **last** map:
 //!
 //! - **Loop closures are counted from the map itself**: an edge is a loop closure unless it is the creation
-//!   edge of its destination, the first edge (in the map's order) that ends at that experience. Both
+//!   edge of its destination, the first edge (in the map's order) that ends at that experience (the first
+//!   experience, where the run starts, has none). Both
 //!   OpenRatSLAM's map and cogmap's append edges in creation order and refuse an edge along an existing link,
 //!   so this is the rule both maps apply; counting CREATE_EDGE actions instead over-counts, because
 //!   OpenRatSLAM sends CREATE_EDGE along links that already exist.
@@ -194,8 +195,16 @@ impl RecordedRun {
             })
             .collect();
         experiences.sort_by_key(|e| e.id);
-        let mut entered: HashSet<u32> = HashSet::new();
-        let links = edges.iter().map(|e| e.link(!entered.insert(e.to))).collect();
+        // The first experience is where the run starts: no edge creates it. Every other experience is
+        // created by the first edge that enters it; an experience an edge leaves has been entered.
+        let mut entered: HashSet<u32> = nodes.first().map(|(id, _)| *id).into_iter().collect();
+        let links = edges
+            .iter()
+            .map(|e| {
+                entered.insert(e.from);
+                e.link(!entered.insert(e.to))
+            })
+            .collect();
         let report = RecordedReport {
             maps: self.maps,
             experiences: nodes.len(),

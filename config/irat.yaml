@@ -165,8 +165,9 @@ expmap:
   closure_weight_xy: 0.03
   # Most LM iterations per optimisation (default: 50).
   max_iterations: 50
-  # Wall-clock budget of one optimisation, seconds (default: 1.0).
-  max_solve_seconds: 1.0
+  # Wall-clock safety net of one optimisation, seconds: iteration limits and tolerances decide results; a solve that
+  # hits it reports time_budget (never in normal runs) (default: 30.0).
+  max_solve_seconds: 30.0
   # Relative cost change that ends the optimisation, Ceres' function_tolerance (default: 1e-6).
   function_tolerance: 1e-6
   # Gradient max-norm that ends the optimisation, Ceres' gradient_tolerance (default: 1e-10).

@@ -69,6 +69,16 @@ pub enum MapError {
     /// A pose graph is inconsistent (an edge names a missing vertex, a non-finite value).
     #[error("pose graph: {0}")]
     Graph(String),
+    /// A [`Params`](crate::Params) value is outside its range ([`Params::validate`](crate::Params::validate)).
+    #[error("expmap parameter {key} = {value} must be {bound}")]
+    InvalidParam {
+        /// The parameter's key, as in the YAML/JSON file.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+        /// The bound it breaks ("finite and > 0", …).
+        bound: &'static str,
+    },
 }
 
 /// A soft inconsistency the map tolerated, as OpenRatSLAM does, but that the caller should log.

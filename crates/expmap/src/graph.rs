@@ -14,30 +14,56 @@ pub struct Edge {
     /// The measured displacement in the frame of `from` (`x, y` = `d·(cos h, sin h)`, metres) and the
     /// heading change (`θ` = OpenRatSLAM's `facing_rad`, radians).
     pub delta: Pose2,
-    /// Information matrix `Ω` (symmetric, positive semi-definite) of the world-frame residual.
+    /// Information matrix `Ω` (symmetric, positive semi-definite) of the residual, in the frame of
+    /// `from` (g2o's and Ceres' convention): `rᵀ Ω r` is the whitened squared error, χ²-distributed with
+    /// 3 degrees of freedom when `Ω` is the measurement's inverse covariance.
     pub information: [[f64; 3]; 3],
 }
 
+/// The 3×3 Jacobians `(∂r/∂e_i, ∂r/∂e_j)` of [`Edge::residual`].
+pub(crate) type Jacobians = ([[f64; 3]; 3], [[f64; 3]; 3]);
+
 impl Edge {
-    /// The residual of Eq. (15) of Zeng et al., in its world-frame form:
+    /// The residual of Eq. (9) of Zeng et al. in the standard SE(2) form: the pose of `j` seen from
+    /// `i`, minus the measurement, angle wrapped,
     ///
     /// ```text
-    /// f = [ x_j − x_i − d·cos(θ_i + h),  y_j − y_i − d·sin(θ_i + h),  wrap(θ_j − θ_i − facing) ]
+    /// r = [ R(θ_i)ᵀ (t_j − t_i) − (δx, δy),  wrap(θ_j − θ_i − δθ) ]
     /// ```
     ///
-    /// with `d·(cos h, sin h) = (delta.x, delta.y)`, so `d·cos(θ_i + h) = cos θ_i·δx − sin θ_i·δy`.
+    /// with `(δx, δy) = d·(cos h, sin h)` and `δθ` = OpenRatSLAM's `facing_rad`. Its norm is the
+    /// paper's world-frame residual's (a rotation of it); the frame matters for an anisotropic `Ω`.
     pub fn residual(&self, pi: &Pose2, pj: &Pose2) -> [f64; 3] {
-        self.residual_and_rotated(pi, pj).0
+        let (s, c) = pi.theta.sin_cos();
+        let (dx, dy) = (pj.x - pi.x, pj.y - pi.y);
+        let dth = pj.theta - pi.theta - self.delta.theta;
+        [c * dx + s * dy - self.delta.x, -s * dx + c * dy - self.delta.y, wrap_pi_lazily(dth)]
     }
 
-    /// [`residual`](Self::residual) and the measured displacement rotated into the world, `(tx, ty)`
-    /// (the Jacobian's entries), from one `sin_cos`.
-    pub(crate) fn residual_and_rotated(&self, pi: &Pose2, pj: &Pose2) -> ([f64; 3], (f64, f64)) {
+    /// [`residual`](Self::residual) and its analytic Jacobians, from one `sin_cos`:
+    ///
+    /// ```text
+    /// ∂r/∂e_i = [[−c, −s, −s·Δx + c·Δy], [s, −c, −c·Δx − s·Δy], [0, 0, −1]]
+    /// ∂r/∂e_j = [[ c,  s, 0], [−s, c, 0], [0, 0, 1]]
+    /// ```
+    ///
+    /// (`c, s` of `θ_i`, `Δ = t_j − t_i`). A self-loop (`from == to`) gets their sum in both.
+    pub(crate) fn linearize(&self, pi: &Pose2, pj: &Pose2) -> ([f64; 3], Jacobians) {
         let (s, c) = pi.theta.sin_cos();
-        let tx = c * self.delta.x - s * self.delta.y;
-        let ty = s * self.delta.x + c * self.delta.y;
+        let (dx, dy) = (pj.x - pi.x, pj.y - pi.y);
         let dth = pj.theta - pi.theta - self.delta.theta;
-        ([pj.x - pi.x - tx, pj.y - pi.y - ty, wrap_pi_lazily(dth)], (tx, ty))
+        let r = [c * dx + s * dy - self.delta.x, -s * dx + c * dy - self.delta.y, wrap_pi_lazily(dth)];
+        let mut ji = [[-c, -s, -s * dx + c * dy], [s, -c, -c * dx - s * dy], [0.0, 0.0, -1.0]];
+        let mut jj = [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]];
+        if self.from == self.to {
+            for a in 0..3 {
+                for b in 0..3 {
+                    ji[a][b] += jj[a][b];
+                }
+            }
+            jj = ji;
+        }
+        (r, (ji, jj))
     }
 
     /// The squared weighted residual norm `s = fᵀ Ω f`.
@@ -158,7 +184,7 @@ impl PoseGraph {
         loop_closures(self.poses.len(), &self.edges)
     }
 
-    /// The objective of Eq. (14) of Zeng et al., `½ Σ ρ(‖f_ij‖²_Ω)`, at the current poses.
+    /// The objective of Eq. (8) of Zeng et al., `½ Σ ρ(‖f_ij‖²_Ω)`, at the current poses.
     pub fn cost(&self, loss: Loss) -> f64 {
         cost_of(&self.poses, &self.edges, loss)
     }
@@ -302,6 +328,55 @@ mod tests {
         let e = Edge { from: 0, to: 1, delta: Pose2::new(0.3, 0.1, 0.2), information: [[1.0, 0.0, 0.0]; 3] };
         let f = e.residual(&pi, &pj);
         assert!(f.iter().all(|v| v.abs() < 1e-12), "{f:?}");
+    }
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let e = Edge { from: 0, to: 1, delta: Pose2::new(0.4, -0.2, 0.3), information: [[1.0, 0.0, 0.0]; 3] };
+        for (pi, pj) in [
+            (Pose2::new(1.0, 2.0, 0.5), Pose2::new(1.7, 2.4, 1.1)),
+            (Pose2::new(-3.0, 0.2, -2.9), Pose2::new(-2.1, -1.0, 2.8)),
+            (Pose2::new(0.0, 0.0, 3.0), Pose2::new(0.1, 0.0, -3.0)),
+        ] {
+            let (r0, (ji, jj)) = e.linearize(&pi, &pj);
+            assert_eq!(r0, e.residual(&pi, &pj));
+            let h = 1e-6;
+            for c in 0..3 {
+                let bump = |p: &Pose2, s: f64| {
+                    let mut q = *p;
+                    match c {
+                        0 => q.x += s,
+                        1 => q.y += s,
+                        _ => q.theta += s,
+                    }
+                    q
+                };
+                for (which, j) in [(0, &ji), (1, &jj)] {
+                    let (rp, rm) = if which == 0 {
+                        (e.residual(&bump(&pi, h), &pj), e.residual(&bump(&pi, -h), &pj))
+                    } else {
+                        (e.residual(&pi, &bump(&pj, h)), e.residual(&pi, &bump(&pj, -h)))
+                    };
+                    for a in 0..3 {
+                        let fd = angle::signed_delta(rm[a], rp[a]) / (2.0 * h);
+                        assert!((fd - j[a][c]).abs() < 1e-6, "J{which}[{a}][{c}] = {} vs {fd}", j[a][c]);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn residual_is_in_the_from_frame() {
+        // j is 1 m ahead of i, i facing north: the residual of a "1 m ahead" measurement is zero, of
+        // "1 m to the left" is (1, −1) in i's frame
+        let pi = Pose2::new(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        let pj = Pose2::new(0.0, 1.0, std::f64::consts::FRAC_PI_2);
+        let ahead = Edge { from: 0, to: 1, delta: Pose2::new(1.0, 0.0, 0.0), information: [[0.0; 3]; 3] };
+        assert!(ahead.residual(&pi, &pj).iter().all(|v| v.abs() < 1e-12));
+        let left = Edge { delta: Pose2::new(0.0, 1.0, 0.0), ..ahead };
+        let r = left.residual(&pi, &pj);
+        assert!((r[0] - 1.0).abs() < 1e-12 && (r[1] + 1.0).abs() < 1e-12 && r[2].abs() < 1e-12, "{r:?}");
     }
 
     #[test]

@@ -42,6 +42,13 @@ pub struct Link {
     pub delta_time_s: f64,
     /// `true` for a `CREATE_EDGE` link (a loop closure), `false` for a `CREATE_NODE` link.
     pub loop_closure: bool,
+    /// The link's own information matrix `Ω` (symmetric, positive semi-definite) in its own frame —
+    /// rows and columns along the displacement, across it, heading — or all zeros (the default, and what
+    /// older map files load as) for "not set": then the map weighs it by
+    /// [`Params::link_information`]. [`Link::information_in_from_frame`] turns it into the residual's
+    /// frame.
+    #[serde(default)]
+    pub information: [[f64; 3]; 3],
 }
 
 impl Link {
@@ -49,6 +56,30 @@ impl Link {
     pub fn delta(&self) -> Pose2 {
         let (s, c) = self.heading_rad.sin_cos();
         Pose2::new(self.d * c, self.d * s, self.facing_rad)
+    }
+
+    /// Whether [`information`](Self::information) is set (any entry non-zero).
+    pub fn has_information(&self) -> bool {
+        self.information.iter().flatten().any(|&v| v != 0.0)
+    }
+
+    /// The information matrix of the residual of Eq. (9) (from-frame, [`Edge::residual`]): the link's
+    /// own `Ω` when set, rotated by the displacement direction `h` (`R Ω Rᵀ`, `R` = rotation by `h` on
+    /// the position rows), otherwise `p`'s [`Params::link_information`].
+    pub fn information_in_from_frame(&self, p: &Params) -> [[f64; 3]; 3] {
+        if !self.has_information() {
+            return p.link_information(self.loop_closure);
+        }
+        let (s, c) = self.heading_rad.sin_cos();
+        let r = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+        let o = &self.information;
+        let mut out = [[0.0; 3]; 3];
+        for (a, row) in out.iter_mut().enumerate() {
+            for (b, v) in row.iter_mut().enumerate() {
+                *v = (0..3).flat_map(|k| (0..3).map(move |l| (k, l))).map(|(k, l)| r[a][k] * o[k][l] * r[b][l]).sum();
+            }
+        }
+        out
     }
 }
 
@@ -250,6 +281,7 @@ impl ExperienceMap {
             facing_rad: angle::signed_delta(th_from, angle::wrap_pi(a.facing + relative_rad)),
             delta_time_s: a.time_s,
             loop_closure,
+            information: [[0.0; 3]; 3],
         });
         self.links_from[from as usize].push(self.links.len() - 1);
         true
@@ -284,7 +316,7 @@ impl ExperienceMap {
         }
     }
 
-    /// Optimises Eq. (14) of Zeng et al. over all experiences (experience 0 fixed), warm-started from
+    /// Optimises Eq. (8) of Zeng et al. over all experiences (experience 0 fixed), warm-started from
     /// the current poses, with the configured back end. Returns the report (also kept as
     /// [`last_solve`](Self::last_solve)).
     pub fn optimise(&mut self) -> SolveReport {
@@ -329,6 +361,7 @@ impl ExperienceMap {
             factor_seconds: 0.0,
             backend: Backend::Relaxation,
             termination: Termination::Passes,
+            rejected_closures: 0,
         };
         self.last_solve = Some(report);
         report
@@ -400,9 +433,9 @@ impl PartialEq for ExperienceMap {
     }
 }
 
-/// A link as a pose-graph constraint, weighted by [`Params::link_information`].
+/// A link as a pose-graph constraint, weighted by [`Link::information_in_from_frame`].
 fn link_edge(p: &Params, l: &Link) -> Edge {
-    Edge { from: l.from as usize, to: l.to as usize, delta: l.delta(), information: p.link_information(l.loop_closure) }
+    Edge { from: l.from as usize, to: l.to as usize, delta: l.delta(), information: l.information_in_from_frame(p) }
 }
 
 #[cfg(test)]

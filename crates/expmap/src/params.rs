@@ -1,11 +1,12 @@
 //! [`Params`]: every setting of the experience map, `Default` = the iRat values.
+use crate::error::MapError;
 use serde::{Deserialize, Serialize};
 
 /// Which back end corrects the map.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Backend {
-    /// Huber-robust non-linear least squares (Eq. (14)–(15) of Zeng et al.) by sparse Levenberg–Marquardt,
+    /// Huber-robust non-linear least squares (Eq. (8), residual Eq. (9) of Zeng et al.) by sparse Levenberg–Marquardt,
     /// run after every loop closure (`CREATE_EDGE`).
     #[default]
     HuberLm,
@@ -86,7 +87,9 @@ pub struct SolverParams {
     pub dcs_phi: f64,
     /// Most LM iterations (accepted or rejected steps).
     pub max_iterations: usize,
-    /// Wall-clock budget, seconds; the solve stops at the first iteration past it.
+    /// Wall-clock safety net, seconds: the solve stops at the first iteration past it and reports
+    /// [`Termination::TimeBudget`](crate::Termination::TimeBudget). Iteration limits and tolerances,
+    /// not this, decide normal results.
     pub max_seconds: f64,
     /// Stop when `|Δcost| ≤ function_tolerance · cost` (Ceres' `function_tolerance`).
     pub function_tolerance: f64,
@@ -156,7 +159,9 @@ pub struct Params {
     pub closure_weight_xy: f64,
     /// Most LM iterations per optimisation (default: `50`).
     pub max_iterations: usize,
-    /// Wall-clock budget of one optimisation, seconds (default: `1.0`).
+    /// Wall-clock safety net of one optimisation, seconds: results are decided by `max_iterations` and
+    /// the tolerances, and a solve that hits this limit reports [`Termination::TimeBudget`](crate::Termination::TimeBudget)
+    /// (it must never trigger in normal runs; the largest iRat solve takes milliseconds) (default: `30.0`).
     pub max_solve_seconds: f64,
     /// Relative cost change that ends the optimisation, Ceres' `function_tolerance` (default: `1e-6`).
     pub function_tolerance: f64,
@@ -183,7 +188,7 @@ impl Default for Params {
             weight_theta: 10.0,
             closure_weight_xy: 0.03,
             max_iterations: 50,
-            max_solve_seconds: 1.0,
+            max_solve_seconds: 30.0,
             function_tolerance: 1e-6,
             gradient_tolerance: 1e-10,
             parameter_tolerance: 1e-8,
@@ -194,6 +199,42 @@ impl Default for Params {
 }
 
 impl Params {
+    /// Checks every value against its range.
+    ///
+    /// # Errors
+    /// [`MapError::InvalidParam`] naming the first key out of range and its bound.
+    pub fn validate(&self) -> Result<(), MapError> {
+        let check = |key: &'static str, value: f64, ok: bool, bound: &'static str| {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(MapError::InvalidParam { key, value, bound })
+            }
+        };
+        let positive = "finite and > 0";
+        let non_negative = "finite and ≥ 0 (0 = off)";
+        check("exp_initial_em_deg", self.exp_initial_em_deg, true, "finite")?;
+        check("exp_correction", self.exp_correction, self.exp_correction > 0.0 && self.exp_correction <= 0.5, "in (0, 0.5]")?;
+        check("huber_delta", self.huber_delta, self.huber_delta >= 0.0, non_negative)?;
+        check("dcs_phi", self.dcs_phi, self.dcs_phi >= 0.0, non_negative)?;
+        check("weight_xy", self.weight_xy, self.weight_xy > 0.0, positive)?;
+        check("weight_theta", self.weight_theta, self.weight_theta > 0.0, positive)?;
+        check("closure_weight_xy", self.closure_weight_xy, self.closure_weight_xy > 0.0, positive)?;
+        check("max_iterations", self.max_iterations as f64, self.max_iterations >= 1, "≥ 1")?;
+        check("max_solve_seconds", self.max_solve_seconds, self.max_solve_seconds > 0.0, positive)?;
+        check("function_tolerance", self.function_tolerance, self.function_tolerance >= 0.0, non_negative)?;
+        check("gradient_tolerance", self.gradient_tolerance, self.gradient_tolerance >= 0.0, non_negative)?;
+        check("parameter_tolerance", self.parameter_tolerance, self.parameter_tolerance >= 0.0, non_negative)?;
+        check(
+            "initial_trust_region_radius",
+            self.initial_trust_region_radius,
+            self.initial_trust_region_radius > 0.0,
+            positive,
+        )?;
+        check("max_odometry_gap_s", self.max_odometry_gap_s, self.max_odometry_gap_s > 0.0, positive)?;
+        Ok(())
+    }
+
     /// The solver settings these parameters imply.
     pub fn solver(&self) -> SolverParams {
         SolverParams {

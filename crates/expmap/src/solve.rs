@@ -1,27 +1,27 @@
 //! Sparse Levenberg–Marquardt over a sparse Cholesky factorisation (faer, AMD ordering): the solver of
-//! Eq. (14) of Zeng et al.
+//! the map objective, Eq. (8) of Zeng et al., on any 2-D pose graph.
 //!
 //! Each iteration solves the damped normal equations
 //!
 //! ```text
-//! (H + D/μ) δ = −g,   H = Σ ρ'·Jᵀ Ω J,   g = Σ ρ'·Jᵀ Ω f,   D = clamp(diag H, 1e-6, 1e32)
+//! (H + D/μ) δ = −g,   H = Σ ρ'·Jᵀ Ω J,   g = Σ ρ'·Jᵀ Ω r,   D = clamp(diag H, 1e-6, 1e32)
 //! ```
 //!
-//! (the IRLS form Ceres uses for Huber, whose `ρ'' ≤ 0`), with the analytic Jacobians of the world-frame
-//! residual: `∂f/∂e_i = [[-1, 0, ty], [0, -1, -tx], [0, 0, -1]]` (`(tx, ty)` the measured displacement
-//! rotated into the world) and `∂f/∂e_j = I`. The fixed pose's columns are dropped. The trust radius `μ`
-//! follows Ceres' `LevenbergMarquardtStrategy`: start at `1e4`; on a step with gain ratio `ρ > 1e-3`,
-//! `μ ← μ / max(1/3, 1 − (2ρ − 1)³)`, otherwise `μ ← μ / ν`, `ν ← 2ν`.
+//! (the IRLS form Ceres uses for robust losses), with the analytic Jacobians of the standard SE(2)
+//! residual of Eq. (9), the pose of `j` in the frame of `i` minus the measurement
+//! ([`Edge::residual`]); `Ω` is the edge's full information matrix in the from-frame, so `rᵀΩr` is in
+//! whitened (χ²) units. The fixed pose's columns are dropped. The trust radius `μ` follows Ceres'
+//! `LevenbergMarquardtStrategy`: start at `1e4`; on a step with gain ratio `ρ > 1e-3`,
+//! `μ ← μ / max(1/3, 1 − (2ρ − 1)³)`, otherwise `μ ← μ / ν`, `ν ← 2ν`. Every accepted step
+//! re-linearises (no stale Jacobians: the iteration counts are Ceres'). The solve ends by Ceres'
+//! function, gradient and parameter tolerances or `max_iterations`; wall-clock time never decides a
+//! result (`max_seconds` is a reported safety net).
 //!
-//! `ρ'` is the per-edge loss's: Huber, and on loop closures Huber under the DCS guard
-//! ([`dcs`](crate::dcs)).
+//! `ρ'` is the per-edge loss's: Huber, and on loop closures the DCS guard on top ([`dcs`](crate::dcs)).
 //!
 //! The sparsity pattern of `H` (upper triangle, 3×3 blocks) and its symbolic factorisation are built once
 //! per pattern ([`Solver`] keeps them between solves, and keeps the block AMD ordering while the graph
-//! grows). After an accepted step the next one is a chord step: the last numeric factorisation of
-//! `H + D/μ` with the new gradient, kept if its gain ratio exceeds 0.25 (then `μ` is left alone),
-//! otherwise `H` is rebuilt and factored at the current poses. The function-tolerance test ends a solve
-//! on a full step, or on a chord step that was kept.
+//! grows).
 //!
 //! A graph that only gained up to 8 links between existing poses since the last factorisation (a new
 //! loop closure) is solved without a new pattern: each link adds `J_cᵀ W J_c`, a rank-3 term `U C Uᵀ`,
@@ -92,6 +92,35 @@ pub struct SolveReport {
     pub backend: Backend,
     /// Why it stopped.
     pub termination: Termination,
+    /// Loop closures the robust kernel rejects at the result ([`rejected_closures`]).
+    #[serde(default)]
+    pub rejected_closures: usize,
+}
+
+impl SolveReport {
+    /// A report of nothing done yet (costs NaN, [`Termination::Empty`]).
+    pub fn empty() -> SolveReport {
+        SolveReport {
+            iterations: 0,
+            factorizations: 0,
+            accepted: 0,
+            initial_cost: f64::NAN,
+            final_cost: f64::NAN,
+            seconds: 0.0,
+            symbolic_seconds: 0.0,
+            factor_seconds: 0.0,
+            backend: Backend::HuberLm,
+            termination: Termination::Empty,
+            rejected_closures: 0,
+        }
+    }
+}
+
+impl Termination {
+    /// Whether the solve ended by a convergence tolerance (function, gradient or parameter).
+    pub fn converged(self) -> bool {
+        matches!(self, Termination::FunctionTolerance | Termination::GradientTolerance | Termination::ParameterTolerance)
+    }
 }
 
 /// Optimises `graph` in place by sparse Levenberg–Marquardt, warm-started from its current poses.
@@ -461,9 +490,14 @@ fn solve_dense(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
     b.iter().all(|v| v.is_finite())
 }
 
-/// `∂f/∂e_i` of [`Edge::residual`] from the rotated displacement `(tx, ty)` (`∂f/∂e_j` is the identity).
-fn jacobian_from((tx, ty): (f64, f64)) -> M3 {
-    [[-1.0, 0.0, ty], [0.0, -1.0, -tx], [0.0, 0.0, -1.0]]
+/// `g_v += Jᵀ·gf` for variable block `v` (nothing for the fixed pose).
+fn add_gradient(g: &mut [f64], v: usize, j: &M3, gf: &[f64; 3]) {
+    if v != usize::MAX {
+        let gv = mat_vec(&transpose(j), gf);
+        for a in 0..3 {
+            g[3 * v + a] += gv[a];
+        }
+    }
 }
 
 impl Solver {
@@ -472,7 +506,7 @@ impl Solver {
         Solver::default()
     }
 
-    /// The cost and gradient `g` at `graph.poses`, without `H`.
+    /// The cost and gradient `g` at `poses`, without `H`.
     fn gradient(
         pat: &Pattern,
         poses: &[Pose2],
@@ -484,28 +518,14 @@ impl Solver {
         g.iter_mut().for_each(|v| *v = 0.0);
         let mut cost = 0.0;
         for (e, &lc) in edges.iter().zip(closure) {
-            let (f, t) = e.residual_and_rotated(&poses[e.from], &poses[e.to]);
+            let (f, (ji, jj)) = e.linearize(&poses[e.from], &poses[e.to]);
             let (rho, w) = kernel.eval(e.squared_norm(&f), lc);
             cost += 0.5 * rho;
             let of = mat_vec(&e.information, &f);
             let gf = [w * of[0], w * of[1], w * of[2]];
-            let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
-            if vi != usize::MAX {
-                let mut ji = jacobian_from(t);
-                if e.from == e.to {
-                    for (r, row) in ji.iter_mut().enumerate() {
-                        row[r] += 1.0;
-                    }
-                }
-                let gi = mat_vec(&transpose(&ji), &gf);
-                for a in 0..3 {
-                    g[3 * vi + a] += gi[a];
-                }
-            }
-            if e.from != e.to && vj != usize::MAX {
-                for a in 0..3 {
-                    g[3 * vj + a] += gf[a];
-                }
+            add_gradient(g, pat.var[e.from], &ji, &gf);
+            if e.from != e.to {
+                add_gradient(g, pat.var[e.to], &jj, &gf);
             }
         }
         cost
@@ -526,35 +546,19 @@ impl Solver {
         let mut cost = 0.0;
         let poses = &graph.poses;
         for ((e, &(sii, sjj, sij)), &lc) in graph.edges.iter().zip(&pat.slots).zip(&pat.closure) {
-            let (f, t) = e.residual_and_rotated(&poses[e.from], &poses[e.to]);
+            let (f, (ji, jj)) = e.linearize(&poses[e.from], &poses[e.to]);
             let (rho, w) = kernel.eval(e.squared_norm(&f), lc);
             cost += 0.5 * rho;
             // IRLS (Ceres' choice for ρ'' < 0): gradient ρ'·JᵀΩf, Hessian ρ'·JᵀΩJ
             let om = e.information.map(|row| row.map(|v| v * w));
             let gf = mat_vec(&om, &f);
-            let mut ji = jacobian_from(t);
-            let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
-            if e.from == e.to {
-                for (r, row) in ji.iter_mut().enumerate() {
-                    row[r] += 1.0;
-                }
-            }
-            let jit = transpose(&ji);
-            let jit_om = mul(&jit, &om);
-            if vi != usize::MAX {
-                pat.add_block(h, sii, &mul(&jit_om, &ji));
-                let gi = mat_vec(&jit, &gf);
-                for a in 0..3 {
-                    g[3 * vi + a] += gi[a];
-                }
-            }
-            if e.from != e.to && vj != usize::MAX {
-                // ∂f/∂e_j = I: H_jj = Ω, H_ij = Jiᵀ Ω, g_j = Ω f
-                pat.add_block(h, sjj, &om);
-                pat.add_block(h, sij, &jit_om);
-                for a in 0..3 {
-                    g[3 * vj + a] += gf[a];
-                }
+            let jit_om = mul(&transpose(&ji), &om);
+            pat.add_block(h, sii, &mul(&jit_om, &ji));
+            add_gradient(g, pat.var[e.from], &ji, &gf);
+            if e.from != e.to {
+                pat.add_block(h, sjj, &mul(&mul(&transpose(&jj), &om), &jj));
+                pat.add_block(h, sij, &mul(&jit_om, &jj));
+                add_gradient(g, pat.var[e.to], &jj, &gf);
             }
         }
         for (k, d) in diag.iter_mut().enumerate() {
@@ -692,18 +696,17 @@ impl Solver {
             }
             blocks.clear();
             for (k, (e, &lc)) in graph.edges[ne..].iter().zip(&closure[ne..]).enumerate() {
-                let (f, t) = e.residual_and_rotated(&graph.poses[e.from], &graph.poses[e.to]);
+                let (f, (ji, jj)) = e.linearize(&graph.poses[e.from], &graph.poses[e.to]);
                 let (_, wt) = kernel.eval(e.squared_norm(&f), lc);
                 let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
-                let ji = jacobian_from(t);
                 for p in (0..3).filter(|_| !have_z) {
                     let col = &mut u[(3 * k + p) * n..(3 * k + p + 1) * n];
+                    // column p of J_cᵀ is row p of J_i and J_j
                     if vi != usize::MAX {
-                        // column p of J_iᵀ is row p of J_i
                         col[3 * vi..3 * vi + 3].copy_from_slice(&ji[p]);
                     }
                     if vj != usize::MAX {
-                        col[3 * vj + p] = 1.0;
+                        col[3 * vj..3 * vj + 3].copy_from_slice(&jj[p]);
                     }
                 }
                 blocks.push((vi, vj, e.information.map(|row| row.map(|v| v * wt))));
@@ -803,7 +806,7 @@ impl Solver {
     }
 
     /// Optimises `graph` in place by sparse Levenberg–Marquardt, warm-started from its current poses,
-    /// holding `graph.fixed` fixed; θ stays wrapped into `(−π, π]`. The objective is Eq. (14) of Zeng et
+    /// holding `graph.fixed` fixed; θ stays wrapped into `(−π, π]`. The objective is Eq. (8) of Zeng et
     /// al. with `params.loss` on every edge and, when `params.dcs_phi > 0`, the DCS guard on the loop
     /// closures ([`PoseGraph::loop_closures`]); the report's costs are of that objective.
     ///
@@ -816,23 +819,25 @@ impl Solver {
     /// reuse that factorisation with the new links as a low-rank update (Woodbury identity; no
     /// symbolic analysis, `factorizations` 0); the first poorly predicted step falls back to factoring
     /// the grown pattern from the poses reached.
+    ///
+    /// The result depends on the input and `params` only: iteration limits and tolerances end the
+    /// solve; `max_seconds` is a safety net reported as [`Termination::TimeBudget`].
     pub fn solve(&mut self, graph: &mut PoseGraph, params: &SolverParams) -> SolveReport {
+        self.solve_observed(graph, params, &mut |_| {})
+    }
+
+    /// [`solve`](Self::solve), calling `observer` after every Levenberg–Marquardt iteration (for a
+    /// progress line on large graphs; the low-rank warm steps are not reported).
+    pub fn solve_observed(
+        &mut self,
+        graph: &mut PoseGraph,
+        params: &SolverParams,
+        observer: &mut dyn FnMut(&Progress),
+    ) -> SolveReport {
         let start = Instant::now();
         let kernel = Kernel::new(params);
-        let valid = graph.validate().is_ok();
-        let mut report = SolveReport {
-            iterations: 0,
-            factorizations: 0,
-            accepted: 0,
-            initial_cost: f64::NAN,
-            final_cost: f64::NAN,
-            seconds: 0.0,
-            symbolic_seconds: 0.0,
-            factor_seconds: 0.0,
-            backend: Backend::HuberLm,
-            termination: Termination::Empty,
-        };
-        if !valid {
+        let mut report = SolveReport::empty();
+        if graph.validate().is_err() {
             report.termination = Termination::InvalidGraph;
             return report;
         }
@@ -840,212 +845,348 @@ impl Solver {
             report.initial_cost = cost;
             report.final_cost = cost;
             report.termination = Termination::FunctionTolerance;
-            report.seconds = start.elapsed().as_secs_f64();
-            return report;
+        } else {
+            self.converged = None;
+            if graph.edges.is_empty() || graph.poses.len() < 2 {
+                report.initial_cost = kernel.cost(&graph.poses, &graph.edges, &graph.loop_closures());
+                report.final_cost = report.initial_cost;
+            } else if !self.low_rank(graph, params, kernel, start, &mut report) {
+                self.levenberg_marquardt(graph, params, kernel, start, &mut report, observer);
+            }
+            if report.termination.converged() {
+                self.converged = Some(Converged {
+                    poses: graph.poses.clone(),
+                    edges: graph.edges.clone(),
+                    fixed: graph.fixed,
+                    kernel,
+                    cost: report.final_cost,
+                });
+            }
         }
-        self.converged = None;
-        if graph.edges.is_empty() || graph.poses.len() < 2 {
-            let cost = kernel.cost(&graph.poses, &graph.edges, &loop_closures(graph.poses.len(), &graph.edges));
-            report.initial_cost = cost;
-            report.final_cost = cost;
-            report.seconds = start.elapsed().as_secs_f64();
-            return report;
+        report.rejected_closures = rejected_closures(graph, params).iter().filter(|&&r| r).count();
+        report.seconds = start.elapsed().as_secs_f64();
+        report
+    }
+
+    /// Graduated non-convexity (Yang et al. 2020) over the DCS guard: solves with `Φ` from the largest
+    /// loop-closure χ² at the start (every closure at full weight: least squares) down to
+    /// `params.dcs_phi` by factors of [`GNC_FACTOR`], each stage warm-started from the last, with at most
+    /// [`GNC_STAGE_ITERATIONS`] iterations and a function tolerance of `1e-3` except the last (DCS is
+    /// Geman–McClure's weight, so this is GNC-GM with `μc² = Φ`). A wrong closure far from the odometry
+    /// estimate is then judged against a map the correct closures have already bent, not against dead
+    /// reckoning. The report sums the stages; its costs are of the final `Φ`. `dcs_phi ≤ 0`: a plain
+    /// [`solve_observed`](Self::solve_observed).
+    pub fn solve_graduated(
+        &mut self,
+        graph: &mut PoseGraph,
+        params: &SolverParams,
+        observer: &mut dyn FnMut(&Progress),
+    ) -> SolveReport {
+        if params.dcs_phi <= 0.0 || graph.validate().is_err() {
+            return self.solve_observed(graph, params, observer);
         }
-        if self.low_rank(graph, params, kernel, start, &mut report) {
-            self.converged = Some(Converged {
-                poses: graph.poses.clone(),
-                edges: graph.edges.clone(),
-                fixed: graph.fixed,
-                kernel,
-                cost: report.final_cost,
-            });
-            report.seconds = start.elapsed().as_secs_f64();
-            return report;
+        let closure = graph.loop_closures();
+        let largest = graph
+            .edges
+            .iter()
+            .zip(&closure)
+            .filter(|(_, &c)| c)
+            .map(|(e, _)| e.squared_norm(&e.residual(&graph.poses[e.from], &graph.poses[e.to])))
+            .fold(0.0f64, f64::max);
+        let initial_cost = Kernel::new(params).cost(&graph.poses, &graph.edges, &closure);
+        let mut phi = largest.max(params.dcs_phi);
+        let mut total = SolveReport::empty();
+        loop {
+            let last = phi <= params.dcs_phi;
+            let stage = if last {
+                *params
+            } else {
+                SolverParams {
+                    dcs_phi: phi,
+                    max_iterations: GNC_STAGE_ITERATIONS.min(params.max_iterations),
+                    function_tolerance: params.function_tolerance.max(1e-3),
+                    ..*params
+                }
+            };
+            let r = self.solve_observed(graph, &stage, observer);
+            total.iterations += r.iterations;
+            total.factorizations += r.factorizations;
+            total.accepted += r.accepted;
+            total.seconds += r.seconds;
+            total.symbolic_seconds += r.symbolic_seconds;
+            total.factor_seconds += r.factor_seconds;
+            if last || r.termination == Termination::InvalidGraph {
+                total.final_cost = r.final_cost;
+                total.termination = r.termination;
+                total.rejected_closures = r.rejected_closures;
+                break;
+            }
+            phi = (phi / GNC_FACTOR).max(params.dcs_phi);
         }
+        total.initial_cost = initial_cost;
+        total
+    }
+
+    /// Makes `self.pattern` the pattern of `graph` (kept when it matches); `false` when it cannot be
+    /// built.
+    fn ensure_pattern(&mut self, graph: &PoseGraph, report: &mut SolveReport) -> bool {
         if !self.pattern.as_ref().is_some_and(|p| p.matches(graph)) {
             let t = Instant::now();
             self.factor = None;
             self.pattern = self.grown_pattern(graph);
-            report.symbolic_seconds = t.elapsed().as_secs_f64();
+            report.symbolic_seconds += t.elapsed().as_secs_f64();
         }
-        let Some(pat) = self.pattern.as_mut() else {
-            let cost = kernel.cost(&graph.poses, &graph.edges, &loop_closures(graph.poses.len(), &graph.edges));
-            report.initial_cost = cost;
-            report.final_cost = cost;
-            report.seconds = start.elapsed().as_secs_f64();
-            return report;
-        };
-        let n = pat.col_ptr.len() - 1;
-        let nnz = pat.structure.row_idx().len();
+        self.pattern.is_some()
+    }
+
+    /// Ceres' `LevenbergMarquardtStrategy` from the current poses: linearise, factor `H + D/μ`, step,
+    /// accept on a gain ratio above `1e-3` (then `μ ← μ / max(1/3, 1 − (2ρ − 1)³)`, `ν ← 2`) or shrink
+    /// (`μ ← μ/ν`, `ν ← 2ν`), until a tolerance or `max_iterations`.
+    fn levenberg_marquardt(
+        &mut self,
+        graph: &mut PoseGraph,
+        params: &SolverParams,
+        kernel: Kernel,
+        start: Instant,
+        report: &mut SolveReport,
+        observer: &mut dyn FnMut(&Progress),
+    ) {
+        if !self.ensure_pattern(graph, report) {
+            report.initial_cost = kernel.cost(&graph.poses, &graph.edges, &graph.loop_closures());
+            report.final_cost = report.initial_cost;
+            return;
+        }
+        let Some(pat) = self.pattern.as_mut() else { return };
         let w = &mut self.work;
-        w.h.resize(nnz, 0.0);
-        w.a.resize(nnz, 0.0);
-        w.g.resize(n, 0.0);
-        w.g_new.resize(n, 0.0);
-        w.delta.resize(n, 0.0);
-        w.diag.resize(n, 0.0);
-        w.l_values.resize(pat.symbolic.len_val(), 0.0);
-        w.candidate.clone_from(&graph.poses);
-        let Work { h, a, g, g_new, delta, diag, l_values, candidate, .. } = w;
-        let mut radius = params.initial_trust_region_radius;
-        let mut decrease = 2.0;
-        let mut cost = kernel.cost(&graph.poses, &graph.edges, &pat.closure);
+        w.resize(pat, &graph.poses);
+        let mut region = TrustRegion::new(params.initial_trust_region_radius);
+        let mut cost = Self::linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag);
         if report.initial_cost.is_nan() {
             report.initial_cost = cost;
         }
-        // `g` (and `cost`) are of the current poses; `h`, `diag` too when `fresh_h`; `l_values` holds a
-        // factorisation of `h + diag/radius` at some earlier poses when `factored`
-        let mut have_g = false;
-        let mut fresh_h = false;
-        let mut factored = false;
-        let mut factor_radius = radius;
+        report.final_cost = cost;
         report.termination = Termination::MaxIterations;
-        while report.iterations < params.max_iterations {
+        self.factor = None;
+        loop {
+            if max_abs(&w.g) <= params.gradient_tolerance {
+                report.termination = Termination::GradientTolerance;
+                break;
+            }
+            if report.iterations >= params.max_iterations {
+                break;
+            }
             if start.elapsed().as_secs_f64() > params.max_seconds {
                 report.termination = Termination::TimeBudget;
                 break;
             }
-            if !have_g {
-                if factored {
-                    cost = Self::gradient(pat, &graph.poses, &graph.edges, &pat.closure, kernel, g);
-                } else {
-                    cost = Self::linearize(pat, graph, kernel, h, g, diag);
-                    fresh_h = true;
-                }
-                have_g = true;
-                if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
-                    report.termination = Termination::GradientTolerance;
-                    break;
-                }
-            }
-            // a chord step reuses the last factorisation with the new gradient (IRLS converges linearly
-            // anyway, and a triangular solve costs a fraction of a factorisation); a full step factors
-            // `h + diag/radius` at the current poses
-            let chord = factored && !fresh_h;
             report.iterations += 1;
             let t_factor = Instant::now();
-            let step_ok = {
-                let sym = pat.structure.as_ref();
-                let llt = if chord {
-                    Ok(LltRef::new(&pat.symbolic, l_values))
-                } else {
-                    a.copy_from_slice(h);
-                    for k in 0..n {
-                        a[pat.col_ptr[k + 1] - 1] += diag[k] / radius;
-                    }
-                    report.factorizations += 1;
-                    factor_radius = radius;
-                    pat.symbolic.factorize_numeric_llt(
-                        l_values,
-                        SparseColMatRef::new(sym, a),
-                        Side::Upper,
-                        LltRegularization::default(),
-                        Par::Seq,
-                        MemStack::new(&mut pat.mem),
-                        Default::default(),
-                    )
-                };
-                match llt {
-                    Ok(llt) => {
-                        for (d, gk) in delta.iter_mut().zip(g.iter()) {
-                            *d = -gk;
-                        }
-                        let rhs = MatMut::from_column_major_slice_mut(delta, n, 1);
-                        llt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut pat.mem));
-                        delta.iter().all(|v| v.is_finite())
-                    }
-                    Err(_) => false,
-                }
-            };
+            let solved = w.damped_step(pat, region.radius);
             report.factor_seconds += t_factor.elapsed().as_secs_f64();
-            factored = step_ok;
-            if !step_ok {
-                radius /= decrease;
-                decrease *= 2.0;
-                if radius < 1e-32 {
+            report.factorizations += 1;
+            if !solved {
+                self.factor = None;
+                if region.reject() {
                     report.termination = Termination::TrustRegionCollapsed;
                     break;
                 }
                 continue;
             }
-            let step_norm = delta.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let x_norm = graph.poses.iter().map(|p| p.x * p.x + p.y * p.y + p.theta * p.theta).sum::<f64>().sqrt();
-            if !chord && step_norm <= params.parameter_tolerance * (x_norm + params.parameter_tolerance) {
+            self.factor = Some(region.radius);
+            if w.step_is_small(&graph.poses, params.parameter_tolerance) {
                 report.termination = Termination::ParameterTolerance;
                 break;
             }
-            for (k, p) in graph.poses.iter().enumerate() {
-                let v = pat.var[k];
-                candidate[k] = if v == usize::MAX {
-                    *p
-                } else {
-                    Pose2::new(p.x + delta[3 * v], p.y + delta[3 * v + 1], wrap_pi_lazily(p.theta + delta[3 * v + 2]))
-                };
-            }
-            // cost and gradient at the candidate in one pass (most steps are accepted)
-            let new_cost = Self::gradient(pat, candidate, &graph.edges, &pat.closure, kernel, g_new);
-            // model decrease −gᵀδ − ½δᵀHδ = ½(−gᵀδ + δᵀDδ/μ) since (H + D/μ)δ = −g (H, D, μ of the factored
-            // matrix, which a chord step keeps)
-            let g_delta: f64 = g.iter().zip(delta.iter()).map(|(a, b)| a * b).sum();
-            let d_delta: f64 = diag.iter().zip(delta.iter()).map(|(d, x)| d * x * x).sum();
-            let model = 0.5 * (-g_delta + d_delta / radius);
+            let (new_cost, gain) = w.evaluate_candidate(pat, graph, kernel, cost, region.radius);
             let actual = cost - new_cost;
             let converged = actual.abs() <= params.function_tolerance * cost;
-            let gain = if model > 0.0 { actual / model } else { -1.0 };
-            // a chord step must also be predicted well to end the solve or to be kept
-            let accept = new_cost.is_finite()
-                && (gain > if chord { 0.25 } else { 1e-3 } || (!chord && converged && actual > 0.0));
+            let accept = new_cost.is_finite() && gain > 1e-3;
+            observer(&Progress {
+                iteration: report.iterations,
+                cost: if accept { new_cost } else { cost },
+                candidate_cost: new_cost,
+                gradient_max_norm: max_abs(&w.g),
+                radius: region.radius,
+                accepted: accept,
+                seconds: start.elapsed().as_secs_f64(),
+            });
             if accept {
-                std::mem::swap(&mut graph.poses, candidate);
-                std::mem::swap(g, g_new);
-                cost = new_cost;
-                have_g = true;
-                fresh_h = false;
+                std::mem::swap(&mut graph.poses, &mut w.candidate);
+                cost = Self::linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag);
                 report.accepted += 1;
-                if !chord {
-                    radius = (radius / (1.0f64 / 3.0).max(1.0 - (2.0 * gain - 1.0).powi(3))).min(1e16);
-                    decrease = 2.0;
+                report.final_cost = cost;
+                region.accept(gain);
+                if converged {
+                    report.termination = Termination::FunctionTolerance;
+                    break;
                 }
-            } else if chord {
-                // the stale factorisation no longer models the cost: factor afresh at these poses
-                factored = false;
-                have_g = false;
-                continue;
-            } else {
-                radius /= decrease;
-                decrease *= 2.0;
-            }
-            if converged && (accept || !chord) {
-                report.termination = Termination::FunctionTolerance;
-                break;
-            }
-            if accept && g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
-                report.termination = Termination::GradientTolerance;
-                break;
-            }
-            if radius < 1e-32 {
+            } else if region.reject() {
                 report.termination = Termination::TrustRegionCollapsed;
                 break;
             }
         }
-        report.final_cost = cost;
-        self.factor = factored.then_some(factor_radius);
-        if matches!(
-            report.termination,
-            Termination::FunctionTolerance | Termination::GradientTolerance | Termination::ParameterTolerance
-        ) {
-            self.converged = Some(Converged {
-                poses: graph.poses.clone(),
-                edges: graph.edges.clone(),
-                fixed: graph.fixed,
-                kernel,
-                cost,
-            });
-        }
-        report.seconds = start.elapsed().as_secs_f64();
-        report
     }
 }
+
+/// One Levenberg–Marquardt iteration, as [`Solver::solve_observed`] reports it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// 1-based iteration number.
+    pub iteration: usize,
+    /// Cost after the iteration (the candidate's when accepted).
+    pub cost: f64,
+    /// Cost of the step's candidate.
+    pub candidate_cost: f64,
+    /// `max |g|` at the start of the iteration.
+    pub gradient_max_norm: f64,
+    /// Trust-region radius `μ` the step was solved with.
+    pub radius: f64,
+    /// Whether the step was accepted.
+    pub accepted: bool,
+    /// Seconds since the solve started.
+    pub seconds: f64,
+}
+
+/// The LM trust region of Ceres' `LevenbergMarquardtStrategy`: radius `μ` and shrink factor `ν`.
+#[derive(Debug, Clone, Copy)]
+struct TrustRegion {
+    radius: f64,
+    decrease: f64,
+}
+
+impl TrustRegion {
+    fn new(radius: f64) -> TrustRegion {
+        TrustRegion { radius, decrease: 2.0 }
+    }
+
+    /// After a step with gain ratio `gain`: `μ ← μ / max(1/3, 1 − (2ρ − 1)³)` (at most `1e16`).
+    fn accept(&mut self, gain: f64) {
+        self.radius = (self.radius / (1.0f64 / 3.0).max(1.0 - (2.0 * gain - 1.0).powi(3))).min(1e16);
+        self.decrease = 2.0;
+    }
+
+    /// After a rejected step: `μ ← μ/ν`, `ν ← 2ν`; `true` when `μ` fell below `1e-32`.
+    fn reject(&mut self) -> bool {
+        self.radius /= self.decrease;
+        self.decrease *= 2.0;
+        self.radius < 1e-32
+    }
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+impl Work {
+    /// Sizes the buffers for `pat`; the candidate starts as `poses`.
+    fn resize(&mut self, pat: &Pattern, poses: &[Pose2]) {
+        let n = pat.col_ptr.len() - 1;
+        let nnz = pat.structure.row_idx().len();
+        self.h.resize(nnz, 0.0);
+        self.a.resize(nnz, 0.0);
+        self.g.resize(n, 0.0);
+        self.g_new.resize(n, 0.0);
+        self.delta.resize(n, 0.0);
+        self.diag.resize(n, 0.0);
+        self.l_values.resize(pat.symbolic.len_val(), 0.0);
+        self.candidate.clear();
+        self.candidate.extend_from_slice(poses);
+    }
+
+    /// Factors `A = H + D/μ` into `l_values` and solves `A δ = −g`; `false` when `A` is not positive
+    /// definite or the step is not finite.
+    fn damped_step(&mut self, pat: &mut Pattern, radius: f64) -> bool {
+        let n = self.delta.len();
+        self.a.copy_from_slice(&self.h);
+        for k in 0..n {
+            self.a[pat.col_ptr[k + 1] - 1] += self.diag[k] / radius;
+        }
+        let llt = pat.symbolic.factorize_numeric_llt(
+            &mut self.l_values,
+            SparseColMatRef::new(pat.structure.as_ref(), &self.a),
+            Side::Upper,
+            LltRegularization::default(),
+            Par::Seq,
+            MemStack::new(&mut pat.mem),
+            Default::default(),
+        );
+        let Ok(llt) = llt else { return false };
+        for (d, gk) in self.delta.iter_mut().zip(&self.g) {
+            *d = -gk;
+        }
+        let rhs = MatMut::from_column_major_slice_mut(&mut self.delta, n, 1);
+        llt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut pat.mem));
+        self.delta.iter().all(|v| v.is_finite())
+    }
+
+    /// Ceres' `parameter_tolerance` test: `‖δ‖ ≤ tol·(‖x‖ + tol)`.
+    fn step_is_small(&self, poses: &[Pose2], tolerance: f64) -> bool {
+        let step = self.delta.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let x = poses.iter().map(|p| p.x * p.x + p.y * p.y + p.theta * p.theta).sum::<f64>().sqrt();
+        step <= tolerance * (x + tolerance)
+    }
+
+    /// Puts `poses ⊕ δ` into `candidate`; returns its cost and the gain ratio against the model
+    /// decrease `−gᵀδ − ½δᵀHδ = ½(−gᵀδ + δᵀDδ/μ)` (since `(H + D/μ)δ = −g`).
+    fn evaluate_candidate(
+        &mut self,
+        pat: &Pattern,
+        graph: &PoseGraph,
+        kernel: Kernel,
+        cost: f64,
+        radius: f64,
+    ) -> (f64, f64) {
+        apply_step(pat, &graph.poses, &self.delta, &mut self.candidate);
+        let closure = &pat.closure;
+        let new_cost = kernel.cost(&self.candidate, &graph.edges, closure);
+        let g_delta: f64 = self.g.iter().zip(&self.delta).map(|(a, b)| a * b).sum();
+        let d_delta: f64 = self.diag.iter().zip(&self.delta).map(|(d, x)| d * x * x).sum();
+        let model = 0.5 * (-g_delta + d_delta / radius);
+        let gain = if model > 0.0 { (cost - new_cost) / model } else { -1.0 };
+        (new_cost, gain)
+    }
+}
+
+/// `candidate = poses ⊕ δ` (the fixed pose unchanged, θ wrapped).
+fn apply_step(pat: &Pattern, poses: &[Pose2], delta: &[f64], candidate: &mut [Pose2]) {
+    for (k, p) in poses.iter().enumerate() {
+        let v = pat.var[k];
+        candidate[k] = if v == usize::MAX {
+            *p
+        } else {
+            Pose2::new(p.x + delta[3 * v], p.y + delta[3 * v + 1], wrap_pi_lazily(p.theta + delta[3 * v + 2]))
+        };
+    }
+}
+
+/// Which edges of `graph` the robust kernel of `params` rejects at the current poses: loop closures
+/// ([`PoseGraph::loop_closures`]) whose IRLS weight `ρ'` is below `1/4` of a plain least-squares
+/// link's (for DCS: a Huber loss above `3Φ`). Odometry is never rejected. A rejected closure stays
+/// in the graph and comes back when the estimate agrees with it again.
+pub fn rejected_closures(graph: &PoseGraph, params: &SolverParams) -> Vec<bool> {
+    let kernel = Kernel::new(params);
+    let closure = graph.loop_closures();
+    graph
+        .edges
+        .iter()
+        .zip(&closure)
+        .map(|(e, &lc)| {
+            if !lc || e.from >= graph.poses.len() || e.to >= graph.poses.len() {
+                return false;
+            }
+            let s = e.squared_norm(&e.residual(&graph.poses[e.from], &graph.poses[e.to]));
+            kernel.eval(s, true).1 < REJECTED_WEIGHT
+        })
+        .collect()
+}
+
+/// Factor by which [`Solver::solve_graduated`] lowers `Φ` between stages.
+pub const GNC_FACTOR: f64 = 2.0;
+/// Most LM iterations of an intermediate [`Solver::solve_graduated`] stage.
+pub const GNC_STAGE_ITERATIONS: usize = 10;
+
+/// The IRLS weight below which a loop closure counts as rejected ([`rejected_closures`]).
+const REJECTED_WEIGHT: f64 = 0.25;
 
 #[cfg(test)]
 mod tests {
@@ -1258,13 +1399,12 @@ mod tests {
         let kernel = Kernel::new(&params);
         let mut grad = vec![0.0; n];
         Solver::gradient(pat, &g.poses, &g.edges, &closures, kernel, &mut grad);
-        let (f, t) = closure.residual_and_rotated(&g.poses[closure.from], &g.poses[closure.to]);
+        let (f, (ji, jj)) = closure.linearize(&g.poses[closure.from], &g.poses[closure.to]);
         let (_, wt) = kernel.eval(closure.squared_norm(&f), true);
         let c = closure.information.map(|row| row.map(|v| v * wt));
-        let ji = jacobian_from(t);
         let (vi, vj) = (pat.var[closure.from], pat.var[closure.to]);
         let vars = pat.var.clone();
-        let blocks = [(vi, ji), (vj, I3)];
+        let blocks = [(vi, ji), (vj, jj)];
         for &(va, ja) in &blocks {
             for &(vb, jb) in &blocks {
                 let h = mul(&mul(&transpose(&ja), &c), &jb);

@@ -106,6 +106,12 @@ impl SlamParams {
             }
             other => ("attractor".to_string(), other.to_string()),
         })?;
+        self.expmap.validate().map_err(|e| match e {
+            cogmap_expmap::MapError::InvalidParam { key, value, bound } => {
+                (format!("expmap.{key}"), format!("{value} must be {bound}"))
+            }
+            other => ("expmap".to_string(), other.to_string()),
+        })?;
         let (a, m) = (&self.attractor, &self.expmap);
         if a.exp_initial_em_deg != m.exp_initial_em_deg {
             return Err((

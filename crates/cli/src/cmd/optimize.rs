@@ -1,8 +1,9 @@
 //! `cogmap optimize`: optimise a pose graph from a g2o file or the last `TopologicalMap` in a bag with
-//! either experience-map back end, write it as g2o and/or CSV, print cost and time.
+//! either experience-map back end and a robust kernel in whitened (χ²) units, write it as g2o and/or
+//! CSV, print iterations, cost, termination, rejected loop closures and (with `--gt`) the ATE.
 use anyhow::{bail, Context};
 use cogmap_bag::BagReader;
-use cogmap_expmap::{g2o, relax, Backend, Params, PoseGraph, Solver};
+use cogmap_expmap::{g2o, rejected_closures, relax, truth, Backend, Loss, Params, PoseGraph, Solver, SolverParams};
 use cogmap_msgs::{cogmap::TopologicalMap, convert};
 use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -31,6 +32,72 @@ pub struct Args {
     /// Write the optimised poses here as CSV (id,x,y,theta).
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Robust kernel, in whitened units (the residual's `rᵀΩr`, χ² with 3 degrees of freedom):
+    /// `none` (plain least squares), `huber` (Huber on every edge, `--robust-param` = δ in √χ²),
+    /// `dcs` (Dynamic Covariance Scaling on the loop closures, `--robust-param` = Φ in χ²), `gnc`
+    /// (the same DCS reached by graduated non-convexity from least squares), or
+    /// `params` (the kernel of `--params`, the experience map's `huber_delta` and `dcs_phi`).
+    #[arg(long, default_value = "dcs")]
+    pub robust: Robust,
+    /// The robust kernel's parameter in whitened units (default: huber 1.0, dcs 5.0).
+    #[arg(long)]
+    pub robust_param: Option<f64>,
+    /// Most LM iterations (default: `max_iterations` of `--params`, or 100 for a g2o file).
+    #[arg(long)]
+    pub max_iterations: Option<usize>,
+    /// Ground-truth positions, CSV `id,x,y`: print the ATE (RMSE after SE(2) alignment) over their ids.
+    #[arg(long)]
+    pub gt: Option<PathBuf>,
+    /// Loop-closure labels, CSV with columns `i`, `j`, `label` (`correct` or not): print the precision
+    /// and recall of the rejected closures.
+    #[arg(long)]
+    pub labels: Option<PathBuf>,
+}
+
+/// The robust kernel of `cogmap optimize`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Robust {
+    /// Plain least squares.
+    None,
+    /// Huber on every edge, δ in √χ².
+    Huber,
+    /// Dynamic Covariance Scaling on loop closures, Φ in χ².
+    Dcs,
+    /// DCS reached by graduated non-convexity (from least squares down to Φ, in χ²).
+    Gnc,
+    /// The experience-map parameters' own kernel.
+    Params,
+}
+
+/// Default Huber δ of `--robust huber`, √χ² (whitened residual norm).
+const DEFAULT_HUBER_DELTA: f64 = 1.0;
+/// Default Φ of `--robust dcs`, χ².
+const DEFAULT_DCS_PHI: f64 = 5.0;
+
+/// The solver settings of `--robust`, `--robust-param` and `--max-iterations` over `params`.
+fn solver_params(args: &Args, params: &Params) -> SolverParams {
+    let mut sp = params.solver();
+    match args.robust {
+        Robust::None => {
+            sp.loss = Loss::Trivial;
+            sp.dcs_phi = 0.0;
+        }
+        Robust::Huber => {
+            sp.loss = Loss::Huber { delta: args.robust_param.unwrap_or(DEFAULT_HUBER_DELTA) };
+            sp.dcs_phi = 0.0;
+        }
+        Robust::Dcs | Robust::Gnc => {
+            sp.loss = Loss::Trivial;
+            sp.dcs_phi = args.robust_param.unwrap_or(DEFAULT_DCS_PHI);
+        }
+        Robust::Params => {}
+    }
+    sp.max_iterations = args.max_iterations.unwrap_or(if args.params.is_some() { sp.max_iterations } else { 100 });
+    sp
+}
+
+fn open(path: &Path) -> anyhow::Result<BufReader<std::fs::File>> {
+    Ok(BufReader::new(std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?))
 }
 
 fn read_bag(bag: &Path, topic: &str, params: &Params) -> anyhow::Result<PoseGraph> {
@@ -63,44 +130,100 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut params = match &args.params {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-            serde_json::from_str::<Params>(&text)
-                .with_context(|| format!("{}: bad experience-map parameters", p.display()))?
+            let params = serde_json::from_str::<Params>(&text)
+                .with_context(|| format!("{}: bad experience-map parameters", p.display()))?;
+            params.validate().with_context(|| format!("{}", p.display()))?;
+            params
         }
         None => Params::default(),
     };
     params.backend = args.backend;
-    let mut graph = match (&args.g2o, &args.bag) {
-        (Some(path), None) => {
-            let f = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-            g2o::read(BufReader::new(f)).with_context(|| format!("{}", path.display()))?
+    if let Some(v) = args.robust_param {
+        if !(v.is_finite() && v >= 0.0) {
+            bail!("--robust-param {v} must be finite and ≥ 0");
         }
+    }
+    let mut graph = match (&args.g2o, &args.bag) {
+        (Some(path), None) => g2o::read(open(path)?).with_context(|| format!("{}", path.display()))?,
         (None, Some(bag)) => read_bag(bag, &args.topic, &params)?,
         _ => bail!("give a g2o file or --bag BAG"),
     };
-    let loss = params.solver().loss;
-    println!("{} poses, {} edges, backend {:?}", graph.poses.len(), graph.edges.len(), params.backend);
+    let gt = match &args.gt {
+        Some(p) => Some(truth::read_positions(open(p)?).with_context(|| format!("{}", p.display()))?),
+        None => None,
+    };
+    let labels = match &args.labels {
+        Some(p) => Some(truth::read_closure_labels(open(p)?).with_context(|| format!("{}", p.display()))?),
+        None => None,
+    };
+    let sp = solver_params(&args, &params);
+    let closures = graph.loop_closures().iter().filter(|&&c| c).count();
+    println!(
+        "{} poses, {} edges ({closures} loop closures), backend {:?}, robust {:?}",
+        graph.poses.len(),
+        graph.edges.len(),
+        params.backend,
+        args.robust
+    );
     match params.backend {
         Backend::HuberLm => {
-            let r = Solver::new().solve(&mut graph, &params.solver());
+            let progress = graph.poses.len() >= 1000;
+            let mut observer = |p: &cogmap_expmap::Progress| {
+                if progress {
+                    println!(
+                        "  iteration {:3}: cost {:.6e} ({}), max|g| {:.2e}, radius {:.1e}, {:.1} ms",
+                        p.iteration,
+                        p.cost,
+                        if p.accepted { "accepted" } else { "rejected" },
+                        p.gradient_max_norm,
+                        p.radius,
+                        p.seconds * 1e3
+                    );
+                }
+            };
+            let mut solver = Solver::new();
+            let r = if args.robust == Robust::Gnc {
+                solver.solve_graduated(&mut graph, &sp, &mut observer)
+            } else {
+                solver.solve_observed(&mut graph, &sp, &mut observer)
+            };
             println!(
-                "cost {:.6e} -> {:.6e} in {} iterations ({} accepted, {:?}), {:.2} ms (symbolic {:.2} ms, factor {:.2} ms)",
+                "cost {:.6e} -> {:.6e} in {} iterations ({} accepted), termination {:?}, {} of {closures} loop closures rejected, {:.2} ms (symbolic {:.2} ms, factor {:.2} ms)",
                 r.initial_cost,
                 r.final_cost,
                 r.iterations,
                 r.accepted,
                 r.termination,
+                r.rejected_closures,
                 r.seconds * 1e3,
                 r.symbolic_seconds * 1e3,
                 r.factor_seconds * 1e3
             );
         }
         Backend::Relaxation => {
-            let initial = graph.cost(loss);
+            let initial = graph.cost(sp.loss);
             let t = Instant::now();
             relax(&mut graph, params.exp_loops, params.exp_correction);
             let ms = t.elapsed().as_secs_f64() * 1e3;
-            println!("cost {initial:.6e} -> {:.6e} in {} passes, {ms:.2} ms", graph.cost(loss), params.exp_loops);
+            println!("cost {initial:.6e} -> {:.6e} in {} passes, {ms:.2} ms", graph.cost(sp.loss), params.exp_loops);
         }
+    }
+    if let Some(gt) = &gt {
+        match truth::ate(&graph, gt) {
+            Some((ate, n)) => println!("ATE {ate:.4} m over {n} poses with ground truth"),
+            None => println!("ATE: no pose id of the graph is in the ground truth"),
+        }
+    }
+    if let Some(labels) = &labels {
+        let s = truth::ClosureScore::new(&graph, &rejected_closures(&graph, &sp), labels);
+        println!(
+            "rejected closures vs labels: {} labelled ({} wrong), precision {:.3}, recall {:.3}, F1 {:.3}",
+            s.labelled,
+            s.wrong,
+            s.precision(),
+            s.recall(),
+            s.f1()
+        );
     }
     if let Some(path) = &args.out {
         let mut w = create(path)?;

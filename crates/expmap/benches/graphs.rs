@@ -131,6 +131,8 @@ fn main() {
         dcs_phi: 0.0,
         max_iterations: 100,
         max_seconds: 600.0,
+        initial_trust_region_radius: 1e8,
+        chord_steps: false,
         ..SolverParams::default()
     };
     let dcs = SolverParams { dcs_phi: DCS_PHI, ..base };

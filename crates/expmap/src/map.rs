@@ -367,6 +367,14 @@ impl ExperienceMap {
         report
     }
 
+    /// Per link (in [`links`](Self::links) order): whether the loop closure is rejected by the robust
+    /// guard at the current poses ([`rejected_closures`](crate::rejected_closures): DCS weight below
+    /// 1/4). A rejected closure stays in the map and is judged again at every optimisation, so it comes
+    /// back when later evidence agrees with it.
+    pub fn rejected_links(&self) -> Vec<bool> {
+        crate::solve::rejected_closures(&self.pose_graph(), &self.params.solver())
+    }
+
     /// All experiences, in id order.
     pub fn experiences(&self) -> &[Experience] {
         &self.experiences
@@ -469,6 +477,24 @@ mod tests {
         drive(&mut map, &mut t, 10, 0.1, 0.0);
         map.on_action(&act(ActionKind::CreateNode, 0, 1, 0.0)).unwrap();
         (map, t)
+    }
+
+    #[test]
+    fn a_link_without_information_loads_and_takes_the_params_weights() {
+        let json = r#"{"from":0,"to":1,"d":1.0,"heading_rad":0.5,"facing_rad":0.0,"delta_time_s":1.0,"loop_closure":true}"#;
+        let l: Link = serde_json::from_str(json).expect("an old link loads");
+        assert!(!l.has_information());
+        let p = Params::default();
+        assert_eq!(l.information_in_from_frame(&p), p.link_information(true));
+        // Ω = diag(100 along, 1 across, 5) of a link heading 90° left: along is the from-frame's y
+        let l = Link {
+            heading_rad: std::f64::consts::FRAC_PI_2,
+            information: [[100.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 5.0]],
+            ..l
+        };
+        let o = l.information_in_from_frame(&p);
+        assert!((o[0][0] - 1.0).abs() < 1e-9 && (o[1][1] - 100.0).abs() < 1e-9 && o[0][1].abs() < 1e-9, "{o:?}");
+        assert_eq!(o[2][2], 5.0);
     }
 
     #[test]

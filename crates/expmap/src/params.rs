@@ -99,6 +99,11 @@ pub struct SolverParams {
     pub parameter_tolerance: f64,
     /// Initial trust-region radius `μ` of the LM damping `(JᵀJ + diag(JᵀJ)/μ)` (Ceres: `1e4`).
     pub initial_trust_region_radius: f64,
+    /// After an accepted step, try a chord step first: the last factorisation with the new gradient,
+    /// kept when its gain ratio exceeds 0.25 (a poor one re-linearises). Cheap for the map's warm
+    /// solves, which start near the optimum; off for a graph from dead reckoning, where the stale
+    /// Jacobians cost convergence (M3500 stopped at cost 72.96 after 200 iterations with them).
+    pub chord_steps: bool,
 }
 
 impl Default for SolverParams {
@@ -246,6 +251,7 @@ impl Params {
             gradient_tolerance: self.gradient_tolerance,
             parameter_tolerance: self.parameter_tolerance,
             initial_trust_region_radius: self.initial_trust_region_radius,
+            chord_steps: true,
         }
     }
 
@@ -273,6 +279,17 @@ mod tests {
         assert_eq!(p.exp_initial_em_deg, 140.0);
         let e = serde_json::from_str::<Params>(r#"{"exp_loop": 10}"#).unwrap_err().to_string();
         assert!(e.contains("exp_loop"), "{e}");
+    }
+
+    #[test]
+    fn validate_names_the_key_and_its_bound() {
+        assert!(Params::default().validate().is_ok());
+        let e = Params { closure_weight_xy: -1.0, ..Params::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("closure_weight_xy") && e.contains("> 0"), "{e}");
+        let e = Params { dcs_phi: f64::NAN, ..Params::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("dcs_phi"), "{e}");
+        let e = Params { max_iterations: 0, ..Params::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("max_iterations") && e.contains("≥ 1"), "{e}");
     }
 
     #[test]

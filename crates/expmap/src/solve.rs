@@ -967,6 +967,9 @@ impl Solver {
         report.final_cost = cost;
         report.termination = Termination::MaxIterations;
         self.factor = None;
+        // `stale`: `h`, `diag` and the factorisation are of earlier poses, `g` of the current ones (a
+        // chord step comes next)
+        let mut stale = false;
         loop {
             if max_abs(&w.g) <= params.gradient_tolerance {
                 report.termination = Termination::GradientTolerance;
@@ -981,45 +984,66 @@ impl Solver {
             }
             report.iterations += 1;
             let t_factor = Instant::now();
-            let solved = w.damped_step(pat, region.radius);
+            let chord = stale && self.factor.is_some();
+            let solved = if chord {
+                w.kept_step(pat)
+            } else {
+                report.factorizations += 1;
+                w.damped_step(pat, region.radius)
+            };
             report.factor_seconds += t_factor.elapsed().as_secs_f64();
-            report.factorizations += 1;
             if !solved {
                 self.factor = None;
-                if region.reject() {
+                if chord {
+                    cost = Self::linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag);
+                    stale = false;
+                } else if region.reject() {
                     report.termination = Termination::TrustRegionCollapsed;
                     break;
                 }
                 continue;
             }
-            self.factor = Some(region.radius);
-            if w.step_is_small(&graph.poses, params.parameter_tolerance) {
+            let radius = if chord { self.factor.unwrap_or(region.radius) } else { region.radius };
+            self.factor = Some(radius);
+            if !chord && w.step_is_small(&graph.poses, params.parameter_tolerance) {
                 report.termination = Termination::ParameterTolerance;
                 break;
             }
-            let (new_cost, gain) = w.evaluate_candidate(pat, graph, kernel, cost, region.radius);
+            let (new_cost, gain) = w.evaluate_candidate(pat, graph, kernel, cost, radius);
             let actual = cost - new_cost;
             let converged = actual.abs() <= params.function_tolerance * cost;
-            let accept = new_cost.is_finite() && gain > 1e-3;
+            // a chord step must be predicted well to be kept
+            let accept = new_cost.is_finite() && gain > if chord { 0.25 } else { 1e-3 };
             observer(&Progress {
                 iteration: report.iterations,
                 cost: if accept { new_cost } else { cost },
                 candidate_cost: new_cost,
                 gradient_max_norm: max_abs(&w.g),
-                radius: region.radius,
+                radius,
                 accepted: accept,
                 seconds: start.elapsed().as_secs_f64(),
             });
             if accept {
                 std::mem::swap(&mut graph.poses, &mut w.candidate);
-                cost = Self::linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag);
+                stale = params.chord_steps;
+                cost = if stale {
+                    Self::gradient(pat, &graph.poses, &graph.edges, &pat.closure, kernel, &mut w.g)
+                } else {
+                    Self::linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag)
+                };
                 report.accepted += 1;
                 report.final_cost = cost;
-                region.accept(gain);
+                if !chord {
+                    region.accept(gain);
+                }
                 if converged {
                     report.termination = Termination::FunctionTolerance;
                     break;
                 }
+            } else if chord {
+                // the stale factorisation no longer models the cost: linearise afresh here
+                cost = Self::linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag);
+                stale = false;
             } else if region.reject() {
                 report.termination = Termination::TrustRegionCollapsed;
                 break;
@@ -1111,6 +1135,22 @@ impl Work {
             Default::default(),
         );
         let Ok(llt) = llt else { return false };
+        for (d, gk) in self.delta.iter_mut().zip(&self.g) {
+            *d = -gk;
+        }
+        let rhs = MatMut::from_column_major_slice_mut(&mut self.delta, n, 1);
+        llt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut pat.mem));
+        self.delta.iter().all(|v| v.is_finite())
+    }
+
+    /// A chord step: solves `A δ = −g` with the kept factorisation `A` in `l_values` (of earlier poses)
+    /// and the current gradient.
+    fn kept_step(&mut self, pat: &mut Pattern) -> bool {
+        let n = self.delta.len();
+        if self.l_values.len() != pat.symbolic.len_val() {
+            return false;
+        }
+        let llt = LltRef::new(&pat.symbolic, &self.l_values);
         for (d, gk) in self.delta.iter_mut().zip(&self.g) {
             *d = -gk;
         }

@@ -51,7 +51,7 @@ fn random_graph(rng: &mut ChaCha8Rng, n: usize, exact: bool) -> (PoseGraph, Vec<
 }
 
 fn plain() -> SolverParams {
-    SolverParams { loss: Loss::Trivial, dcs_phi: 0.0, max_iterations: 100, ..SolverParams::default() }
+    SolverParams { loss: Loss::Trivial, dcs_phi: 0.0, max_iterations: 100, chord_steps: false, ..SolverParams::default() }
 }
 
 #[test]
@@ -126,4 +126,22 @@ fn the_same_input_gives_byte_identical_output_on_an_idle_and_a_loaded_machine() 
     assert!(idle.1 > 1, "the solve iterates: {:?}", (idle.1, idle.2));
     assert_eq!((idle.1, idle.2), (loaded.1, loaded.2));
     assert!(idle.0 == loaded.0, "the g2o output differs between idle and loaded runs");
+}
+
+/// M3500 (the field's standard 2-D pose graph) from its odometry initialisation, when the shared graph
+/// directory is present (`COGMAP_GRAPHS`, default `/work/shared/data/graphs`; not in the repository).
+#[test]
+fn m3500_reaches_the_ceres_cost_in_at_most_25_iterations() {
+    let dir = std::env::var_os("COGMAP_GRAPHS")
+        .map_or_else(|| std::path::PathBuf::from("/work/shared/data/graphs"), std::path::PathBuf::from);
+    let Ok(f) = std::fs::File::open(dir.join("m3500.g2o")) else {
+        eprintln!("skipped: no m3500.g2o in {}", dir.display());
+        return;
+    };
+    let mut g = g2o::read(std::io::BufReader::new(f)).expect("m3500.g2o parses");
+    let params = SolverParams { initial_trust_region_radius: 1e8, ..plain() };
+    let r = Solver::new().solve(&mut g, &params);
+    // Ceres 2.1 LM: 68.956 (reference of the graph's README)
+    assert!((r.final_cost - 68.956).abs() <= 1e-3, "{r:?}");
+    assert!(r.iterations <= 25 && r.termination.converged(), "{r:?}");
 }

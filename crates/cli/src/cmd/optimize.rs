@@ -42,7 +42,7 @@ pub struct Args {
     /// The robust kernel's parameter in whitened units (default: huber 1.0, dcs 5.0).
     #[arg(long)]
     pub robust_param: Option<f64>,
-    /// Most LM iterations (default: `max_iterations` of `--params`, or 100 for a g2o file).
+    /// Most LM iterations (default: `max_iterations` of `--params`, or 100 without it).
     #[arg(long)]
     pub max_iterations: Option<usize>,
     /// Ground-truth positions, CSV `id,x,y`: print the ATE (RMSE after SE(2) alignment) over their ids.
@@ -92,9 +92,20 @@ fn solver_params(args: &Args, params: &Params) -> SolverParams {
         }
         Robust::Params => {}
     }
-    sp.max_iterations = args.max_iterations.unwrap_or(if args.params.is_some() { sp.max_iterations } else { 100 });
+    if args.params.is_none() {
+        sp.max_iterations = 100;
+        sp.initial_trust_region_radius = GRAPH_INITIAL_RADIUS;
+        sp.chord_steps = false;
+    }
+    if let Some(n) = args.max_iterations {
+        sp.max_iterations = n;
+    }
     sp
 }
+
+/// Initial LM trust-region radius without `--params`: near Gauss–Newton, which the trust region
+/// shrinks from when a step fails (M3500 from odometry: 6 iterations against 26 at the map's 1e4).
+const GRAPH_INITIAL_RADIUS: f64 = 1e8;
 
 fn open(path: &Path) -> anyhow::Result<BufReader<std::fs::File>> {
     Ok(BufReader::new(std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?))

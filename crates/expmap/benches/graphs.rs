@@ -86,7 +86,12 @@ fn synthetic(n: usize, wrong: bool, seed: u64) -> Case {
         edges.push(Edge { from: k - 1, to: k, delta: m, information: info(s_odo) });
         if k >= PER_LAP && rng.gen_bool(p_closure.min(1.0)) {
             let j = k - PER_LAP;
-            edges.push(Edge { from: k, to: j, delta: noisy(truth[k].between(&truth[j]), &n_lc, &mut rng), information: info(s_lc) });
+            edges.push(Edge {
+                from: k,
+                to: j,
+                delta: noisy(truth[k].between(&truth[j]), &n_lc, &mut rng),
+                information: info(s_lc),
+            });
             labels.push(((k as u32, j as u32), true));
         }
         for _ in wrong_at.iter().filter(|&&w| w == k) {

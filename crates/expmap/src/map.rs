@@ -481,7 +481,8 @@ mod tests {
 
     #[test]
     fn a_link_without_information_loads_and_takes_the_params_weights() {
-        let json = r#"{"from":0,"to":1,"d":1.0,"heading_rad":0.5,"facing_rad":0.0,"delta_time_s":1.0,"loop_closure":true}"#;
+        let json =
+            r#"{"from":0,"to":1,"d":1.0,"heading_rad":0.5,"facing_rad":0.0,"delta_time_s":1.0,"loop_closure":true}"#;
         let l: Link = serde_json::from_str(json).expect("an old link loads");
         assert!(!l.has_information());
         let p = Params::default();

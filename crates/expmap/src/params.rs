@@ -219,7 +219,12 @@ impl Params {
         let positive = "finite and > 0";
         let non_negative = "finite and ≥ 0 (0 = off)";
         check("exp_initial_em_deg", self.exp_initial_em_deg, true, "finite")?;
-        check("exp_correction", self.exp_correction, self.exp_correction > 0.0 && self.exp_correction <= 0.5, "in (0, 0.5]")?;
+        check(
+            "exp_correction",
+            self.exp_correction,
+            self.exp_correction > 0.0 && self.exp_correction <= 0.5,
+            "in (0, 0.5]",
+        )?;
         check("huber_delta", self.huber_delta, self.huber_delta >= 0.0, non_negative)?;
         check("dcs_phi", self.dcs_phi, self.dcs_phi >= 0.0, non_negative)?;
         check("weight_xy", self.weight_xy, self.weight_xy > 0.0, positive)?;

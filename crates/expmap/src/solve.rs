@@ -119,7 +119,10 @@ impl SolveReport {
 impl Termination {
     /// Whether the solve ended by a convergence tolerance (function, gradient or parameter).
     pub fn converged(self) -> bool {
-        matches!(self, Termination::FunctionTolerance | Termination::GradientTolerance | Termination::ParameterTolerance)
+        matches!(
+            self,
+            Termination::FunctionTolerance | Termination::GradientTolerance | Termination::ParameterTolerance
+        )
     }
 }
 

@@ -42,10 +42,8 @@ pub fn read_positions(r: impl BufRead) -> Result<Vec<(u32, f64, f64)>, MapError>
 /// least-squares SE(2) alignment; with the number of poses matched. `None` when no id matches.
 pub fn ate(graph: &PoseGraph, truth: &[(u32, f64, f64)]) -> Option<(f64, usize)> {
     let index: HashMap<u32, usize> = (0..graph.poses.len()).map(|k| (graph.id(k), k)).collect();
-    let (est, gt): (Vec<Pose2>, Vec<Pose2>) = truth
-        .iter()
-        .filter_map(|&(id, x, y)| index.get(&id).map(|&k| (graph.poses[k], Pose2::new(x, y, 0.0))))
-        .unzip();
+    let (est, gt): (Vec<Pose2>, Vec<Pose2>) =
+        truth.iter().filter_map(|&(id, x, y)| index.get(&id).map(|&k| (graph.poses[k], Pose2::new(x, y, 0.0)))).unzip();
     (!est.is_empty()).then(|| (aligned_rmse(&est, &gt), est.len()))
 }
 

@@ -24,7 +24,11 @@ fn random_graph(rng: &mut ChaCha8Rng, n: usize, exact: bool) -> (PoseGraph, Vec<
         if exact {
             p
         } else {
-            Pose2::new(p.x + rng.gen_range(-0.05..0.05), p.y + rng.gen_range(-0.05..0.05), p.theta + rng.gen_range(-0.05..0.05))
+            Pose2::new(
+                p.x + rng.gen_range(-0.05..0.05),
+                p.y + rng.gen_range(-0.05..0.05),
+                p.theta + rng.gen_range(-0.05..0.05),
+            )
         }
     };
     let mut edges = Vec::new();
@@ -44,14 +48,24 @@ fn random_graph(rng: &mut ChaCha8Rng, n: usize, exact: bool) -> (PoseGraph, Vec<
         .enumerate()
         .map(|(k, p)| {
             let s = if k == 0 { 0.0 } else { 0.15 };
-            Pose2::new(p.x + rng.gen_range(-s..=s), p.y + rng.gen_range(-s..=s), angle::wrap_pi(p.theta + rng.gen_range(-s..=s)))
+            Pose2::new(
+                p.x + rng.gen_range(-s..=s),
+                p.y + rng.gen_range(-s..=s),
+                angle::wrap_pi(p.theta + rng.gen_range(-s..=s)),
+            )
         })
         .collect();
     (PoseGraph { poses, edges, ..Default::default() }, truth)
 }
 
 fn plain() -> SolverParams {
-    SolverParams { loss: Loss::Trivial, dcs_phi: 0.0, max_iterations: 100, chord_steps: false, ..SolverParams::default() }
+    SolverParams {
+        loss: Loss::Trivial,
+        dcs_phi: 0.0,
+        max_iterations: 100,
+        chord_steps: false,
+        ..SolverParams::default()
+    }
 }
 
 #[test]

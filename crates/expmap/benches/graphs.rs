@@ -25,7 +25,7 @@ struct Case {
     name: String,
     graph: PoseGraph,
     gt: Vec<(u32, f64, f64)>,
-    labels: Vec<((u32, u32), bool)>,
+    labels: Vec<truth::ClosureLabel>,
 }
 
 fn graphs_dir() -> PathBuf {

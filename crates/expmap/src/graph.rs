@@ -56,9 +56,9 @@ impl Edge {
         let mut ji = [[-c, -s, -s * dx + c * dy], [s, -c, -c * dx - s * dy], [0.0, 0.0, -1.0]];
         let mut jj = [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]];
         if self.from == self.to {
-            for a in 0..3 {
-                for b in 0..3 {
-                    ji[a][b] += jj[a][b];
+            for (row_i, row_j) in ji.iter_mut().zip(&jj) {
+                for (v, w) in row_i.iter_mut().zip(row_j) {
+                    *v += w;
                 }
             }
             jj = ji;

@@ -47,12 +47,15 @@ pub fn ate(graph: &PoseGraph, truth: &[(u32, f64, f64)]) -> Option<(f64, usize)>
     (!est.is_empty()).then(|| (aligned_rmse(&est, &gt), est.len()))
 }
 
+/// A labelled loop closure: `((i, j), correct)` by vertex ids.
+pub type ClosureLabel = ((u32, u32), bool);
+
 /// Reads loop-closure labels: CSV with a header naming columns `i`, `j` and `label`; a closure is
 /// correct when its label is `correct`. Returns `((i, j), correct)` per line.
 ///
 /// # Errors
 /// [`MapError::G2o`] for a missing column or a malformed line.
-pub fn read_closure_labels(r: impl BufRead) -> Result<Vec<((u32, u32), bool)>, MapError> {
+pub fn read_closure_labels(r: impl BufRead) -> Result<Vec<ClosureLabel>, MapError> {
     let mut lines = r.lines().enumerate();
     let header = match lines.next() {
         Some((_, l)) => l.map_err(|e| csv_error(1, e.to_string()))?,
@@ -94,7 +97,7 @@ pub struct ClosureScore {
 
 impl ClosureScore {
     /// Scores `rejected` (per edge of `graph`) against `labels` (by vertex ids, either direction).
-    pub fn new(graph: &PoseGraph, rejected: &[bool], labels: &[((u32, u32), bool)]) -> ClosureScore {
+    pub fn new(graph: &PoseGraph, rejected: &[bool], labels: &[ClosureLabel]) -> ClosureScore {
         let map: HashMap<(u32, u32), bool> =
             labels.iter().flat_map(|&((i, j), c)| [((i, j), c), ((j, i), c)]).collect();
         let mut s = ClosureScore { labelled: 0, wrong: 0, true_positives: 0, false_positives: 0, false_negatives: 0 };

@@ -17,7 +17,7 @@ fn random_graph(rng: &mut ChaCha8Rng, n: usize, exact: bool) -> (PoseGraph, Vec<
     }
     let info = |rng: &mut ChaCha8Rng| {
         let (a, b, c) = (rng.gen_range(1.0..50.0), rng.gen_range(1.0..50.0), rng.gen_range(1.0..100.0));
-        let xy = rng.gen_range(-0.5..0.5) * (a * b as f64).sqrt();
+        let xy = rng.gen_range(-0.5..0.5) * (a * b).sqrt();
         [[a, xy, 0.0], [xy, b, 0.0], [0.0, 0.0, c]]
     };
     let noise = |rng: &mut ChaCha8Rng, p: Pose2| {

@@ -16,7 +16,8 @@ fn random_graph(rng: &mut ChaCha8Rng, n: usize, exact: bool) -> (PoseGraph, Vec<
         truth.push(last.compose(&step));
     }
     let info = |rng: &mut ChaCha8Rng| {
-        let (a, b, c) = (rng.gen_range(1.0..50.0), rng.gen_range(1.0..50.0), rng.gen_range(1.0..100.0));
+        let (a, b, c): (f64, f64, f64) =
+            (rng.gen_range(1.0..50.0), rng.gen_range(1.0..50.0), rng.gen_range(1.0..100.0));
         let xy = rng.gen_range(-0.5..0.5) * (a * b).sqrt();
         [[a, xy, 0.0], [xy, b, 0.0], [0.0, 0.0, c]]
     };

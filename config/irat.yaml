@@ -123,6 +123,11 @@ attractor:
   # is the same for every experience, i.e. if the network and the map move together; a recall pulls the network only
   # part of the way, so without this the two drift apart by the remainder at every closure (default: true).
   recalibrate_on_closure: true
+  # On a loop closure set the network onto the phases of path integration alone since it was last set onto an
+  # experience: where the experience map puts the robot when it keeps counting odometry through a closure (must equal
+  # expmap.closure_keeps_odometry); the network then follows that experience through corrections. Takes precedence
+  # over recalibrate_on_closure (default: true; OpenRatSLAM: false).
+  closure_keeps_odometry: true
   # Shift the network's current state with the current experience when a MapCorrection moves it, so that the network
   # stays coherent with the robot's pose in the corrected map (see crate::Attractor::apply_correction) (default:
   # true).
@@ -163,6 +168,27 @@ expmap:
   # weighs less than an odometry link's; its heading keeps weight_theta. 16-minute synthetic bag: ATE 0.190 m at 1.0,
   # 0.162 at 0.1, 0.152 at 0.03 (default: 0.03).
   closure_weight_xy: 0.03
+  # A loop closure keeps the robot where odometry puts it instead of moving it onto the matched experience
+  # (OpenRatSLAM: false). The closure link runs from the experience the odometry counts from (the last one created,
+  # where the robot was exactly) to the matched one, with the expected offset closure_offset_along_m and the
+  # anisotropic information of the closure_sigma_* keys; the odometry goes on counting from that experience.
+  # closure_weight_xy then does not apply (default: true).
+  closure_keeps_odometry: true
+  # Mean position of the robot along its path relative to the matched experience at a loop closure, metres
+  # (negative: short of it); measured by cogmap evaluate on the five synthetic bags, docs/notes/closures.md
+  # (default: -0.005).
+  closure_offset_along_m: -0.005
+  # σ of that offset along the robot's path, metres (measured as above) (default: 0.019).
+  closure_sigma_along_m: 0.019
+  # σ of the offset across the robot's path, metres (measured as above) (default: 0.004).
+  closure_sigma_across_m: 0.004
+  # σ of the heading of the matched experience relative to the robot at a closure, radians (default: 0.02).
+  closure_sigma_theta_rad: 0.02
+  # σ of an odometry link's position error, metres: the scale weight_xy stands for; a closure's position weight is
+  # weight_xy·(link_sigma_xy_m/σ)² (measured as above) (default: 0.002).
+  link_sigma_xy_m: 0.002
+  # σ of an odometry link's heading error, radians: the scale weight_theta stands for (default: 0.01).
+  link_sigma_theta_rad: 0.01
   # Most LM iterations per optimisation (default: 50).
   max_iterations: 50
   # Wall-clock budget of one optimisation, seconds (default: 1.0).

@@ -26,6 +26,12 @@ pub struct Attractor {
     templates: BTreeMap<u32, TemplateLink>,
     current_exp: Option<u32>,
     current_vt: Option<u32>,
+    /// The experience the network was last set onto (created there, or recalibrated onto it), which
+    /// it follows through map corrections.
+    followed_exp: Option<u32>,
+    /// The phases by path integration alone since the network was set onto `followed_exp`: where the
+    /// experience map, counting odometry from that experience, puts the robot.
+    dead_reckoned: Phases,
 }
 
 impl Attractor {
@@ -58,6 +64,11 @@ impl Attractor {
             templates: BTreeMap::new(),
             current_exp: None,
             current_vt: None,
+            followed_exp: None,
+            dead_reckoned: Phases {
+                hd: wrap_2pi(params.initial_hd_phase_rad),
+                grid: params.initial_grid_phase_rad.map(wrap_2pi),
+            },
             params,
         })
     }
@@ -102,6 +113,7 @@ impl Attractor {
             net.mutual_inhibition(p.delta_inte, p.delta_cali, p.weight_floor);
             net.path_integrate(delta);
         }
+        self.dead_reckoned = self.dead_reckoned.shifted(&Phases { hd: d_hd, grid: d_grid });
         self.calibrate();
         step
     }
@@ -208,8 +220,13 @@ impl Attractor {
         match nearest {
             Some((delta, id)) if self.params.closed_loop && delta < threshold => {
                 self.current_exp = Some(id);
-                if self.params.recalibrate_on_closure {
-                    self.recalibrate_to(id, rel);
+                if self.params.closure_keeps_odometry {
+                    self.set_phases(self.dead_reckoned);
+                } else {
+                    self.followed_exp = Some(id);
+                    if self.params.recalibrate_on_closure {
+                        self.recalibrate_to(id, rel);
+                    }
                 }
                 Some(TopologicalAction {
                     stamp: vt.stamp,
@@ -230,9 +247,13 @@ impl Attractor {
         let Some(target) = self.experiences.get(id as usize).map(|e| e.corrected) else {
             return;
         };
-        let now = self.phases();
-        let mut shift = now.delta_to(&target);
-        shift.hd = signed_delta(now.hd, wrap_2pi(target.hd + rel));
+        self.set_phases(Phases { hd: wrap_2pi(target.hd + rel), ..target });
+        self.dead_reckoned = self.phases();
+    }
+
+    /// Shifts both cells of every network so that the phase estimate is `target`.
+    fn set_phases(&mut self, target: Phases) {
+        let shift = self.phases().delta_to(&target);
         self.hd.shift(shift.hd);
         self.grid[0].shift(shift.grid[0]);
         self.grid[1].shift(shift.grid[1]);
@@ -258,6 +279,8 @@ impl Attractor {
             link.experience_id.get_or_insert(id);
         }
         let src = self.current_exp.replace(id).unwrap_or(id);
+        self.followed_exp = Some(id);
+        self.dead_reckoned = now;
         TopologicalAction { stamp: vt.stamp, kind: ActionKind::CreateNode, src_id: src, dest_id: id, relative_rad: rel }
     }
 
@@ -279,7 +302,8 @@ impl Attractor {
     /// correction, so it is idempotent too.
     pub fn apply_correction(&mut self, c: &MapCorrection) -> CorrectionReport {
         let mut report = CorrectionReport::default();
-        let before = self.current_exp.and_then(|id| self.experiences.get(id as usize)).map(|e| e.corrected);
+        let followed = self.followed_exp.and_then(|id| self.experiences.get(id as usize));
+        let before = followed.map(|e| e.corrected);
         for entry in &c.entries {
             let Some(exp) = self.experiences.get_mut(entry.id as usize) else {
                 report.unknown_ids += 1;
@@ -297,12 +321,13 @@ impl Attractor {
                 link.corrected = link.created.shifted(&exp.created.delta_to(&exp.corrected));
             }
         }
-        let after = self.current_exp.and_then(|id| self.experiences.get(id as usize)).map(|e| e.corrected);
+        let after = self.followed_exp.and_then(|id| self.experiences.get(id as usize)).map(|e| e.corrected);
         if let (Some(before), Some(after), true) = (before, after, self.params.recalibrate_on_correction) {
             let shift = before.delta_to(&after);
             self.hd.shift(shift.hd);
             self.grid[0].shift(shift.grid[0]);
             self.grid[1].shift(shift.grid[1]);
+            self.dead_reckoned = self.dead_reckoned.shifted(&shift);
             report.network_shift = shift;
         }
         report

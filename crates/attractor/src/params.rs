@@ -118,6 +118,15 @@ pub struct Params {
     /// the map move together; a recall pulls the network only part of the way, so without this the
     /// two drift apart by the remainder at every closure (default: `true`).
     pub recalibrate_on_closure: bool,
+    /// On a loop closure (CREATE_EDGE) set the network onto the phases of path integration alone since
+    /// it was last set onto an experience, i.e. where the experience map puts the robot when it keeps
+    /// counting odometry through a closure (its `closure_keeps_odometry`, which must have the same
+    /// value); the network then follows that experience through map corrections. The recall's pull
+    /// towards the matched view (Eq. (5)) still decides familiarity and the closure, but the robot is
+    /// not asserted to stand on the matched experience. Takes precedence over
+    /// [`recalibrate_on_closure`](Self::recalibrate_on_closure) (default: `true`; OpenRatSLAM:
+    /// `false`).
+    pub closure_keeps_odometry: bool,
     /// Shift the network's current state with the current experience when a [`MapCorrection`] moves it,
     /// so that the network stays coherent with the robot's pose in the corrected map (see
     /// [`crate::Attractor::apply_correction`]) (default: `true`).
@@ -153,6 +162,7 @@ impl Default for Params {
             vt_inject_min_age: 10,
             closed_loop: true,
             recalibrate_on_closure: true,
+            closure_keeps_odometry: true,
             recalibrate_on_correction: true,
             max_odometry_gap_s: 2.0,
         }
@@ -176,6 +186,12 @@ pub enum ParamsError {
 }
 
 impl Params {
+    /// OpenRatSLAM's behaviour on a loop closure: the network is set onto the matched experience
+    /// ([`closure_keeps_odometry`](Self::closure_keeps_odometry) off); everything else as `Default`.
+    pub fn openratslam() -> Params {
+        Params { closure_keeps_odometry: false, ..Params::default() }
+    }
+
     /// The velocity gain `v_scale = 2π/λ` (rad of grid phase per metre).
     pub fn v_scale(&self) -> f64 {
         TAU / self.grid_spacing_m

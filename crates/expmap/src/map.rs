@@ -42,6 +42,12 @@ pub struct Link {
     pub delta_time_s: f64,
     /// `true` for a `CREATE_EDGE` link (a loop closure), `false` for a `CREATE_NODE` link.
     pub loop_closure: bool,
+    /// Information matrix of the link in its own frame (the frame of `from`: along, across, heading),
+    /// used instead of [`Params::link_information`] when set (not all zero). A loop closure made with
+    /// [`Params::closure_keeps_odometry`] carries the place-recognition uncertainty of
+    /// [`Params::closure_information`] here.
+    #[serde(default)]
+    pub information: [[f64; 3]; 3],
 }
 
 impl Link {
@@ -76,6 +82,10 @@ pub struct ExperienceMap {
     /// Outgoing links of each experience (indices into `links`), OpenRatSLAM's `links_from`.
     links_from: Vec<Vec<usize>>,
     pub(crate) current: Option<u32>,
+    /// With [`Params::closure_keeps_odometry`]: the experience the accumulators count from when it is
+    /// not the current one (after a loop closure, the last experience the robot was placed at by
+    /// odometry). `None`: the current experience.
+    pub(crate) anchor: Option<u32>,
     pub(crate) accum: Accumulator,
     pub(crate) clock: OdometryClock,
     last_solve: Option<SolveReport>,
@@ -106,6 +116,7 @@ impl ExperienceMap {
             links: Vec::new(),
             links_from: Vec::new(),
             current: None,
+            anchor: None,
             accum,
             clock,
             last_solve: None,
@@ -200,13 +211,11 @@ impl ExperienceMap {
                         self.warnings.push(MapWarning::SourceNotCurrent { src_id: action.src_id, current: Some(cur) });
                     }
                 }
-                let base = self.current.map(|c| self.experiences[c as usize].pose);
-                let (bx, by) = base.map_or((0.0, 0.0), |p| (p.x, p.y));
-                let pose = Pose2::new(bx + self.accum.x, by + self.accum.y, angle::wrap_pi(self.accum.facing));
+                let pose = self.robot_pose();
                 self.experiences.push(Experience { id, pose, created: pose, stamp: action.stamp });
                 self.links_from.push(Vec::new());
-                if let Some(cur) = self.current {
-                    self.create_link(cur, id, 0.0, false);
+                if let Some(base) = self.odometry_base() {
+                    self.create_link(base, id, 0.0, false);
                 }
                 self.set_experience(id, 0.0);
                 if self.params.backend == Backend::Relaxation {
@@ -218,8 +227,16 @@ impl ExperienceMap {
                 if self.current != Some(action.src_id) {
                     self.warnings.push(MapWarning::SourceNotCurrent { src_id: action.src_id, current: self.current });
                 }
-                self.create_link(action.src_id, action.dest_id, action.relative_rad, true);
-                self.set_experience(action.dest_id, action.relative_rad);
+                if self.params.closure_keeps_odometry {
+                    if let Some(base) = self.odometry_base() {
+                        self.create_closure_from(base, action.dest_id, action.relative_rad);
+                        self.anchor = Some(base).filter(|_| base != action.dest_id);
+                        self.current = Some(action.dest_id);
+                    }
+                } else {
+                    self.create_link(action.src_id, action.dest_id, action.relative_rad, true);
+                    self.set_experience(action.dest_id, action.relative_rad);
+                }
                 self.optimise();
                 Ok(Some(self.correction(action.stamp)))
             }
@@ -233,11 +250,51 @@ impl ExperienceMap {
         }
     }
 
+    /// The experience the accumulators count from: the anchor after a loop closure made with
+    /// [`Params::closure_keeps_odometry`], else the current experience.
+    fn odometry_base(&self) -> Option<u32> {
+        self.anchor.or(self.current)
+    }
+
+    /// Whether a link between `a` and `b` exists in either direction.
+    fn linked(&self, a: u32, b: u32) -> bool {
+        let from = |a: u32, b: u32| self.links_from[a as usize].iter().any(|&k| self.links[k].to == b);
+        from(a, b) || from(b, a)
+    }
+
+    /// The loop closure of [`Params::closure_keeps_odometry`]: the robot's pose relative to `base` (exact
+    /// odometry since the robot was placed there) composed with the expected pose of the matched
+    /// experience `to` relative to the robot, `(−closure_offset_along_m, 0, relative_rad)`: the robot is
+    /// `closure_offset_along_m` along its path from `to` when the view matches. Its information is
+    /// [`Params::closure_information`] (the robot's frame), turned into the frame of `base`. Skipped
+    /// when `base` is `to` or a link between the two exists.
+    fn create_closure_from(&mut self, base: u32, to: u32, relative_rad: f64) -> bool {
+        if base == to || self.linked(base, to) {
+            return false;
+        }
+        let p = &self.params;
+        let from = self.experiences[base as usize].pose;
+        let robot = from.between(&self.robot_pose());
+        let z = robot.compose(&Pose2::new(-p.closure_offset_along_m, 0.0, relative_rad));
+        let information = rotate_information(&p.closure_information(), robot.theta);
+        self.links.push(Link {
+            from: base,
+            to,
+            d: z.x.hypot(z.y),
+            heading_rad: z.y.atan2(z.x),
+            facing_rad: z.theta,
+            delta_time_s: self.accum.time_s,
+            loop_closure: true,
+            information,
+        });
+        self.links_from[base as usize].push(self.links.len() - 1);
+        true
+    }
+
     /// OpenRatSLAM `on_create_link`: a link from `from` to `to` from the accumulators; skipped when a
     /// link between the two exists in either direction. Returns whether a link was made.
     fn create_link(&mut self, from: u32, to: u32, relative_rad: f64, loop_closure: bool) -> bool {
-        let exists = |a: u32, b: u32| self.links_from[a as usize].iter().any(|&k| self.links[k].to == b);
-        if exists(from, to) || exists(to, from) {
+        if self.linked(from, to) {
             return false;
         }
         let th_from = self.experiences[from as usize].pose.theta;
@@ -250,6 +307,7 @@ impl ExperienceMap {
             facing_rad: angle::signed_delta(th_from, angle::wrap_pi(a.facing + relative_rad)),
             delta_time_s: a.time_s,
             loop_closure,
+            information: [[0.0; 3]; 3],
         });
         self.links_from[from as usize].push(self.links.len() - 1);
         true
@@ -258,10 +316,11 @@ impl ExperienceMap {
     /// OpenRatSLAM `on_set_experience`: makes `id` current and resets the accumulators, unless it is
     /// current already.
     fn set_experience(&mut self, id: u32, relative_rad: f64) {
-        if self.current == Some(id) {
+        if self.current == Some(id) && self.anchor.is_none() {
             return;
         }
         self.current = Some(id);
+        self.anchor = None;
         let th = self.experiences[id as usize].pose.theta;
         self.accum = Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(th + relative_rad), time_s: 0.0 };
     }
@@ -273,14 +332,24 @@ impl ExperienceMap {
         PoseGraph {
             poses: self.experiences.iter().map(|e| e.pose).collect(),
             ids: Vec::new(),
-            edges: self.links.iter().map(|l| link_edge(p, l)).collect(),
+            edges: self.links.iter().map(|l| link_edge(p, l, self.experiences[l.from as usize].pose.theta)).collect(),
             fixed: 0,
         }
     }
 
-    fn store_poses(&mut self, graph: &PoseGraph) {
-        for (e, p) in self.experiences.iter_mut().zip(&graph.poses) {
+    /// Stores optimised poses. With [`Params::closure_keeps_odometry`] the robot moves rigidly with the
+    /// experience its accumulators count from (OpenRatSLAM leaves them in the world frame).
+    fn store_poses(&mut self, poses: &[Pose2]) {
+        let base = self.odometry_base().map(|b| b as usize).filter(|&b| b < poses.len());
+        let robot = base.map(|b| (self.experiences[b].pose, self.robot_pose()));
+        for (e, p) in self.experiences.iter_mut().zip(poses) {
             e.pose = *p;
+        }
+        if let (Some(b), Some((old, robot)), true) = (base, robot, self.params.closure_keeps_odometry) {
+            let new = poses[b].compose(&old.between(&robot));
+            self.accum.x = new.x - poses[b].x;
+            self.accum.y = new.y - poses[b].y;
+            self.accum.facing = new.theta;
         }
     }
 
@@ -297,14 +366,15 @@ impl ExperienceMap {
             graph.edges.clear();
         }
         let known = graph.edges.len();
-        graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l)));
+        let exps = &self.experiences;
+        graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l, exps[l.from as usize].pose.theta)));
         graph.poses.clear();
         graph.poses.extend(self.experiences.iter().map(|e| e.pose));
         graph.fixed = 0;
         let report = self.solver.solve(graph, &self.params.solver());
-        for (e, p) in self.experiences.iter_mut().zip(&self.graph.poses) {
-            e.pose = *p;
-        }
+        let poses = std::mem::take(&mut self.graph.poses);
+        self.store_poses(&poses);
+        self.graph.poses = poses;
         self.last_solve = Some(report);
         report
     }
@@ -317,7 +387,7 @@ impl ExperienceMap {
         let initial_cost = graph.cost(loss);
         let order: Vec<usize> = self.links_from.iter().flatten().copied().collect();
         relax_in_order(&mut graph.poses, &graph.edges, &order, self.params.exp_loops, self.params.exp_correction);
-        self.store_poses(&graph);
+        self.store_poses(&graph.poses);
         let report = SolveReport {
             iterations: self.params.exp_loops,
             factorizations: 0,
@@ -357,7 +427,7 @@ impl ExperienceMap {
     /// The robot's pose: the current experience's position plus the accumulated displacement, heading the
     /// accumulated facing, i.e. where a `CREATE_NODE` now would put the new experience.
     pub fn robot_pose(&self) -> Pose2 {
-        let (bx, by) = self.current.map_or((0.0, 0.0), |c| {
+        let (bx, by) = self.odometry_base().map_or((0.0, 0.0), |c| {
             let p = self.experiences[c as usize].pose;
             (p.x, p.y)
         });
@@ -395,14 +465,42 @@ impl PartialEq for ExperienceMap {
             && self.experiences == other.experiences
             && self.links == other.links
             && self.current == other.current
+            && self.anchor == other.anchor
             && self.accum == other.accum
             && self.clock == other.clock
     }
 }
 
-/// A link as a pose-graph constraint, weighted by [`Params::link_information`].
-fn link_edge(p: &Params, l: &Link) -> Edge {
-    Edge { from: l.from as usize, to: l.to as usize, delta: l.delta(), information: p.link_information(l.loop_closure) }
+/// A link as a pose-graph constraint, weighted by its own [`Link::information`] when set (turned from
+/// the frame of `from`, at heading `theta_from`, into the world frame of the residual), else by
+/// [`Params::link_information`].
+fn link_edge(p: &Params, l: &Link, theta_from: f64) -> Edge {
+    let information = if l.information == [[0.0; 3]; 3] {
+        p.link_information(l.loop_closure)
+    } else {
+        rotate_information(&l.information, theta_from)
+    };
+    Edge { from: l.from as usize, to: l.to as usize, delta: l.delta(), information }
+}
+
+/// `R Ω Rᵀ`, `R` the rotation by `theta` of the `(x, y)` block: an information matrix given in a frame
+/// at heading `theta` expressed in the parent frame.
+pub fn rotate_information(o: &[[f64; 3]; 3], theta: f64) -> [[f64; 3]; 3] {
+    let (s, c) = theta.sin_cos();
+    let r = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+    let mut ro = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            ro[i][j] = (0..3).map(|k| r[i][k] * o[k][j]).sum();
+        }
+    }
+    let mut out = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            out[i][j] = (0..3).map(|k| ro[i][k] * r[j][k]).sum();
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -427,7 +525,11 @@ mod tests {
     /// Experience 0 at the origin facing 140°; 0.2 m straight, a 90° left turn on the spot, 0.1 m
     /// straight; experience 1.
     fn two_experiences() -> (ExperienceMap, f64) {
-        let mut map = ExperienceMap::new(Params::default());
+        two_experiences_with(Params::default())
+    }
+
+    fn two_experiences_with(params: Params) -> (ExperienceMap, f64) {
+        let mut map = ExperienceMap::new(params);
         let mut t = 0.0;
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), 0.0, 0.0));
         assert_eq!(map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap(), None);
@@ -479,7 +581,7 @@ mod tests {
 
     #[test]
     fn loop_closure_link_carries_relative_rad_and_resets_to_the_target() {
-        let (mut map, mut t) = two_experiences();
+        let (mut map, mut t) = two_experiences_with(Params { closure_keeps_odometry: false, ..Params::default() });
         drive(&mut map, &mut t, 10, 0.1, 0.0);
         map.on_action(&act(ActionKind::CreateNode, 1, 2, 0.0)).unwrap();
         drive(&mut map, &mut t, 5, 0.1, 0.2);
@@ -504,6 +606,58 @@ mod tests {
         assert_eq!(corr.entries.len(), 3);
         assert_eq!(corr.entries[0].optimised, corr.entries[0].created, "experience 0 is fixed");
         assert!(map.last_solve().is_some_and(|r| r.backend == Backend::HuberLm));
+    }
+
+    #[test]
+    fn closure_keeping_odometry_links_from_the_anchor_with_the_measured_offset() {
+        // experience 0 at the origin facing +x, experience 1 after 1 m, then 0.5 m more: a closure to 0
+        let params = Params { exp_initial_em_deg: 0.0, backend: Backend::Relaxation, exp_loops: 0, ..Params::default() };
+        let mut map = ExperienceMap::new(params.clone());
+        let mut t = 0.0;
+        map.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), 0.0, 0.0));
+        map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
+        drive(&mut map, &mut t, 10, 1.0, 0.0);
+        map.on_action(&act(ActionKind::CreateNode, 0, 1, 0.0)).unwrap();
+        drive(&mut map, &mut t, 5, 1.0, 0.0);
+        map.on_action(&act(ActionKind::CreateEdge, 1, 0, 0.0)).unwrap();
+        // the robot (1.5 m from 0) is short of the matched experience by closure_offset_along_m = −5 mm:
+        // the link 1 → 0 puts 0 at 0.5 + 0.005 m ahead of 1
+        let l = *map.links().last().unwrap();
+        assert_eq!((l.from, l.to, l.loop_closure), (1, 0, true));
+        assert!((l.d - 0.505).abs() < 1e-12 && l.heading_rad.abs() < 1e-12 && l.facing_rad.abs() < 1e-12, "{l:?}");
+        // anisotropic: along the path (σ 19 mm) 1/8.4 of across (σ 4 mm) relative to an odometry link's 2 mm
+        let w = params.closure_information();
+        assert!((w[0][0] - (0.002f64 / 0.019).powi(2)).abs() < 1e-12, "{w:?}");
+        assert!((w[1][1] - 0.25).abs() < 1e-12 && (w[2][2] - 10.0 * 0.25).abs() < 1e-12, "{w:?}");
+        assert_eq!(l.information, w, "the robot faces along experience 1's heading");
+        // the robot stays where odometry puts it, counted from experience 1; 0 is current
+        assert_eq!(map.current_experience(), Some(0));
+        assert!((map.robot_pose().x - 1.5).abs() < 1e-12, "{:?}", map.robot_pose());
+        // the next experience is linked from 1 with the exact odometry, not from 0
+        drive(&mut map, &mut t, 2, 1.0, 0.0);
+        map.on_action(&act(ActionKind::CreateNode, 0, 2, 0.0)).unwrap();
+        let l = *map.links().last().unwrap();
+        assert_eq!((l.from, l.to, l.loop_closure), (1, 2, false));
+        assert!((l.d - 0.7).abs() < 1e-12, "{l:?}");
+        assert!((map.experiences()[2].pose.x - 1.7).abs() < 1e-12);
+        assert_eq!(l.information, [[0.0; 3]; 3], "odometry links keep the params' weights");
+        // a closure seen from a robot turned by 90° turns the information into the link's frame
+        drive(&mut map, &mut t, 5, 0.0, std::f64::consts::FRAC_PI_2 / 0.5);
+        map.on_action(&act(ActionKind::CreateEdge, 2, 0, 0.0)).unwrap();
+        let l = *map.links().last().unwrap();
+        assert_eq!((l.from, l.to), (2, 0));
+        assert!((l.information[0][0] - w[1][1]).abs() < 1e-9 && (l.information[1][1] - w[0][0]).abs() < 1e-9);
+        // OpenRatSLAM's closures still put the robot on the matched experience
+        let mut orig = ExperienceMap::new(Params { closure_keeps_odometry: false, ..params });
+        orig.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));
+        orig.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
+        let mut t = 0.0;
+        drive(&mut orig, &mut t, 10, 1.0, 0.0);
+        orig.on_action(&act(ActionKind::CreateNode, 0, 1, 0.0)).unwrap();
+        drive(&mut orig, &mut t, 5, 1.0, 0.0);
+        orig.on_action(&act(ActionKind::CreateEdge, 1, 0, 0.0)).unwrap();
+        assert!((orig.links().last().unwrap().d - 0.5).abs() < 1e-12);
+        assert_eq!(orig.robot_pose(), orig.experiences()[0].pose);
     }
 
     #[test]

@@ -154,6 +154,36 @@ pub struct Params {
     /// 0.152 m at `0.03` and 0.148 m at `0.01` (Sim(2) ATE best at `0.03`: 0.058 m). The relaxation back
     /// end does not weigh links.
     pub closure_weight_xy: f64,
+    /// A loop closure keeps the robot where odometry puts it instead of moving it onto the matched
+    /// experience (default: `true`; OpenRatSLAM: `false`). OpenRatSLAM links the current experience to
+    /// the matched one with the accumulated odometry and restarts the odometry *at* the matched
+    /// experience, which asserts that the robot stands exactly there; it stands wherever the view first
+    /// matched, so that error enters both the closure link and the next link from the matched
+    /// experience, at odometry weight. With this on, the closure link runs from the experience the
+    /// odometry counts from (the last experience created, where the robot was exactly) to the matched
+    /// one, with the expected offset [`closure_offset_along_m`](Self::closure_offset_along_m) and the
+    /// anisotropic information [`Params::closure_information`]; the odometry goes on counting from that
+    /// experience, and moves with it when the map is optimised. `closure_weight_xy` then does not apply.
+    pub closure_keeps_odometry: bool,
+    /// Mean position of the robot along its path relative to the matched experience at a loop closure,
+    /// metres (negative: short of it), with [`closure_keeps_odometry`](Self::closure_keeps_odometry).
+    /// Measured by `cogmap evaluate` (closure offsets against ground truth, zero-offset model) on the five
+    /// synthetic bags; see `docs/notes/closures.md` (default: `-0.005`).
+    pub closure_offset_along_m: f64,
+    /// σ of that offset along the robot's path, metres (measured as above) (default: `0.019`).
+    pub closure_sigma_along_m: f64,
+    /// σ of the offset across the robot's path, metres (measured as above) (default: `0.004`).
+    pub closure_sigma_across_m: f64,
+    /// σ of the heading of the matched experience relative to the robot at a closure, radians (measured
+    /// as above) (default: `0.02`).
+    pub closure_sigma_theta_rad: f64,
+    /// σ of an odometry link's position error, metres: the scale that `weight_xy` stands for, so that a
+    /// closure's position weight is `weight_xy·(link_sigma_xy_m/σ)²` (measured as above: link errors
+    /// against ground truth) (default: `0.002`).
+    pub link_sigma_xy_m: f64,
+    /// σ of an odometry link's heading error, radians: the scale that `weight_theta` stands for (measured
+    /// as above) (default: `0.01`).
+    pub link_sigma_theta_rad: f64,
     /// Most LM iterations per optimisation (default: `50`).
     pub max_iterations: usize,
     /// Wall-clock budget of one optimisation, seconds (default: `1.0`).
@@ -182,6 +212,13 @@ impl Default for Params {
             weight_xy: 1.0,
             weight_theta: 10.0,
             closure_weight_xy: 0.03,
+            closure_keeps_odometry: true,
+            closure_offset_along_m: -0.005,
+            closure_sigma_along_m: 0.019,
+            closure_sigma_across_m: 0.004,
+            closure_sigma_theta_rad: 0.02,
+            link_sigma_xy_m: 0.002,
+            link_sigma_theta_rad: 0.01,
             max_iterations: 50,
             max_solve_seconds: 1.0,
             function_tolerance: 1e-6,
@@ -194,6 +231,27 @@ impl Default for Params {
 }
 
 impl Params {
+    /// OpenRatSLAM's experience map: its graph relaxation, and loop closures that put the robot on the
+    /// matched experience ([`closure_keeps_odometry`](Self::closure_keeps_odometry) off).
+    pub fn openratslam() -> Params {
+        Params { backend: Backend::Relaxation, closure_keeps_odometry: false, ..Params::default() }
+    }
+
+    /// The information of a loop closure with [`closure_keeps_odometry`](Self::closure_keeps_odometry),
+    /// in the robot's frame (along its path, across it, heading): each axis weighs
+    /// `weight·(σ_link/σ_closure)²`, an odometry link's weight scaled by how much less exact place
+    /// recognition is than odometry,
+    /// ```text
+    /// Ω = diag(w_xy·(σ_link,xy/σ_along)², w_xy·(σ_link,xy/σ_across)², w_θ·(σ_link,θ/σ_θ)²)
+    /// ```
+    pub fn closure_information(&self) -> [[f64; 3]; 3] {
+        let ratio = |a: f64, b: f64| (a / b).powi(2);
+        let along = self.weight_xy * ratio(self.link_sigma_xy_m, self.closure_sigma_along_m);
+        let across = self.weight_xy * ratio(self.link_sigma_xy_m, self.closure_sigma_across_m);
+        let theta = self.weight_theta * ratio(self.link_sigma_theta_rad, self.closure_sigma_theta_rad);
+        [[along, 0.0, 0.0], [0.0, across, 0.0], [0.0, 0.0, theta]]
+    }
+
     /// The solver settings these parameters imply.
     pub fn solver(&self) -> SolverParams {
         SolverParams {

@@ -20,6 +20,9 @@ struct MapFile {
     experiences: Vec<Experience>,
     links: Vec<Link>,
     current: Option<u32>,
+    /// The experience the accumulators count from when it is not `current` (absent: `current`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    anchor: Option<u32>,
     accumulator: Accumulator,
     clock: OdometryClock,
 }
@@ -52,6 +55,7 @@ impl ExperienceMap {
             experiences: self.experiences.clone(),
             links: self.links.clone(),
             current: self.current,
+            anchor: self.anchor,
             accumulator: self.accum,
             clock: self.clock.clone(),
         };
@@ -106,7 +110,10 @@ impl ExperienceMap {
         }
         let file: MapFile = serde_json::from_slice(&bytes).map_err(|e| corrupt(path, e.to_string()))?;
         check(&file).map_err(|reason| corrupt(path, reason))?;
-        Ok(ExperienceMap::from_parts(params, file.experiences, file.links, file.current, file.accumulator, file.clock))
+        let mut map =
+            ExperienceMap::from_parts(params, file.experiences, file.links, file.current, file.accumulator, file.clock);
+        map.anchor = file.anchor;
+        Ok(map)
     }
 
     /// [`load`](Self::load) if `path` exists, otherwise a new empty map: what a node does on start.
@@ -141,9 +148,9 @@ fn check(file: &MapFile) -> Result<(), String> {
             return Err(format!("links[{k}] has a non-finite value"));
         }
     }
-    if let Some(c) = file.current {
-        if c as usize >= n {
-            return Err(format!("current experience {c}, but there are {n} experiences"));
+    for (name, id) in [("current", file.current), ("anchor", file.anchor)] {
+        if let Some(c) = id.filter(|&c| c as usize >= n) {
+            return Err(format!("{name} experience {c}, but there are {n} experiences"));
         }
     }
     let a = &file.accumulator;

@@ -116,6 +116,15 @@ impl SlamParams {
                 ),
             ));
         }
+        if a.closure_keeps_odometry != m.closure_keeps_odometry {
+            return Err((
+                "expmap.closure_keeps_odometry".into(),
+                format!(
+                    "{} differs from attractor.closure_keeps_odometry = {}",
+                    m.closure_keeps_odometry, a.closure_keeps_odometry
+                ),
+            ));
+        }
         if a.max_odometry_gap_s != m.max_odometry_gap_s {
             return Err((
                 "expmap.max_odometry_gap_s".into(),
@@ -130,12 +139,20 @@ impl SlamParams {
             ("expmap.weight_xy", m.weight_xy),
             ("expmap.weight_theta", m.weight_theta),
             ("expmap.closure_weight_xy", m.closure_weight_xy),
+            ("expmap.closure_sigma_along_m", m.closure_sigma_along_m),
+            ("expmap.closure_sigma_across_m", m.closure_sigma_across_m),
+            ("expmap.closure_sigma_theta_rad", m.closure_sigma_theta_rad),
+            ("expmap.link_sigma_xy_m", m.link_sigma_xy_m),
+            ("expmap.link_sigma_theta_rad", m.link_sigma_theta_rad),
             ("expmap.max_solve_seconds", m.max_solve_seconds),
             ("expmap.max_odometry_gap_s", m.max_odometry_gap_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err((key.into(), format!("{v} must be finite and > 0")));
             }
+        }
+        if !m.closure_offset_along_m.is_finite() {
+            return Err(("expmap.closure_offset_along_m".into(), format!("{} must be finite", m.closure_offset_along_m)));
         }
         Ok(())
     }

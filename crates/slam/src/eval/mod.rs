@@ -7,12 +7,14 @@ mod align;
 mod ate;
 mod coherence;
 mod ground_truth;
+mod links;
 mod tum;
 
 pub use align::{umeyama, Alignment, Similarity2};
 pub use ate::{ate, AlignedAte, Ate, AteStats};
 pub use coherence::{circular_rms_about_mean, coherence, Coherence};
 pub use ground_truth::GroundTruth;
+pub use links::{link_error, link_errors, LinkErrors, MeanSd, LINK_TOLERANCES_M};
 pub use tum::to_tum;
 
 use crate::record::{ExperienceRecord, PhaseSet, RunRecord};
@@ -73,6 +75,20 @@ pub struct LoopClosures {
     pub precision: Option<f64>,
     /// The tolerance, metres.
     pub tolerance_m: f64,
+    /// Place recognition at each of [`LINK_TOLERANCES_M`]: the fraction of the evaluated CREATE_EDGE
+    /// actions where ground truth puts the robot within the tolerance of the matched experience,
+    /// `(tolerance, fraction)`.
+    #[serde(default)]
+    pub within: [(f64, f64); 3],
+    /// The errors of the loop-closure links against ground truth (what the map was told: the closure
+    /// offset and the odometry since the link's start), with the fraction within each of
+    /// [`LINK_TOLERANCES_M`]: the loop-closure precision of the map.
+    #[serde(default)]
+    pub links: LinkErrors,
+    /// The same for the odometry links (`CREATE_NODE`): the scale a closure's error is weighed
+    /// against.
+    #[serde(default)]
+    pub odometry_links: LinkErrors,
 }
 
 /// Coherence of the creation-time and the corrected phases against one set of positions.
@@ -156,26 +172,41 @@ pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
         counts,
         ate: ate_opt,
         ate_created: ate(&created_xy, &gt_xy),
-        loop_closures: loop_closures(record, &gt, options.loop_closure_tolerance_m),
+        loop_closures: LoopClosures {
+            links: link_errors(&record.links, &record.experiences, &gt, |l| l.loop_closure),
+            odometry_links: link_errors(&record.links, &record.experiences, &gt, |l| !l.loop_closure),
+            ..loop_closures(record, &gt, options.loop_closure_tolerance_m)
+        },
         coherence: coherence_report(record, &matched, ate_opt.map(|a| a.se2.transform)),
     }
 }
 
 fn loop_closures(record: &RunRecord, gt: &GroundTruth, tolerance_m: f64) -> LoopClosures {
     let created: HashMap<u32, Stamp> = record.experiences.iter().map(|e| (e.id, e.stamp)).collect();
-    let (mut total, mut evaluated, mut correct) = (0, 0, 0);
+    let (mut total, mut distances) = (0, Vec::new());
     for a in record.actions.iter().filter(|a| a.kind == ActionKind::CreateEdge) {
         total += 1;
         let ends = created.get(&a.dest_id).and_then(|&t| Some((gt.at(a.stamp)?, gt.at(t)?)));
         if let Some((now, then)) = ends {
-            evaluated += 1;
-            if (now.x - then.x).hypot(now.y - then.y) <= tolerance_m {
-                correct += 1;
-            }
+            distances.push((now.x - then.x).hypot(now.y - then.y));
         }
     }
+    let evaluated = distances.len();
+    let within_of = |tol: f64| distances.iter().filter(|&&d| d <= tol).count();
+    let correct = within_of(tolerance_m);
     let precision = (evaluated > 0).then(|| correct as f64 / evaluated as f64);
-    LoopClosures { total, evaluated, correct, precision, tolerance_m }
+    let within =
+        LINK_TOLERANCES_M.map(|tol| (tol, if evaluated == 0 { 0.0 } else { within_of(tol) as f64 / evaluated as f64 }));
+    LoopClosures {
+        total,
+        evaluated,
+        correct,
+        precision,
+        tolerance_m,
+        within,
+        links: LinkErrors::default(),
+        odometry_links: LinkErrors::default(),
+    }
 }
 
 fn coherence_report(
@@ -245,6 +276,28 @@ impl fmt::Display for Evaluation {
                 l.total - l.evaluated
             )?,
             None => writeln!(f, "loop closures: {} (none with ground truth at both ends)", l.total)?,
+        }
+        let fractions = |w: &[(f64, f64)]| {
+            w.iter().map(|(t, p)| format!("{p:.3} at {t:.2} m")).collect::<Vec<_>>().join(", ")
+        };
+        if l.evaluated > 0 {
+            writeln!(f, "place recognition (robot within tolerance of the matched experience): {}", fractions(&l.within))?;
+        }
+        for (name, e) in [("loop-closure links", &l.links), ("odometry links", &l.odometry_links)] {
+            if e.n > 0 {
+                writeln!(
+                    f,
+                    "{name} vs ground truth (n={}): along {:+.4} ± {:.4} m, across {:+.4} ± {:.4} m, heading {:+.4} ± {:.4} rad; within {}",
+                    e.n,
+                    e.along_m.mean,
+                    e.along_m.sd,
+                    e.across_m.mean,
+                    e.across_m.sd,
+                    e.heading_rad.mean,
+                    e.heading_rad.sd,
+                    fractions(&e.within)
+                )?;
+            }
         }
         match &self.coherence {
             Some(r) => {

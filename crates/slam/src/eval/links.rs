@@ -1,0 +1,139 @@
+//! How far each link of the map is from ground truth: what the map was told, axis by axis.
+//!
+//! A link `i → j` asserts the pose of `j` in the frame of `i`. Ground truth at the two experiences'
+//! creation stamps gives the true one; the error is taken in the frame of `j` (the robot's frame at
+//! the link's end: `along` its heading, `across` to the left) and in heading. For a loop closure this
+//! is the error of the closure offset (where the robot was taken to be relative to the matched
+//! experience; OpenRatSLAM takes zero), plus the odometry since the link's start.
+use super::GroundTruth;
+use crate::record::{ExperienceRecord, LinkRecord};
+use cogmap_core::{angle, Pose2};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// The tolerances of [`LinkErrors::within`], metres.
+pub const LINK_TOLERANCES_M: [f64; 3] = [0.02, 0.05, 0.10];
+
+/// Mean and standard deviation of one error axis.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct MeanSd {
+    /// Mean.
+    pub mean: f64,
+    /// Standard deviation (population).
+    pub sd: f64,
+}
+
+impl MeanSd {
+    /// Of `v` (zeros when empty).
+    pub fn of(v: &[f64]) -> MeanSd {
+        if v.is_empty() {
+            return MeanSd::default();
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        MeanSd { mean, sd: var.sqrt() }
+    }
+}
+
+/// The errors of a set of links against ground truth.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LinkErrors {
+    /// Links with ground truth at both ends.
+    pub n: usize,
+    /// Position error along the robot's heading at the link's end, metres (positive: the link puts
+    /// `to` ahead of where it is).
+    pub along_m: MeanSd,
+    /// Position error across it (to the left), metres.
+    pub across_m: MeanSd,
+    /// Heading error, radians.
+    pub heading_rad: MeanSd,
+    /// Fraction of the links whose position error is within each of [`LINK_TOLERANCES_M`]:
+    /// `(tolerance, fraction)`.
+    pub within: [(f64, f64); 3],
+}
+
+/// The error of the pose `delta` asserts for `to` in the frame of `from`, against ground truth
+/// `(gt_from, gt_to)`: `(along, across, heading)` in the frame of `gt_to`.
+pub fn link_error(delta: &Pose2, gt_from: &Pose2, gt_to: &Pose2) -> [f64; 3] {
+    let truth = gt_from.between(gt_to);
+    let (ex, ey) = (delta.x - truth.x, delta.y - truth.y);
+    let (s, c) = truth.theta.sin_cos();
+    [c * ex + s * ey, -s * ex + c * ey, angle::signed_delta(truth.theta, delta.theta)]
+}
+
+/// The errors of the links `keep` selects, with ground truth at their experiences' creation stamps.
+pub fn link_errors(
+    links: &[LinkRecord],
+    experiences: &[ExperienceRecord],
+    gt: &GroundTruth,
+    keep: impl Fn(&LinkRecord) -> bool,
+) -> LinkErrors {
+    let at: HashMap<u32, Pose2> = experiences.iter().filter_map(|e| Some((e.id, gt.at(e.stamp)?))).collect();
+    let errors: Vec<[f64; 3]> = links
+        .iter()
+        .filter(|l| keep(l))
+        .filter_map(|l| {
+            let (a, b) = (at.get(&l.from)?, at.get(&l.to)?);
+            let delta = Pose2::new(l.d * l.heading_rad.cos(), l.d * l.heading_rad.sin(), l.facing_rad);
+            Some(link_error(&delta, a, b))
+        })
+        .collect();
+    let axis = |k: usize| MeanSd::of(&errors.iter().map(|e| e[k]).collect::<Vec<_>>());
+    let n = errors.len();
+    let within = LINK_TOLERANCES_M.map(|tol| {
+        let ok = errors.iter().filter(|e| e[0].hypot(e[1]) <= tol).count();
+        (tol, if n == 0 { 0.0 } else { ok as f64 / n as f64 })
+    });
+    LinkErrors { n, along_m: axis(0), across_m: axis(1), heading_rad: axis(2), within }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::GroundTruthSample;
+    use cogmap_core::Stamp;
+    use std::f64::consts::FRAC_PI_2;
+
+    #[test]
+    fn error_is_taken_in_the_frame_of_the_link_end() {
+        // from at the origin facing +y; to 1 m ahead (at (0, 1)), turned to face −x
+        let (a, b) = (Pose2::new(0.0, 0.0, FRAC_PI_2), Pose2::new(0.0, 1.0, std::f64::consts::PI));
+        // the link says to is 1.02 m ahead and 0.01 m to the right, turned by π/2 + 0.05
+        let e = link_error(&Pose2::new(1.02, -0.01, FRAC_PI_2 + 0.05), &a, &b);
+        // in to's frame (facing −x in the world, i.e. turned +π/2 from a's frame): the 2 cm ahead of
+        // a's frame is to's "right" (−across), the 1 cm right of a's frame is to's "ahead" (+along)
+        assert!((e[0] - 0.01).abs() < 1e-12 && (e[1] + 0.02).abs() < 1e-12 && (e[2] - 0.05).abs() < 1e-12, "{e:?}");
+    }
+
+    #[test]
+    fn statistics_and_tolerances_on_hand_numbers() {
+        let s = |t: f64, x: f64| GroundTruthSample { stamp: Stamp::from_secs_f64(t), pose: Pose2::new(x, 0.0, 0.0) };
+        let gt = GroundTruth::new(&[s(0.0, 0.0), s(1.0, 1.0), s(2.0, 2.0), s(3.0, 3.0)], 2.0);
+        let e = |id: u32, t: f64| ExperienceRecord {
+            id,
+            stamp: Stamp::from_secs_f64(t),
+            pose: Pose2::default(),
+            created: Pose2::default(),
+        };
+        let exps = [e(0, 0.0), e(1, 1.0), e(2, 2.0), e(3, 3.0)];
+        let l = |from: u32, to: u32, d: f64, closure: bool| LinkRecord {
+            from,
+            to,
+            d,
+            heading_rad: 0.0,
+            facing_rad: 0.0,
+            delta_time_s: 1.0,
+            loop_closure: closure,
+        };
+        // true distances 1 m: errors +0.01, −0.03, +0.2 along
+        let links = [l(0, 1, 1.01, true), l(1, 2, 0.97, true), l(2, 3, 1.2, true), l(0, 2, 2.0, false)];
+        let r = link_errors(&links, &exps, &gt, |l| l.loop_closure);
+        assert_eq!(r.n, 3);
+        assert!((r.along_m.mean - 0.06).abs() < 1e-9, "{r:?}");
+        let sd = ((0.05f64.powi(2) + 0.09f64.powi(2) + 0.14f64.powi(2)) / 3.0).sqrt();
+        assert!((r.along_m.sd - sd).abs() < 1e-9, "{r:?}");
+        assert_eq!(r.within, [(0.02, 1.0 / 3.0), (0.05, 2.0 / 3.0), (0.10, 2.0 / 3.0)]);
+        assert_eq!(link_errors(&links, &exps, &gt, |l| !l.loop_closure).n, 1);
+    }
+}

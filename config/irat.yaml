@@ -50,7 +50,7 @@ attractor:
   # matters. Unit: 1/rad² (default: 100.0).
   energy: 100.0
   # Mutual inhibition of the integrator by the calibration cell, Δ_inte (Eq. (3)): per odometry step w_inte ← w_inte
-  # − Δ_inte·w_cali. Small, so that a strong cue barely weakens the integrator (default: 0.002).
+  # − Δ_inte·w_cali. Small, so that a strong cue barely weakens the integrator (default: 0.004).
   delta_inte: 0.002
   # Mutual inhibition of the calibration cell by the integrator, Δ_cali (Eq. (3)): per odometry step w_cali ← w_cali
   # − Δ_cali·w_inte. It sets how fast a cue fades once the view stops injecting: with E = 100 a rejected cue of
@@ -176,19 +176,19 @@ expmap:
   closure_keeps_odometry: true
   # Mean position of the robot along its path relative to the matched experience at a loop closure, metres
   # (negative: short of it); measured by cogmap evaluate on the five synthetic bags, docs/notes/closures.md
-  # (default: -0.005).
-  closure_offset_along_m: -0.005
-  # σ of that offset along the robot's path, metres (measured as above) (default: 0.019).
-  closure_sigma_along_m: 0.019
-  # σ of the offset across the robot's path, metres (measured as above) (default: 0.004).
-  closure_sigma_across_m: 0.004
-  # σ of the heading of the matched experience relative to the robot at a closure, radians (default: 0.02).
-  closure_sigma_theta_rad: 0.02
+  # (default: -0.004).
+  closure_offset_along_m: -0.004
+  # σ of that offset along the robot's path, metres (measured as above) (default: 0.017).
+  closure_sigma_along_m: 0.017
+  # σ of the offset across the robot's path, metres (measured as above) (default: 0.017).
+  closure_sigma_across_m: 0.017
+  # σ of the heading of the matched experience relative to the robot at a closure, radians (default: 0.05).
+  closure_sigma_theta_rad: 0.05
   # σ of an odometry link's position error, metres: the scale weight_xy stands for; a closure's position weight is
-  # weight_xy·(link_sigma_xy_m/σ)² (measured as above) (default: 0.002).
-  link_sigma_xy_m: 0.002
-  # σ of an odometry link's heading error, radians: the scale weight_theta stands for (default: 0.01).
-  link_sigma_theta_rad: 0.01
+  # weight_xy·(link_sigma_xy_m/σ)² (measured as above) (default: 0.004).
+  link_sigma_xy_m: 0.004
+  # σ of an odometry link's heading error, radians: the scale weight_theta stands for (default: 0.028).
+  link_sigma_theta_rad: 0.028
   # Most LM iterations per optimisation (default: 50).
   max_iterations: 50
   # Wall-clock budget of one optimisation, seconds (default: 1.0).

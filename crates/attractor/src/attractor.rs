@@ -113,7 +113,10 @@ impl Attractor {
             net.mutual_inhibition(p.delta_inte, p.delta_cali, p.weight_floor);
             net.path_integrate(delta);
         }
-        self.dead_reckoned = self.dead_reckoned.shifted(&Phases { hd: d_hd, grid: d_grid });
+        let dr_heading = wrap_2pi(self.dead_reckoned.hd + d_hd) + self.theta_0;
+        let (dx, dy) = (dist * dr_heading.cos(), dist * dr_heading.sin());
+        let dr_grid = [c * dx - s * dy, s * dx + c * dy];
+        self.dead_reckoned = self.dead_reckoned.shifted(&Phases { hd: d_hd, grid: dr_grid });
         self.calibrate();
         step
     }
@@ -271,7 +274,17 @@ impl Attractor {
         d_grid.hypot(d_hd)
     }
 
+    /// A new experience at `now`; with [`Params::closure_keeps_odometry`] at the dead-reckoned phases
+    /// instead (the network is set there), where the experience map puts it: its created phases then
+    /// differ from its created pose's by the same offset as those of the experience it follows, so
+    /// recalls' pulls do not accumulate along the chain of experiences.
     fn create_experience(&mut self, vt: &ViewTemplate, now: Phases, rel: f64) -> TopologicalAction {
+        let now = if self.params.closure_keeps_odometry && self.followed_exp.is_some() {
+            self.set_phases(self.dead_reckoned);
+            self.dead_reckoned
+        } else {
+            now
+        };
         let id = self.experiences.len() as u32;
         self.experiences.push(Experience { id, template_id: vt.id, stamp: vt.stamp, created: now, corrected: now });
         if let Some(link) = self.templates.get_mut(&vt.id) {

@@ -610,52 +610,67 @@ mod tests {
 
     #[test]
     fn closure_keeping_odometry_links_from_the_anchor_with_the_measured_offset() {
-        // experience 0 at the origin facing +x, experience 1 after 1 m, then 0.5 m more: a closure to 0
-        let params = Params { exp_initial_em_deg: 0.0, backend: Backend::Relaxation, exp_loops: 0, ..Params::default() };
+        // experiences 0, 1, 2 a metre apart facing +x, then 0.5 m more: a (made-up) closure to 0
+        let params = Params {
+            exp_initial_em_deg: 0.0,
+            backend: Backend::Relaxation,
+            exp_loops: 0,
+            closure_offset_along_m: -0.005,
+            closure_sigma_along_m: 0.02,
+            closure_sigma_across_m: 0.004,
+            closure_sigma_theta_rad: 0.02,
+            link_sigma_xy_m: 0.002,
+            link_sigma_theta_rad: 0.01,
+            ..Params::default()
+        };
         let mut map = ExperienceMap::new(params.clone());
         let mut t = 0.0;
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), 0.0, 0.0));
         map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
-        drive(&mut map, &mut t, 10, 1.0, 0.0);
-        map.on_action(&act(ActionKind::CreateNode, 0, 1, 0.0)).unwrap();
+        for id in 1..3 {
+            drive(&mut map, &mut t, 10, 1.0, 0.0);
+            map.on_action(&act(ActionKind::CreateNode, id - 1, id, 0.0)).unwrap();
+        }
         drive(&mut map, &mut t, 5, 1.0, 0.0);
-        map.on_action(&act(ActionKind::CreateEdge, 1, 0, 0.0)).unwrap();
-        // the robot (1.5 m from 0) is short of the matched experience by closure_offset_along_m = −5 mm:
-        // the link 1 → 0 puts 0 at 0.5 + 0.005 m ahead of 1
+        map.on_action(&act(ActionKind::CreateEdge, 2, 0, 0.0)).unwrap();
+        // the robot (0.5 m from 2) is short of the matched experience by closure_offset_along_m = −5 mm:
+        // the link 2 → 0 puts 0 at 0.5 + 0.005 m ahead of 2
         let l = *map.links().last().unwrap();
-        assert_eq!((l.from, l.to, l.loop_closure), (1, 0, true));
+        assert_eq!((l.from, l.to, l.loop_closure), (2, 0, true));
         assert!((l.d - 0.505).abs() < 1e-12 && l.heading_rad.abs() < 1e-12 && l.facing_rad.abs() < 1e-12, "{l:?}");
-        // anisotropic: along the path (σ 19 mm) 1/8.4 of across (σ 4 mm) relative to an odometry link's 2 mm
+        // anisotropic: along the path (σ 20 mm) and across it (σ 4 mm) against an odometry link's 2 mm
         let w = params.closure_information();
-        assert!((w[0][0] - (0.002f64 / 0.019).powi(2)).abs() < 1e-12, "{w:?}");
+        assert!((w[0][0] - 0.01).abs() < 1e-12, "{w:?}");
         assert!((w[1][1] - 0.25).abs() < 1e-12 && (w[2][2] - 10.0 * 0.25).abs() < 1e-12, "{w:?}");
-        assert_eq!(l.information, w, "the robot faces along experience 1's heading");
-        // the robot stays where odometry puts it, counted from experience 1; 0 is current
+        assert_eq!(l.information, w, "the robot faces along experience 2's heading");
+        // the robot stays where odometry puts it, counted from experience 2; 0 is current
         assert_eq!(map.current_experience(), Some(0));
-        assert!((map.robot_pose().x - 1.5).abs() < 1e-12, "{:?}", map.robot_pose());
-        // the next experience is linked from 1 with the exact odometry, not from 0
+        assert!((map.robot_pose().x - 2.5).abs() < 1e-12, "{:?}", map.robot_pose());
+        // the next experience is linked from 2 with the exact odometry, not from 0
         drive(&mut map, &mut t, 2, 1.0, 0.0);
-        map.on_action(&act(ActionKind::CreateNode, 0, 2, 0.0)).unwrap();
+        map.on_action(&act(ActionKind::CreateNode, 0, 3, 0.0)).unwrap();
         let l = *map.links().last().unwrap();
-        assert_eq!((l.from, l.to, l.loop_closure), (1, 2, false));
+        assert_eq!((l.from, l.to, l.loop_closure), (2, 3, false));
         assert!((l.d - 0.7).abs() < 1e-12, "{l:?}");
-        assert!((map.experiences()[2].pose.x - 1.7).abs() < 1e-12);
+        assert!((map.experiences()[3].pose.x - 2.7).abs() < 1e-12);
         assert_eq!(l.information, [[0.0; 3]; 3], "odometry links keep the params' weights");
         // a closure seen from a robot turned by 90° turns the information into the link's frame
         drive(&mut map, &mut t, 5, 0.0, std::f64::consts::FRAC_PI_2 / 0.5);
-        map.on_action(&act(ActionKind::CreateEdge, 2, 0, 0.0)).unwrap();
+        map.on_action(&act(ActionKind::CreateEdge, 3, 0, 0.0)).unwrap();
         let l = *map.links().last().unwrap();
-        assert_eq!((l.from, l.to), (2, 0));
+        assert_eq!((l.from, l.to), (3, 0));
         assert!((l.information[0][0] - w[1][1]).abs() < 1e-9 && (l.information[1][1] - w[0][0]).abs() < 1e-9);
         // OpenRatSLAM's closures still put the robot on the matched experience
         let mut orig = ExperienceMap::new(Params { closure_keeps_odometry: false, ..params });
         orig.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));
         orig.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
         let mut t = 0.0;
-        drive(&mut orig, &mut t, 10, 1.0, 0.0);
-        orig.on_action(&act(ActionKind::CreateNode, 0, 1, 0.0)).unwrap();
+        for id in 1..3 {
+            drive(&mut orig, &mut t, 10, 1.0, 0.0);
+            orig.on_action(&act(ActionKind::CreateNode, id - 1, id, 0.0)).unwrap();
+        }
         drive(&mut orig, &mut t, 5, 1.0, 0.0);
-        orig.on_action(&act(ActionKind::CreateEdge, 1, 0, 0.0)).unwrap();
+        orig.on_action(&act(ActionKind::CreateEdge, 2, 0, 0.0)).unwrap();
         assert!((orig.links().last().unwrap().d - 0.5).abs() < 1e-12);
         assert_eq!(orig.robot_pose(), orig.experiences()[0].pose);
     }
@@ -693,7 +708,7 @@ mod tests {
     #[test]
     fn relaxation_backend_runs_after_every_action() {
         // the relaxation weighs every link alike, so its cost only falls when the cost does too
-        let params = Params { backend: Backend::Relaxation, closure_weight_xy: 1.0, ..Params::default() };
+        let params = Params { closure_weight_xy: 1.0, ..Params::openratslam() };
         let mut map = ExperienceMap::new(params);
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));
         map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();

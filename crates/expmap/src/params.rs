@@ -168,21 +168,21 @@ pub struct Params {
     /// Mean position of the robot along its path relative to the matched experience at a loop closure,
     /// metres (negative: short of it), with [`closure_keeps_odometry`](Self::closure_keeps_odometry).
     /// Measured by `cogmap evaluate` (closure offsets against ground truth, zero-offset model) on the five
-    /// synthetic bags; see `docs/notes/closures.md` (default: `-0.005`).
+    /// synthetic bags; see `docs/notes/closures.md` (default: `-0.004`).
     pub closure_offset_along_m: f64,
-    /// σ of that offset along the robot's path, metres (measured as above) (default: `0.019`).
+    /// σ of that offset along the robot's path, metres (measured as above) (default: `0.017`).
     pub closure_sigma_along_m: f64,
-    /// σ of the offset across the robot's path, metres (measured as above) (default: `0.004`).
+    /// σ of the offset across the robot's path, metres (measured as above) (default: `0.017`).
     pub closure_sigma_across_m: f64,
     /// σ of the heading of the matched experience relative to the robot at a closure, radians (measured
-    /// as above) (default: `0.02`).
+    /// as above) (default: `0.05`).
     pub closure_sigma_theta_rad: f64,
     /// σ of an odometry link's position error, metres: the scale that `weight_xy` stands for, so that a
     /// closure's position weight is `weight_xy·(link_sigma_xy_m/σ)²` (measured as above: link errors
-    /// against ground truth) (default: `0.002`).
+    /// against ground truth) (default: `0.004`).
     pub link_sigma_xy_m: f64,
     /// σ of an odometry link's heading error, radians: the scale that `weight_theta` stands for (measured
-    /// as above) (default: `0.01`).
+    /// as above) (default: `0.028`).
     pub link_sigma_theta_rad: f64,
     /// Most LM iterations per optimisation (default: `50`).
     pub max_iterations: usize,
@@ -213,12 +213,12 @@ impl Default for Params {
             weight_theta: 10.0,
             closure_weight_xy: 0.03,
             closure_keeps_odometry: true,
-            closure_offset_along_m: -0.005,
-            closure_sigma_along_m: 0.019,
-            closure_sigma_across_m: 0.004,
-            closure_sigma_theta_rad: 0.02,
-            link_sigma_xy_m: 0.002,
-            link_sigma_theta_rad: 0.01,
+            closure_offset_along_m: -0.004,
+            closure_sigma_along_m: 0.017,
+            closure_sigma_across_m: 0.017,
+            closure_sigma_theta_rad: 0.05,
+            link_sigma_xy_m: 0.004,
+            link_sigma_theta_rad: 0.028,
             max_iterations: 50,
             max_solve_seconds: 1.0,
             function_tolerance: 1e-6,

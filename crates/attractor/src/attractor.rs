@@ -534,7 +534,7 @@ mod tests {
     fn familiar_recall_moves_the_integrator_and_is_absorbed() {
         // views 0.5 m apart = one grid spacing along the map's x axis (initial heading 0): back at view
         // 0's grid phase, then 12 mm further
-        let params = Params { exp_initial_em_deg: 0.0, recalibrate_on_closure: false, ..Params::default() };
+        let params = Params { exp_initial_em_deg: 0.0, recalibrate_on_closure: false, ..Params::openratslam() };
         let (mut a, start) = walk(params.clone(), 0.5);
         let (mut snapping, _) = walk(Params { recalibrate_on_closure: true, ..params }, 0.5);
         let t = 12.0 * 0.5 / 0.2;

@@ -152,7 +152,10 @@ impl SlamParams {
             }
         }
         if !m.closure_offset_along_m.is_finite() {
-            return Err(("expmap.closure_offset_along_m".into(), format!("{} must be finite", m.closure_offset_along_m)));
+            return Err((
+                "expmap.closure_offset_along_m".into(),
+                format!("{} must be finite", m.closure_offset_along_m),
+            ));
         }
         Ok(())
     }

@@ -277,11 +277,14 @@ impl fmt::Display for Evaluation {
             )?,
             None => writeln!(f, "loop closures: {} (none with ground truth at both ends)", l.total)?,
         }
-        let fractions = |w: &[(f64, f64)]| {
-            w.iter().map(|(t, p)| format!("{p:.3} at {t:.2} m")).collect::<Vec<_>>().join(", ")
-        };
+        let fractions =
+            |w: &[(f64, f64)]| w.iter().map(|(t, p)| format!("{p:.3} at {t:.2} m")).collect::<Vec<_>>().join(", ");
         if l.evaluated > 0 {
-            writeln!(f, "place recognition (robot within tolerance of the matched experience): {}", fractions(&l.within))?;
+            writeln!(
+                f,
+                "place recognition (robot within tolerance of the matched experience): {}",
+                fractions(&l.within)
+            )?;
         }
         for (name, e) in [("loop-closure links", &l.links), ("odometry links", &l.odometry_links)] {
             if e.n > 0 {

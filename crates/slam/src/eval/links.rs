@@ -102,8 +102,8 @@ mod tests {
         // the link says to is 1.02 m ahead and 0.01 m to the right, turned by π/2 + 0.05
         let e = link_error(&Pose2::new(1.02, -0.01, FRAC_PI_2 + 0.05), &a, &b);
         // in to's frame (facing −x in the world, i.e. turned +π/2 from a's frame): the 2 cm ahead of
-        // a's frame is to's "right" (−across), the 1 cm right of a's frame is to's "ahead" (+along)
-        assert!((e[0] - 0.01).abs() < 1e-12 && (e[1] + 0.02).abs() < 1e-12 && (e[2] - 0.05).abs() < 1e-12, "{e:?}");
+        // a's frame is to's right (−across), the 1 cm right of a's frame is behind to (−along)
+        assert!((e[0] + 0.01).abs() < 1e-12 && (e[1] + 0.02).abs() < 1e-12 && (e[2] - 0.05).abs() < 1e-12, "{e:?}");
     }
 
     #[test]

@@ -46,7 +46,8 @@ pub struct Link {
     /// rows and columns along the displacement, across it, heading — or all zeros (the default, and what
     /// older map files load as) for "not set": then the map weighs it by
     /// [`Params::link_information`]. [`Link::information_in_from_frame`] turns it into the residual's
-    /// frame.
+    /// frame. A loop closure made with [`Params::closure_keeps_odometry`] carries the place-recognition
+    /// uncertainty of [`Params::closure_information`] here.
     #[serde(default)]
     pub information: [[f64; 3]; 3],
 }
@@ -70,16 +71,7 @@ impl Link {
         if !self.has_information() {
             return p.link_information(self.loop_closure);
         }
-        let (s, c) = self.heading_rad.sin_cos();
-        let r = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
-        let o = &self.information;
-        let mut out = [[0.0; 3]; 3];
-        for (a, row) in out.iter_mut().enumerate() {
-            for (b, v) in row.iter_mut().enumerate() {
-                *v = (0..3).flat_map(|k| (0..3).map(move |l| (k, l))).map(|(k, l)| r[a][k] * o[k][l] * r[b][l]).sum();
-            }
-        }
-        out
+        rotate_information(&self.information, self.heading_rad)
     }
 }
 
@@ -107,6 +99,10 @@ pub struct ExperienceMap {
     /// Outgoing links of each experience (indices into `links`), OpenRatSLAM's `links_from`.
     links_from: Vec<Vec<usize>>,
     pub(crate) current: Option<u32>,
+    /// With [`Params::closure_keeps_odometry`]: the experience the accumulators count from when it is
+    /// not the current one (after a loop closure, the last experience the robot was placed at by
+    /// odometry). `None`: the current experience.
+    pub(crate) anchor: Option<u32>,
     pub(crate) accum: Accumulator,
     pub(crate) clock: OdometryClock,
     last_solve: Option<SolveReport>,
@@ -137,6 +133,7 @@ impl ExperienceMap {
             links: Vec::new(),
             links_from: Vec::new(),
             current: None,
+            anchor: None,
             accum,
             clock,
             last_solve: None,
@@ -231,13 +228,11 @@ impl ExperienceMap {
                         self.warnings.push(MapWarning::SourceNotCurrent { src_id: action.src_id, current: Some(cur) });
                     }
                 }
-                let base = self.current.map(|c| self.experiences[c as usize].pose);
-                let (bx, by) = base.map_or((0.0, 0.0), |p| (p.x, p.y));
-                let pose = Pose2::new(bx + self.accum.x, by + self.accum.y, angle::wrap_pi(self.accum.facing));
+                let pose = self.robot_pose();
                 self.experiences.push(Experience { id, pose, created: pose, stamp: action.stamp });
                 self.links_from.push(Vec::new());
-                if let Some(cur) = self.current {
-                    self.create_link(cur, id, 0.0, false);
+                if let Some(base) = self.odometry_base() {
+                    self.create_link(base, id, 0.0, false);
                 }
                 self.set_experience(id, 0.0);
                 if self.params.backend == Backend::Relaxation {
@@ -249,8 +244,16 @@ impl ExperienceMap {
                 if self.current != Some(action.src_id) {
                     self.warnings.push(MapWarning::SourceNotCurrent { src_id: action.src_id, current: self.current });
                 }
-                self.create_link(action.src_id, action.dest_id, action.relative_rad, true);
-                self.set_experience(action.dest_id, action.relative_rad);
+                if self.params.closure_keeps_odometry {
+                    if let Some(base) = self.odometry_base() {
+                        self.create_closure_from(base, action.dest_id, action.relative_rad);
+                        self.anchor = Some(base).filter(|_| base != action.dest_id);
+                        self.current = Some(action.dest_id);
+                    }
+                } else {
+                    self.create_link(action.src_id, action.dest_id, action.relative_rad, true);
+                    self.set_experience(action.dest_id, action.relative_rad);
+                }
                 self.optimise();
                 Ok(Some(self.correction(action.stamp)))
             }
@@ -264,11 +267,53 @@ impl ExperienceMap {
         }
     }
 
+    /// The experience the accumulators count from: the anchor after a loop closure made with
+    /// [`Params::closure_keeps_odometry`], else the current experience.
+    fn odometry_base(&self) -> Option<u32> {
+        self.anchor.or(self.current)
+    }
+
+    /// Whether a link between `a` and `b` exists in either direction.
+    fn linked(&self, a: u32, b: u32) -> bool {
+        let from = |a: u32, b: u32| self.links_from[a as usize].iter().any(|&k| self.links[k].to == b);
+        from(a, b) || from(b, a)
+    }
+
+    /// The loop closure of [`Params::closure_keeps_odometry`]: the robot's pose relative to `base` (exact
+    /// odometry since the robot was placed there) composed with the expected pose of the matched
+    /// experience `to` relative to the robot, `(−closure_offset_along_m, 0, relative_rad)`: the robot is
+    /// `closure_offset_along_m` along its path from `to` when the view matches. Its information is
+    /// [`Params::closure_information`] (the robot's frame), turned into the frame of `base`. Skipped
+    /// when `base` is `to` or a link between the two exists.
+    fn create_closure_from(&mut self, base: u32, to: u32, relative_rad: f64) -> bool {
+        if base == to || self.linked(base, to) {
+            return false;
+        }
+        let p = &self.params;
+        let from = self.experiences[base as usize].pose;
+        let robot = from.between(&self.robot_pose());
+        let z = robot.compose(&Pose2::new(-p.closure_offset_along_m, 0.0, relative_rad));
+        let heading_rad = z.y.atan2(z.x);
+        // The robot's frame → the link's own frame (along the displacement): rotate by θ_robot − h.
+        let information = rotate_information(&p.closure_information(), robot.theta - heading_rad);
+        self.links.push(Link {
+            from: base,
+            to,
+            d: z.x.hypot(z.y),
+            heading_rad,
+            facing_rad: z.theta,
+            delta_time_s: self.accum.time_s,
+            loop_closure: true,
+            information,
+        });
+        self.links_from[base as usize].push(self.links.len() - 1);
+        true
+    }
+
     /// OpenRatSLAM `on_create_link`: a link from `from` to `to` from the accumulators; skipped when a
     /// link between the two exists in either direction. Returns whether a link was made.
     fn create_link(&mut self, from: u32, to: u32, relative_rad: f64, loop_closure: bool) -> bool {
-        let exists = |a: u32, b: u32| self.links_from[a as usize].iter().any(|&k| self.links[k].to == b);
-        if exists(from, to) || exists(to, from) {
+        if self.linked(from, to) {
             return false;
         }
         let th_from = self.experiences[from as usize].pose.theta;
@@ -290,10 +335,11 @@ impl ExperienceMap {
     /// OpenRatSLAM `on_set_experience`: makes `id` current and resets the accumulators, unless it is
     /// current already.
     fn set_experience(&mut self, id: u32, relative_rad: f64) {
-        if self.current == Some(id) {
+        if self.current == Some(id) && self.anchor.is_none() {
             return;
         }
         self.current = Some(id);
+        self.anchor = None;
         let th = self.experiences[id as usize].pose.theta;
         self.accum = Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(th + relative_rad), time_s: 0.0 };
     }
@@ -310,9 +356,19 @@ impl ExperienceMap {
         }
     }
 
-    fn store_poses(&mut self, graph: &PoseGraph) {
-        for (e, p) in self.experiences.iter_mut().zip(&graph.poses) {
+    /// Stores optimised poses. With [`Params::closure_keeps_odometry`] the robot moves rigidly with the
+    /// experience its accumulators count from (OpenRatSLAM leaves them in the world frame).
+    fn store_poses(&mut self, poses: &[Pose2]) {
+        let base = self.odometry_base().map(|b| b as usize).filter(|&b| b < poses.len());
+        let robot = base.map(|b| (self.experiences[b].pose, self.robot_pose()));
+        for (e, p) in self.experiences.iter_mut().zip(poses) {
             e.pose = *p;
+        }
+        if let (Some(b), Some((old, robot)), true) = (base, robot, self.params.closure_keeps_odometry) {
+            let new = poses[b].compose(&old.between(&robot));
+            self.accum.x = new.x - poses[b].x;
+            self.accum.y = new.y - poses[b].y;
+            self.accum.facing = new.theta;
         }
     }
 
@@ -334,9 +390,9 @@ impl ExperienceMap {
         graph.poses.extend(self.experiences.iter().map(|e| e.pose));
         graph.fixed = 0;
         let report = self.solver.solve(graph, &self.params.solver());
-        for (e, p) in self.experiences.iter_mut().zip(&self.graph.poses) {
-            e.pose = *p;
-        }
+        let poses = std::mem::take(&mut self.graph.poses);
+        self.store_poses(&poses);
+        self.graph.poses = poses;
         self.last_solve = Some(report);
         report
     }
@@ -349,7 +405,7 @@ impl ExperienceMap {
         let initial_cost = graph.cost(loss);
         let order: Vec<usize> = self.links_from.iter().flatten().copied().collect();
         relax_in_order(&mut graph.poses, &graph.edges, &order, self.params.exp_loops, self.params.exp_correction);
-        self.store_poses(&graph);
+        self.store_poses(&graph.poses);
         let report = SolveReport {
             iterations: self.params.exp_loops,
             factorizations: 0,
@@ -398,7 +454,7 @@ impl ExperienceMap {
     /// The robot's pose: the current experience's position plus the accumulated displacement, heading the
     /// accumulated facing, i.e. where a `CREATE_NODE` now would put the new experience.
     pub fn robot_pose(&self) -> Pose2 {
-        let (bx, by) = self.current.map_or((0.0, 0.0), |c| {
+        let (bx, by) = self.odometry_base().map_or((0.0, 0.0), |c| {
             let p = self.experiences[c as usize].pose;
             (p.x, p.y)
         });
@@ -436,6 +492,7 @@ impl PartialEq for ExperienceMap {
             && self.experiences == other.experiences
             && self.links == other.links
             && self.current == other.current
+            && self.anchor == other.anchor
             && self.accum == other.accum
             && self.clock == other.clock
     }
@@ -444,6 +501,20 @@ impl PartialEq for ExperienceMap {
 /// A link as a pose-graph constraint, weighted by [`Link::information_in_from_frame`].
 fn link_edge(p: &Params, l: &Link) -> Edge {
     Edge { from: l.from as usize, to: l.to as usize, delta: l.delta(), information: l.information_in_from_frame(p) }
+}
+
+/// `R Ω Rᵀ`, `R` the rotation by `theta` of the `(x, y)` block: an information matrix given in a frame at
+/// heading `theta` expressed in the parent frame.
+pub fn rotate_information(o: &[[f64; 3]; 3], theta: f64) -> [[f64; 3]; 3] {
+    let (s, c) = theta.sin_cos();
+    let r = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+    let mut out = [[0.0; 3]; 3];
+    for (a, row) in out.iter_mut().enumerate() {
+        for (b, v) in row.iter_mut().enumerate() {
+            *v = (0..3).flat_map(|k| (0..3).map(move |l| (k, l))).map(|(k, l)| r[a][k] * o[k][l] * r[b][l]).sum();
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -468,7 +539,11 @@ mod tests {
     /// Experience 0 at the origin facing 140°; 0.2 m straight, a 90° left turn on the spot, 0.1 m
     /// straight; experience 1.
     fn two_experiences() -> (ExperienceMap, f64) {
-        let mut map = ExperienceMap::new(Params::default());
+        two_experiences_with(Params::default())
+    }
+
+    fn two_experiences_with(params: Params) -> (ExperienceMap, f64) {
+        let mut map = ExperienceMap::new(params);
         let mut t = 0.0;
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), 0.0, 0.0));
         assert_eq!(map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap(), None);
@@ -539,7 +614,7 @@ mod tests {
 
     #[test]
     fn loop_closure_link_carries_relative_rad_and_resets_to_the_target() {
-        let (mut map, mut t) = two_experiences();
+        let (mut map, mut t) = two_experiences_with(Params { closure_keeps_odometry: false, ..Params::default() });
         drive(&mut map, &mut t, 10, 0.1, 0.0);
         map.on_action(&act(ActionKind::CreateNode, 1, 2, 0.0)).unwrap();
         drive(&mut map, &mut t, 5, 0.1, 0.2);
@@ -564,6 +639,73 @@ mod tests {
         assert_eq!(corr.entries.len(), 3);
         assert_eq!(corr.entries[0].optimised, corr.entries[0].created, "experience 0 is fixed");
         assert!(map.last_solve().is_some_and(|r| r.backend == Backend::HuberLm));
+    }
+
+    #[test]
+    fn closure_keeping_odometry_links_from_the_anchor_with_the_measured_offset() {
+        // experiences 0, 1, 2 a metre apart facing +x, then 0.5 m more: a (made-up) closure to 0
+        let params = Params {
+            exp_initial_em_deg: 0.0,
+            backend: Backend::Relaxation,
+            exp_loops: 0,
+            closure_offset_along_m: -0.005,
+            closure_sigma_along_m: 0.02,
+            closure_sigma_across_m: 0.004,
+            closure_sigma_theta_rad: 0.02,
+            link_sigma_xy_m: 0.002,
+            link_sigma_theta_rad: 0.01,
+            ..Params::default()
+        };
+        let mut map = ExperienceMap::new(params.clone());
+        let mut t = 0.0;
+        map.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), 0.0, 0.0));
+        map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
+        for id in 1..3 {
+            drive(&mut map, &mut t, 10, 1.0, 0.0);
+            map.on_action(&act(ActionKind::CreateNode, id - 1, id, 0.0)).unwrap();
+        }
+        drive(&mut map, &mut t, 5, 1.0, 0.0);
+        map.on_action(&act(ActionKind::CreateEdge, 2, 0, 0.0)).unwrap();
+        // the robot (0.5 m from 2) is short of the matched experience by closure_offset_along_m = −5 mm:
+        // the link 2 → 0 puts 0 at 0.5 + 0.005 m ahead of 2
+        let l = *map.links().last().unwrap();
+        assert_eq!((l.from, l.to, l.loop_closure), (2, 0, true));
+        assert!((l.d - 0.505).abs() < 1e-12 && l.heading_rad.abs() < 1e-12 && l.facing_rad.abs() < 1e-12, "{l:?}");
+        // anisotropic: along the path (σ 20 mm) and across it (σ 4 mm) against an odometry link's 2 mm
+        let w = params.closure_information();
+        assert!((w[0][0] - 0.01).abs() < 1e-12, "{w:?}");
+        assert!((w[1][1] - 0.25).abs() < 1e-12 && (w[2][2] - 10.0 * 0.25).abs() < 1e-12, "{w:?}");
+        assert_eq!(l.information, w, "the robot faces along experience 2's heading");
+        // the robot stays where odometry puts it, counted from experience 2; 0 is current
+        assert_eq!(map.current_experience(), Some(0));
+        assert!((map.robot_pose().x - 2.5).abs() < 1e-12, "{:?}", map.robot_pose());
+        // the next experience is linked from 2 with the exact odometry, not from 0
+        drive(&mut map, &mut t, 2, 1.0, 0.0);
+        map.on_action(&act(ActionKind::CreateNode, 0, 3, 0.0)).unwrap();
+        let l = *map.links().last().unwrap();
+        assert_eq!((l.from, l.to, l.loop_closure), (2, 3, false));
+        assert!((l.d - 0.7).abs() < 1e-12, "{l:?}");
+        assert!((map.experiences()[3].pose.x - 2.7).abs() < 1e-12);
+        assert_eq!(l.information, [[0.0; 3]; 3], "odometry links keep the params' weights");
+        // a closure seen from a robot turned by 90° turns the information into the link's frame
+        drive(&mut map, &mut t, 5, 0.0, std::f64::consts::FRAC_PI_2 / 0.5);
+        map.on_action(&act(ActionKind::CreateEdge, 3, 0, 0.0)).unwrap();
+        let l = *map.links().last().unwrap();
+        assert_eq!((l.from, l.to), (3, 0));
+        assert!((l.information[0][0] - w[1][1]).abs() < 1e-9 && (l.information[1][1] - w[0][0]).abs() < 1e-9);
+        // OpenRatSLAM's closures still put the robot on the matched experience
+        let mut orig = ExperienceMap::new(Params { closure_keeps_odometry: false, ..params });
+        orig.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));
+        orig.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
+        let mut t = 0.0;
+        for id in 1..3 {
+            drive(&mut orig, &mut t, 10, 1.0, 0.0);
+            orig.on_action(&act(ActionKind::CreateNode, id - 1, id, 0.0)).unwrap();
+        }
+        drive(&mut orig, &mut t, 5, 1.0, 0.0);
+        orig.on_action(&act(ActionKind::CreateEdge, 2, 0, 0.0)).unwrap();
+        assert!((orig.links().last().unwrap().d - 0.5).abs() < 1e-12);
+        assert_eq!(orig.robot_pose(), orig.experiences()[0].pose);
     }
 
     #[test]
@@ -599,7 +741,7 @@ mod tests {
     #[test]
     fn relaxation_backend_runs_after_every_action() {
         // the relaxation weighs every link alike, so its cost only falls when the cost does too
-        let params = Params { backend: Backend::Relaxation, closure_weight_xy: 1.0, ..Params::default() };
+        let params = Params { closure_weight_xy: 1.0, ..Params::openratslam() };
         let mut map = ExperienceMap::new(params);
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));
         map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();

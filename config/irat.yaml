@@ -42,6 +42,11 @@ view:
   # robot reaches the second: closures come early and the map shrinks. 16-minute synthetic bag: ATE 0.278 -> 0.190 m
   # (Huber LM), 0.273 -> 0.180 m (relaxation) (default: true).
   vt_keep_match: true
+  # How JPEG images are decoded (cogmap; not an OpenRatSLAM key). auto: sized to the template, the crop's block sums
+  # straight from the DCT coefficients (no inverse DCT or colour conversion), entropy decoding stopped after the
+  # crop's last MCU row; progressive and other variants fall back to the full decode. full: every pixel decoded, then
+  # block means (OpenRatSLAM). Template pixels differ by about 1e-3 on average (default: auto).
+  decode_scale: auto
 
 attractor:
   # Bayesian attractor network: HD ring, grid torus, experience decisions, phase correction (cogmap-attractor).

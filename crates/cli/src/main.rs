@@ -24,6 +24,8 @@ enum Command {
     Figures(cmd::figures::Args),
     /// Optimise a pose graph from a g2o file or the last TopologicalMap in a bag.
     Optimize(cmd::optimize::Args),
+    /// Time the offline pipeline on a bag against the baseline path (full decode, no match thread).
+    Bench(cmd::bench::Args),
     /// Inspect and check bags.
     #[command(subcommand)]
     Bag(cmd::bag::Command),
@@ -37,6 +39,7 @@ fn main() -> ExitCode {
         Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Figures(a) => cmd::figures::run(a),
         Command::Optimize(a) => cmd::optimize::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
         Command::Bag(c) => cmd::bag::run(c),
     };
     match result {

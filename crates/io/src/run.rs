@@ -4,9 +4,9 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread;
 
 use cogmap_bag::{BagError, BagMessage, BagReader};
-use cogmap_core::{Odometry, Pose2, Stamp};
+use cogmap_core::{Odometry, Pose2, Stamp, ViewTemplate};
 use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
-use cogmap_slam::{Pipeline, PipelineError, RunResult, SlamParams};
+use cogmap_slam::{Pipeline, PipelineError, RunResult, SlamParams, ViewStage};
 use cogmap_view::{PreparedView, ViewError, ViewPreparer};
 
 /// The three topics [`run_bag`] reads (absolute names, as stored in the bag).
@@ -41,12 +41,21 @@ pub struct RunOptions {
     /// Messages in flight between the reader, the workers and the pipeline, at least one per worker
     /// (default: `64`).
     pub look_ahead: usize,
+    /// With workers: match views on a thread of their own, between the workers and the pipeline, so that
+    /// matching overlaps the attractor and map stages (the view stage's answers depend only on the images,
+    /// in order: the run is the same either way) (default: `true`).
+    pub match_thread: bool,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
         let cores = thread::available_parallelism().map_or(1, |n| n.get());
-        RunOptions { topics: BagTopics::default(), workers: cores.saturating_sub(1).clamp(1, 4), look_ahead: 64 }
+        RunOptions {
+            topics: BagTopics::default(),
+            workers: cores.saturating_sub(1).clamp(1, 4),
+            look_ahead: 64,
+            match_thread: true,
+        }
     }
 }
 
@@ -85,12 +94,12 @@ pub enum IoError {
     /// The pipeline refused its parameters.
     #[error(transparent)]
     Pipeline(#[from] PipelineError),
-    /// A reader or worker thread stopped without handing over all its messages (it panicked).
+    /// A reader, worker or matcher thread stopped without handing over all its messages (it panicked).
     #[error("bag {path}: the {thread} thread stopped early ({received} of {sent} messages reached the pipeline)")]
     Thread {
         /// The bag.
         path: PathBuf,
-        /// `reader` or `worker`.
+        /// `reader`, `worker` or `matcher`.
         thread: &'static str,
         /// Messages the reader dealt out.
         sent: u64,
@@ -102,6 +111,8 @@ pub enum IoError {
 /// One bag message, decoded and (for images) prepared: what the pipeline is fed.
 enum Item {
     Image(Stamp, Result<PreparedView, ViewError>),
+    /// An image already matched by the view stage on the matcher thread.
+    Matched(Stamp, Result<ViewTemplate, ViewError>),
     Odometry(Odometry),
     GroundTruth(Stamp, Pose2),
     /// A message that did not decode, described.
@@ -163,6 +174,11 @@ impl Feeder<'_> {
                     self.skip(format!("{} at {stamp}: {e}", self.camera));
                 }
             }
+            Item::Matched(stamp, vt) => {
+                if let Err(e) = self.pipeline.push_view_template(stamp, vt) {
+                    self.skip(format!("{} at {stamp}: {e}", self.camera));
+                }
+            }
             Item::Odometry(o) => self.pipeline.push_odometry(o),
             Item::GroundTruth(stamp, pose) => self.pipeline.push_ground_truth(stamp, pose),
             Item::Skipped(why) => self.skip(why),
@@ -212,7 +228,12 @@ pub fn run_bag(
     } else {
         let workers = options.workers;
         let depth = (options.look_ahead / (2 * workers)).max(1);
-        thread::scope(|s| -> Result<(), IoError> {
+        let view = if options.match_thread {
+            Some(feeder.pipeline.take_view_stage().map_err(PipelineError::from)?)
+        } else {
+            None
+        };
+        let view = thread::scope(|s| -> Result<Option<ViewStage>, IoError> {
             let (mut jobs, mut results) = (Vec::new(), Vec::new());
             let mut handles = Vec::new();
             for _ in 0..workers {
@@ -226,21 +247,35 @@ pub fn run_bag(
             let reader = &reader;
             let wanted = &wanted;
             let dealer = s.spawn(move || deal(reader.messages(wanted), jobs));
-            let outcome = collect(&mut feeder, &results, &mut done, &mut report);
-            // On an error, hang up first, so that the reader and the workers stop instead of blocking.
-            drop(results);
+            let (source, matcher) = match view {
+                Some(view) => {
+                    let (matched_tx, matched) = sync_channel::<Item>(options.look_ahead.max(1));
+                    (Source::Matcher(matched), Some(s.spawn(move || match_views(view, results, matched_tx))))
+                }
+                None => (Source::Workers(results), None),
+            };
+            let outcome = collect(&mut feeder, &source, &mut done, &mut report);
+            // On an error, hang up first, so that the reader, the workers and the matcher stop instead of
+            // blocking.
+            drop(source);
+            let view = matcher.map(|m| m.join()).transpose();
             let sent = dealer.join();
             // join every worker (no short circuit), then look at the outcomes
             let joined: Vec<bool> = handles.into_iter().map(|h| h.join().is_ok()).collect();
             let workers_ok = joined.iter().all(|&ok| ok);
             outcome.map_err(bag_err)?;
-            let thread = match sent {
-                Ok(sent) if sent == done && workers_ok => return Ok(()),
-                Ok(_) => "worker",
-                Err(_) => "reader",
+            let sent = sent.ok();
+            let thread = match (sent, view) {
+                (Some(sent), Ok(view)) if sent == done && workers_ok => return Ok(view),
+                (Some(_), Ok(_)) => "worker",
+                (Some(_), Err(_)) => "matcher",
+                (None, _) => "reader",
             };
             Err(IoError::Thread { path: bag.to_path_buf(), thread, sent: sent.unwrap_or(0), received: done })
         })?;
+        if let Some(view) = view {
+            feeder.pipeline.restore_view_stage(view);
+        }
     }
     progress(Progress { done, total });
     let Feeder { pipeline, skipped, first_skipped, .. } = feeder;
@@ -281,15 +316,44 @@ fn work(
     }
 }
 
-/// The calling thread: item `k` from worker `k mod W`, fed in order, until every worker has finished.
+/// The matcher thread: item `k` from worker `k mod W`, in order, until every worker has finished; images are
+/// matched by `view` (the view stage's answers depend only on the images, in order, so this overlaps the
+/// attractor and map stages without changing anything), the rest passed on. Returns the stage.
+fn match_views(mut view: ViewStage, results: Vec<Receiver<Item>>, matched: SyncSender<Item>) -> ViewStage {
+    for k in 0.. {
+        let Ok(item) = results[k % results.len()].recv() else { break };
+        let item = match item {
+            Item::Image(stamp, prepared) => Item::Matched(stamp, view.handle_prepared(stamp, prepared)),
+            other => other,
+        };
+        if matched.send(item).is_err() {
+            break;
+        }
+    }
+    view
+}
+
+/// Where the calling thread takes its items from, in bag order.
+enum Source {
+    /// The matcher thread.
+    Matcher(Receiver<Item>),
+    /// Item `k` from worker `k mod W` (images still to be matched).
+    Workers(Vec<Receiver<Item>>),
+}
+
+/// The calling thread: the items, fed in order, until the threads have finished.
 fn collect(
     feeder: &mut Feeder<'_>,
-    results: &[Receiver<Item>],
+    source: &Source,
     done: &mut u64,
     report: &mut impl FnMut(u64),
 ) -> Result<(), BagError> {
     for k in 0.. {
-        let Ok(item) = results[k % results.len()].recv() else { break };
+        let item = match source {
+            Source::Matcher(m) => m.recv(),
+            Source::Workers(w) => w[k % w.len()].recv(),
+        };
+        let Ok(item) = item else { break };
         feeder.feed(item)?;
         *done += 1;
         report(*done);

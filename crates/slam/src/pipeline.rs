@@ -196,6 +196,35 @@ impl Pipeline {
         self.template(vt)
     }
 
+    /// Moves the view stage out, for matching on another thread (its sequence depends only on the images, in
+    /// order, never on the attractor or the map); the pipeline keeps a fresh one until
+    /// [`Pipeline::restore_view_stage`]. Feed its templates with [`Pipeline::push_view_template`] in image
+    /// order: the run is exactly that of [`Pipeline::push_prepared_image`].
+    pub fn take_view_stage(&mut self) -> Result<ViewStage, ViewError> {
+        let fresh = ViewStage::new(self.params.view.clone())?;
+        Ok(std::mem::replace(&mut self.view, fresh))
+    }
+
+    /// Puts back the view stage taken by [`Pipeline::take_view_stage`] (its counts, timings and templates go
+    /// into the result).
+    pub fn restore_view_stage(&mut self, stage: ViewStage) {
+        self.view = stage;
+    }
+
+    /// One image's answer from a view stage taken out with [`Pipeline::take_view_stage`] (or the error the
+    /// stage gave for it, which is returned).
+    ///
+    /// # Errors
+    /// The view stage's error, passed through.
+    pub fn push_view_template(
+        &mut self,
+        stamp: Stamp,
+        vt: Result<cogmap_core::ViewTemplate, ViewError>,
+    ) -> Result<(), ViewError> {
+        self.before(stamp);
+        self.template(vt)
+    }
+
     /// A [`ViewPreparer`] for this pipeline's view parameters (one per worker thread).
     pub fn view_preparer(&self) -> ViewPreparer {
         self.view.preparer()

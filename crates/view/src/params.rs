@@ -56,6 +56,23 @@ pub struct Params {
     /// OpenRatSLAM's relaxation, and the number of CREATE_EDGE actions from 3 215 to 1 918. It also skips the
     /// full search for most frames (default: `true`).
     pub vt_keep_match: bool,
+    /// How JPEG images are decoded (cogmap; not an OpenRatSLAM key). `auto`: sized to the template — the
+    /// crop's block sums are computed straight from the DCT coefficients (no inverse DCT, no colour
+    /// conversion) and entropy decoding stops after the crop's last MCU row; progressive, arithmetic and
+    /// other variants it does not take fall back to the full decode. `full`: decode every pixel, then take
+    /// block means (OpenRatSLAM). The two differ by the decoders' rounding, clipping and chroma interpolation
+    /// (template pixels move by about 1e-3 on average; `tests/template_decode.rs`) (default: `auto`).
+    pub decode_scale: DecodeScale,
+}
+
+/// [`Params::decode_scale`]: how much of a JPEG image is decoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DecodeScale {
+    /// Only what the template needs: block sums from the DCT coefficients, up to the crop's last MCU row.
+    Auto,
+    /// Every pixel, as OpenRatSLAM (zune-jpeg; jpeg-decoder for what it refuses).
+    Full,
 }
 
 impl Default for Params {
@@ -75,14 +92,16 @@ impl Default for Params {
             vt_min_patch_normalisation_std: 0.0,
             vt_panoramic: false,
             vt_keep_match: true,
+            decode_scale: DecodeScale::Auto,
         }
     }
 }
 
 impl Params {
-    /// OpenRatSLAM's iRat configuration exactly: [`Params::default`] with [`Params::vt_keep_match`] off.
+    /// OpenRatSLAM's iRat configuration exactly: [`Params::default`] with [`Params::vt_keep_match`] off and
+    /// the full decode ([`DecodeScale::Full`]).
     pub fn openratslam() -> Params {
-        Params { vt_keep_match: false, ..Params::default() }
+        Params { vt_keep_match: false, decode_scale: DecodeScale::Full, ..Params::default() }
     }
 
     /// Checks the values that would make matching meaningless or index out of range.

@@ -4,8 +4,9 @@
 use std::time::Instant;
 
 use crate::input::{compressed_format, decode_compressed_scaled, decode_jpeg_fast, guarded, CompressedFormat};
+use crate::jpeg::{self, Cells, Outcome};
 use crate::template::{self, Geometry, Pixels};
-use crate::{Image, Params, ScaledImage, ViewError};
+use crate::{DecodeError, DecodeScale, Image, Params, ScaledImage, ViewError};
 
 /// One view's template, built and quantised, ready for [`LocalViewCells::observe_prepared`]
 /// (`Send`: it can be made on a worker thread).
@@ -91,6 +92,11 @@ impl ViewPreparer {
     pub fn compressed(&mut self, format: &str, data: &[u8]) -> Result<PreparedView, ViewError> {
         let t0 = Instant::now();
         let kind = compressed_format(format, data)?;
+        if kind == CompressedFormat::Jpeg && self.params.decode_scale == DecodeScale::Auto {
+            if let Some(prepared) = self.jpeg_sized(format, data, t0)? {
+                return Ok(prepared);
+            }
+        }
         if kind == CompressedFormat::Jpeg {
             let buffer = &mut self.pixels;
             let fast = guarded(format, data, kind, || Ok(decode_jpeg_fast(data, buffer)))?;
@@ -107,6 +113,39 @@ impl ViewPreparer {
         let mut prepared = self.scaled(&decoded)?;
         prepared.decode_s = decode_s;
         Ok(prepared)
+    }
+
+    /// The template-sized JPEG decode ([`DecodeScale::Auto`], see [`crate::jpeg`]): `None` for a JPEG it
+    /// does not take, which the full decode then handles.
+    fn jpeg_sized(&self, format: &str, data: &[u8], t0: Instant) -> Result<Option<PreparedView>, ViewError> {
+        let params = &self.params;
+        let mut geometry = None;
+        let cells = |width, height| {
+            let g = Geometry::new(params, width, height).map_err(|e| e.to_string())?;
+            geometry = Some(g);
+            Ok(Cells { x0: g.x_min, y0: g.y_min, bx: g.bx, by: g.by, nx: g.x_size, ny: g.y_size })
+        };
+        let outcome = guarded(format, data, CompressedFormat::Jpeg, || {
+            jpeg::block_sums(data, cells).map_err(|e| DecodeError::Jpeg {
+                format: format.to_owned(),
+                len: data.len(),
+                message: e.0,
+            })
+        });
+        let sums = match outcome {
+            Ok(Outcome::Sums { sums, .. }) => sums,
+            Ok(Outcome::Unsupported(_)) => return Ok(None),
+            // the crop does not fit: the full path reports it with its own error
+            Err(_) if geometry.is_none() => return Ok(None),
+            Err(e) => return Err(e.into()),
+        };
+        let decode_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let Some(g) = geometry else { return Ok(None) };
+        let norm = 3.0 * 255.0 * f64::from(g.bx) * f64::from(g.by);
+        let (values, mean) = template::normalise(sums.into_iter().map(|s| s / norm).collect(), params, &g);
+        let view = template::quantise(&values);
+        Ok(Some(PreparedView { view, mean, decode_s, build_s: t1.elapsed().as_secs_f64() }))
     }
 
     /// Builds the template of a full-size decoded image.

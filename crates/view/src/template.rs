@@ -212,7 +212,12 @@ pub(crate) fn build(
     params: &Params,
     g: &Geometry,
 ) -> Result<(Vec<f64>, f64), ViewError> {
-    let mut v = grey_blocks(image, scale, g)?;
+    let v = grey_blocks(image, scale, g)?;
+    Ok(normalise(v, params, g))
+}
+
+/// Steps 2–3 on the grey block means `v` of step 1: the template's values and their mean.
+pub(crate) fn normalise(mut v: Vec<f64>, params: &Params, g: &Geometry) -> (Vec<f64>, f64) {
     if params.vt_normalisation > 0.0 {
         normalise_global(&mut v, params.vt_normalisation);
     }
@@ -221,7 +226,7 @@ pub(crate) fn build(
         normalise_patches(&mut v, g.x_size, g.y_size, k, params.vt_min_patch_normalisation_std);
     }
     let mean = v.iter().sum::<f64>() / v.len() as f64;
-    Ok((v, mean))
+    (v, mean)
 }
 
 /// Fixed-point unit of stored templates: `q = round(v · ONE)`.

@@ -1,5 +1,6 @@
 //! One module per subcommand: each has `Args` (clap) and `run(Args) -> anyhow::Result<()>`.
 pub mod bag;
+pub mod bench;
 pub mod evaluate;
 pub mod figures;
 pub mod optimize;

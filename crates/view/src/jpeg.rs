@@ -1,0 +1,748 @@
+//! Template block sums straight from a JPEG's DCT coefficients: the decode sized to the template.
+//!
+//! Step 1 of the match (grey block means, see [`crate::template`]) needs only the sum of `B + G + R` over each
+//! `bx × by` block of the crop. Decoding is linear up to the final clipping to `[0, 255]`: a pixel of an 8×8
+//! block is `f(x, y) = Σ_{u,v} F(u, v)·c_u(x)·c_v(y)` with `c_u(x) = C(u)/2·cos((2x + 1)uπ/16)`, `C(0) = 1/√2`,
+//! `C(u>0) = 1` (the JPEG inverse DCT), so the sum of `f` over any rectangle is
+//! `Σ_{u,v} F(u, v)·a_u·b_v` with `a_u = Σ_x c_u(x)` over the rectangle's columns and `b_v` over its rows. And
+//! `R + G + B = 3Y + (1.772 − 0.344136)·Cb + (1.402 − 0.714136)·Cr` (JFIF), so the block sums follow from the
+//! dequantised coefficients of the three components without an inverse DCT, chroma upsampling or colour
+//! conversion: this is the DCT-domain reduction taken to its limit, exact for any block geometry (a `1/s`
+//! scaled decode is exact only when every block is whole `s × s` pixels; the iRat `6 × 7` blocks are not,
+//! even at 1/2). What it does not reproduce: the clipping of each pixel to `[0, 255]` (ringing next to
+//! saturated areas), integer rounding inside a decoder, and its chroma interpolation (here each chroma sample
+//! covers its own `2 × 2` pixels, a box upsampling). `tests/template_decode.rs` measures the difference from
+//! zune-jpeg's full decode.
+//!
+//! Entropy decoding is strict baseline (and extended 8-bit) Huffman, one interleaved scan, 1 or 3 components,
+//! restart intervals; it stops after the last MCU row that holds crop rows (the rest of the image is never
+//! read). Everything else — progressive, arithmetic, lossless, 12-bit, several scans, Adobe RGB/CMYK — is
+//! [`Outcome::Unsupported`], for the full decoder to take. Corrupt data (a bad marker segment, a code not in its
+//! Huffman table, a coefficient run past 63, entropy data that ends or hits a marker before the crop's last
+//! MCU, a wrong restart marker) is an error, never silently padded.
+use std::f64::consts::PI;
+
+/// Why a JPEG could not be decoded (its message names what is wrong and where).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct JpegError(pub String);
+
+type Result<T> = std::result::Result<T, JpegError>;
+
+fn bad<T>(message: impl Into<String>) -> Result<T> {
+    Err(JpegError(message.into()))
+}
+
+/// What [`block_sums`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Outcome {
+    /// Per crop block, `Σ (R + G + B)` over its pixels (row-major, `cells_x · cells_y`), for an image of
+    /// `width × height`.
+    Sums { width: u32, height: u32, sums: Vec<f64> },
+    /// A valid-looking JPEG that this decoder does not take (the reason); use the full decoder.
+    Unsupported(&'static str),
+}
+
+/// The crop blocks in full-size pixels: block `(i, j)` covers `x ∈ [x0 + i·bx, x0 + (i+1)·bx)`,
+/// `y ∈ [y0 + j·by, y0 + (j+1)·by)`, `i < nx`, `j < ny`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Cells {
+    pub x0: u32,
+    pub y0: u32,
+    pub bx: u32,
+    pub by: u32,
+    pub nx: usize,
+    pub ny: usize,
+}
+
+/// Natural (row-major) index of the `k`-th coefficient in zigzag order.
+const ZIGZAG: [u8; 64] = [
+    0, 1, 8, 16, 9, 2, 3, 10, 17, 24, 32, 25, 18, 11, 4, 5, 12, 19, 26, 33, 40, 48, 41, 34, 27, 20, 13, 6, 7, 14, 21,
+    28, 35, 42, 49, 56, 57, 50, 43, 36, 29, 22, 15, 23, 30, 37, 44, 51, 58, 59, 52, 45, 38, 31, 39, 46, 53, 60, 61,
+    54, 47, 55, 62, 63,
+];
+
+/// Bits looked up at once when decoding a Huffman code.
+const FAST_BITS: u32 = 9;
+
+/// One Huffman table (JPEG Annex C): a `FAST_BITS` lookup for short codes, canonical limits for the rest.
+#[derive(Debug, Clone)]
+struct Huffman {
+    /// `(length << 8) | symbol` for every `FAST_BITS` prefix that starts with a code of ≤ `FAST_BITS` bits;
+    /// 0 otherwise.
+    fast: Vec<u16>,
+    /// Largest code of each length (index 1..=16), -1 if none.
+    max_code: [i32; 18],
+    /// `index of the first symbol of length l − first code of length l`.
+    offset: [i32; 17],
+    symbols: Vec<u8>,
+}
+
+impl Huffman {
+    fn new(counts: &[u8; 16], symbols: &[u8]) -> Result<Self> {
+        let mut fast = vec![0u16; 1 << FAST_BITS];
+        let (mut max_code, mut offset) = ([-1i32; 18], [0i32; 17]);
+        let (mut code, mut k) = (0u32, 0usize);
+        for len in 1..=16u32 {
+            let n = u32::from(counts[len as usize - 1]);
+            offset[len as usize] = k as i32 - code as i32;
+            for _ in 0..n {
+                if code >= 1 << len {
+                    return bad(format!("Huffman table has more codes of {len} bits than fit"));
+                }
+                if len <= FAST_BITS {
+                    let shift = FAST_BITS - len;
+                    for p in (code << shift)..((code + 1) << shift) {
+                        fast[p as usize] = ((len as u16) << 8) | u16::from(symbols[k]);
+                    }
+                }
+                code += 1;
+                k += 1;
+            }
+            if n > 0 {
+                max_code[len as usize] = code as i32 - 1;
+            }
+            code <<= 1;
+        }
+        max_code[17] = i32::MAX; // sentinel: no code is longer than 16 bits
+        Ok(Huffman { fast, max_code, offset, symbols: symbols.to_vec() })
+    }
+}
+
+/// The entropy-coded bits of a scan: byte stuffing (`FF 00`) removed, stopping at a marker. Bits past the
+/// real data read as zeros but are counted, so that using them is detected as truncation.
+struct Bits<'a> {
+    data: &'a [u8],
+    pos: usize,
+    buf: u64,
+    /// Bits in `buf` (from the top).
+    n: u32,
+    /// Of those, bits from the data (the rest, at the bottom, are padding).
+    real: u32,
+    /// A marker (or the end of data) was reached at `pos`.
+    at_marker: bool,
+    /// Some padding bit was consumed.
+    overrun: bool,
+}
+
+impl<'a> Bits<'a> {
+    fn new(data: &'a [u8], pos: usize) -> Self {
+        Bits { data, pos, buf: 0, n: 0, real: 0, at_marker: false, overrun: false }
+    }
+
+    #[inline]
+    fn fill(&mut self) {
+        while self.n <= 56 {
+            let mut byte = 0u8;
+            if !self.at_marker {
+                match self.data.get(self.pos) {
+                    Some(&0xFF) => {
+                        if self.data.get(self.pos + 1) == Some(&0x00) {
+                            byte = 0xFF;
+                            self.pos += 2;
+                            self.real += 8;
+                        } else {
+                            self.at_marker = true;
+                        }
+                    }
+                    Some(&b) => {
+                        byte = b;
+                        self.pos += 1;
+                        self.real += 8;
+                    }
+                    None => self.at_marker = true,
+                }
+            }
+            self.buf |= u64::from(byte) << (56 - self.n);
+            self.n += 8;
+        }
+    }
+
+    #[inline]
+    fn consume(&mut self, k: u32) {
+        self.buf <<= k;
+        self.n -= k;
+        if k > self.real {
+            self.overrun = true;
+            self.real = 0;
+        } else {
+            self.real -= k;
+        }
+    }
+
+    /// `k ≤ 16` bits as an unsigned value.
+    #[inline]
+    fn take(&mut self, k: u32) -> u32 {
+        if k == 0 {
+            return 0;
+        }
+        if self.n < k {
+            self.fill();
+        }
+        let v = (self.buf >> (64 - k)) as u32;
+        self.consume(k);
+        v
+    }
+
+    #[inline]
+    fn decode(&mut self, h: &Huffman) -> Result<u8> {
+        if self.n < 16 {
+            self.fill();
+        }
+        let e = h.fast[(self.buf >> (64 - FAST_BITS)) as usize];
+        if e != 0 {
+            self.consume(u32::from(e >> 8));
+            return Ok(e as u8);
+        }
+        let mut len = FAST_BITS + 1;
+        let mut code = (self.buf >> (64 - len)) as i32;
+        while code > h.max_code[len as usize] {
+            len += 1;
+            if len > 16 {
+                return bad(format!("entropy data: a code matches no Huffman table entry (byte {})", self.pos));
+            }
+            code = (self.buf >> (64 - len)) as i32;
+        }
+        self.consume(len);
+        let k = code + h.offset[len as usize];
+        match h.symbols.get(k as usize) {
+            Some(&s) => Ok(s),
+            None => bad("entropy data: Huffman code past the table's symbols"),
+        }
+    }
+
+    /// A restart: the interval's last byte is done (fewer than 8 real bits may remain: its padding), and the
+    /// next bytes must be (fill bytes and) marker `RSTn`.
+    fn restart(&mut self, n: u8) -> Result<()> {
+        if self.real >= 8 {
+            return bad(format!("entropy data: extra data before restart marker RST{n}"));
+        }
+        if !self.at_marker && self.data.get(self.pos) != Some(&0xFF) {
+            return bad(format!("entropy data: extra data before restart marker RST{n}"));
+        }
+        while self.data.get(self.pos) == Some(&0xFF) && self.data.get(self.pos + 1) == Some(&0xFF) {
+            self.pos += 1;
+        }
+        if self.data.get(self.pos) != Some(&0xFF) || self.data.get(self.pos + 1) != Some(&(0xD0 + n)) {
+            return bad(format!("entropy data: expected restart marker RST{n} at byte {}", self.pos));
+        }
+        self.pos += 2;
+        (self.buf, self.n, self.real, self.at_marker) = (0, 0, 0, false);
+        Ok(())
+    }
+}
+
+/// A frame component.
+#[derive(Debug, Clone)]
+struct Component {
+    id: u8,
+    h: u32,
+    v: u32,
+    quant: usize,
+    dc: usize,
+    ac: usize,
+}
+
+/// For one component along one axis: per block index, the crop blocks it overlaps and the weights `a_u`.
+type AxisWeights = Vec<Vec<(usize, [f64; 8])>>;
+
+/// Weights for component blocks of 8 samples, each sample covering `ratio` full-size pixels, against the
+/// crop blocks `[min + i·block, min + (i+1)·block)`, `i < cells`.
+fn axis_weights(blocks: usize, ratio: u32, min: u32, block: u32, cells: usize) -> AxisWeights {
+    let basis = |u: usize, x: usize| {
+        let c = if u == 0 { std::f64::consts::FRAC_1_SQRT_2 } else { 1.0 };
+        c / 2.0 * ((2 * x + 1) as f64 * u as f64 * PI / 16.0).cos()
+    };
+    (0..blocks)
+        .map(|b| {
+            let mut out = Vec::new();
+            for cell in 0..cells {
+                let (lo, hi) = (min + cell as u32 * block, min + (cell as u32 + 1) * block);
+                let mut w = [0.0; 8];
+                let mut any = false;
+                for x in 0..8 {
+                    let (a, e) = ((8 * b + x) as u32 * ratio, (8 * b + x + 1) as u32 * ratio);
+                    let overlap = hi.min(e).saturating_sub(lo.max(a));
+                    if overlap > 0 {
+                        any = true;
+                        for (u, wu) in w.iter_mut().enumerate() {
+                            *wu += f64::from(overlap) * basis(u, x);
+                        }
+                    }
+                }
+                if any {
+                    out.push((cell, w));
+                }
+            }
+            out
+        })
+        .collect()
+}
+
+fn u16_at(data: &[u8], pos: usize) -> Result<u16> {
+    match data.get(pos..pos + 2) {
+        Some(b) => Ok(u16::from_be_bytes([b[0], b[1]])),
+        None => bad(format!("JPEG ends inside a marker segment (byte {pos})")),
+    }
+}
+
+/// `Σ (R + G + B)` over each block of `cells(width, height)` for the JPEG `data` (see the module docs).
+///
+/// `cells` gets the image size from the frame header and returns the crop blocks, or an error message if
+/// the crop does not fit.
+pub(crate) fn block_sums(
+    data: &[u8],
+    cells: impl FnOnce(u32, u32) -> std::result::Result<Cells, String>,
+) -> Result<Outcome> {
+    if !data.starts_with(&[0xFF, 0xD8]) {
+        return bad("no JPEG start-of-image marker");
+    }
+    let mut pos = 2;
+    let mut quant: [Option<[f64; 64]>; 4] = [None; 4];
+    let mut dc: [Option<Huffman>; 4] = [None, None, None, None];
+    let mut ac: [Option<Huffman>; 4] = [None, None, None, None];
+    let mut frame: Option<(u32, u32, Vec<Component>)> = None;
+    let mut restart_interval = 0u32;
+    let mut adobe_transform: Option<u8> = None;
+    loop {
+        // a marker: FF (fill FFs) code
+        if data.get(pos) != Some(&0xFF) {
+            return bad(format!("expected a marker at byte {pos}"));
+        }
+        while data.get(pos) == Some(&0xFF) {
+            pos += 1;
+        }
+        let Some(&code) = data.get(pos) else { return bad("JPEG ends before its first scan") };
+        pos += 1;
+        if matches!(code, 0xD0..=0xD9 | 0x01) {
+            return bad(format!("unexpected marker FF{code:02X} before the first scan"));
+        }
+        let len = usize::from(u16_at(data, pos)?);
+        if len < 2 || pos + len > data.len() {
+            return bad(format!("marker FF{code:02X} segment of length {len} does not fit the data"));
+        }
+        let seg = &data[pos + 2..pos + len];
+        pos += len;
+        match code {
+            0xC0 | 0xC1 => {
+                if frame.is_some() {
+                    return bad("two frame headers");
+                }
+                if seg.len() < 6 {
+                    return bad("short frame header");
+                }
+                if seg[0] != 8 {
+                    return Ok(Outcome::Unsupported("sample precision other than 8 bits"));
+                }
+                let height = u32::from(u16::from_be_bytes([seg[1], seg[2]]));
+                let width = u32::from(u16::from_be_bytes([seg[3], seg[4]]));
+                let n = usize::from(seg[5]);
+                if seg.len() != 6 + 3 * n {
+                    return bad(format!("frame header of {n} components has length {}", seg.len()));
+                }
+                if height == 0 {
+                    return Ok(Outcome::Unsupported("height given by a DNL marker"));
+                }
+                if width == 0 {
+                    return bad("frame width 0");
+                }
+                if n != 1 && n != 3 {
+                    return Ok(Outcome::Unsupported("neither 1 nor 3 components"));
+                }
+                let mut comps = Vec::with_capacity(n);
+                for c in seg[6..].chunks_exact(3) {
+                    let (h, v, q) = (u32::from(c[1] >> 4), u32::from(c[1] & 15), usize::from(c[2]));
+                    if !(1..=4).contains(&h) || !(1..=4).contains(&v) || q > 3 {
+                        return bad(format!("component {} has sampling {h}×{v}, table {q}", c[0]));
+                    }
+                    comps.push(Component { id: c[0], h, v, quant: q, dc: 0, ac: 0 });
+                }
+                frame = Some((width, height, comps));
+            }
+            0xC2 | 0xC3 | 0xC5..=0xC7 | 0xC9..=0xCB | 0xCD..=0xCF => {
+                return Ok(Outcome::Unsupported("progressive, lossless or arithmetic-coded JPEG"));
+            }
+            0xC4 => {
+                let mut s = seg;
+                while !s.is_empty() {
+                    if s.len() < 17 {
+                        return bad("short Huffman table segment");
+                    }
+                    let (class, id) = (s[0] >> 4, usize::from(s[0] & 15));
+                    if class > 1 || id > 3 {
+                        return bad(format!("Huffman table class {class} id {id}"));
+                    }
+                    let counts: [u8; 16] = s[1..17].try_into().map_err(|_| JpegError("Huffman counts".into()))?;
+                    let total: usize = counts.iter().map(|&c| usize::from(c)).sum();
+                    if total > 256 || s.len() < 17 + total {
+                        return bad(format!("Huffman table with {total} symbols does not fit its segment"));
+                    }
+                    let table = Huffman::new(&counts, &s[17..17 + total])?;
+                    if class == 0 {
+                        dc[id] = Some(table);
+                    } else {
+                        ac[id] = Some(table);
+                    }
+                    s = &s[17 + total..];
+                }
+            }
+            0xDB => {
+                let mut s = seg;
+                while !s.is_empty() {
+                    let (precision, id) = (s[0] >> 4, usize::from(s[0] & 15));
+                    let size = if precision == 0 { 64 } else { 128 };
+                    if precision > 1 || id > 3 || s.len() < 1 + size {
+                        return bad(format!("quantisation table precision {precision} id {id} does not fit"));
+                    }
+                    let mut q = [0.0; 64];
+                    for (k, v) in q.iter_mut().enumerate() {
+                        *v = if precision == 0 {
+                            f64::from(s[1 + k])
+                        } else {
+                            f64::from(u16::from_be_bytes([s[1 + 2 * k], s[2 + 2 * k]]))
+                        };
+                    }
+                    quant[id] = Some(q);
+                    s = &s[1 + size..];
+                }
+            }
+            0xDD => {
+                if seg.len() != 2 {
+                    return bad("restart interval segment is not 2 bytes");
+                }
+                restart_interval = u32::from(u16::from_be_bytes([seg[0], seg[1]]));
+            }
+            0xEE => {
+                if seg.len() >= 12 && seg.starts_with(b"Adobe") {
+                    adobe_transform = Some(seg[11]);
+                }
+            }
+            0xDA => {
+                let Some((width, height, mut comps)) = frame.take() else {
+                    return bad("scan before the frame header");
+                };
+                if comps.len() == 3 && adobe_transform == Some(0) {
+                    return Ok(Outcome::Unsupported("Adobe RGB (untransformed) colour"));
+                }
+                let n = usize::from(*seg.first().unwrap_or(&0));
+                if seg.len() != 4 + 2 * n || n == 0 {
+                    return bad("scan header length");
+                }
+                if n != comps.len() {
+                    return Ok(Outcome::Unsupported("several scans (non-interleaved)"));
+                }
+                for (k, c) in seg[1..1 + 2 * n].chunks_exact(2).enumerate() {
+                    let comp = &mut comps[k];
+                    if comp.id != c[0] {
+                        return bad(format!("scan component {} is not frame component {}", c[0], comp.id));
+                    }
+                    (comp.dc, comp.ac) = (usize::from(c[1] >> 4), usize::from(c[1] & 15));
+                    if comp.dc > 3 || comp.ac > 3 {
+                        return bad("scan Huffman table id above 3");
+                    }
+                }
+                let tail = &seg[1 + 2 * n..];
+                if tail != [0, 63, 0] {
+                    return bad(format!("baseline scan with spectral selection / approximation {tail:?}"));
+                }
+                let cells = cells(width, height).map_err(JpegError)?;
+                return scan(data, pos, width, height, &comps, &quant, &dc, &ac, restart_interval, cells);
+            }
+            _ => {} // APPn, COM and the rest: skipped
+        }
+    }
+}
+
+/// Decodes the scan at `pos` up to the crop's last MCU row and accumulates the block sums.
+#[allow(clippy::too_many_arguments)]
+fn scan(
+    data: &[u8],
+    pos: usize,
+    width: u32,
+    height: u32,
+    comps: &[Component],
+    quant: &[Option<[f64; 64]>; 4],
+    dc: &[Option<Huffman>; 4],
+    ac: &[Option<Huffman>; 4],
+    restart_interval: u32,
+    cells: Cells,
+) -> Result<Outcome> {
+    let hmax = comps.iter().map(|c| c.h).max().unwrap_or(1);
+    let vmax = comps.iter().map(|c| c.v).max().unwrap_or(1);
+    let single = comps.len() == 1;
+    // A single-component scan is not interleaved: its MCU is one block.
+    let (mcu_w, mcu_h) = if single { (8, 8) } else { (8 * hmax, 8 * vmax) };
+    let (mcus_x, mcus_y) = (width.div_ceil(mcu_w) as usize, height.div_ceil(mcu_h) as usize);
+    let mut plans = Vec::with_capacity(comps.len());
+    for c in comps {
+        if hmax % c.h != 0 || vmax % c.v != 0 {
+            return Ok(Outcome::Unsupported("sampling factors that do not divide the largest"));
+        }
+        let q = quant[c.quant].ok_or_else(|| JpegError(format!("component {}: no quantisation table", c.id)))?;
+        let dct = dc[c.dc].as_ref().ok_or_else(|| JpegError(format!("component {}: no DC Huffman table", c.id)))?;
+        let act = ac[c.ac].as_ref().ok_or_else(|| JpegError(format!("component {}: no AC Huffman table", c.id)))?;
+        let (bh, bv) = if single { (1, 1) } else { (c.h as usize, c.v as usize) };
+        let xs = axis_weights(mcus_x * bh, hmax / c.h, cells.x0, cells.bx, cells.nx);
+        let ys = axis_weights(mcus_y * bv, vmax / c.v, cells.y0, cells.by, cells.ny);
+        plans.push((q, dct, act, bh, bv, xs, ys));
+    }
+    // the last MCU row any component needs
+    let last_row = plans
+        .iter()
+        .map(|(_, _, _, _, bv, _, ys)| ys.iter().rposition(|w| !w.is_empty()).map_or(0, |r| r / bv))
+        .max()
+        .unwrap_or(0);
+    let n_cells = cells.nx * cells.ny;
+    let mut sums = vec![vec![0.0f64; n_cells]; comps.len()];
+    let mut pred = vec![0i32; comps.len()];
+    let mut bits = Bits::new(data, pos);
+    let mut coef: Vec<(usize, usize, f64)> = Vec::with_capacity(64);
+    let (mut to_restart, mut next_rst) = (restart_interval, 0u8);
+    for my in 0..=last_row.min(mcus_y - 1) {
+        for mx in 0..mcus_x {
+            if restart_interval > 0 {
+                if to_restart == 0 {
+                    bits.restart(next_rst)?;
+                    next_rst = (next_rst + 1) & 7;
+                    to_restart = restart_interval;
+                    pred.fill(0);
+                }
+                to_restart -= 1;
+            }
+            for (ci, (q, dct, act, bh, bv, xs, ys)) in plans.iter().enumerate() {
+                for by in 0..*bv {
+                    for bx in 0..*bh {
+                        // DC
+                        let t = u32::from(bits.decode(dct)?);
+                        if t > 11 {
+                            return bad(format!("entropy data: DC difference of {t} bits"));
+                        }
+                        pred[ci] += extend(bits.take(t), t);
+                        coef.clear();
+                        coef.push((0, 0, f64::from(pred[ci]) * q[0]));
+                        // AC
+                        let mut k = 1usize;
+                        while k < 64 {
+                            let rs = bits.decode(act)?;
+                            let (r, s) = (usize::from(rs >> 4), u32::from(rs & 15));
+                            if s == 0 {
+                                if r == 15 {
+                                    k += 16;
+                                    if k > 64 {
+                                        return bad("entropy data: zero run past coefficient 63");
+                                    }
+                                    continue;
+                                }
+                                break;
+                            }
+                            k += r;
+                            if k > 63 || s > 10 {
+                                return bad(format!("entropy data: coefficient {k} of {s} bits"));
+                            }
+                            let nat = usize::from(ZIGZAG[k]);
+                            coef.push((nat & 7, nat >> 3, f64::from(extend(bits.take(s), s)) * q[k]));
+                            k += 1;
+                        }
+                        if bits.overrun {
+                            return bad(format!(
+                                "entropy data ends (or meets a marker) at byte {} before the crop's last MCU row",
+                                bits.pos
+                            ));
+                        }
+                        let (row, col) = (my * bv + by, mx * bh + bx);
+                        let (wy, wx) = (&ys[row], &xs[col]);
+                        for (cy, ay) in wy {
+                            for (cx, ax) in wx {
+                                let s: f64 = coef.iter().map(|&(u, v, f)| f * ax[u] * ay[v]).sum();
+                                sums[ci][cy * cells.nx + cx] += s;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let area = f64::from(cells.bx) * f64::from(cells.by);
+    let out = if single {
+        sums[0].iter().map(|&y| 3.0 * (y + 128.0 * area)).collect()
+    } else {
+        let (cb, cr) = (1.772 - 0.344136, 1.402 - 0.714136);
+        (0..n_cells).map(|i| 3.0 * (sums[0][i] + 128.0 * area) + cb * sums[1][i] + cr * sums[2][i]).collect()
+    };
+    Ok(Outcome::Sums { width, height, sums: out })
+}
+
+/// JPEG `EXTEND`: a `t`-bit magnitude category value as a signed difference.
+#[inline]
+fn extend(v: u32, t: u32) -> i32 {
+    if t == 0 {
+        0
+    } else if v < 1 << (t - 1) {
+        v as i32 - (1 << t) + 1
+    } else {
+        v as i32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Bits MSB first, `FF` stuffed, padded with ones.
+    #[derive(Default)]
+    struct Writer {
+        out: Vec<u8>,
+        acc: u32,
+        n: u32,
+    }
+
+    impl Writer {
+        fn put(&mut self, value: u32, bits: u32) {
+            for i in (0..bits).rev() {
+                self.acc = (self.acc << 1) | ((value >> i) & 1);
+                self.n += 1;
+                if self.n == 8 {
+                    self.out.push(self.acc as u8);
+                    if self.acc == 0xFF {
+                        self.out.push(0);
+                    }
+                    (self.acc, self.n) = (0, 0);
+                }
+            }
+        }
+        fn align(&mut self) {
+            while self.n != 0 {
+                self.put(1, 1);
+            }
+        }
+    }
+
+    fn segment(out: &mut Vec<u8>, marker: u8, body: &[u8]) {
+        out.extend([0xFF, marker]);
+        out.extend(((body.len() + 2) as u16).to_be_bytes());
+        out.extend(body);
+    }
+
+    /// A grey `8·means.len() × 8` baseline JPEG whose blocks are flat at `means` (DC only): DC table with
+    /// every category a 4-bit code (category `t` is code `t`), AC table with one code `0` = end of block,
+    /// quantisation 1, a restart interval of `restart` MCUs (0: none), restart markers numbered from
+    /// `first_rst`.
+    fn flat_jpeg(means: &[u8], restart: u16, first_rst: u8) -> Vec<u8> {
+        let mut out = vec![0xFF, 0xD8];
+        let mut dqt = vec![0u8];
+        dqt.extend([1u8; 64]);
+        segment(&mut out, 0xDB, &dqt);
+        let w = (8 * means.len()) as u16;
+        let mut sof = vec![8, 0, 8];
+        sof.extend(w.to_be_bytes());
+        sof.extend([1, 1, 0x11, 0]);
+        segment(&mut out, 0xC0, &sof);
+        let mut dht = vec![0x00, 0, 0, 0, 12, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0];
+        dht.extend(0..12u8);
+        segment(&mut out, 0xC4, &dht);
+        segment(&mut out, 0xC4, &[0x10, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]);
+        if restart > 0 {
+            segment(&mut out, 0xDD, &restart.to_be_bytes());
+        }
+        segment(&mut out, 0xDA, &[1, 1, 0x00, 0, 63, 0]);
+        let mut bits = Writer::default();
+        let (mut pred, mut rst) = (0i32, first_rst);
+        for (k, &m) in means.iter().enumerate() {
+            if restart > 0 && k > 0 && k % usize::from(restart) == 0 {
+                bits.align();
+                bits.out.extend([0xFF, 0xD0 + (rst & 7)]);
+                rst += 1;
+                pred = 0;
+            }
+            let dc = 8 * (i32::from(m) - 128);
+            let diff = dc - pred;
+            pred = dc;
+            let t = 32 - diff.unsigned_abs().leading_zeros();
+            bits.put(t, 4);
+            let v = if diff < 0 { (diff - 1) as u32 & ((1 << t) - 1) } else { diff as u32 };
+            bits.put(v, t);
+            bits.put(0, 1); // end of block
+        }
+        bits.align();
+        out.extend(bits.out);
+        out.extend([0xFF, 0xD9]);
+        out
+    }
+
+    fn whole_blocks(n: usize) -> impl FnOnce(u32, u32) -> std::result::Result<Cells, String> {
+        move |_, _| Ok(Cells { x0: 0, y0: 0, bx: 8, by: 8, nx: n, ny: 1 })
+    }
+
+    fn sums(data: &[u8], n: usize) -> Result<Vec<f64>> {
+        match block_sums(data, whole_blocks(n))? {
+            Outcome::Sums { width, height, sums } => {
+                assert_eq!((width, height), (8 * n as u32, 8));
+                Ok(sums)
+            }
+            Outcome::Unsupported(why) => panic!("unsupported: {why}"),
+        }
+    }
+
+    #[test]
+    fn flat_blocks_give_their_sums_with_and_without_restarts() {
+        let means = [0u8, 17, 128, 200, 255, 3, 90];
+        for restart in [0u16, 1, 2, 3] {
+            let s = sums(&flat_jpeg(&means, restart, 0), means.len()).unwrap();
+            for (got, &m) in s.iter().zip(&means) {
+                let want = 3.0 * 64.0 * f64::from(m);
+                assert!((got - want).abs() < 1e-9, "restart {restart}: {got} vs {want}");
+            }
+        }
+        // half-block cells: columns 4..12 straddle blocks 0 and 1
+        let data = flat_jpeg(&[10, 30], 0, 0);
+        let Ok(Outcome::Sums { sums, .. }) =
+            block_sums(&data, |_, _| Ok(Cells { x0: 4, y0: 2, bx: 8, by: 3, nx: 1, ny: 1 }))
+        else {
+            panic!("a decode")
+        };
+        assert!((sums[0] - 3.0 * 3.0 * (4.0 * 10.0 + 4.0 * 30.0)).abs() < 1e-9, "{sums:?}");
+    }
+
+    #[test]
+    fn restart_markers_and_garbage_are_checked() {
+        let means = [40u8, 50, 60, 70];
+        // restart markers numbered from 1 instead of 0
+        let e = sums(&flat_jpeg(&means, 1, 1), 4).unwrap_err();
+        assert!(e.0.contains("RST0"), "{e:?}");
+        // a missing restart: intervals of 2 MCUs encoded, 1 declared
+        let mut data = flat_jpeg(&means, 2, 0);
+        let dri = data.windows(2).position(|w| w == [0xFF, 0xDD]).unwrap();
+        data[dri + 5] = 1;
+        assert!(sums(&data, 4).is_err());
+        // truncated: the entropy data ends after the first block
+        let data = flat_jpeg(&means, 0, 0);
+        let sos = data.windows(2).position(|w| w == [0xFF, 0xDA]).unwrap() + 10;
+        let mut cut = data[..sos + 1].to_vec();
+        cut.extend([0xFF, 0xD9]);
+        let e = sums(&cut, 4).unwrap_err();
+        assert!(e.0.contains("ends"), "{e:?}");
+        // all-one bits: code 1111 is category 15 (not in the table: 12 codes), or an AC code 1 (none)
+        let mut ones = data.clone();
+        ones.splice(sos..data.len() - 2, [0xFF, 0x00, 0xFF, 0x00, 0xFF, 0x00]);
+        assert!(sums(&ones, 4).is_err());
+        // not a JPEG, and a frame header relabelled progressive
+        assert!(block_sums(b"GIF89a", whole_blocks(1)).is_err());
+        let mut prog = flat_jpeg(&means, 0, 0);
+        let sof = prog.windows(2).position(|w| w == [0xFF, 0xC0]).unwrap();
+        prog[sof + 1] = 0xC2;
+        assert!(matches!(block_sums(&prog, whole_blocks(4)), Ok(Outcome::Unsupported(_))));
+        // a segment longer than the data
+        assert!(block_sums(&data[..30], whole_blocks(4)).is_err());
+    }
+
+    #[test]
+    fn weights_of_whole_blocks_are_the_dc_term() {
+        // a cell covering a whole 8-pixel block: a_0 = 8·(1/√2)/2, every other a_u = 0
+        let w = axis_weights(1, 1, 0, 8, 1);
+        assert!((w[0][0].1[0] - 8.0 * std::f64::consts::FRAC_1_SQRT_2 / 2.0).abs() < 1e-12);
+        assert!(w[0][0].1[1..].iter().all(|a| a.abs() < 1e-12), "{:?}", w[0][0].1);
+        // a chroma block (ratio 2) covers 16 pixels: cells 0 (0..6), 1 (6..12), 2 (12..18)
+        let w = axis_weights(1, 2, 0, 6, 3);
+        assert_eq!(w[0].iter().map(|(c, _)| *c).collect::<Vec<_>>(), vec![0, 1, 2]);
+        assert!((w[0][2].1[0] - 4.0 * std::f64::consts::FRAC_1_SQRT_2 / 2.0).abs() < 1e-12);
+    }
+}

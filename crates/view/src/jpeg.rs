@@ -255,7 +255,10 @@ fn axis_weights(blocks: usize, ratio: u32, min: u32, block: u32, cells: usize) -
     (0..blocks)
         .map(|b| {
             let mut out = Vec::new();
-            for cell in 0..cells {
+            let (start, end) = ((8 * b) as u32 * ratio, (8 * b + 8) as u32 * ratio);
+            let first = start.saturating_sub(min) / block;
+            let last = (end.saturating_sub(min) / block + 1).min(cells as u32);
+            for cell in first as usize..last as usize {
                 let (lo, hi) = (min + cell as u32 * block, min + (cell as u32 + 1) * block);
                 let mut w = [0.0; 8];
                 let mut any = false;
@@ -292,6 +295,7 @@ fn u16_at(data: &[u8], pos: usize) -> Result<u16> {
 pub(crate) fn block_sums(
     data: &[u8],
     cells: impl FnOnce(u32, u32) -> std::result::Result<Cells, String>,
+    cache: &mut Option<Plan>,
 ) -> Result<Outcome> {
     if !data.starts_with(&[0xFF, 0xD8]) {
         return bad("no JPEG start-of-image marker");
@@ -445,11 +449,28 @@ pub(crate) fn block_sums(
                     return bad(format!("baseline scan with spectral selection / approximation {tail:?}"));
                 }
                 let cells = cells(width, height).map_err(JpegError)?;
-                return scan(data, pos, width, height, &comps, &quant, &dc, &ac, restart_interval, cells);
+                let frame = Frame { width, height, comps: &comps, restart_interval };
+                return scan(data, pos, &frame, &quant, &dc, &ac, cells, cache);
             }
             _ => {} // APPn, COM and the rest: skipped
         }
     }
+}
+
+/// The frame header's facts a scan needs.
+struct Frame<'a> {
+    width: u32,
+    height: u32,
+    comps: &'a [Component],
+    restart_interval: u32,
+}
+
+/// The per-axis weights of every component for one image size, sampling and crop: computed once and kept
+/// by the caller for the next frame of the same kind.
+#[derive(Debug, Clone)]
+pub(crate) struct Plan {
+    key: (u32, u32, Vec<(u32, u32)>, Cells),
+    axes: Vec<(AxisWeights, AxisWeights)>,
 }
 
 /// Decodes the scan at `pos` up to the crop's last MCU row and accumulates the block sums.
@@ -457,23 +478,38 @@ pub(crate) fn block_sums(
 fn scan(
     data: &[u8],
     pos: usize,
-    width: u32,
-    height: u32,
-    comps: &[Component],
+    frame: &Frame<'_>,
     quant: &[Option<[f64; 64]>; 4],
     dc: &[Option<Huffman>; 4],
     ac: &[Option<Huffman>; 4],
-    restart_interval: u32,
     cells: Cells,
+    cache: &mut Option<Plan>,
 ) -> Result<Outcome> {
+    let (width, height, comps, restart_interval) = (frame.width, frame.height, frame.comps, frame.restart_interval);
     let hmax = comps.iter().map(|c| c.h).max().unwrap_or(1);
     let vmax = comps.iter().map(|c| c.v).max().unwrap_or(1);
     let single = comps.len() == 1;
     // A single-component scan is not interleaved: its MCU is one block.
     let (mcu_w, mcu_h) = if single { (8, 8) } else { (8 * hmax, 8 * vmax) };
     let (mcus_x, mcus_y) = (width.div_ceil(mcu_w) as usize, height.div_ceil(mcu_h) as usize);
+    let key = (width, height, comps.iter().map(|c| (c.h, c.v)).collect::<Vec<_>>(), cells);
+    if cache.as_ref().is_none_or(|p| p.key != key) {
+        let axes = comps
+            .iter()
+            .map(|c| {
+                let (bh, bv) = if single { (1, 1) } else { (c.h as usize, c.v as usize) };
+                let ratio = |max: u32, f: u32| if max % f == 0 { max / f } else { 1 };
+                (
+                    axis_weights(mcus_x * bh, ratio(hmax, c.h), cells.x0, cells.bx, cells.nx),
+                    axis_weights(mcus_y * bv, ratio(vmax, c.v), cells.y0, cells.by, cells.ny),
+                )
+            })
+            .collect();
+        *cache = Some(Plan { key, axes });
+    }
+    let axes = &cache.as_ref().ok_or_else(|| JpegError("no decode plan".into()))?.axes;
     let mut plans = Vec::with_capacity(comps.len());
-    for c in comps {
+    for (c, (xs, ys)) in comps.iter().zip(axes) {
         if hmax % c.h != 0 || vmax % c.v != 0 {
             return Ok(Outcome::Unsupported("sampling factors that do not divide the largest"));
         }
@@ -481,8 +517,6 @@ fn scan(
         let dct = dc[c.dc].as_ref().ok_or_else(|| JpegError(format!("component {}: no DC Huffman table", c.id)))?;
         let act = ac[c.ac].as_ref().ok_or_else(|| JpegError(format!("component {}: no AC Huffman table", c.id)))?;
         let (bh, bv) = if single { (1, 1) } else { (c.h as usize, c.v as usize) };
-        let xs = axis_weights(mcus_x * bh, hmax / c.h, cells.x0, cells.bx, cells.nx);
-        let ys = axis_weights(mcus_y * bv, vmax / c.v, cells.y0, cells.by, cells.ny);
         plans.push((q, dct, act, bh, bv, xs, ys));
     }
     // the last MCU row any component needs
@@ -673,7 +707,7 @@ mod tests {
     }
 
     fn sums(data: &[u8], n: usize) -> Result<Vec<f64>> {
-        match block_sums(data, whole_blocks(n))? {
+        match block_sums(data, whole_blocks(n), &mut None)? {
             Outcome::Sums { width, height, sums } => {
                 assert_eq!((width, height), (8 * n as u32, 8));
                 Ok(sums)
@@ -695,7 +729,7 @@ mod tests {
         // half-block cells: columns 4..12 straddle blocks 0 and 1
         let data = flat_jpeg(&[10, 30], 0, 0);
         let Ok(Outcome::Sums { sums, .. }) =
-            block_sums(&data, |_, _| Ok(Cells { x0: 4, y0: 2, bx: 8, by: 3, nx: 1, ny: 1 }))
+            block_sums(&data, |_, _| Ok(Cells { x0: 4, y0: 2, bx: 8, by: 3, nx: 1, ny: 1 }), &mut None)
         else {
             panic!("a decode")
         };
@@ -725,13 +759,13 @@ mod tests {
         ones.splice(sos..data.len() - 2, [0xFF, 0x00, 0xFF, 0x00, 0xFF, 0x00]);
         assert!(sums(&ones, 4).is_err());
         // not a JPEG, and a frame header relabelled progressive
-        assert!(block_sums(b"GIF89a", whole_blocks(1)).is_err());
+        assert!(block_sums(b"GIF89a", whole_blocks(1), &mut None).is_err());
         let mut prog = flat_jpeg(&means, 0, 0);
         let sof = prog.windows(2).position(|w| w == [0xFF, 0xC0]).unwrap();
         prog[sof + 1] = 0xC2;
-        assert!(matches!(block_sums(&prog, whole_blocks(4)), Ok(Outcome::Unsupported(_))));
+        assert!(matches!(block_sums(&prog, whole_blocks(4), &mut None), Ok(Outcome::Unsupported(_))));
         // a segment longer than the data
-        assert!(block_sums(&data[..30], whole_blocks(4)).is_err());
+        assert!(block_sums(&data[..30], whole_blocks(4), &mut None).is_err());
     }
 
     #[test]

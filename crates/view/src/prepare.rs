@@ -58,12 +58,14 @@ pub struct ViewPreparer {
     params: Params,
     /// The fast JPEG decoder's output buffer (about 300 KB for 416×240 colour), reused.
     pixels: Vec<u8>,
+    /// The template-sized decode's weights for the last image size, reused.
+    plan: Option<jpeg::Plan>,
 }
 
 impl Clone for ViewPreparer {
     /// The same parameters and a buffer of its own (not a copy of this one's pixels).
     fn clone(&self) -> Self {
-        ViewPreparer { params: self.params.clone(), pixels: Vec::new() }
+        ViewPreparer { params: self.params.clone(), pixels: Vec::new(), plan: None }
     }
 }
 
@@ -74,7 +76,7 @@ impl ViewPreparer {
     /// [`ViewError::InvalidParam`] if [`Params::validate`] fails.
     pub fn new(params: Params) -> Result<Self, ViewError> {
         params.validate()?;
-        Ok(ViewPreparer { params, pixels: Vec::new() })
+        Ok(ViewPreparer { params, pixels: Vec::new(), plan: None })
     }
 
     /// The parameters.
@@ -117,8 +119,8 @@ impl ViewPreparer {
 
     /// The template-sized JPEG decode ([`DecodeScale::Auto`], see [`crate::jpeg`]): `None` for a JPEG it
     /// does not take, which the full decode then handles.
-    fn jpeg_sized(&self, format: &str, data: &[u8], t0: Instant) -> Result<Option<PreparedView>, ViewError> {
-        let params = &self.params;
+    fn jpeg_sized(&mut self, format: &str, data: &[u8], t0: Instant) -> Result<Option<PreparedView>, ViewError> {
+        let (params, plan) = (&self.params, &mut self.plan);
         let mut geometry = None;
         let cells = |width, height| {
             let g = Geometry::new(params, width, height).map_err(|e| e.to_string())?;
@@ -126,7 +128,7 @@ impl ViewPreparer {
             Ok(Cells { x0: g.x_min, y0: g.y_min, bx: g.bx, by: g.by, nx: g.x_size, ny: g.y_size })
         };
         let outcome = guarded(format, data, CompressedFormat::Jpeg, || {
-            jpeg::block_sums(data, cells).map_err(|e| DecodeError::Jpeg {
+            jpeg::block_sums(data, cells, plan).map_err(|e| DecodeError::Jpeg {
                 format: format.to_owned(),
                 len: data.len(),
                 message: e.0,

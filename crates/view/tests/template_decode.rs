@@ -123,8 +123,11 @@ fn synthetic_scenes_match_the_full_decode() {
     }
     // grey JPEG
     let grey = scene(3);
-    let mono: Vec<u8> =
-        grey.data().chunks_exact(3).map(|p| ((u16::from(p[0]) + u16::from(p[1]) + u16::from(p[2])) / 3) as u8).collect();
+    let mono: Vec<u8> = grey
+        .data()
+        .chunks_exact(3)
+        .map(|p| ((u16::from(p[0]) + u16::from(p[1]) + u16::from(p[2])) / 3) as u8)
+        .collect();
     let mono = Image::new(416, 240, Channels::Mono, mono).unwrap();
     let (mean, max) = differences(&[jpeg(&mono, 85)]);
     println!("synthetic grey: template |Δ| mean {mean:.2e}, max {max:.2e}");

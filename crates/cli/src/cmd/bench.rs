@@ -60,8 +60,7 @@ fn cpu_seconds() -> anyhow::Result<(f64, f64)> {
     let f: Vec<&str> = rest.split_whitespace().collect();
     // after the name: state(0) … utime(11) stime(12)
     let tick = |i: usize| -> anyhow::Result<f64> {
-        Ok(f.get(i).context("/proc/self/stat: short")?.parse::<f64>().context("/proc/self/stat: not a number")?
-            / 100.0)
+        Ok(f.get(i).context("/proc/self/stat: short")?.parse::<f64>().context("/proc/self/stat: not a number")? / 100.0)
     };
     Ok((tick(11)?, tick(12)?))
 }
@@ -193,7 +192,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let pick = |v: &str, f: &dyn Fn(&Measurement) -> f64| -> Vec<f64> {
         all.iter().filter(|m| m.variant == v).map(f).collect()
     };
-    let both = |name: &str, unit: &str, f: &dyn Fn(&Measurement) -> f64| row(name, unit, &pick("fast", f), &pick("baseline", f));
+    let both = |name: &str, unit: &str, f: &dyn Fn(&Measurement) -> f64| {
+        row(name, unit, &pick("fast", f), &pick("baseline", f))
+    };
     let bag_s = all[0].bag_s;
     let mut out = format!(
         "cogmap bench: {} ({bag_s:.0} s of bag), {} repeats\n\
@@ -245,7 +246,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     print!("{out}");
     if let Some(path) = &args.json {
-        std::fs::write(path, serde_json::to_string_pretty(&all)?).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(path, serde_json::to_string_pretty(&all)?)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }

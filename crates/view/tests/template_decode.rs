@@ -253,3 +253,22 @@ fn progressive_and_other_variants_fall_back_to_the_full_decoder() {
 }
 
 use image::ImageEncoder;
+
+/// Per-frame preparation time, template decode against full decode, same run (`-- --ignored --nocapture`).
+#[test]
+#[ignore = "timing, not a check"]
+fn prepare_timing() {
+    let jpegs: Vec<Vec<u8>> = real_frames().iter().map(|f| jpeg(f, 85)).collect();
+    let (mut auto, mut full) = preparers();
+    for round in 0..3 {
+        for (name, p) in [("auto", &mut auto), ("full", &mut full)] {
+            let t0 = std::time::Instant::now();
+            for _ in 0..50 {
+                for d in &jpegs {
+                    std::hint::black_box(p.compressed("jpeg", d).unwrap());
+                }
+            }
+            println!("round {round} {name}: {:.3} ms per frame", t0.elapsed().as_secs_f64() * 1e3 / 500.0);
+        }
+    }
+}

@@ -415,11 +415,7 @@ pub(crate) fn block_sums(
                 }
                 restart_interval = u32::from(u16::from_be_bytes([seg[0], seg[1]]));
             }
-            0xEE => {
-                if seg.len() >= 12 && seg.starts_with(b"Adobe") {
-                    adobe_transform = Some(seg[11]);
-                }
-            }
+            0xEE if seg.len() >= 12 && seg.starts_with(b"Adobe") => adobe_transform = Some(seg[11]),
             0xDA => {
                 let Some((width, height, mut comps)) = frame.take() else {
                     return bad("scan before the frame header");
@@ -498,7 +494,7 @@ fn scan(
             .iter()
             .map(|c| {
                 let (bh, bv) = if single { (1, 1) } else { (c.h as usize, c.v as usize) };
-                let ratio = |max: u32, f: u32| if max % f == 0 { max / f } else { 1 };
+                let ratio = |max: u32, f: u32| if max.is_multiple_of(f) { max / f } else { 1 };
                 (
                     axis_weights(mcus_x * bh, ratio(hmax, c.h), cells.x0, cells.bx, cells.nx),
                     axis_weights(mcus_y * bv, ratio(vmax, c.v), cells.y0, cells.by, cells.ny),
@@ -510,7 +506,7 @@ fn scan(
     let axes = &cache.as_ref().ok_or_else(|| JpegError("no decode plan".into()))?.axes;
     let mut plans = Vec::with_capacity(comps.len());
     for (c, (xs, ys)) in comps.iter().zip(axes) {
-        if hmax % c.h != 0 || vmax % c.v != 0 {
+        if !hmax.is_multiple_of(c.h) || !vmax.is_multiple_of(c.v) {
             return Ok(Outcome::Unsupported("sampling factors that do not divide the largest"));
         }
         let q = quant[c.quant].ok_or_else(|| JpegError(format!("component {}: no quantisation table", c.id)))?;

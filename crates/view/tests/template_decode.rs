@@ -45,20 +45,20 @@ fn scene(k: u32) -> Image {
                 let (dx, dy) = (xs as i32 - 300, y as i32 - 30);
                 if dx * dx + dy * dy < 400 {
                     [255, 255, 255]
-                } else if (xs / 37 + y / 11) % 5 == 0 {
+                } else if (xs / 37 + y / 11).is_multiple_of(5) {
                     [235, 240, 245]
                 } else {
                     [90 + y as i32, 140 + y as i32 / 2, 250]
                 }
             } else if y < 150 {
                 if (60..120).contains(&xs) && (100..140).contains(&y) {
-                    if (xs / 6 + y / 5) % 2 == 0 {
+                    if (xs / 6 + y / 5).is_multiple_of(2) {
                         [250, 20, 20]
                     } else {
                         [10, 10, 200]
                     }
                 } else {
-                    let stripe = if (xs / 13) % 2 == 0 { 40 } else { 0 };
+                    let stripe = if (xs / 13).is_multiple_of(2) { 40 } else { 0 };
                     [180 + stripe + noise, 150 + stripe + noise, 100 + noise]
                 }
             } else {
@@ -68,7 +68,7 @@ fn scene(k: u32) -> Image {
             data.extend(rgb.iter().rev().map(|&c| c.clamp(0, 255) as u8)); // BGR
         }
     }
-    Image::new(w, h, Channels::Bgr, data).unwrap()
+    Image::new(w, h, Channels::Bgr, data).expect("a 416×240 colour image")
 }
 
 fn jpeg(image: &Image, quality: u8) -> Vec<u8> {
@@ -90,7 +90,7 @@ fn jpeg(image: &Image, quality: u8) -> Vec<u8> {
 fn preparers() -> (ViewPreparer, ViewPreparer) {
     let auto = Params { decode_scale: DecodeScale::Auto, ..Params::default() };
     let full = Params { decode_scale: DecodeScale::Full, ..Params::default() };
-    (ViewPreparer::new(auto).unwrap(), ViewPreparer::new(full).unwrap())
+    (ViewPreparer::new(auto).expect("valid params"), ViewPreparer::new(full).expect("valid params"))
 }
 
 /// Mean and largest |Δ| of template pixels (grey levels in [0, 1]) between the two decodes of each JPEG.
@@ -98,8 +98,8 @@ fn differences(jpegs: &[Vec<u8>]) -> (f64, f64) {
     let (mut auto, mut full) = preparers();
     let (mut sum, mut max, mut n) = (0.0f64, 0.0f64, 0usize);
     for data in jpegs {
-        let a = auto.compressed("jpeg", data).unwrap();
-        let f = full.compressed("jpeg", data).unwrap();
+        let a = auto.compressed("jpeg", data).expect("a decodable JPEG");
+        let f = full.compressed("jpeg", data).expect("a decodable JPEG");
         assert_eq!(a.pixels().len(), 1200);
         for (&p, &q) in a.pixels().iter().zip(f.pixels()) {
             let d = (f64::from(p) - f64::from(q)).abs() / 65535.0;
@@ -167,7 +167,7 @@ fn decode_error(p: &mut ViewPreparer, data: &[u8]) -> String {
 
 /// Where the entropy-coded data starts (after the SOS segment).
 fn scan_start(data: &[u8]) -> usize {
-    let sos = data.windows(2).position(|w| w == [0xFF, 0xDA]).unwrap();
+    let sos = data.windows(2).position(|w| w == [0xFF, 0xDA]).expect("a scan header");
     sos + 2 + usize::from(u16::from_be_bytes([data[sos + 2], data[sos + 3]]))
 }
 

@@ -49,6 +49,11 @@ view:
   # LM and from 0.273 to 0.180 m with OpenRatSLAM's relaxation, and the number of CREATE_EDGE actions from 3 215 to 1
   # 918. It also skips the full search for most frames (default: true).
   vt_keep_match: true
+  # How JPEG images are decoded (cogmap; not an OpenRatSLAM key). auto: sized to the template, the crop's block sums
+  # straight from the DCT coefficients (no inverse DCT or colour conversion), entropy decoding stopped after the
+  # crop's last MCU row; progressive and other variants fall back to the full decode. full: every pixel decoded, then
+  # block means (OpenRatSLAM). Template pixels differ by about 1e-3 on average (default: auto).
+  decode_scale: auto
 
 attractor:
   # Bayesian attractor network.

@@ -26,6 +26,8 @@ enum Command {
     Optimize(cmd::optimize::Args),
     /// Print every parameter with its documentation (the YAML of config/irat.yaml).
     Params(cmd::params::Args),
+    /// Time the offline pipeline on a bag against the baseline path (full decode, no match thread).
+    Bench(cmd::bench::Args),
     /// Inspect and check bags.
     #[command(subcommand)]
     Bag(cmd::bag::Command),
@@ -40,6 +42,7 @@ fn main() -> ExitCode {
         Command::Figures(a) => cmd::figures::run(a),
         Command::Optimize(a) => cmd::optimize::run(a),
         Command::Params(a) => cmd::params::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
         Command::Bag(c) => cmd::bag::run(c),
     };
     match result {

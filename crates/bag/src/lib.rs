@@ -1,7 +1,7 @@
 //! # cogmap-bag
 //!
 //! ROS 1 bag files (format 2.0) for cogmap: a writer that produces bags every ROS tool reads, and a reader that
-//! returns the messages of chosen topics **in time order across all connections**, decoded into rosrust types.
+//! returns the messages of chosen topics **in time order across all connections**, decoded into `cogmap-msgs` types.
 //!
 //! - [`BagWriter`]: chunked (none, bz2 or lz4 — the LZ4 *frame* format roslz4 reads), with connection records
 //!   carrying type, MD5 and full message definition, index data records per chunk, chunk info records and the
@@ -128,28 +128,18 @@ pub struct BagMessage {
 }
 
 impl BagMessage {
-    /// Decodes the message as `T` (with `T::decode(&data[..])`, not `decode_slice`: bag data has no length
-    /// prefix). All bytes must be consumed.
+    /// Decodes the message as `T` (bag data has no length prefix). All bytes must be consumed.
     ///
     /// # Errors
     /// [`BagError::Decode`], naming topic, time and type, if the bytes run short, hold invalid UTF-8 where a
     /// string is expected, or leave bytes over.
-    pub fn decode<T: rosrust::RosMsg>(&self) -> Result<T, BagError> {
-        let mut rest: &[u8] = &self.data;
-        let err = |source| BagError::Decode {
+    pub fn decode<T: cogmap_msgs::RosMessage>(&self) -> Result<T, BagError> {
+        T::decode(&self.data).map_err(|e| BagError::Decode {
             topic: self.topic.to_string(),
             time: self.time,
             msg_type: self.msg_type.to_string(),
             wanted: std::any::type_name::<T>(),
-            source,
-        };
-        let v = T::decode(&mut rest).map_err(err)?;
-        if !rest.is_empty() {
-            return Err(err(std::io::Error::new(
-                std::io::ErrorKind::InvalidData,
-                format!("{} of {} bytes left over after decoding", rest.len(), self.data.len()),
-            )));
-        }
-        Ok(v)
+            source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+        })
     }
 }

@@ -148,10 +148,8 @@ impl BagWriter {
     ///
     /// # Errors
     /// [`BagError::InvalidInput`] if the topic is empty or `T`'s MD5 is malformed.
-    pub fn add_connection<T: rosrust::Message>(&mut self, topic: &str) -> Result<ConnId, BagError> {
-        let msg_type = T::msg_type();
-        let definition = genmsg_order(&msg_type, &T::msg_definition());
-        self.add_raw_connection(topic, &msg_type, &T::md5sum(), &definition)
+    pub fn add_connection<T: cogmap_msgs::RosMessage>(&mut self, topic: &str) -> Result<ConnId, BagError> {
+        self.add_raw_connection(topic, T::TYPE, T::MD5, &genmsg_order(T::TYPE, T::DEFINITION))
     }
 
     /// Adds a connection from its parts (for relaying raw bytes, e.g. copying from another bag).
@@ -193,22 +191,12 @@ impl BagWriter {
     /// Serialises `msg` and writes it on `conn` with receive time `time`.
     ///
     /// # Errors
-    /// As [`write_raw`](Self::write_raw), plus [`BagError::Encode`] if serialisation fails.
-    pub fn write<T: rosrust::Message>(&mut self, conn: ConnId, time: Stamp, msg: &T) -> Result<(), BagError> {
+    /// As [`write_raw`](Self::write_raw).
+    pub fn write<T: cogmap_msgs::RosMessage>(&mut self, conn: ConnId, time: Stamp, msg: &T) -> Result<(), BagError> {
         let mut buf = std::mem::take(&mut self.scratch);
         buf.clear();
-        let res = match msg.encode(&mut buf) {
-            Ok(()) => self.write_raw(conn, time, &buf),
-            Err(source) => {
-                let c = self.conn(conn)?;
-                Err(BagError::Encode {
-                    path: self.path.clone(),
-                    topic: c.topic.clone(),
-                    msg_type: c.msg_type.clone(),
-                    source,
-                })
-            }
-        };
+        cogmap_msgs::wire::Wire::write(msg, &mut buf);
+        let res = self.write_raw(conn, time, &buf);
         self.scratch = buf;
         res
     }

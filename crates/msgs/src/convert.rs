@@ -29,14 +29,14 @@ impl fmt::Display for ConvertError {
 impl std::error::Error for ConvertError {}
 
 /// ROS `time` → [`Stamp`]. The one time conversion in cogmap.
-pub fn stamp_from_ros(t: rosrust::Time) -> Stamp {
+pub fn stamp_from_ros(t: crate::Time) -> Stamp {
     Stamp::from_sec_nsec(t.sec, t.nsec)
 }
 
 /// [`Stamp`] → ROS `time`.
-pub fn stamp_to_ros(s: Stamp) -> rosrust::Time {
+pub fn stamp_to_ros(s: Stamp) -> crate::Time {
     let (sec, nsec) = s.to_sec_nsec();
-    rosrust::Time { sec, nsec }
+    crate::Time { sec, nsec }
 }
 
 /// A header with `stamp` and `frame_id`.
@@ -151,14 +151,14 @@ mod tests {
 
     #[test]
     fn stamps_round_trip() {
-        let t = rosrust::Time { sec: 1_322_458_898, nsec: 999_999_999 };
+        let t = crate::Time { sec: 1_322_458_898, nsec: 999_999_999 };
         assert_eq!(stamp_to_ros(stamp_from_ros(t)), t);
     }
 
     #[test]
     fn odometry_reads_only_the_openratslam_fields() {
         let mut m = nav_msgs::Odometry::default();
-        m.header.stamp = rosrust::Time { sec: 5, nsec: 500 };
+        m.header.stamp = crate::Time { sec: 5, nsec: 500 };
         m.twist.twist.linear.x = 0.1;
         m.twist.twist.angular.z = -0.3;
         m.twist.twist.linear.y = 9.0;

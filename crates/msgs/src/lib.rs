@@ -1,75 +1,107 @@
 //! # cogmap-msgs
 //!
-//! The ROS message types cogmap's nodes and bags use, generated at build time by rosrust from the
-//! package's own `msg/` folder (package `cogmap`) and Debian's `/usr/share/*_msgs`, plus
-//! [`convert`]: the one place where a message becomes a `cogmap-core` value and back.
+//! The ROS 1 messages cogmap's bags and nodes carry, as plain Rust structs with their ROS 1 serialisation,
+//! MD5 sums and full definitions, plus [`convert`]: the one place where a message becomes a `cogmap-core`
+//! value and back. No ROS client library is involved: the structs are generated at build time (`build.rs`)
+//! from the repository's `.msg` files — the package's own `msg/` (package `cogmap`) and the standard
+//! definitions vendored verbatim from Debian's ROS packages in `crates/msgs/ros/<pkg>/msg/` (BSD licence in
+//! `crates/msgs/ros/LICENSE`). The ROS nodes (`cogmap-ros`) publish these same types through rosrust.
 //!
-//! `cogmap::ViewTemplate` and `cogmap::TopologicalAction` have exactly OpenRatSLAM's fields, so
-//! their MD5 sums equal `ratslam_ros`'s and either system's tools read the other's bags.
-#![allow(missing_docs, clippy::all)]
-
-rosrust::rosmsg_include!(
-    cogmap / ViewTemplate,
-    cogmap / TopologicalAction,
-    cogmap / TopologicalNode,
-    cogmap / TopologicalEdge,
-    cogmap / TopologicalMap,
-    cogmap / ExperienceCorrection,
-    cogmap / MapCorrection,
-    cogmap / ExperiencePhases,
-    std_msgs / Header,
-    sensor_msgs / CompressedImage,
-    sensor_msgs / Image,
-    nav_msgs / Odometry,
-    nav_msgs / Path,
-    geometry_msgs / PoseStamped,
-    geometry_msgs / Pose2D,
-    geometry_msgs / TransformStamped,
-    visualization_msgs / Marker,
-    visualization_msgs / MarkerArray,
-    rosgraph_msgs / Clock,
-    tf2_msgs / TFMessage
-);
+//! Field names and Rust types are rosrust's (`type` becomes `type_`; `T[]` is `Vec<T>`, `T[N]` is
+//! `[T; N]`); constants are associated constants (`visualization_msgs::Marker::SPHERE_LIST`).
+//! `cogmap::ViewTemplate` and `cogmap::TopologicalAction` have exactly OpenRatSLAM's fields, so their MD5
+//! sums equal `ratslam_ros`'s and either system's tools read the other's bags.
+//!
+//! ```
+//! use cogmap_msgs::{nav_msgs::Odometry, RosMessage};
+//! let mut m = Odometry::default();
+//! m.twist.twist.linear.x = 0.25;
+//! let bytes = m.encode();
+//! assert_eq!(Odometry::decode(&bytes).unwrap(), m);
+//! assert_eq!(Odometry::MD5, "cd5e73d190d741a2f92e81eda573aca7");
+//! ```
+#![allow(clippy::all, clippy::pedantic)]
 
 pub mod convert;
+pub mod wire;
 
-/// Re-exported so that users of the generated types need no direct rosrust dependency for them.
-pub use rosrust::{Duration, Message, RosMsg, Time};
+include!(concat!(env!("OUT_DIR"), "/messages.rs"));
 
-#[cfg(test)]
-mod md5_tests {
-    //! Each generated MD5 against the value ROS itself computes (`rosmsg md5 <type>` on Debian 12,
-    //! ros_comm 1.15.15). An empty type would have d41d8cd98f00b204e9800998ecf8427e: a broken build.
-    use super::*;
-    use rosrust::Message;
+/// ROS `time`: seconds and nanoseconds since the epoch.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Time {
+    /// Whole seconds.
+    pub sec: u32,
+    /// Nanoseconds, `0 .. 1e9`.
+    pub nsec: u32,
+}
 
-    fn md5<T: Message>() -> String {
-        T::md5sum()
-    }
-
-    #[test]
-    fn md5_sums_equal_ros() {
-        let table: &[(&str, String, &str)] = &[
-            ("cogmap/ViewTemplate", md5::<cogmap::ViewTemplate>(), "a3978e682f73dc18ef3727352b92d92e"),
-            ("cogmap/TopologicalAction", md5::<cogmap::TopologicalAction>(), "365d6e23e0fb90a477e21472cd2edf80"),
-            ("cogmap/TopologicalMap", md5::<cogmap::TopologicalMap>(), "deefb2c5a22caaa16af4e1b64a821bdc"),
-            ("sensor_msgs/CompressedImage", md5::<sensor_msgs::CompressedImage>(), "8f7a12909da2c9d3332d540a0977563f"),
-            ("sensor_msgs/Image", md5::<sensor_msgs::Image>(), "060021388200f6f0f447d0fcd9c64743"),
-            ("nav_msgs/Odometry", md5::<nav_msgs::Odometry>(), "cd5e73d190d741a2f92e81eda573aca7"),
-            ("nav_msgs/Path", md5::<nav_msgs::Path>(), "6227e2b7e9cce15051f669a5e197bbf7"),
-            ("geometry_msgs/PoseStamped", md5::<geometry_msgs::PoseStamped>(), "d3812c3cbc69362b77dc0b19b345f8f5"),
-            (
-                "visualization_msgs/MarkerArray",
-                md5::<visualization_msgs::MarkerArray>(),
-                "d155b9ce5188fbaf89745847fd5882d7",
-            ),
-            ("rosgraph_msgs/Clock", md5::<rosgraph_msgs::Clock>(), "a9c97c1d230cfc112e270351a944ee47"),
-            ("tf2_msgs/TFMessage", md5::<tf2_msgs::TFMessage>(), "94810edda583a504dfda3829e70d7eec"),
-            ("std_msgs/Header", md5::<std_msgs::Header>(), "2176decaecbce78abc3b96ef049fabed"),
-        ];
-        for (name, got, want) in table {
-            assert_eq!(got, want, "MD5 of {name}");
-        }
-        assert_ne!(md5::<cogmap::MapCorrection>(), "d41d8cd98f00b204e9800998ecf8427e");
+impl Time {
+    /// Nanoseconds since the epoch.
+    pub fn nanos(self) -> i64 {
+        i64::from(self.sec) * 1_000_000_000 + i64::from(self.nsec)
     }
 }
+
+/// ROS `duration`: signed seconds and nanoseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Duration {
+    /// Whole seconds.
+    pub sec: i32,
+    /// Nanoseconds.
+    pub nsec: i32,
+}
+
+/// Bytes that do not decode as the message type asked for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DecodeError(pub String);
+
+impl std::fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for DecodeError {}
+
+/// A ROS 1 message type: its serialisation and the facts a bag connection or a ROS topic carries.
+pub trait RosMessage: wire::Wire + Clone + std::fmt::Debug + Default + PartialEq + Send + Sync + 'static {
+    /// `package/Name`.
+    const TYPE: &'static str;
+    /// The MD5 sum ROS computes from the definition (`rosmsg md5`).
+    const MD5: &'static str;
+    /// The full definition with every dependency (a bag connection's `message_definition`).
+    const DEFINITION: &'static str;
+
+    /// The top-level `std_msgs/Header header`, if the type has one.
+    fn header_mut(&mut self) -> Option<&mut std_msgs::Header> {
+        None
+    }
+
+    /// The message serialised (no length prefix, as in a bag's message data record).
+    fn encode(&self) -> Vec<u8> {
+        let mut w = Vec::new();
+        self.write(&mut w);
+        w
+    }
+
+    /// Decodes one message that must fill `bytes` exactly.
+    ///
+    /// # Errors
+    /// [`DecodeError`] naming the type if the data ends early, is invalid or has bytes left over.
+    fn decode(bytes: &[u8]) -> Result<Self, DecodeError> {
+        let mut r = wire::Reader::new(bytes);
+        let m = Self::read(&mut r).map_err(|e| DecodeError(format!("{}: {e}", Self::TYPE)))?;
+        match r.remaining() {
+            0 => Ok(m),
+            n => Err(DecodeError(format!(
+                "{}: {n} of {} bytes left over after the message (another type or MD5?)",
+                Self::TYPE,
+                bytes.len()
+            ))),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -5,11 +5,59 @@
 //! computes in a callback: [`forward`] sends the message (wrapped in the node's input enum) into
 //! one `mpsc` channel, and the node's single algorithm thread receives from it. A send on a
 //! closed channel (the algorithm thread has finished during shutdown) is ignored, not unwrapped.
-use rosrust::Message;
-use std::sync::atomic::{AtomicU64, Ordering};
+//!
+//! Nodes publish and subscribe the plain `cogmap-msgs` structs: [`Ros`] gives any of them rosrust's
+//! `Message` through the crate's own serialisation, type name, MD5 sum and definition, so rosrust generates
+//! no message types and every definition has one source (`msg/` and `crates/msgs/ros/`).
+use cogmap_msgs::RosMessage;
+use std::io;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::Sender;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// A `cogmap-msgs` message as rosrust sees it. [`publisher`], [`send`] and [`forward`] wrap and unwrap it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Ros<M>(pub M);
+
+impl<M: RosMessage> rosrust::RosMsg for Ros<M> {
+    fn encode<W: io::Write>(&self, mut w: W) -> io::Result<()> {
+        w.write_all(&self.0.encode())
+    }
+    /// rosrust hands the subscriber a reader over exactly one message.
+    fn decode<R: io::Read>(mut r: R) -> io::Result<Self> {
+        let mut bytes = Vec::new();
+        r.read_to_end(&mut bytes)?;
+        M::decode(&bytes).map(Ros).map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))
+    }
+}
+
+impl<M: RosMessage> rosrust::Message for Ros<M> {
+    fn msg_definition() -> String {
+        M::DEFINITION.into()
+    }
+    fn md5sum() -> String {
+        M::MD5.into()
+    }
+    fn msg_type() -> String {
+        M::TYPE.into()
+    }
+    /// As rosrust's generated types: a zero `header.seq` is numbered, a zero stamp becomes now.
+    fn set_header(&mut self, clock: &std::sync::Arc<dyn rosrust::Clock>, seq: &std::sync::Arc<AtomicUsize>) {
+        if let Some(h) = self.0.header_mut() {
+            if h.seq == 0 {
+                h.seq = seq.fetch_add(1, Ordering::SeqCst) as u32;
+            }
+            if h.stamp.sec == 0 && h.stamp.nsec == 0 {
+                let now = clock.now();
+                h.stamp = cogmap_msgs::Time { sec: now.sec, nsec: now.nsec };
+            }
+        }
+    }
+}
+
+/// A publisher of one `cogmap-msgs` type.
+pub type Publisher<T> = rosrust::Publisher<Ros<T>>;
 
 /// Connects to the master as node `name`, waiting for it instead of panicking as `rosrust::init`
 /// does (roslaunch starts nodes alongside the master; `rosrun` may be started first).
@@ -62,13 +110,13 @@ impl Input {
 /// rosrust's error (bad name, master unreachable), with the topic.
 pub fn forward<T, E, F>(topic: &str, tx: &Sender<E>, wrap: F) -> anyhow::Result<Input>
 where
-    T: Message,
+    T: RosMessage,
     E: Send + 'static,
     F: Fn(T) -> E + Send + Sync + 'static,
 {
     let received = Arc::new(AtomicU64::new(0));
     let (count, tx) = (Arc::clone(&received), tx.clone());
-    let sub = rosrust::subscribe(topic, crate::topics::INPUT_QUEUE, move |m: T| {
+    let sub = rosrust::subscribe(topic, crate::topics::INPUT_QUEUE, move |Ros(m): Ros<T>| {
         count.fetch_add(1, Ordering::Relaxed);
         let _ = tx.send(wrap(m)); // closed = shutting down: nothing left to do with it
     })
@@ -80,14 +128,14 @@ where
 ///
 /// # Errors
 /// rosrust's error, with the topic.
-pub fn publisher<T: Message>(topic: &str) -> anyhow::Result<rosrust::Publisher<T>> {
+pub fn publisher<T: RosMessage>(topic: &str) -> anyhow::Result<Publisher<T>> {
     rosrust::publish(topic, crate::topics::OUTPUT_QUEUE).map_err(|e| anyhow::anyhow!("cannot advertise {topic}: {e}"))
 }
 
 /// Publishes `msg`, logging (not panicking on) a failure; returns whether it was sent. A header
 /// stamp of zero is filled in with `now` by rosrust; every cogmap message carries its data stamp.
-pub fn send<T: Message>(publisher: &rosrust::Publisher<T>, topic: &str, msg: T) -> bool {
-    match publisher.send(msg) {
+pub fn send<T: RosMessage>(publisher: &Publisher<T>, topic: &str, msg: T) -> bool {
+    match publisher.send(Ros(msg)) {
         Ok(()) => true,
         Err(e) => {
             rosrust::ros_warn!("publishing on {topic} failed: {e}");

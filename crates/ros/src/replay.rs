@@ -109,13 +109,12 @@ mod tests {
 
     #[test]
     fn reads_the_header_stamp_of_raw_bytes() {
-        use cogmap_msgs::{sensor_msgs::CompressedImage, RosMsg};
+        use cogmap_msgs::{sensor_msgs::CompressedImage, RosMessage};
         let mut m = CompressedImage::default();
         m.header.seq = 9;
         m.header.stamp = cogmap_msgs::Time { sec: 1_322_458_898, nsec: 42 };
         m.format = "jpeg".into();
-        let mut bytes = Vec::new();
-        m.encode(&mut bytes).unwrap();
+        let bytes = m.encode();
         assert_eq!(header_stamp(&bytes), Some(Stamp::from_sec_nsec(1_322_458_898, 42)));
         assert_eq!(header_stamp(&bytes[..10]), None);
     }

@@ -66,19 +66,19 @@ pub fn write_irat_like(
         let t = Stamp(T0 + k * 50 * ms);
         let o = odom(t, 0.1 + 0.001 * k as f64, 0.01 * (k % 7) as f64);
         w.write(co, t, &o).expect("write");
-        out.push((ODOM.to_string(), t.nanos(), rosrust::RosMsg::encode_vec(&o).expect("enc")[4..].to_vec()));
+        out.push((ODOM.to_string(), t.nanos(), cogmap_msgs::RosMessage::encode(&o)));
         if k % 2 == 0 {
             let ti = Stamp(t.nanos() + 3 * ms);
             let im = image(ti, image_bytes, k as u8);
             w.write(ci, ti, &im).expect("write");
-            out.push((IMAGE.to_string(), ti.nanos(), rosrust::RosMsg::encode_vec(&im).expect("enc")[4..].to_vec()));
+            out.push((IMAGE.to_string(), ti.nanos(), cogmap_msgs::RosMessage::encode(&im)));
             let p = pose(ti, 0.01 * k as f64, -0.02 * k as f64);
             w.write(cp, ti, &p).expect("write");
-            out.push((POSE.to_string(), ti.nanos(), rosrust::RosMsg::encode_vec(&p).expect("enc")[4..].to_vec()));
+            out.push((POSE.to_string(), ti.nanos(), cogmap_msgs::RosMessage::encode(&p)));
             let tv = Stamp(ti.nanos() + 20 * ms);
             let v = view(tv, (k / 2) as u32);
             w.write(cv, tv, &v).expect("write");
-            out.push((VIEW.to_string(), tv.nanos(), rosrust::RosMsg::encode_vec(&v).expect("enc")[4..].to_vec()));
+            out.push((VIEW.to_string(), tv.nanos(), cogmap_msgs::RosMessage::encode(&v)));
         }
     }
     let s = w.finish().expect("finish");

@@ -29,10 +29,10 @@ enum In {
 
 struct Out {
     topics: Topics,
-    actions: rosrust::Publisher<cogmap::TopologicalAction>,
-    phases: rosrust::Publisher<cogmap::ExperiencePhases>,
-    hd: rosrust::Publisher<sensor_msgs::Image>,
-    grid: rosrust::Publisher<sensor_msgs::Image>,
+    actions: node::Publisher<cogmap::TopologicalAction>,
+    phases: node::Publisher<cogmap::ExperiencePhases>,
+    hd: node::Publisher<sensor_msgs::Image>,
+    grid: node::Publisher<sensor_msgs::Image>,
     published: u64,
     last: Stamp,
 }

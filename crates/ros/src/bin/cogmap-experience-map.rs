@@ -27,12 +27,12 @@ enum In {
 
 struct Out {
     topics: Topics,
-    correction: rosrust::Publisher<cogmap::MapCorrection>,
-    map: rosrust::Publisher<cogmap::TopologicalMap>,
-    markers: rosrust::Publisher<visualization_msgs::MarkerArray>,
-    pose: rosrust::Publisher<geometry_msgs::PoseStamped>,
-    path: rosrust::Publisher<nav_msgs::Path>,
-    tf: rosrust::Publisher<tf2_msgs::TFMessage>,
+    correction: node::Publisher<cogmap::MapCorrection>,
+    map: node::Publisher<cogmap::TopologicalMap>,
+    markers: node::Publisher<visualization_msgs::MarkerArray>,
+    pose: node::Publisher<geometry_msgs::PoseStamped>,
+    path: node::Publisher<nav_msgs::Path>,
+    tf: node::Publisher<tf2_msgs::TFMessage>,
     visited: Vec<u32>,
     last: Stamp,
     corrections: u64,
@@ -57,7 +57,7 @@ impl Out {
     }
 }
 
-fn latched<T: rosrust::Message>(topic: &str) -> anyhow::Result<rosrust::Publisher<T>> {
+fn latched<T: cogmap_msgs::RosMessage>(topic: &str) -> anyhow::Result<node::Publisher<T>> {
     let mut p = node::publisher(topic)?;
     p.set_latching(true);
     Ok(p)

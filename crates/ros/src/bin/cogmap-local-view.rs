@@ -79,7 +79,7 @@ fn run() -> anyhow::Result<()> {
     Ok(())
 }
 
-fn publish_picture(stage: &ViewStage, to: &rosrust::Publisher<sensor_msgs::Image>, topics: &Topics, stamp: Stamp) {
+fn publish_picture(stage: &ViewStage, to: &node::Publisher<sensor_msgs::Image>, topics: &Topics, stamp: Stamp) {
     if let Some(image) = stage.cells().side_by_side(4) {
         node::send(to, &topics.template_image(), ros_convert::view_image(stamp, image));
     }

@@ -194,7 +194,10 @@ fn generate(msgs: &BTreeMap<String, Msg>) -> String {
         for (ty, msg) in msgs.iter().filter(|(k, _)| k.split('/').next() == Some(pkg)) {
             let name = ty.split('/').nth(1).expect("Name");
             let md5 = md5_of(ty, msgs, &mut memo);
-            let _ = writeln!(out, "    /// `{ty}` (MD5 `{md5}`).\n    #[derive(Clone, Debug, PartialEq)]\n    pub struct {name} {{");
+            let _ = writeln!(
+                out,
+                "    /// `{ty}` (MD5 `{md5}`).\n    #[derive(Clone, Debug, PartialEq)]\n    pub struct {name} {{"
+            );
             let mut default = String::new();
             let mut write = String::new();
             let mut read = String::new();
@@ -228,7 +231,11 @@ fn generate(msgs: &BTreeMap<String, Msg>) -> String {
                         "bool" => ("bool".to_string(), (c.value != "0" && c.value != "false").to_string()),
                         t => (rust_base(t, pkg), c.value.clone()),
                     };
-                    let _ = writeln!(out, "        /// `{} {}={}`.\n        pub const {}: {t} = {v};", c.ty, c.name, c.value, c.name);
+                    let _ = writeln!(
+                        out,
+                        "        /// `{} {}={}`.\n        pub const {}: {t} = {v};",
+                        c.ty, c.name, c.value, c.name
+                    );
                 }
                 let _ = writeln!(out, "    }}");
             }

@@ -64,7 +64,12 @@ fn vendored_definitions_equal_debians() {
         }
         let debian = Path::new(&share).join(&name).join("msg");
         if !debian.is_dir() {
-            assert!(!ros_installed, "{} missing although ROS is installed: install ros-{}-dev", debian.display(), name.replace('_', "-"));
+            assert!(
+                !ros_installed,
+                "{} missing although ROS is installed: install ros-{}-dev",
+                debian.display(),
+                name.replace('_', "-")
+            );
             eprintln!("SKIP: {} not found (no ROS here); vendored {name} not compared", debian.display());
             continue;
         }
@@ -72,7 +77,8 @@ fn vendored_definitions_equal_debians() {
             let f = f.expect("entry").path();
             let ours = std::fs::read(&f).expect("read vendored msg");
             let file = f.file_name().expect("name");
-            let theirs = std::fs::read(debian.join(file)).unwrap_or_else(|e| panic!("{}: {e}", debian.join(file).display()));
+            let theirs =
+                std::fs::read(debian.join(file)).unwrap_or_else(|e| panic!("{}: {e}", debian.join(file).display()));
             assert!(ours == theirs, "{} differs from Debian's {}", f.display(), debian.join(file).display());
             compared += 1;
         }

@@ -135,7 +135,12 @@ pub fn publisher<T: RosMessage>(topic: &str) -> anyhow::Result<Publisher<T>> {
 /// Publishes `msg`, logging (not panicking on) a failure; returns whether it was sent. A header
 /// stamp of zero is filled in with `now` by rosrust; every cogmap message carries its data stamp.
 pub fn send<T: RosMessage>(publisher: &Publisher<T>, topic: &str, msg: T) -> bool {
-    match publisher.send(Ros(msg)) {
+    send_ros(publisher, topic, Ros(msg))
+}
+
+/// [`send`] for any rosrust message (the replayer's `RawMessage`).
+pub fn send_ros<T: rosrust::Message>(publisher: &rosrust::Publisher<T>, topic: &str, msg: T) -> bool {
+    match publisher.send(msg) {
         Ok(()) => true,
         Err(e) => {
             rosrust::ros_warn!("publishing on {topic} failed: {e}");

@@ -129,7 +129,7 @@ fn run() -> anyhow::Result<()> {
                 in_flight.push_back(header_stamp(&m.data).unwrap_or(m.time));
             }
             if let Some(p) = pubs.get(&*m.topic) {
-                if node::send(p, &m.topic, RawMessage(m.data)) {
+                if node::send_ros(p, &m.topic, RawMessage(m.data)) {
                     *counts.entry(m.topic.to_string()).or_default() += 1;
                     sent += 1;
                 }

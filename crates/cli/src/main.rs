@@ -3,6 +3,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod cmd;
+mod progress;
 
 /// cogmap: brain-inspired SLAM (Zeng, Li & Si) with HD and grid cells, offline and on ROS 1.
 #[derive(Debug, Parser)]

@@ -1,44 +1,82 @@
-//! The house rule of DESIGN.md §1, checked on the real dependency graph: the algorithm crates know nothing
-//! of ROS, bags or messages, and every crate the layout promises exists.
+//! The house rules of DESIGN.md §1, checked on the real dependency graph: the algorithm crates know nothing
+//! of ROS, bags or messages; the offline path (the command, the simulator, the bag crate, the runner) never
+//! reaches the ROS client stack; every crate the layout promises exists.
+//!
+//! The graph is read without resolving anything, so no network and no package-cache lock is needed: the
+//! workspace members' normal dependencies from `cargo metadata --no-deps --offline` (their manifests only),
+//! and every other package's dependencies from `Cargo.lock`. The lock lists the union over all platforms
+//! and enabled features, so a closure here can only be larger than the real one: "has no X" is safe to
+//! assert. It is computed once for all tests of this file.
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 use std::process::Command;
+use std::sync::OnceLock;
 
-fn metadata() -> Value {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .args(["metadata", "--format-version", "1", "--offline"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run cargo metadata");
-    assert!(out.status.success(), "cargo metadata failed: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).expect("cargo metadata prints JSON")
+type Graph = BTreeMap<String, BTreeSet<String>>;
+
+fn workspace_root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().and_then(Path::parent).expect("crates/cli is two below the root")
 }
 
-/// Package name → names of its normal (non-dev, non-build) dependencies, resolved.
-fn graph(meta: &Value) -> BTreeMap<String, BTreeSet<String>> {
-    let names: BTreeMap<&str, &str> = meta["packages"]
-        .as_array()
-        .expect("packages")
-        .iter()
-        .map(|p| (p["id"].as_str().expect("id"), p["name"].as_str().expect("name")))
-        .collect();
-    let mut g = BTreeMap::new();
-    for node in meta["resolve"]["nodes"].as_array().expect("resolve.nodes") {
-        let name = names[node["id"].as_str().expect("id")].to_string();
-        let deps = node["deps"]
-            .as_array()
-            .expect("deps")
-            .iter()
-            .filter(|d| d["dep_kinds"].as_array().is_some_and(|k| k.iter().any(|k| k["kind"].is_null())))
-            .map(|d| names[d["pkg"].as_str().expect("pkg")].to_string())
-            .collect();
-        g.insert(name, deps);
+/// `Cargo.lock`: package name → names of its dependencies (versions dropped: a name is one node).
+fn lock_graph() -> Graph {
+    let path = workspace_root().join("Cargo.lock");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut g = Graph::new();
+    let (mut name, mut in_deps) = (String::new(), false);
+    for line in text.lines() {
+        let line = line.trim();
+        if line == "[[package]]" {
+            in_deps = false;
+        } else if let Some(n) = line.strip_prefix("name = ") {
+            name = n.trim_matches('"').to_string();
+            g.entry(name.clone()).or_default();
+        } else if line == "dependencies = [" {
+            in_deps = true;
+        } else if in_deps && line == "]" {
+            in_deps = false;
+        } else if in_deps {
+            let dep = line.trim_end_matches(',').trim_matches('"');
+            let dep = dep.split_whitespace().next().unwrap_or(dep).to_string();
+            g.entry(name.clone()).or_default().insert(dep);
+        }
     }
+    assert!(g.len() > 50, "{}: only {} packages parsed", path.display(), g.len());
     g
 }
 
-fn closure(g: &BTreeMap<String, BTreeSet<String>>, root: &str) -> BTreeSet<String> {
+/// The dependency graph, normal dependencies only for the workspace members.
+fn graph() -> &'static Graph {
+    static GRAPH: OnceLock<Graph> = OnceLock::new();
+    GRAPH.get_or_init(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let out = Command::new(cargo)
+            .args(["metadata", "--format-version", "1", "--no-deps", "--offline"])
+            .current_dir(workspace_root())
+            .output()
+            .expect("run cargo metadata");
+        assert!(out.status.success(), "cargo metadata failed: {}", String::from_utf8_lossy(&out.stderr));
+        let meta: Value = serde_json::from_slice(&out.stdout).expect("cargo metadata prints JSON");
+        let mut g = lock_graph();
+        for p in meta["packages"].as_array().expect("packages") {
+            let name = p["name"].as_str().expect("name").to_string();
+            let normal = p["dependencies"]
+                .as_array()
+                .expect("dependencies")
+                .iter()
+                .filter(|d| d["kind"].is_null())
+                .map(|d| d["name"].as_str().expect("dependency name").to_string())
+                .collect();
+            g.insert(name, normal);
+        }
+        g
+    })
+}
+
+fn closure(root: &str) -> BTreeSet<String> {
+    let g = graph();
+    assert!(g.contains_key(root), "{root} is missing from the workspace");
     let mut seen = BTreeSet::new();
     let mut stack = vec![root.to_string()];
     while let Some(n) = stack.pop() {
@@ -51,21 +89,33 @@ fn closure(g: &BTreeMap<String, BTreeSet<String>>, root: &str) -> BTreeSet<Strin
     seen
 }
 
+const ALGORITHM_CRATES: [&str; 5] = ["cogmap-core", "cogmap-view", "cogmap-attractor", "cogmap-expmap", "cogmap-slam"];
+
 #[test]
 fn algorithm_crates_have_no_ros_below_them() {
-    let g = graph(&metadata());
-    for core in ["cogmap-core", "cogmap-view", "cogmap-attractor", "cogmap-expmap", "cogmap-slam"] {
-        assert!(g.contains_key(core), "{core} is missing from the workspace");
-        let deps = closure(&g, core);
+    for core in ALGORITHM_CRATES {
+        let deps = closure(core);
         for forbidden in ["rosrust", "rosbag", "cogmap-msgs", "cogmap-bag", "cogmap-io", "cogmap-ros"] {
             assert!(!deps.contains(forbidden), "{core} depends (transitively) on {forbidden}");
         }
     }
 }
 
+/// The offline path builds with nothing but Rust: no ROS client library (nor its HTTP/XML-RPC stack) below it.
+#[test]
+fn offline_path_has_no_ros_client_below_it() {
+    for krate in ["cogmap", "cogmap-sim", "cogmap-bag", "cogmap-io", "cogmap-msgs"].into_iter().chain(ALGORITHM_CRATES)
+    {
+        let deps = closure(krate);
+        for forbidden in ["rosrust", "rosrust_codegen", "ros_message", "xml-rpc", "hyper", "rouille", "cogmap-ros"] {
+            assert!(!deps.contains(forbidden), "{krate} depends (transitively) on {forbidden}");
+        }
+    }
+}
+
 #[test]
 fn layout_has_every_crate_of_the_design() {
-    let g = graph(&metadata());
+    let g = graph();
     for c in [
         "cogmap-bag",
         "cogmap-msgs",
@@ -84,6 +134,9 @@ fn layout_has_every_crate_of_the_design() {
     for user in ["cogmap", "cogmap-ros"] {
         assert!(g.get(user).is_some_and(|d| d.contains("cogmap-io")), "{user} does not use cogmap-io");
     }
-    // The nodes reach ROS; the check above is not vacuous.
-    assert!(closure(&g, "cogmap-msgs").contains("rosrust"));
+    // The nodes reach ROS, and the closure sees through the lock file: the checks above are not vacuous.
+    let ros = closure("cogmap-ros");
+    for reached in ["rosrust", "xml-rpc", "hyper", "cogmap-msgs"] {
+        assert!(ros.contains(reached), "cogmap-ros does not reach {reached}");
+    }
 }

@@ -82,8 +82,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 
     let mut results: Vec<(&'static str, RunResult)> = Vec::new();
-    for (name, params) in variants {
-        let r = run_bag(&bag, params, name)?;
+    let n = variants.len();
+    for (i, (name, params)) in variants.into_iter().enumerate() {
+        let r = run_bag(&bag, params, &format!("run {}/{n} ({name})", i + 1))?;
         eprintln!("== {name}\n{}", human_summary(&r));
         if args.keep_runs {
             let dir = args.out.join("runs").join(name);
@@ -101,6 +102,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         spacings: &spacings,
         quarters: &main.snapshots,
     };
+    eprintln!("cogmap: drawing the figures into {}", args.out.display());
     let written = write_paper_figures(&args.out, &runs, &Tuning::default())?;
 
     let options = EvalOptions::default();

@@ -79,6 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let loss = params.solver().loss;
     println!("{} poses, {} edges, backend {:?}", graph.poses.len(), graph.edges.len(), params.backend);
+    eprintln!("cogmap: optimising {} poses ...", graph.poses.len());
     match params.backend {
         Backend::HuberLm => {
             let r = Solver::new().solve(&mut graph, &params.solver());

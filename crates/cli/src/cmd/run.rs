@@ -1,4 +1,5 @@
 //! `cogmap run`: the SLAM pipeline offline on a bag (logic in `cogmap_slam::Pipeline`).
+use crate::progress::Progress;
 use anyhow::Context;
 use cogmap_slam::figures::{write_paper_figures, PaperRuns, Tuning};
 use cogmap_slam::{eval, RunResult, SlamParams};
@@ -90,28 +91,15 @@ pub fn bag_or_default(bag: Option<PathBuf>) -> anyhow::Result<PathBuf> {
     let path = PathBuf::from(DEFAULT_BAG);
     if !path.exists() {
         eprintln!("cogmap: no bag given and {DEFAULT_BAG} does not exist: simulating it (16 min of iRat-like data)");
-        let bar = progress_bar("simulating", "frames")?;
+        let mut bar = Progress::new("simulating", "frames");
         let s = cogmap_sim::simulate(&cogmap_sim::SimConfig::default(), &path, |done, total| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
+            bar.set(done as u64, total as u64);
         })
         .with_context(|| format!("simulating {DEFAULT_BAG}"))?;
-        bar.finish_and_clear();
+        bar.finish();
         eprintln!("cogmap: wrote {} ({:.0} s, {} frames)", path.display(), s.duration_s, s.camera_frames);
     }
     Ok(path)
-}
-
-fn progress_bar(msg: &'static str, unit: &str) -> anyhow::Result<indicatif::ProgressBar> {
-    let bar = indicatif::ProgressBar::new(0).with_style(
-        indicatif::ProgressStyle::with_template(&format!(
-            "{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{per_sec}}, eta {{eta}})"
-        ))
-        .context("progress bar template")?
-        .progress_chars("=> "),
-    );
-    bar.set_message(msg);
-    Ok(bar)
 }
 
 /// Runs the pipeline with `params` over the camera, odometry and ground-truth messages of `bag`,
@@ -120,8 +108,8 @@ fn progress_bar(msg: &'static str, unit: &str) -> anyhow::Result<indicatif::Prog
 ///
 /// # Errors
 /// The bag cannot be opened or is damaged; the parameters are invalid.
-pub fn run_bag(bag: &Path, params: SlamParams, label: &'static str) -> anyhow::Result<RunResult> {
-    let bar = progress_bar(label, "messages")?;
+pub fn run_bag(bag: &Path, params: SlamParams, label: &str) -> anyhow::Result<RunResult> {
+    let mut bar = Progress::new(label, "messages");
     let options = cogmap_io::RunOptions {
         topics: cogmap_io::BagTopics {
             camera: CAMERA_TOPIC.into(),
@@ -130,11 +118,8 @@ pub fn run_bag(bag: &Path, params: SlamParams, label: &'static str) -> anyhow::R
         },
         ..cogmap_io::RunOptions::default()
     };
-    let run = cogmap_io::run_bag(bag, params, &options, |p| {
-        bar.set_length(p.total);
-        bar.set_position(p.done);
-    })?;
-    bar.finish_and_clear();
+    let run = cogmap_io::run_bag(bag, params, &options, |p| bar.set(p.done, p.total))?;
+    bar.finish();
     if run.skipped > 0 {
         eprintln!("cogmap: {} messages skipped; the first: {}", run.skipped, run.first_skipped.unwrap_or_default());
     }
@@ -179,6 +164,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // Figs. 3 and 5 need runs with other parameters: `cogmap figures` makes the whole set.
         let runs =
             PaperRuns { closed_loop: &result.record, open_loop: None, spacings: &[], quarters: &result.snapshots };
+        eprintln!("cogmap: drawing the figures of the run into {}", args.out.display());
         for f in write_paper_figures(&args.out, &runs, &Tuning::default())? {
             println!("wrote {}", f.display());
         }

@@ -124,19 +124,11 @@ fn config(a: &Args) -> anyhow::Result<SimConfig> {
 /// Runs `cogmap simulate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = config(&args)?;
-    let bar = indicatif::ProgressBar::new(0).with_style(
-        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames ({per_sec}, eta {eta})")
-            .context("progress bar template")?
-            .progress_chars("=> "),
-    );
-    bar.set_message("rendering");
+    let mut bar = crate::progress::Progress::new("rendering", "frames");
     let started = std::time::Instant::now();
-    let s = cogmap_sim::simulate(&cfg, &args.out, |done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    })
-    .with_context(|| format!("cogmap simulate --out {}", args.out.display()))?;
-    bar.finish_and_clear();
+    let s = cogmap_sim::simulate(&cfg, &args.out, |done, total| bar.set(done as u64, total as u64))
+        .with_context(|| format!("cogmap simulate --out {}", args.out.display()))?;
+    bar.finish();
     let wall = started.elapsed().as_secs_f64();
     println!(
         "wrote {} ({:.1} MB, {} messages): {:.1} s, {:.1} m driven, {} frames, {} odometry, {} poses{}; \

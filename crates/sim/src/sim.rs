@@ -261,8 +261,10 @@ pub fn simulate(
     let quality = cam_p.jpeg_quality;
     let (sxy, syaw) = (config.ground_truth.sigma_xy, config.ground_truth.sigma_yaw_deg.to_radians());
     progress(0, total_frames);
-    for (b, batch) in ticks.chunks(BATCH).enumerate() {
-        let encoded: Vec<Result<Option<Vec<u8>>, SimError>> = batch
+    // Camera frames of one batch render in parallel; the batch before is written (odometry, poses, chunk
+    // compression) at the same time, so no core waits for the writer. Order and bytes do not depend on it.
+    let render_batch = |b: usize, batch: &[Tick]| -> Vec<Result<Option<Vec<u8>>, SimError>> {
+        batch
             .par_iter()
             .enumerate()
             .map(|(i, tick)| {
@@ -271,55 +273,68 @@ pub fn simulate(
                 apply_sensor(&mut img, &tick.sensor);
                 jpeg(&img, quality).map(Some).map_err(|source| SimError::Encode { frame: b * BATCH + i, source })
             })
-            .collect();
-        for (i, (tick, jpg)) in batch.iter().zip(encoded).enumerate() {
-            let k = b * BATCH + i;
-            let o = &odometry[k];
-            let t = o.t;
-            let (vo, wo) = (o.v, o.omega);
-            let pose_odo = o.pose;
-            let mut msgs: Vec<(Stamp, Msg)> =
-                vec![(stamp(t), Msg::Odom(Box::new(odom_msg(stamp(t), pose_odo, vo, wo))))];
-            if let (Some(tc), Some(data)) = (tick.t_cam, jpg?) {
-                let s = stamp(tc);
-                let p = traj.pose_at(tc);
-                writeln!(gt_csv, "{},{:.6},{:.6},{:.6}", s, p.x, p.y, p.theta).map_err(gt_err)?;
-                let noisy = Pose2::new(
-                    p.x + sxy * tick.gt_noise[0],
-                    p.y + sxy * tick.gt_noise[1],
-                    cogmap_core::angle::wrap_pi(p.theta + syaw * tick.gt_noise[2]),
-                );
-                msgs.push((s, Msg::Image(image_msg(s, CAMERA_FRAME, data))));
-                msgs.push((
-                    s,
-                    Msg::Pose(geometry_msgs::PoseStamped {
-                        header: convert::header(s, ""),
-                        pose: convert::pose_msg(&noisy),
-                    }),
-                ));
-                frames += 1;
-                poses += 1;
-            }
-            if let (Some(c), Some(bg)) = (c_over, &over_bg) {
-                if k.is_multiple_of(over_every) {
-                    let tb = (k as f64 * period).min(duration);
-                    let img = render_overhead(&world, bg, traj.pose_at(tb));
-                    let data = jpeg(&img, 80).map_err(|source| SimError::Encode { frame: k, source })?;
-                    msgs.push((stamp(tb), Msg::Over(c, image_msg(stamp(tb), "overhead_camera", data))));
-                    overs += 1;
+            .collect()
+    };
+    let mut write_batch =
+        |b: usize, batch: &[Tick], encoded: Vec<Result<Option<Vec<u8>>, SimError>>| -> Result<(), SimError> {
+            for (i, (tick, jpg)) in batch.iter().zip(encoded).enumerate() {
+                let k = b * BATCH + i;
+                let o = &odometry[k];
+                let t = o.t;
+                let (vo, wo) = (o.v, o.omega);
+                let pose_odo = o.pose;
+                let mut msgs: Vec<(Stamp, Msg)> =
+                    vec![(stamp(t), Msg::Odom(Box::new(odom_msg(stamp(t), pose_odo, vo, wo))))];
+                if let (Some(tc), Some(data)) = (tick.t_cam, jpg?) {
+                    let s = stamp(tc);
+                    let p = traj.pose_at(tc);
+                    writeln!(gt_csv, "{},{:.6},{:.6},{:.6}", s, p.x, p.y, p.theta).map_err(gt_err)?;
+                    let noisy = Pose2::new(
+                        p.x + sxy * tick.gt_noise[0],
+                        p.y + sxy * tick.gt_noise[1],
+                        cogmap_core::angle::wrap_pi(p.theta + syaw * tick.gt_noise[2]),
+                    );
+                    msgs.push((s, Msg::Image(image_msg(s, CAMERA_FRAME, data))));
+                    msgs.push((
+                        s,
+                        Msg::Pose(geometry_msgs::PoseStamped {
+                            header: convert::header(s, ""),
+                            pose: convert::pose_msg(&noisy),
+                        }),
+                    ));
+                    frames += 1;
+                    poses += 1;
+                }
+                if let (Some(c), Some(bg)) = (c_over, &over_bg) {
+                    if k.is_multiple_of(over_every) {
+                        let tb = (k as f64 * period).min(duration);
+                        let img = render_overhead(&world, bg, traj.pose_at(tb));
+                        let data = jpeg(&img, 80).map_err(|source| SimError::Encode { frame: k, source })?;
+                        msgs.push((stamp(tb), Msg::Over(c, image_msg(stamp(tb), "overhead_camera", data))));
+                        overs += 1;
+                    }
+                }
+                msgs.sort_by_key(|m| m.0);
+                for (s, m) in msgs {
+                    match m {
+                        Msg::Odom(o) => bag.write(c_odom, s, &*o),
+                        Msg::Image(im) => bag.write(c_cam, s, &im),
+                        Msg::Pose(p) => bag.write(c_pose, s, &p),
+                        Msg::Over(c, im) => bag.write(c, s, &im),
+                    }
+                    .map_err(io(out))?;
                 }
             }
-            msgs.sort_by_key(|m| m.0);
-            for (s, m) in msgs {
-                match m {
-                    Msg::Odom(o) => bag.write(c_odom, s, &*o),
-                    Msg::Image(im) => bag.write(c_cam, s, &im),
-                    Msg::Pose(p) => bag.write(c_pose, s, &p),
-                    Msg::Over(c, im) => bag.write(c, s, &im),
-                }
-                .map_err(io(out))?;
-            }
-        }
+            Ok(())
+        };
+    let batches: Vec<&[Tick]> = ticks.chunks(BATCH).collect();
+    let mut pending = batches.first().map(|batch| render_batch(0, batch));
+    for (b, batch) in batches.iter().enumerate() {
+        let encoded = pending.take().unwrap_or_default();
+        let (next, written) =
+            rayon::join(|| batches.get(b + 1).map(|n| render_batch(b + 1, n)), || write_batch(b, batch, encoded));
+        written?;
+        pending = next;
         done += batch.iter().filter(|t| t.t_cam.is_some()).count();
         progress(done, total_frames);
     }

@@ -14,6 +14,26 @@ fn short(seed: u64, duration: f64) -> SimConfig {
     SimConfig { seed, duration_s: duration, ..SimConfig::default() }
 }
 
+/// Frames render on every core of rayon's pool while the batch before is written: the bag must not depend on
+/// the number of threads. 8 s = 161 ticks = three batches, with the overhead camera.
+#[test]
+fn one_thread_and_many_give_identical_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = SimConfig { overhead_image: true, ..short(3, 8.0) };
+    let mut bags = Vec::new();
+    for threads in [1, 3] {
+        let path = dir.path().join(format!("t{threads}.bag"));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut calls = Vec::new();
+        pool.install(|| simulate(&cfg, &path, |done, total| calls.push((done, total)))).unwrap();
+        assert_eq!(calls.first().map(|c| c.0), Some(0));
+        assert!(calls.windows(2).all(|w| w[0].0 <= w[1].0) && calls.last().is_some_and(|c| c.0 == c.1), "{calls:?}");
+        bags.push((std::fs::read(&path).unwrap(), std::fs::read(cogmap_sim::ground_truth_path(&path)).unwrap()));
+    }
+    assert!(bags[0].0.len() > 100_000);
+    assert!(bags[0] == bags[1], "1 thread and 3 threads give different bags");
+}
+
 #[test]
 fn same_seed_gives_identical_bytes() {
     let dir = tempfile::tempdir().unwrap();

@@ -49,10 +49,12 @@ view:
   # LM and from 0.273 to 0.180 m with OpenRatSLAM's relaxation, and the number of CREATE_EDGE actions from 3 215 to 1
   # 918. It also skips the full search for most frames (default: true).
   vt_keep_match: true
-  # How JPEG images are decoded (cogmap; not an OpenRatSLAM key). auto: sized to the template, the crop's block sums
-  # straight from the DCT coefficients (no inverse DCT or colour conversion), entropy decoding stopped after the
-  # crop's last MCU row; progressive and other variants fall back to the full decode. full: every pixel decoded, then
-  # block means (OpenRatSLAM). Template pixels differ by about 1e-3 on average (default: auto).
+  # How JPEG images are decoded (cogmap; not an OpenRatSLAM key). auto: sized to the template — the crop's block
+  # sums are computed straight from the DCT coefficients (no inverse DCT, no colour conversion) and entropy decoding
+  # stops after the crop's last MCU row; progressive, arithmetic and other variants it does not take fall back to the
+  # full decode. full: decode every pixel, then take block means (OpenRatSLAM). The two differ by the decoders'
+  # rounding, clipping and chroma interpolation (template pixels move by about 1e-3 on average;
+  # tests/template_decode.rs) (default: auto).
   decode_scale: auto
 
 attractor:
@@ -136,6 +138,13 @@ attractor:
   # recall pulls the network only part of the way, so without this the two drift apart by the remainder at every
   # closure (default: true).
   recalibrate_on_closure: true
+  # On a loop closure (CREATE_EDGE) set the network onto the phases of path integration alone since it was last set
+  # onto an experience, i.e. where the experience map puts the robot when it keeps counting odometry through a closure
+  # (its closure_keeps_odometry, which must have the same value); the network then follows that experience through map
+  # corrections. The recall's pull towards the matched view (Eq. (5)) still decides familiarity and the closure, but
+  # the robot is not asserted to stand on the matched experience. Takes precedence over recalibrate_on_closure
+  # (default: true; OpenRatSLAM: false).
+  closure_keeps_odometry: true
   # Shift the network's current state with the current experience when a MapCorrection moves it, so that the network
   # stays coherent with the robot's pose in the corrected map (see crate::Attractor::apply_correction) (default:
   # true).
@@ -189,10 +198,38 @@ expmap:
   # (every link alike), 0.162 m at 0.1, 0.152 m at 0.03 and 0.148 m at 0.01 (Sim(2) ATE best at 0.03: 0.058 m). The
   # relaxation back end does not weigh links.
   closure_weight_xy: 0.03
+  # A loop closure keeps the robot where odometry puts it instead of moving it onto the matched experience (default:
+  # true; OpenRatSLAM: false). OpenRatSLAM links the current experience to the matched one with the accumulated
+  # odometry and restarts the odometry *at* the matched experience, which asserts that the robot stands exactly there;
+  # it stands wherever the view first matched, so that error enters both the closure link and the next link from the
+  # matched experience, at odometry weight. With this on, the closure link runs from the experience the odometry
+  # counts from (the last experience created, where the robot was exactly) to the matched one, with the expected
+  # offset closure_offset_along_m and the anisotropic information Params::closure_information; the odometry goes on
+  # counting from that experience, and moves with it when the map is optimised. closure_weight_xy then does not apply.
+  closure_keeps_odometry: true
+  # Mean position of the robot along its path relative to the matched experience at a loop closure, metres (negative:
+  # short of it), with closure_keeps_odometry. Measured by cogmap evaluate (closure offsets against ground truth,
+  # zero-offset model) on the five synthetic bags; see docs/notes/closures.md (default: -0.004).
+  closure_offset_along_m: -0.004
+  # σ of that offset along the robot's path, metres (measured as above) (default: 0.017).
+  closure_sigma_along_m: 0.017
+  # σ of the offset across the robot's path, metres (measured as above) (default: 0.017).
+  closure_sigma_across_m: 0.017
+  # σ of the heading of the matched experience relative to the robot at a closure, radians (measured as above)
+  # (default: 0.05).
+  closure_sigma_theta_rad: 0.05
+  # σ of an odometry link's position error, metres: the scale that weight_xy stands for, so that a closure's position
+  # weight is weight_xy·(link_sigma_xy_m/σ)² (measured as above: link errors against ground truth) (default:
+  # 0.004).
+  link_sigma_xy_m: 0.004
+  # σ of an odometry link's heading error, radians: the scale that weight_theta stands for (measured as above)
+  # (default: 0.028).
+  link_sigma_theta_rad: 0.028
   # Most LM iterations per optimisation (default: 50).
   max_iterations: 50
-  # Wall-clock safety net of one optimisation, seconds: iteration limits and tolerances decide results; a solve that
-  # hits it reports time_budget (never in normal runs) (default: 30.0).
+  # Wall-clock safety net of one optimisation, seconds: results are decided by max_iterations and the tolerances, and
+  # a solve that hits this limit reports Termination::TimeBudget (it must never trigger in normal runs; the largest
+  # iRat solve takes milliseconds) (default: 30.0).
   max_solve_seconds: 30.0
   # Relative cost change that ends the optimisation, Ceres' function_tolerance (default: 1e-6).
   function_tolerance: 1.0e-6

@@ -129,7 +129,9 @@ fn real_irat_path_closes_loops_and_becomes_coherent() {
     let raw = poses();
     assert!(raw.len() > 3000);
     for false_per_mille in [0, 20] {
-        let o = run(Params::default(), &raw, false_per_mille);
+        // OpenRatSLAM's closure (the network set onto the matched experience): this test has no experience map
+        // whose corrections would follow the robot (closure_keeps_odometry needs one).
+        let o = run(Params::openratslam(), &raw, false_per_mille);
         println!(
             "iRat path, {false_per_mille}‰ false recalls: {} views, {} experiences, {} CREATE_EDGE ({} false); \
              grid {:.3?} → {:.3?} rad, HD {:.3} → {:.3} rad",

@@ -89,13 +89,21 @@ fn closure(root: &str) -> BTreeSet<String> {
     seen
 }
 
-const ALGORITHM_CRATES: [&str; 5] = ["cogmap-core", "cogmap-view", "cogmap-attractor", "cogmap-expmap", "cogmap-slam"];
+const ALGORITHM_CRATES: [&str; 7] = [
+    "cogmap-core",
+    "cogmap-view",
+    "cogmap-attractor",
+    "cogmap-expmap",
+    "cogmap-pipeline",
+    "cogmap-eval",
+    "cogmap-figures",
+];
 
 #[test]
 fn algorithm_crates_have_no_ros_below_them() {
     for core in ALGORITHM_CRATES {
         let deps = closure(core);
-        for forbidden in ["rosrust", "rosbag", "cogmap-msgs", "cogmap-bag", "cogmap-io", "cogmap-ros"] {
+        for forbidden in ["rosrust", "rosbag", "cogmap-msgs", "cogmap-bag", "cogmap-offline", "cogmap-ros"] {
             assert!(!deps.contains(forbidden), "{core} depends (transitively) on {forbidden}");
         }
     }
@@ -104,7 +112,8 @@ fn algorithm_crates_have_no_ros_below_them() {
 /// The offline path builds with nothing but Rust: no ROS client library (nor its HTTP/XML-RPC stack) below it.
 #[test]
 fn offline_path_has_no_ros_client_below_it() {
-    for krate in ["cogmap", "cogmap-sim", "cogmap-bag", "cogmap-io", "cogmap-msgs"].into_iter().chain(ALGORITHM_CRATES)
+    for krate in
+        ["cogmap", "cogmap-sim", "cogmap-bag", "cogmap-offline", "cogmap-msgs"].into_iter().chain(ALGORITHM_CRATES)
     {
         let deps = closure(krate);
         for forbidden in ["rosrust", "rosrust_codegen", "ros_message", "xml-rpc", "hyper", "rouille", "cogmap-ros"] {
@@ -123,8 +132,10 @@ fn layout_has_every_crate_of_the_design() {
         "cogmap-view",
         "cogmap-attractor",
         "cogmap-expmap",
-        "cogmap-slam",
-        "cogmap-io",
+        "cogmap-pipeline",
+        "cogmap-eval",
+        "cogmap-figures",
+        "cogmap-offline",
         "cogmap-ros",
         "cogmap",
     ] {
@@ -132,11 +143,25 @@ fn layout_has_every_crate_of_the_design() {
     }
     // The one bag -> pipeline loop is shared: both the command and the nodes' offline reference use it.
     for user in ["cogmap", "cogmap-ros"] {
-        assert!(g.get(user).is_some_and(|d| d.contains("cogmap-io")), "{user} does not use cogmap-io");
+        assert!(g.get(user).is_some_and(|d| d.contains("cogmap-offline")), "{user} does not use cogmap-offline");
     }
     // The nodes reach ROS, and the closure sees through the lock file: the checks above are not vacuous.
     let ros = closure("cogmap-ros");
     for reached in ["rosrust", "xml-rpc", "hyper", "cogmap-msgs"] {
         assert!(ros.contains(reached), "cogmap-ros does not reach {reached}");
     }
+}
+
+/// No plotting below the command (issue #12): only `cogmap-figures` links plotters, and only the `cogmap`
+/// command uses it; the nodes and every crate they use do not.
+#[test]
+fn no_plotting_below_the_command() {
+    for krate in ["cogmap-ros", "cogmap-offline", "cogmap-pipeline", "cogmap-eval", "cogmap-sim", "cogmap-bag"] {
+        let reached = closure(krate);
+        for forbidden in ["plotters", "cogmap-figures"] {
+            assert!(!reached.contains(forbidden), "{krate} reaches {forbidden}");
+        }
+    }
+    assert!(closure("cogmap-figures").contains("plotters"), "the check sees plotters at all");
+    assert!(closure("cogmap").contains("cogmap-figures"), "the command draws the figures");
 }

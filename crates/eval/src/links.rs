@@ -6,8 +6,8 @@
 //! is the error of the closure offset (where the robot was taken to be relative to the matched
 //! experience; OpenRatSLAM takes zero), plus the odometry since the link's start.
 use super::GroundTruth;
-use crate::record::{ExperienceRecord, LinkRecord};
 use cogmap_core::{angle, Pose2};
+use cogmap_pipeline::{Experience, Link};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -64,10 +64,10 @@ pub fn link_error(delta: &Pose2, gt_from: &Pose2, gt_to: &Pose2) -> [f64; 3] {
 
 /// The errors of the links `keep` selects, with ground truth at their experiences' creation stamps.
 pub fn link_errors(
-    links: &[LinkRecord],
-    experiences: &[ExperienceRecord],
+    links: &[Link],
+    experiences: &[Experience],
     gt: &GroundTruth,
-    keep: impl Fn(&LinkRecord) -> bool,
+    keep: impl Fn(&Link) -> bool,
 ) -> LinkErrors {
     let at: HashMap<u32, Pose2> = experiences.iter().filter_map(|e| Some((e.id, gt.at(e.stamp)?))).collect();
     let errors: Vec<[f64; 3]> = links
@@ -91,8 +91,8 @@ pub fn link_errors(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::GroundTruthSample;
     use cogmap_core::Stamp;
+    use cogmap_pipeline::GroundTruthSample;
     use std::f64::consts::FRAC_PI_2;
 
     #[test]
@@ -110,14 +110,14 @@ mod tests {
     fn statistics_and_tolerances_on_hand_numbers() {
         let s = |t: f64, x: f64| GroundTruthSample { stamp: Stamp::from_secs_f64(t), pose: Pose2::new(x, 0.0, 0.0) };
         let gt = GroundTruth::new(&[s(0.0, 0.0), s(1.0, 1.0), s(2.0, 2.0), s(3.0, 3.0)], 2.0);
-        let e = |id: u32, t: f64| ExperienceRecord {
+        let e = |id: u32, t: f64| Experience {
             id,
             stamp: Stamp::from_secs_f64(t),
             pose: Pose2::default(),
             created: Pose2::default(),
         };
         let exps = [e(0, 0.0), e(1, 1.0), e(2, 2.0), e(3, 3.0)];
-        let l = |from: u32, to: u32, d: f64, closure: bool| LinkRecord {
+        let l = |from: u32, to: u32, d: f64, closure: bool| Link {
             from,
             to,
             d,
@@ -125,6 +125,7 @@ mod tests {
             facing_rad: 0.0,
             delta_time_s: 1.0,
             loop_closure: closure,
+            information: [[0.0; 3]; 3],
         };
         // true distances 1 m: errors +0.01, −0.03, +0.2 along
         let links = [l(0, 1, 1.01, true), l(1, 2, 0.97, true), l(2, 3, 1.2, true), l(0, 2, 2.0, false)];

@@ -692,7 +692,13 @@ mod tests {
         map.on_action(&act(ActionKind::CreateEdge, 3, 0, 0.0)).unwrap();
         let l = *map.links().last().unwrap();
         assert_eq!((l.from, l.to), (3, 0));
-        assert!((l.information[0][0] - w[1][1]).abs() < 1e-9 && (l.information[1][1] - w[0][0]).abs() < 1e-9);
+        // (stored in the link's own frame, along its displacement; in the residual's frame it is the robot's
+        // information turned by the robot's heading relative to experience 3)
+        let from_frame = l.information_in_from_frame(&params);
+        assert!(
+            (from_frame[0][0] - w[1][1]).abs() < 1e-9 && (from_frame[1][1] - w[0][0]).abs() < 1e-9,
+            "{from_frame:?}"
+        );
         // OpenRatSLAM's closures still put the robot on the matched experience
         let mut orig = ExperienceMap::new(Params { closure_keeps_odometry: false, ..params });
         orig.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));

@@ -288,7 +288,12 @@ impl Params {
         ] {
             check(key, value, value > 0.0, positive)?;
         }
-        check("closure_offset_along_m", self.closure_offset_along_m, self.closure_offset_along_m.abs() < 1.0, "finite, |x| < 1 m")?;
+        check(
+            "closure_offset_along_m",
+            self.closure_offset_along_m,
+            self.closure_offset_along_m.abs() < 1.0,
+            "finite, |x| < 1 m",
+        )?;
         Ok(())
     }
 

@@ -68,6 +68,8 @@ impl MapEdge {
             facing_rad: self.delta.theta,
             delta_time_s: self.duration_s,
             loop_closure,
+            // A recorded map's edges carry no information matrix.
+            information: [[0.0; 3]; 3],
         }
     }
 }

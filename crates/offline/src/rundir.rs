@@ -116,6 +116,8 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
             facing_rad: f.f64(4)?,
             delta_time_s: f.f64(5)?,
             loop_closure: f.get(6)?.parse().map_err(|_| "loop_closure is not true/false".to_string())?,
+            // links.csv has no information matrix (map.g2o has it).
+            information: [[0.0; 3]; 3],
         })
     })?;
     let actions = read_csv(&dir.join("actions.csv"), ACTIONS, true, |f| {

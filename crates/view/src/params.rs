@@ -66,7 +66,7 @@ pub struct Params {
 }
 
 /// [`Params::decode_scale`]: how much of a JPEG image is decoded.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum DecodeScale {
     /// Only what the template needs: block sums from the DCT coefficients, up to the crop's last MCU row.

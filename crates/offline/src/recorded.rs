@@ -112,10 +112,13 @@ impl fmt::Display for RecordedReport {
     }
 }
 
+/// A published map: its stamp, nodes `(id, pose)` and edges in the map's order.
+type PublishedMap = (Stamp, Vec<(u32, Pose2)>, Vec<MapEdge>);
+
 /// The parts of a recorded run, collected in any order (see the [module docs](self)).
 #[derive(Debug, Clone, Default)]
 pub struct RecordedRun {
-    map: Option<(Stamp, Vec<(u32, Pose2)>, Vec<MapEdge>)>,
+    map: Option<PublishedMap>,
     maps: usize,
     actions: Vec<TopologicalAction>,
     no_action: usize,

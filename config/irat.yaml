@@ -76,9 +76,9 @@ attractor:
   # Injected weight 1/σ²_inject of a familiar view before OpenRatSLAM's decay law (Eq. (5); the analogue of
   # pc_vt_inject_energy): w = inject_weight·(30 − e^{1.2·decay})/30. Equal to energy, a fresh recall pulls the
   # estimate about halfway (w/(E + w) ≈ 0.47) and is accepted for conflicts up to threshold·(1 + w/E) ≈ 0.94 rad.
-  # DESIGN §4 starts from 400: as coherent without false recalls, but with 2 % of views recalled at a wrong place one
-  # recall then pulls the network close enough to the wrong experience for a false loop closure (18 per run on the
-  # loop, 56–62 on the iRat path, against none with 100). Unit: 1/rad² (default: 100.0).
+  # The small model started from 400: as coherent without false recalls, but with 2 % of views recalled at a wrong
+  # place one recall then pulls the network close enough to the wrong experience for a false loop closure (18 per run
+  # on the loop, 56–62 on the iRat path, against none with 100). Unit: 1/rad² (default: 100.0).
   inject_weight: 100.0
   # Familiarity threshold of the phase estimate (Eq. (6)): if |μ_cc − μ_cali| < threshold the robot is in a
   # familiar place and μ_inte ← μ_cc. Larger conflicts are ignored as cue conflicts; since |μ_cc − μ_cali| =
@@ -93,7 +93,7 @@ attractor:
   # (default: true).
   familiarity_joint: true
   # In a familiar place the integrator absorbs the calibration cell's evidence along with its phase (see
-  # crate::Network::accept). Without it, Eqs. (2)–(3) have an absorbing state: once w_cali/w_inte exceeds
+  # Network::accept). Without it, Eqs. (2)–(3) have an absorbing state: once w_cali/w_inte exceeds
   # √(Δ_cali/Δ_inte) (10 with the defaults; two fresh recalls 0.1 s apart do it) the integrator is pinned at the
   # floor for good, every later view is "familiar" and the familiarity threshold never rejects a conflicting cue.
   # false is the paper's Eq. (6) as written (default: true).
@@ -146,13 +146,10 @@ attractor:
   # (default: true; OpenRatSLAM: false).
   closure_keeps_odometry: true
   # Shift the network's current state with the current experience when a MapCorrection moves it, so that the network
-  # stays coherent with the robot's pose in the corrected map (see crate::Attractor::apply_correction) (default:
-  # true).
-  #
-  # MapCorrection: cogmap_core::MapCorrection
+  # stays coherent with the robot's pose in the corrected map (see Attractor::apply_correction) (default: true).
   recalibrate_on_correction: true
-  # Longest odometry interval integrated as one step; longer gaps are skipped (cogmap_core::OdometryRejection::Gap).
-  # Unit: s (default: 2.0).
+  # Longest odometry interval integrated as one step; longer gaps are skipped (OdometryRejection::Gap). Unit: s
+  # (default: 2.0).
   max_odometry_gap_s: 2.0
 
 expmap:

@@ -78,7 +78,7 @@ impl Attractor {
         &self.params
     }
 
-    /// One odometry sample: steps 1–3 and 5 of DESIGN §4, on the HD ring and on both grid axes:
+    /// One odometry sample: global and mutual inhibition, path integration and phase estimation (Eqs. (2), (3), (4), (6)), on the HD ring and on both grid axes:
     /// global inhibition (Eq. (2) of Zeng et al.), mutual inhibition (Eq. (3)), path integration
     /// (Eq. (4)) and the phase estimate with the familiarity decision (Eq. (6); one decision for ring and
     /// torus with [`Params::familiarity_joint`], the evidence absorbed with

@@ -18,7 +18,7 @@
 //! - [`Params`]: every constant, `Default` = iRat.
 //!
 //! The order of the steps, and why the grid integrates in the experience map's heading, is written out
-//! in `DESIGN.md` §4. Three choices go beyond the paper's equations, each a [`Params`] switch with the
+//! in the docs of [`Attractor::on_odometry`]. Three choices go beyond the paper's equations, each a [`Params`] switch with the
 //! reason in its doc and a test in `tests/`:
 //! [`Params::familiar_absorbs_calibration`] (without it Eqs. (2)–(3) pin the integrator at the weight
 //! floor after two quick recalls, and the familiarity threshold stops rejecting anything),

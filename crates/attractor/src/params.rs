@@ -5,7 +5,7 @@ use std::f64::consts::TAU;
 /// Every constant of the Bayesian attractor network (Zeng et al., §2.1) and of OpenRatSLAM's experience
 /// decision (`PosecellNetwork::get_action`), named as in the paper or in OpenRatSLAM's config.
 ///
-/// `Default` gives the iRat values; the network constants start from DESIGN §4 and were checked on
+/// `Default` gives the iRat values; the network constants start from a small model of Eqs. (2)–(6) on a drifting loop and were checked on
 /// three scenarios (coherence = circular RMS residual of the phases against the map positions):
 ///
 /// - `tests/scripted_loop.rs`: a 7 m loop driven five times with 20 Hz odometry 2–8 % long and a
@@ -21,7 +21,7 @@ use std::f64::consts::TAU;
 /// - outside the tests (needs `cogmap-sim`, `cogmap-view`, `cogmap-expmap`): 300 s in the simulated
 ///   iRat maze with the sim's iRat odometry noise, OpenRatSLAM view cells on the rendered frames and
 ///   the real experience map: 890 views, 1203 experiences, 221 loop closures (none false), map
-///   coherence grid 0.96/1.27 → 0.12/0.13 rad, HD 0.10 → 0.014 rad (DESIGN's values as written:
+///   coherence grid 0.96/1.27 → 0.12/0.13 rad, HD 0.10 → 0.014 rad (the small model's values as first written:
 ///   0.19/0.24 rad).
 ///
 /// Sweeps: `cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture` and
@@ -48,7 +48,7 @@ pub struct Params {
     /// Injected weight `1/σ²_inject` of a familiar view before OpenRatSLAM's decay law (Eq. (5); the analogue
     /// of `pc_vt_inject_energy`): `w = inject_weight·(30 − e^{1.2·decay})/30`. Equal to `energy`, a fresh
     /// recall pulls the estimate about halfway (`w/(E + w)` ≈ 0.47) and is accepted for conflicts up to
-    /// `threshold·(1 + w/E)` ≈ 0.94 rad. DESIGN §4 starts from 400: as coherent without false recalls,
+    /// `threshold·(1 + w/E)` ≈ 0.94 rad. The small model started from 400: as coherent without false recalls,
     /// but with 2 % of views recalled at a wrong place one recall then pulls the network close enough
     /// to the wrong experience for a false loop closure (18 per run on the loop, 56–62 on the iRat path,
     /// against none with 100). Unit: 1/rad² (default: `100.0`).

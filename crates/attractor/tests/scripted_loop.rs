@@ -298,7 +298,7 @@ fn false_recalls_make_no_false_loop_closure() {
     assert_eq!(r.wrong_closures, 0);
     assert!(r.edges_per_lap[1..].iter().all(|&e| e >= 100), "{:?}", r.edges_per_lap);
     assert!(g.iter().all(|&g| g < 0.5) && h < 0.25, "{g:?} {h}");
-    // the paper's Eq. (6) without absorption and DESIGN's injection weight: false closures
+    // the paper's Eq. (6) without absorption and the small model's injection weight of 400: false closures
     let literal = Params {
         inject_weight: 400.0,
         familiar_absorbs_calibration: false,

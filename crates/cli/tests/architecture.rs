@@ -1,4 +1,4 @@
-//! The house rules of DESIGN.md §1, checked on the real dependency graph: the algorithm crates know nothing
+//! The house rules of docs/ARCHITECTURE.md, checked on the real dependency graph: the algorithm crates know nothing
 //! of ROS, bags or messages; the offline path (the command, the simulator, the bag crate, the runner) never
 //! reaches the ROS client stack; every crate the layout promises exists.
 //!

@@ -1,4 +1,4 @@
-//! Phase coherence (DESIGN §6): how well the stored phases follow one affine map from position.
+//! Phase coherence: how well the stored phases follow one affine map from position.
 //!
 //! A globally coherent grid code is `φ_n ≡ v_scale·R(θ_rot)·p_n + c (mod 2π)` for one offset `c`; a
 //! coherent HD code is `θ_n ≡ heading_n + c`. The residual of each experience is

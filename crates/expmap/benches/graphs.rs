@@ -1,6 +1,6 @@
 //! The back end on the field's 2-D pose graphs and on synthetic laps, in whitened (χ²) units.
 //!
-//! For each graph in the shared graph directory (`COGMAP_GRAPHS`, default `/work/shared/data/graphs`,
+//! For each graph in the shared graph directory (`COGMAP_GRAPHS`, default `shared/data/graphs` beside the repository,
 //! read at run time: `m3500.g2o`, `bovisa04.g2o`, `bovisa06.g2o` with their `*.gt.csv` and
 //! `*.closures.csv`) and for synthetic laps of 1 000 / 3 000 / 10 000 poses (odometry σ = 1 cm /
 //! 0.01 rad, 8 % loop closures σ = 5 mm / 5 mrad, information = the true inverse covariances; clean and
@@ -29,7 +29,10 @@ struct Case {
 }
 
 fn graphs_dir() -> PathBuf {
-    std::env::var_os("COGMAP_GRAPHS").map_or_else(|| PathBuf::from("/work/shared/data/graphs"), PathBuf::from)
+    std::env::var_os("COGMAP_GRAPHS").map_or_else(
+        || std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/graphs"),
+        PathBuf::from,
+    )
 }
 
 fn open(p: &Path) -> Option<BufReader<std::fs::File>> {

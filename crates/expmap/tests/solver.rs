@@ -143,16 +143,19 @@ fn the_same_input_gives_byte_identical_output_on_an_idle_and_a_loaded_machine() 
     assert!(idle.0 == loaded.0, "the g2o output differs between idle and loaded runs");
 }
 
-/// M3500 (the field's standard 2-D pose graph) from its odometry initialisation, when the shared graph
-/// directory is present (`COGMAP_GRAPHS`, default `/work/shared/data/graphs`; not in the repository).
+/// M3500 (the field's standard 2-D pose graph) from its odometry initialisation. The graph is not in the
+/// repository: it is read from `COGMAP_GRAPHS`, default `shared/data/graphs` beside the repository (as CI lays
+/// it out); the test fails, never skips, when it is missing.
 #[test]
 fn m3500_reaches_the_ceres_cost_in_at_most_25_iterations() {
-    let dir = std::env::var_os("COGMAP_GRAPHS")
-        .map_or_else(|| std::path::PathBuf::from("/work/shared/data/graphs"), std::path::PathBuf::from);
-    let Ok(f) = std::fs::File::open(dir.join("m3500.g2o")) else {
-        eprintln!("skipped: no m3500.g2o in {}", dir.display());
-        return;
-    };
+    let dir = std::env::var_os("COGMAP_GRAPHS").map_or_else(
+        || std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/graphs"),
+        std::path::PathBuf::from,
+    );
+    let path = dir.join("m3500.g2o");
+    let f = std::fs::File::open(&path).unwrap_or_else(|e| {
+        panic!("{}: {e} (set COGMAP_GRAPHS to the folder of the shared pose graphs)", path.display())
+    });
     let mut g = g2o::read(std::io::BufReader::new(f)).expect("m3500.g2o parses");
     let params = SolverParams { initial_trust_region_radius: 1e8, ..plain() };
     let r = Solver::new().solve(&mut g, &params);

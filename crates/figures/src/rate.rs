@@ -1,4 +1,4 @@
-//! Firing rates of single HD and grid cells (DESIGN §6) and the jet colormap of the paper's figures.
+//! Firing rates of single HD and grid cells and the jet colormap of the paper's figures.
 use cogmap_core::angle;
 use serde::{Deserialize, Serialize};
 

@@ -62,9 +62,12 @@ fn resolve<'a>(schema: &'a Value, root: &'a Value) -> &'a Value {
 /// A schema's description with rustdoc markup removed: `` [`X`](path) `` and `` [`X`] `` become `X`,
 /// backticks go, paragraphs stay apart.
 fn description(schema: &Value) -> Option<String> {
-    let text = schema.get("description")?.as_str()?;
+    let raw = schema.get("description")?.as_str()?;
+    // Reference-link definitions (`[`X`]: path`) are rustdoc's, not the reader's.
+    let text: String =
+        raw.lines().filter(|l| !(l.starts_with("[`") && l.contains("`]: "))).collect::<Vec<_>>().join("\n");
     let mut out = String::new();
-    let mut rest = text;
+    let mut rest = text.as_str();
     while let Some(start) = rest.find("[`") {
         out.push_str(&rest[..start]);
         let after = &rest[start + 2..];
@@ -73,7 +76,7 @@ fn description(schema: &Value) -> Option<String> {
             rest = "";
             break;
         };
-        out.push_str(&after[..end]);
+        out.push_str(unqualified(&after[..end]));
         rest = &after[end + 2..];
         if rest.starts_with('(') {
             rest = rest.find(')').map_or("", |close| &rest[close + 1..]);
@@ -81,6 +84,15 @@ fn description(schema: &Value) -> Option<String> {
     }
     out.push_str(rest);
     Some(out.replace('`', ""))
+}
+
+/// A Rust path without its crate: `crate::Attractor::x` and `cogmap_core::X` read as `Attractor::x`, `X`.
+fn unqualified(path: &str) -> &str {
+    let path = path.strip_prefix("crate::").unwrap_or(path);
+    match path.split_once("::") {
+        Some((krate, rest)) if krate.starts_with("cogmap_") => rest,
+        _ => path,
+    }
 }
 
 /// A section's description without its "(default: …)" tail.
@@ -143,6 +155,8 @@ mod tests {
             "see Params::openratslam and x."
         );
         assert_eq!(d("`a` and `b`"), "a and b");
+        assert_eq!(d("see [`crate::Network::accept`] and [`cogmap_core::Gap`]"), "see Network::accept and Gap");
+        assert_eq!(d("a [`X`]\n[`X`]: cogmap_core::X"), "a X");
         assert_eq!(strip_default("Local view cells (default: [`x`])."), "Local view cells.");
     }
 

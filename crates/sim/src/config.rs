@@ -9,7 +9,7 @@ use std::path::PathBuf;
 pub enum Preset {
     /// No noise, no scale error, no bias: the odometry is the true twist.
     Ideal,
-    /// The drift measured on the real iRat run (irat-dataset.md §1, §4).
+    /// The drift measured on the real iRat run (its first 218 s against the overhead ground truth).
     Irat,
     /// Worse than the iRat: `k_v` 0.85, `b_ω` 0.02 rad/s.
     Hard,
@@ -42,7 +42,7 @@ pub enum BagCompression {
     Bz2,
 }
 
-/// The odometry error model (irat-dataset.md §4):
+/// The odometry error model:
 ///
 /// ```text
 /// v_odo = k_v · v · (1 + ε_v),          ε_v ~ N(0, σ_v²)

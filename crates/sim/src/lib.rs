@@ -1,7 +1,7 @@
 //! # cogmap-sim
 //!
 //! A synthetic stand-in for the iRat 2011 Australia bag (which cannot be downloaded here), made
-//! to the design of `shared/reference/irat-dataset.md` §4, so that every later measurement runs on a
+//! to the published facts of the real bag (topics, rates, image size, the odometry drift measured on it), so that every later measurement runs on a
 //! recording with the real one's topics, rates, image size, drift and look.
 //!
 //! - [`World`]: a rat-scale road maze ([`World::irat_maze`]: 3.0 × 2.4 m, 0.25 m corridors, five

@@ -1,5 +1,5 @@
 //! The local view cells: stored templates and the match of each new view against them
-//! (OpenRatSLAM `LocalViewMatch::on_image` and `compare`, `reference/openratslam.md` §1.4 steps 4–5).
+//! (OpenRatSLAM `LocalViewMatch::on_image` and `compare`, steps 4–5).
 use std::f64::consts::TAU;
 
 use cogmap_core::{angle::wrap_pi, Stamp, ViewTemplate};

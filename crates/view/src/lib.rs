@@ -3,7 +3,7 @@
 //! The second node of the architecture (Zeng et al., §2; OpenRatSLAM's `ratslam_lv`): every camera image is
 //! turned into a small grey *view template* and compared with the templates learned so far; the answer is
 //! the id of the matching template, or a new id if the view is unfamiliar. cogmap reuses OpenRatSLAM's
-//! local view match exactly (`reference/openratslam.md` §1.4), with the iRat settings as [`Params::default`].
+//! local view match exactly with the iRat settings as [`Params::default`].
 //!
 //! ## Principal types
 //! - [`Params`]: OpenRatSLAM's `[ratslam]` `image_crop_*`, `template_*_size` and `vt_*` keys, same names.

@@ -6,7 +6,7 @@ use crate::ViewError;
 /// Parameters of the local view match, named exactly as OpenRatSLAM's config keys.
 ///
 /// `Default` is the iRat configuration (`config_irataus.txt.in`) plus the code defaults it leaves in force
-/// (`reference/openratslam.md` §1.3), with one cogmap key, [`Params::vt_keep_match`], on;
+///, with one cogmap key, [`Params::vt_keep_match`], on;
 /// [`Params::openratslam`] turns it off for OpenRatSLAM's behaviour exactly. Crop bounds are in pixels of the full-resolution image; the crop is
 /// `x ∈ [image_crop_x_min, image_crop_x_max)`, `y ∈ [image_crop_y_min, image_crop_y_max)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]

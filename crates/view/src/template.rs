@@ -1,5 +1,5 @@
 //! Building a view template from an image: OpenRatSLAM `LocalViewMatch::convert_view_to_view_template`
-//! (`reference/openratslam.md` §1.4 steps 1–3).
+//!, steps 1–3).
 use crate::{Channels, Image, Params, ViewError};
 
 /// Borrowed 8-bit pixels, rows packed: one grey byte or three colour bytes per pixel. Colour order does not

@@ -4,7 +4,7 @@ use super::StageCounts;
 use cogmap_attractor::{Attractor, Params};
 use cogmap_core::{ActionKind, MapCorrection, OdomStep, Odometry, Stamp, TopologicalAction, ViewTemplate};
 
-/// The attractor network behind the stamp-ordering rules of DESIGN §7 (see the [module
+/// The attractor network behind the stamp-ordering rules (`docs/ARCHITECTURE.md`) (see the [module
 /// docs](crate::stage)): the attractor node and the offline pipeline both drive it.
 ///
 /// ```

@@ -4,7 +4,7 @@ use super::StageCounts;
 use cogmap_core::{MapCorrection, OdomStep, Odometry, Stamp, TopologicalAction};
 use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 
-/// The experience map behind the stamp-ordering rule of DESIGN §7: an action at `t` is applied after
+/// The experience map behind the stamp-ordering rule (`docs/ARCHITECTURE.md`): an action at `t` is applied after
 /// all odometry `≤ t`, once odometry with stamp `≥ t` has arrived (or on [`MapStage::flush`]), so
 /// each link holds exactly the odometry between its two actions whatever the arrival order. Odometry
 /// is integrated only when an action needs it, so [`ExperienceMap::robot_pose`] lags by up to one

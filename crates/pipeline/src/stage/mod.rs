@@ -1,5 +1,5 @@
 //! The three stages that the offline [`Pipeline`](crate::Pipeline) and the ROS nodes both call: one
-//! handler path, so an offline run and a ROS run of the same bag give the same map (DESIGN §7).
+//! handler path, so an offline run and a ROS run of the same bag give the same map (the stamp-ordering rule of `docs/ARCHITECTURE.md`).
 //!
 //! Each stage owns one algorithm object and buffers its inputs so that it processes them **in header
 //! stamp order**, whatever order they arrive in:

@@ -99,27 +99,31 @@ const ALGORITHM_CRATES: [&str; 7] = [
     "cogmap-figures",
 ];
 
-#[test]
-fn algorithm_crates_have_no_ros_below_them() {
-    for core in ALGORITHM_CRATES {
-        let deps = closure(core);
-        for forbidden in ["rosrust", "rosbag", "cogmap-msgs", "cogmap-bag", "cogmap-offline", "cogmap-ros"] {
-            assert!(!deps.contains(forbidden), "{core} depends (transitively) on {forbidden}");
+/// Asserts that none of `crates` depends, directly or transitively, on any of `forbidden`.
+fn assert_none_reached(crates: impl IntoIterator<Item = &'static str>, forbidden: &[&str]) {
+    for krate in crates {
+        let deps = closure(krate);
+        for f in forbidden {
+            assert!(!deps.contains(*f), "{krate} depends (transitively) on {f}");
         }
     }
+}
+
+#[test]
+fn algorithm_crates_have_no_ros_below_them() {
+    assert_none_reached(
+        ALGORITHM_CRATES,
+        &["rosrust", "rosbag", "cogmap-msgs", "cogmap-bag", "cogmap-offline", "cogmap-ros"],
+    );
 }
 
 /// The offline path builds with nothing but Rust: no ROS client library (nor its HTTP/XML-RPC stack) below it.
 #[test]
 fn offline_path_has_no_ros_client_below_it() {
-    for krate in
-        ["cogmap", "cogmap-sim", "cogmap-bag", "cogmap-offline", "cogmap-msgs"].into_iter().chain(ALGORITHM_CRATES)
-    {
-        let deps = closure(krate);
-        for forbidden in ["rosrust", "rosrust_codegen", "ros_message", "xml-rpc", "hyper", "rouille", "cogmap-ros"] {
-            assert!(!deps.contains(forbidden), "{krate} depends (transitively) on {forbidden}");
-        }
-    }
+    assert_none_reached(
+        ["cogmap", "cogmap-sim", "cogmap-bag", "cogmap-offline", "cogmap-msgs"].into_iter().chain(ALGORITHM_CRATES),
+        &["rosrust", "rosrust_codegen", "ros_message", "xml-rpc", "hyper", "rouille", "cogmap-ros"],
+    );
 }
 
 #[test]
@@ -156,12 +160,10 @@ fn layout_has_every_crate_of_the_design() {
 /// command uses it; the nodes and every crate they use do not.
 #[test]
 fn no_plotting_below_the_command() {
-    for krate in ["cogmap-ros", "cogmap-offline", "cogmap-pipeline", "cogmap-eval", "cogmap-sim", "cogmap-bag"] {
-        let reached = closure(krate);
-        for forbidden in ["plotters", "cogmap-figures"] {
-            assert!(!reached.contains(forbidden), "{krate} reaches {forbidden}");
-        }
-    }
+    assert_none_reached(
+        ["cogmap-ros", "cogmap-offline", "cogmap-pipeline", "cogmap-eval", "cogmap-sim", "cogmap-bag"],
+        &["plotters", "cogmap-figures"],
+    );
     assert!(closure("cogmap-figures").contains("plotters"), "the check sees plotters at all");
     assert!(closure("cogmap").contains("cogmap-figures"), "the command draws the figures");
 }

@@ -1,5 +1,5 @@
 //! Levenberg–Marquardt with Ceres' trust-region strategy, and chord steps on a kept factorisation.
-use super::linear::{gradient, linearize, Kernel};
+use super::linear::Kernel;
 use super::step::max_abs;
 use super::{SolveReport, Solver, Termination};
 use crate::graph::PoseGraph;
@@ -28,7 +28,7 @@ impl Solver {
         let w = &mut self.work;
         w.resize(pat, &graph.poses);
         let mut region = TrustRegion::new(params.initial_trust_region_radius);
-        let mut cost = linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag);
+        let mut cost = w.relinearize(pat, graph, kernel, false);
         if report.initial_cost.is_nan() {
             report.initial_cost = cost;
         }
@@ -39,32 +39,19 @@ impl Solver {
         // chord step comes next)
         let mut stale = false;
         loop {
-            if max_abs(&w.g) <= params.gradient_tolerance {
-                report.termination = Termination::GradientTolerance;
+            if let Some(end) = stop_before(w.g.as_slice(), params, report, start) {
+                report.termination = end;
                 break;
             }
             if report.iterations >= params.max_iterations {
                 break;
             }
-            if start.elapsed().as_secs_f64() > params.max_seconds {
-                report.termination = Termination::TimeBudget;
-                break;
-            }
             report.iterations += 1;
-            let t_factor = Instant::now();
             let chord = stale && self.factor.is_some();
-            let solved = if chord {
-                w.kept_step(pat)
-            } else {
-                report.factorizations += 1;
-                w.damped_step(pat, region.radius)
-            };
-            report.factor_seconds += t_factor.elapsed().as_secs_f64();
-            if !solved {
+            if !w.solve_step(pat, chord, region.radius, report) {
                 self.factor = None;
                 if chord {
-                    cost = linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag);
-                    stale = false;
+                    (cost, stale) = (w.relinearize(pat, graph, kernel, false), false);
                 } else if region.reject() {
                     report.termination = Termination::TrustRegionCollapsed;
                     break;
@@ -78,8 +65,7 @@ impl Solver {
                 break;
             }
             let (new_cost, gain) = w.evaluate_candidate(pat, graph, kernel, cost, radius);
-            let actual = cost - new_cost;
-            let converged = actual.abs() <= params.function_tolerance * cost;
+            let converged = (cost - new_cost).abs() <= params.function_tolerance * cost;
             // a chord step must be predicted well to be kept
             let accept = new_cost.is_finite() && gain > if chord { 0.25 } else { 1e-3 };
             observer(&Progress {
@@ -94,11 +80,7 @@ impl Solver {
             if accept {
                 std::mem::swap(&mut graph.poses, &mut w.candidate);
                 stale = params.chord_steps;
-                cost = if stale {
-                    gradient(pat, &graph.poses, &graph.edges, &pat.closure, kernel, &mut w.g)
-                } else {
-                    linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag)
-                };
+                cost = w.relinearize(pat, graph, kernel, stale);
                 report.accepted += 1;
                 report.final_cost = cost;
                 if !chord {
@@ -110,13 +92,24 @@ impl Solver {
                 }
             } else if chord {
                 // the stale factorisation no longer models the cost: linearise afresh here
-                cost = linearize(pat, graph, kernel, &mut w.h, &mut w.g, &mut w.diag);
-                stale = false;
+                (cost, stale) = (w.relinearize(pat, graph, kernel, false), false);
             } else if region.reject() {
                 report.termination = Termination::TrustRegionCollapsed;
                 break;
             }
         }
+    }
+}
+
+/// The tolerance or budget that ends the solve before its next iteration: the gradient tolerance
+/// (`max |g|`), or the `max_seconds` safety net.
+fn stop_before(g: &[f64], params: &SolverParams, report: &SolveReport, start: Instant) -> Option<Termination> {
+    if max_abs(g) <= params.gradient_tolerance {
+        Some(Termination::GradientTolerance)
+    } else if report.iterations < params.max_iterations && start.elapsed().as_secs_f64() > params.max_seconds {
+        Some(Termination::TimeBudget)
+    } else {
+        None
     }
 }
 

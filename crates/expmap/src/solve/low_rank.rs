@@ -1,10 +1,10 @@
 //! A new loop closure solved on the kept factorisation: the Woodbury low-rank update.
 use super::linear::{gradient, mat_vec, solve_dense, Kernel, M3};
-use super::step::Work;
+use super::pattern::Pattern;
+use super::step::{apply_step, gain_ratio, max_abs};
 use super::{SolveReport, Solver, Termination};
-use crate::graph::{loop_closures, wrap_pi_lazily, PoseGraph};
+use crate::graph::{loop_closures, PoseGraph};
 use crate::params::SolverParams;
-use cogmap_core::Pose2;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::LltRef;
 use faer::{Conj, MatMut, Par};
@@ -48,15 +48,9 @@ impl Solver {
             return false;
         };
         let ne = pat.endpoints.len();
-        let applies = pat.n_poses == graph.poses.len()
-            && pat.fixed == graph.fixed
-            && graph.edges.len() > ne
-            && graph.edges.len() - ne <= MAX_LOW_RANK_LINKS
-            && pat.endpoints.iter().zip(&graph.edges).all(|(&(a, b), e)| a == e.from && b == e.to)
-            && graph.edges[ne..].iter().all(|e| e.from != e.to);
         let n = pat.col_ptr.len() - 1;
         let w = &mut self.work;
-        if !applies || w.l_values.len() != pat.symbolic.len_val() || w.diag.len() != n {
+        if !low_rank_applies(pat, graph) || w.l_values.len() != pat.symbolic.len_val() || w.diag.len() != n {
             return false;
         }
         let m = 3 * (graph.edges.len() - ne);
@@ -64,133 +58,51 @@ impl Solver {
             return false;
         };
         let closure = loop_closures(graph.poses.len(), &graph.edges);
-        w.g.resize(n, 0.0);
-        w.g_new.resize(n, 0.0);
-        w.delta.resize(n, 0.0);
-        w.u.resize(n * m, 0.0);
-        w.z.resize(n * m, 0.0);
-        w.small.resize(m * m, 0.0);
-        w.rhs.resize(m, 0.0);
-        w.candidate.clone_from(&graph.poses);
-        let Work { g, g_new, delta, diag, l_values, candidate, u, z, small, rhs, .. } = w;
-        let llt = LltRef::new(&pat.symbolic, l_values);
-        let mut cost = gradient(pat, &graph.poses, &graph.edges, &closure, kernel, g);
+        w.resize_low_rank(n, m, &graph.poses);
+        let llt = LltRef::new(&pat.symbolic, &w.l_values);
+        let solve = |x: &mut [f64], columns: usize, mem: &mut MemBuffer| {
+            let x = MatMut::from_column_major_slice_mut(x, n, columns);
+            llt.solve_in_place_with_conj(Conj::No, x, Par::Seq, MemStack::new(mem));
+        };
+        let mut cost = gradient(pat, &graph.poses, &graph.edges, &closure, kernel, &mut w.g);
         report.initial_cost = cost;
         report.final_cost = cost;
-        if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
+        if max_abs(&w.g) <= params.gradient_tolerance {
             report.termination = Termination::GradientTolerance;
             return true;
         }
-        // per new link: its two variable blocks (usize::MAX when fixed) and C = ρ'·Ω
-        let mut blocks: Vec<(usize, usize, M3)> = Vec::with_capacity(m / 3);
-        let mut have_z = false;
+        let mut update = LowRank { n, m, blocks: Vec::with_capacity(m / 3), have_z: false };
         while report.iterations < params.max_iterations {
             if start.elapsed().as_secs_f64() > params.max_seconds {
                 return false;
             }
             report.iterations += 1;
             let t_factor = Instant::now();
-            // C = ρ'·Ω at the current poses; U = J_cᵀ (column-major n × m) and Z = A⁻¹U at the first
-            // iteration's (the Jacobian turns with θ only: the chord keeps it, like `A`)
-            if !have_z {
-                u.iter_mut().for_each(|v| *v = 0.0);
+            update.linearize_new_links(pat, graph, &closure[ne..], kernel, &mut w.u);
+            if !update.have_z {
+                w.z.copy_from_slice(&w.u);
+                solve(&mut w.z, m, &mut mem);
+                update.have_z = true;
             }
-            blocks.clear();
-            for (k, (e, &lc)) in graph.edges[ne..].iter().zip(&closure[ne..]).enumerate() {
-                let (f, (ji, jj)) = e.linearize(&graph.poses[e.from], &graph.poses[e.to]);
-                let (_, wt) = kernel.eval(e.squared_norm(&f), lc);
-                let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
-                for p in (0..3).filter(|_| !have_z) {
-                    let col = &mut u[(3 * k + p) * n..(3 * k + p + 1) * n];
-                    // column p of J_cᵀ is row p of J_i and J_j
-                    if vi != usize::MAX {
-                        col[3 * vi..3 * vi + 3].copy_from_slice(&ji[p]);
-                    }
-                    if vj != usize::MAX {
-                        col[3 * vj..3 * vj + 3].copy_from_slice(&jj[p]);
-                    }
-                }
-                blocks.push((vi, vj, e.information.map(|row| row.map(|v| v * wt))));
-            }
-            // Z = A⁻¹U (once) and y = A⁻¹(−g)
-            if !have_z {
-                z.copy_from_slice(u);
-                llt.solve_in_place_with_conj(
-                    Conj::No,
-                    MatMut::from_column_major_slice_mut(z, n, m),
-                    Par::Seq,
-                    MemStack::new(&mut mem),
-                );
-                have_z = true;
-            }
-            for (d, gk) in delta.iter_mut().zip(g.iter()) {
+            for (d, gk) in w.delta.iter_mut().zip(&w.g) {
                 *d = -gk;
             }
-            llt.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(delta, n, 1),
-                Par::Seq,
-                MemStack::new(&mut mem),
-            );
-            // S = I + C·UᵀZ (column-major m × m) and rhs = C·Uᵀy; U's column 3k + p is nonzero only on
-            // link k's two blocks
-            let ut_dot = |k: usize, p: usize, x: &[f64]| -> f64 {
-                let (vi, vj, _) = blocks[k];
-                let col = &u[(3 * k + p) * n..(3 * k + p + 1) * n];
-                let mut s = 0.0;
-                for v in [vi, vj].into_iter().filter(|&v| v != usize::MAX) {
-                    s += (0..3).map(|a| col[3 * v + a] * x[3 * v + a]).sum::<f64>();
-                }
-                s
-            };
-            for b in 0..=m {
-                let x: &[f64] = if b < m { &z[b * n..(b + 1) * n] } else { delta };
-                for (k, &(_, _, c)) in blocks.iter().enumerate() {
-                    let q = [0, 1, 2].map(|p| ut_dot(k, p, x));
-                    let cq = mat_vec(&c, &q);
-                    for p in 0..3 {
-                        if b < m {
-                            small[b * m + 3 * k + p] = cq[p] + if 3 * k + p == b { 1.0 } else { 0.0 };
-                        } else {
-                            rhs[3 * k + p] = cq[p];
-                        }
-                    }
-                }
-            }
-            if !solve_dense(small, rhs, m) {
-                report.factor_seconds += t_factor.elapsed().as_secs_f64();
-                return false;
-            }
-            for (b, &tb) in rhs.iter().enumerate() {
-                for (d, zb) in delta.iter_mut().zip(&z[b * n..(b + 1) * n]) {
-                    *d -= zb * tb;
-                }
-            }
+            solve(&mut w.delta, 1, &mut mem);
+            let solved = update.woodbury(&w.u, &w.z, &mut w.delta, &mut w.small, &mut w.rhs);
             report.factor_seconds += t_factor.elapsed().as_secs_f64();
-            if !delta.iter().all(|v| v.is_finite()) {
+            if !solved {
                 return false;
             }
-            for (k, p) in graph.poses.iter().enumerate() {
-                let v = pat.var[k];
-                candidate[k] = if v == usize::MAX {
-                    *p
-                } else {
-                    Pose2::new(p.x + delta[3 * v], p.y + delta[3 * v + 1], wrap_pi_lazily(p.theta + delta[3 * v + 2]))
-                };
-            }
-            let new_cost = gradient(pat, candidate, &graph.edges, &closure, kernel, g_new);
-            // model decrease ½(−gᵀδ + δᵀDδ/μ), as for a chord step: (H̃ + D/μ)δ = −g with H̃ = H + UCUᵀ
-            let g_delta: f64 = g.iter().zip(delta.iter()).map(|(a, b)| a * b).sum();
-            let d_delta: f64 = diag.iter().zip(delta.iter()).map(|(d, x)| d * x * x).sum();
-            let model = 0.5 * (-g_delta + d_delta / radius);
-            let actual = cost - new_cost;
-            let gain = if model > 0.0 { actual / model } else { -1.0 };
+            apply_step(pat, &graph.poses, &w.delta, &mut w.candidate);
+            let new_cost = gradient(pat, &w.candidate, &graph.edges, &closure, kernel, &mut w.g_new);
+            // a chord step of H̃ = H + UCUᵀ: (H̃ + D/μ)δ = −g
+            let gain = gain_ratio(&w.g, &w.delta, &w.diag, radius, cost - new_cost);
             if !(new_cost.is_finite() && gain > 0.25) {
                 return false;
             }
-            let converged = actual.abs() <= params.function_tolerance * cost;
-            std::mem::swap(&mut graph.poses, candidate);
-            std::mem::swap(g, g_new);
+            let converged = (cost - new_cost).abs() <= params.function_tolerance * cost;
+            std::mem::swap(&mut graph.poses, &mut w.candidate);
+            std::mem::swap(&mut w.g, &mut w.g_new);
             cost = new_cost;
             report.accepted += 1;
             report.final_cost = cost;
@@ -198,11 +110,107 @@ impl Solver {
                 report.termination = Termination::FunctionTolerance;
                 return true;
             }
-            if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= params.gradient_tolerance {
+            if max_abs(&w.g) <= params.gradient_tolerance {
                 report.termination = Termination::GradientTolerance;
                 return true;
             }
         }
         false
+    }
+}
+
+/// Whether `graph` is `pat`'s graph plus `1..=MAX_LOW_RANK_LINKS` links between its existing poses.
+fn low_rank_applies(pat: &Pattern, graph: &PoseGraph) -> bool {
+    let ne = pat.endpoints.len();
+    pat.n_poses == graph.poses.len()
+        && pat.fixed == graph.fixed
+        && graph.edges.len() > ne
+        && graph.edges.len() - ne <= MAX_LOW_RANK_LINKS
+        && pat.endpoints.iter().zip(&graph.edges).all(|(&(a, b), e)| a == e.from && b == e.to)
+        && graph.edges[ne..].iter().all(|e| e.from != e.to)
+}
+
+/// The new links' rank-`m` term `U C Uᵀ` of one low-rank solve.
+struct LowRank {
+    /// Variables (rows of `U`).
+    n: usize,
+    /// `3k` for `k` new links (columns of `U`).
+    m: usize,
+    /// Per new link: its two variable blocks (`usize::MAX` when fixed) and `C = ρ'·Ω`.
+    blocks: Vec<(usize, usize, M3)>,
+    /// `Z = A⁻¹U` is computed (at the first iteration; the chord keeps it, like `A`).
+    have_z: bool,
+}
+
+impl LowRank {
+    /// `C = ρ'·Ω` of every new link at the current poses and, before `Z` exists, `U = J_cᵀ`
+    /// (column-major `n × m`: column `3k + p` is row `p` of link `k`'s Jacobians `J_i`, `J_j`).
+    fn linearize_new_links(
+        &mut self,
+        pat: &Pattern,
+        graph: &PoseGraph,
+        closure: &[bool],
+        kernel: Kernel,
+        u: &mut [f64],
+    ) {
+        let (n, ne) = (self.n, pat.endpoints.len());
+        if !self.have_z {
+            u.iter_mut().for_each(|v| *v = 0.0);
+        }
+        self.blocks.clear();
+        for (k, (e, &lc)) in graph.edges[ne..].iter().zip(closure).enumerate() {
+            let (f, (ji, jj)) = e.linearize(&graph.poses[e.from], &graph.poses[e.to]);
+            let (_, wt) = kernel.eval(e.squared_norm(&f), lc);
+            let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
+            for p in (0..3).filter(|_| !self.have_z) {
+                let col = &mut u[(3 * k + p) * n..(3 * k + p + 1) * n];
+                if vi != usize::MAX {
+                    col[3 * vi..3 * vi + 3].copy_from_slice(&ji[p]);
+                }
+                if vj != usize::MAX {
+                    col[3 * vj..3 * vj + 3].copy_from_slice(&jj[p]);
+                }
+            }
+            self.blocks.push((vi, vj, e.information.map(|row| row.map(|v| v * wt))));
+        }
+    }
+
+    /// `Uᵀx` on column `3k + p` of `U`, which is nonzero only on link `k`'s two blocks.
+    fn ut_dot(&self, u: &[f64], k: usize, p: usize, x: &[f64]) -> f64 {
+        let (vi, vj, _) = self.blocks[k];
+        let col = &u[(3 * k + p) * self.n..(3 * k + p + 1) * self.n];
+        [vi, vj]
+            .into_iter()
+            .filter(|&v| v != usize::MAX)
+            .map(|v| (0..3).map(|a| col[3 * v + a] * x[3 * v + a]).sum::<f64>())
+            .sum()
+    }
+
+    /// With `delta = y = A⁻¹(−g)` and `z = Z`: solves `(I + C·UᵀZ) t = C·Uᵀy` (`small`, `rhs`) and
+    /// sets `delta = y − Z t`; `false` when the small system is singular or the step is not finite.
+    fn woodbury(&self, u: &[f64], z: &[f64], delta: &mut [f64], small: &mut [f64], rhs: &mut [f64]) -> bool {
+        let (n, m) = (self.n, self.m);
+        for b in 0..=m {
+            let x: &[f64] = if b < m { &z[b * n..(b + 1) * n] } else { delta };
+            for (k, &(_, _, c)) in self.blocks.iter().enumerate() {
+                let cq = mat_vec(&c, &[0, 1, 2].map(|p| self.ut_dot(u, k, p, x)));
+                for p in 0..3 {
+                    if b < m {
+                        small[b * m + 3 * k + p] = cq[p] + if 3 * k + p == b { 1.0 } else { 0.0 };
+                    } else {
+                        rhs[3 * k + p] = cq[p];
+                    }
+                }
+            }
+        }
+        if !solve_dense(small, rhs, m) {
+            return false;
+        }
+        for (b, &tb) in rhs.iter().enumerate() {
+            for (d, zb) in delta.iter_mut().zip(&z[b * n..(b + 1) * n]) {
+                *d -= zb * tb;
+            }
+        }
+        delta.iter().all(|v| v.is_finite())
     }
 }

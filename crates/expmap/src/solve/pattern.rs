@@ -65,52 +65,16 @@ impl Pattern {
     /// factorisation and solves (identity ordering) permute nothing per iteration.
     pub(super) fn build(graph: &PoseGraph, reuse: Option<&[usize]>) -> Option<Pattern> {
         let n_poses = graph.poses.len();
-        let mut var = vec![usize::MAX; n_poses];
-        let mut nv = 0;
-        for (k, v) in var.iter_mut().enumerate() {
-            if k != graph.fixed {
-                *v = nv;
-                nv += 1;
-            }
-        }
+        let (mut var, nv) = variables(graph);
         if nv == 0 {
             return None;
         }
-        let blocks_above = |var: &[usize]| {
-            let mut above: Vec<Vec<usize>> = vec![Vec::new(); nv];
-            for e in &graph.edges {
-                let (a, b) = (var[e.from], var[e.to]);
-                if a != usize::MAX && b != usize::MAX && a != b {
-                    above[a.max(b)].push(a.min(b));
-                }
-            }
-            for list in &mut above {
-                list.sort_unstable();
-                list.dedup();
-            }
-            above
-        };
         // AMD on the graph of 3×3 blocks (9× fewer entries than the scalar pattern, and a pose's three
         // columns stay together); or the caller's ordering of the first variables, the new ones appended
         // (eliminated last)
         let fwd: Vec<usize> = match reuse {
             Some(old) if old.len() <= nv => old.iter().copied().chain(old.len()..nv).collect(),
-            _ => {
-                let above = blocks_above(&var);
-                let mut block_ptr = Vec::with_capacity(nv + 1);
-                let mut block_idx = Vec::new();
-                block_ptr.push(0);
-                for (c, list) in above.iter().enumerate() {
-                    block_idx.extend_from_slice(list);
-                    block_idx.push(c);
-                    block_ptr.push(block_idx.len());
-                }
-                let (mut fwd, mut inv) = (vec![0usize; nv], vec![0usize; nv]);
-                let blocks = SymbolicSparseColMatRef::new_checked(nv, nv, &block_ptr, None, &block_idx);
-                let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(nv, block_idx.len())).ok()?;
-                amd::order(&mut fwd, &mut inv, blocks, amd::Control::default(), MemStack::new(&mut mem)).ok()?;
-                fwd
-            }
+            _ => amd_order(&blocks_above(graph, &var, nv))?,
         };
         let mut position = vec![usize::MAX; nv];
         for (k, &v) in fwd.iter().enumerate() {
@@ -122,41 +86,10 @@ impl Pattern {
         for v in var.iter_mut().filter(|v| **v != usize::MAX) {
             *v = position[*v];
         }
-        let above = blocks_above(&var);
-        let n = 3 * nv;
-        let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::new();
-        col_ptr.push(0);
-        for (c, list) in above.iter().enumerate() {
-            for b in 0..3 {
-                for &r in list {
-                    row_idx.extend([3 * r, 3 * r + 1, 3 * r + 2]);
-                }
-                row_idx.extend((0..=b).map(|a| 3 * c + a));
-                col_ptr.push(row_idx.len());
-            }
-        }
-        let slots = graph
-            .edges
-            .iter()
-            .map(|e| {
-                let (a, b) = (var[e.from], var[e.to]);
-                let diag = |v: usize| if v == usize::MAX { Slot::None } else { Slot::Diag(v) };
-                let off = if a == usize::MAX || b == usize::MAX || a == b {
-                    Slot::None
-                } else {
-                    let (r, c) = (a.min(b), a.max(b));
-                    let pos = above[c].binary_search(&r).unwrap_or(0);
-                    Slot::Off { c, pos, transposed: a > b }
-                };
-                if a == b {
-                    (diag(a), Slot::None, Slot::None)
-                } else {
-                    (diag(a), diag(b), off)
-                }
-            })
-            .collect();
-        let n_above = above.iter().map(Vec::len).collect();
+        let above = blocks_above(graph, &var, nv);
+        let (col_ptr, row_idx) = upper_triangle(&above);
+        let n = col_ptr.len() - 1;
+        let slots = graph.edges.iter().map(|e| edge_slots(var[e.from], var[e.to], &above)).collect();
         let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
         let symbolic = factorize_symbolic_cholesky(
             structure.as_ref(),
@@ -177,7 +110,7 @@ impl Pattern {
             var,
             col_ptr,
             structure,
-            n_above,
+            n_above: above.iter().map(Vec::len).collect(),
             slots,
             closure: loop_closures(n_poses, &graph.edges),
             order: fwd,
@@ -212,4 +145,87 @@ impl Pattern {
             }
         }
     }
+}
+
+/// The variable block of each pose (`usize::MAX` for the fixed one), numbered in pose order, and their
+/// count.
+fn variables(graph: &PoseGraph) -> (Vec<usize>, usize) {
+    let mut var = vec![usize::MAX; graph.poses.len()];
+    let mut nv = 0;
+    for (k, v) in var.iter_mut().enumerate() {
+        if k != graph.fixed {
+            *v = nv;
+            nv += 1;
+        }
+    }
+    (var, nv)
+}
+
+/// Per variable block `c`: the blocks `r < c` an edge joins it to (the upper triangle's block rows),
+/// sorted, without repeats.
+fn blocks_above(graph: &PoseGraph, var: &[usize], nv: usize) -> Vec<Vec<usize>> {
+    let mut above: Vec<Vec<usize>> = vec![Vec::new(); nv];
+    for e in &graph.edges {
+        let (a, b) = (var[e.from], var[e.to]);
+        if a != usize::MAX && b != usize::MAX && a != b {
+            above[a.max(b)].push(a.min(b));
+        }
+    }
+    for list in &mut above {
+        list.sort_unstable();
+        list.dedup();
+    }
+    above
+}
+
+/// The AMD elimination order of the block graph `above` (`fwd[k]` is eliminated `k`-th).
+fn amd_order(above: &[Vec<usize>]) -> Option<Vec<usize>> {
+    let nv = above.len();
+    let mut block_ptr = Vec::with_capacity(nv + 1);
+    let mut block_idx = Vec::new();
+    block_ptr.push(0);
+    for (c, list) in above.iter().enumerate() {
+        block_idx.extend_from_slice(list);
+        block_idx.push(c);
+        block_ptr.push(block_idx.len());
+    }
+    let (mut fwd, mut inv) = (vec![0usize; nv], vec![0usize; nv]);
+    let blocks = SymbolicSparseColMatRef::new_checked(nv, nv, &block_ptr, None, &block_idx);
+    let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(nv, block_idx.len())).ok()?;
+    amd::order(&mut fwd, &mut inv, blocks, amd::Control::default(), MemStack::new(&mut mem)).ok()?;
+    Some(fwd)
+}
+
+/// The scalar upper triangle of `H` (column pointers, row indices) from its blocks: each column of block
+/// `c` holds the three rows of every block above, then the diagonal block's rows up to the diagonal.
+fn upper_triangle(above: &[Vec<usize>]) -> (Vec<usize>, Vec<usize>) {
+    let mut col_ptr = Vec::with_capacity(3 * above.len() + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for (c, list) in above.iter().enumerate() {
+        for b in 0..3 {
+            for &r in list {
+                row_idx.extend([3 * r, 3 * r + 1, 3 * r + 2]);
+            }
+            row_idx.extend((0..=b).map(|a| 3 * c + a));
+            col_ptr.push(row_idx.len());
+        }
+    }
+    (col_ptr, row_idx)
+}
+
+/// The `(ii, jj, ij)` slots of an edge between variable blocks `a` and `b`.
+fn edge_slots(a: usize, b: usize, above: &[Vec<usize>]) -> (Slot, Slot, Slot) {
+    let diag = |v: usize| if v == usize::MAX { Slot::None } else { Slot::Diag(v) };
+    if a == b {
+        return (diag(a), Slot::None, Slot::None);
+    }
+    let off = if a == usize::MAX || b == usize::MAX {
+        Slot::None
+    } else {
+        let (r, c) = (a.min(b), a.max(b));
+        let pos = above[c].binary_search(&r).unwrap_or(0);
+        Slot::Off { c, pos, transposed: a > b }
+    };
+    (diag(a), diag(b), off)
 }

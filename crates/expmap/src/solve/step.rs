@@ -1,6 +1,7 @@
 //! One step of the linear system: damped, chord, and the candidate it gives.
-use super::linear::Kernel;
+use super::linear::{gradient, linearize, Kernel};
 use super::pattern::Pattern;
+use super::SolveReport;
 use crate::graph::{wrap_pi_lazily, PoseGraph};
 use cogmap_core::Pose2;
 use faer::dyn_stack::MemStack;
@@ -8,6 +9,7 @@ use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::LltRef;
 use faer::sparse::SparseColMatRef;
 use faer::{Conj, MatMut, Par, Side};
+use std::time::Instant;
 
 /// Buffers reused between solves.
 #[derive(Debug, Default)]
@@ -89,6 +91,30 @@ impl Work {
         self.delta.iter().all(|v| v.is_finite())
     }
 
+    /// One linear solve of an LM iteration, timed into `report.factor_seconds`: a chord step on the kept
+    /// factorisation, or (counted in `report.factorizations`) a fresh one of `H + D/μ`.
+    pub(super) fn solve_step(&mut self, pat: &mut Pattern, chord: bool, radius: f64, report: &mut SolveReport) -> bool {
+        let t_factor = Instant::now();
+        let solved = if chord {
+            self.kept_step(pat)
+        } else {
+            report.factorizations += 1;
+            self.damped_step(pat, radius)
+        };
+        report.factor_seconds += t_factor.elapsed().as_secs_f64();
+        solved
+    }
+
+    /// The cost at `graph.poses`, with the gradient only (`gradient_only`: a chord step comes next) or
+    /// with `H`, `g` and `D` ([`linearize`]).
+    pub(super) fn relinearize(&mut self, pat: &Pattern, graph: &PoseGraph, kernel: Kernel, gradient_only: bool) -> f64 {
+        if gradient_only {
+            gradient(pat, &graph.poses, &graph.edges, &pat.closure, kernel, &mut self.g)
+        } else {
+            linearize(pat, graph, kernel, &mut self.h, &mut self.g, &mut self.diag)
+        }
+    }
+
     /// Ceres' `parameter_tolerance` test: `‖δ‖ ≤ tol·(‖x‖ + tol)`.
     pub(super) fn step_is_small(&self, poses: &[Pose2], tolerance: f64) -> bool {
         let step = self.delta.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -107,13 +133,36 @@ impl Work {
         radius: f64,
     ) -> (f64, f64) {
         apply_step(pat, &graph.poses, &self.delta, &mut self.candidate);
-        let closure = &pat.closure;
-        let new_cost = kernel.cost(&self.candidate, &graph.edges, closure);
-        let g_delta: f64 = self.g.iter().zip(&self.delta).map(|(a, b)| a * b).sum();
-        let d_delta: f64 = self.diag.iter().zip(&self.delta).map(|(d, x)| d * x * x).sum();
-        let model = 0.5 * (-g_delta + d_delta / radius);
-        let gain = if model > 0.0 { (cost - new_cost) / model } else { -1.0 };
-        (new_cost, gain)
+        let new_cost = kernel.cost(&self.candidate, &graph.edges, &pat.closure);
+        (new_cost, gain_ratio(&self.g, &self.delta, &self.diag, radius, cost - new_cost))
+    }
+
+    /// Sizes the low-rank buffers for `n` variables and `m` update columns; the candidate starts as
+    /// `poses`.
+    pub(super) fn resize_low_rank(&mut self, n: usize, m: usize, poses: &[Pose2]) {
+        self.g.resize(n, 0.0);
+        self.g_new.resize(n, 0.0);
+        self.delta.resize(n, 0.0);
+        self.u.resize(n * m, 0.0);
+        self.z.resize(n * m, 0.0);
+        self.small.resize(m * m, 0.0);
+        self.rhs.resize(m, 0.0);
+        self.candidate.clear();
+        self.candidate.extend_from_slice(poses);
+    }
+}
+
+/// The gain ratio of a step `δ` that lowered the cost by `actual`: against the model decrease
+/// `−gᵀδ − ½δᵀHδ = ½(−gᵀδ + δᵀDδ/μ)` (since `(H + D/μ)δ = −g`); `−1` when the model predicts no
+/// decrease.
+pub(super) fn gain_ratio(g: &[f64], delta: &[f64], diag: &[f64], radius: f64, actual: f64) -> f64 {
+    let g_delta: f64 = g.iter().zip(delta).map(|(a, b)| a * b).sum();
+    let d_delta: f64 = diag.iter().zip(delta).map(|(d, x)| d * x * x).sum();
+    let model = 0.5 * (-g_delta + d_delta / radius);
+    if model > 0.0 {
+        actual / model
+    } else {
+        -1.0
     }
 }
 

@@ -11,29 +11,40 @@ fn csv_error(line: usize, reason: String) -> MapError {
     MapError::G2o { line, reason }
 }
 
+/// The non-blank lines of a CSV file: `(1-based line number, trimmed fields)`.
+fn rows(r: impl BufRead) -> impl Iterator<Item = Result<(usize, Vec<String>), MapError>> {
+    r.lines().enumerate().filter_map(|(k, line)| match line {
+        Err(e) => Some(Err(csv_error(k + 1, e.to_string()))),
+        Ok(l) if l.trim().is_empty() => None,
+        Ok(l) => Some(Ok((k + 1, l.trim().split(',').map(|f| f.trim().to_owned()).collect()))),
+    })
+}
+
+fn vertex_id(line: usize, s: &str) -> Result<u32, MapError> {
+    s.parse().map_err(|_| csv_error(line, format!("{s:?} is not a vertex id")))
+}
+
 /// Reads `id,x,y` lines (a header line that does not start with a number is skipped).
 ///
 /// # Errors
 /// [`MapError::G2o`] naming the line of a malformed or non-finite entry.
 pub fn read_positions(r: impl BufRead) -> Result<Vec<(u32, f64, f64)>, MapError> {
     let mut out = Vec::new();
-    for (k, line) in r.lines().enumerate() {
-        let line = line.map_err(|e| csv_error(k + 1, e.to_string()))?;
-        let f: Vec<&str> = line.trim().split(',').map(str::trim).collect();
-        if f[0].is_empty() || (k == 0 && f[0].parse::<u32>().is_err()) {
-            continue;
+    for row in rows(r) {
+        let (line, f) = row?;
+        if line == 1 && f[0].parse::<u32>().is_err() {
+            continue; // a header
         }
         if f.len() < 3 {
-            return Err(csv_error(k + 1, format!("expected id,x,y, found {line:?}")));
+            return Err(csv_error(line, format!("expected id,x,y, found {:?}", f.join(","))));
         }
-        let id = f[0].parse().map_err(|_| csv_error(k + 1, format!("{:?} is not a vertex id", f[0])))?;
         let num = |s: &str| {
             s.parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| csv_error(k + 1, format!("{s:?} is not a finite number")))
+                .ok_or_else(|| csv_error(line, format!("{s:?} is not a finite number")))
         };
-        out.push((id, num(f[1])?, num(f[2])?));
+        out.push((vertex_id(line, &f[0])?, num(&f[1])?, num(&f[2])?));
     }
     Ok(out)
 }
@@ -56,26 +67,22 @@ pub type ClosureLabel = ((u32, u32), bool);
 /// # Errors
 /// [`MapError::G2o`] for a missing column or a malformed line.
 pub fn read_closure_labels(r: impl BufRead) -> Result<Vec<ClosureLabel>, MapError> {
-    let mut lines = r.lines().enumerate();
-    let header = match lines.next() {
-        Some((_, l)) => l.map_err(|e| csv_error(1, e.to_string()))?,
-        None => return Ok(Vec::new()),
-    };
-    let cols: Vec<&str> = header.trim().split(',').map(str::trim).collect();
+    let mut rows = rows(r);
+    let Some(header) = rows.next() else { return Ok(Vec::new()) };
+    let (header_line, cols) = header?;
     let col = |name: &str| {
-        cols.iter().position(|c| *c == name).ok_or_else(|| csv_error(1, format!("no column {name:?} in {header:?}")))
+        cols.iter()
+            .position(|c| c == name)
+            .ok_or_else(|| csv_error(header_line, format!("no column {name:?} in {:?}", cols.join(","))))
     };
     let (ci, cj, cl) = (col("i")?, col("j")?, col("label")?);
     let mut out = Vec::new();
-    for (k, line) in lines {
-        let line = line.map_err(|e| csv_error(k + 1, e.to_string()))?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = line.trim().split(',').map(str::trim).collect();
-        let get = |c: usize| f.get(c).copied().ok_or_else(|| csv_error(k + 1, format!("too few columns: {line:?}")));
-        let id = |s: &str| s.parse::<u32>().map_err(|_| csv_error(k + 1, format!("{s:?} is not a vertex id")));
-        out.push(((id(get(ci)?)?, id(get(cj)?)?), get(cl)? == "correct"));
+    for row in rows {
+        let (line, f) = row?;
+        let get = |c: usize| {
+            f.get(c).map(String::as_str).ok_or_else(|| csv_error(line, format!("too few columns: {:?}", f.join(","))))
+        };
+        out.push(((vertex_id(line, get(ci)?)?, vertex_id(line, get(cj)?)?), get(cl)? == "correct"));
     }
     Ok(out)
 }
@@ -170,5 +177,27 @@ mod tests {
         assert_eq!(s.f1(), 1.0);
         let s = ClosureScore::new(&g, &[true, false], &l);
         assert_eq!(s.f1(), 0.0);
+    }
+
+    #[test]
+    fn position_files_skip_a_header_and_blank_lines_and_name_the_bad_line() {
+        let read = |t: &str| read_positions(t.as_bytes());
+        assert_eq!(read("id,x,y\n10, 0.5, -1\n\n20,2,3\n").ok(), Some(vec![(10, 0.5, -1.0), (20, 2.0, 3.0)]));
+        assert_eq!(read("10,0,0\n").ok(), Some(vec![(10, 0.0, 0.0)]));
+        let err = |t: &str| read(t).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(err("id,x,y\n10,0,0\n11,NaN,0\n").contains("line 3"), "{}", err("id,x,y\n10,0,0\n11,NaN,0\n"));
+        assert!(err("id,x,y\n10,0\n").contains("expected id,x,y"));
+        assert!(err("id,x,y\nten,0,0\n").contains("not a vertex id"));
+    }
+
+    #[test]
+    fn closure_labels_are_found_by_column_name() {
+        let t = "gt_dist,label,j,i\n1.0,correct,2,1\n\n9.0,incorrect,7,3\n";
+        assert_eq!(read_closure_labels(t.as_bytes()).ok(), Some(vec![((1, 2), true), ((3, 7), false)]));
+        assert_eq!(read_closure_labels("".as_bytes()).ok(), Some(vec![]));
+        let err = read_closure_labels("i,j\n1,2\n".as_bytes()).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(err.contains("no column \"label\""), "{err}");
+        let err = read_closure_labels("i,j,label\n1,2\n".as_bytes()).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(err.contains("line 2") && err.contains("too few columns"), "{err}");
     }
 }

@@ -9,14 +9,12 @@
 //! ATE against the ground truth and the rejected closures' precision / recall / F1 against the labels.
 //!
 //! Run: `cargo bench -p cogmap-expmap --bench graphs` (`COGMAP_BENCH_REPS` sets the repeats, default 5).
-use cogmap_core::{angle, Pose2};
 use cogmap_expmap::truth::{self, ClosureScore};
-use cogmap_expmap::{g2o, rejected_closures, Edge, Loss, PoseGraph, SolveReport, Solver, SolverParams};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use cogmap_expmap::{g2o, rejected_closures, Loss, PoseGraph, SolveReport, Solver, SolverParams};
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
+
+mod laps;
 
 /// DCS Φ of the default robust setting, χ² (as `cogmap optimize --robust dcs`).
 const DCS_PHI: f64 = 5.0;
@@ -58,54 +56,17 @@ fn load(dir: &Path, name: &str) -> Option<Case> {
     Some(Case { name: name.into(), graph, gt, labels })
 }
 
-/// Laps of a circular track (100 poses a lap), see the module doc; `wrong` adds 0.2 % gross wrong
-/// closures ("same place" to a random earlier pose).
+/// The laps graph ([`laps`]) with information = the true inverse covariances; `wrong` adds 0.2 % gross
+/// wrong closures.
 fn synthetic(n: usize, wrong: bool, seed: u64) -> Case {
-    const PER_LAP: usize = 100;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (s_odo, s_lc) = (0.01, 0.005);
     let info = |s: f64| [[1.0 / (s * s), 0.0, 0.0], [0.0, 1.0 / (s * s), 0.0], [0.0, 0.0, 1.0 / (s * s)]];
-    let (n_odo, n_lc) = (Normal::new(0.0, s_odo).expect("σ > 0"), Normal::new(0.0, s_lc).expect("σ > 0"));
-    let truth: Vec<Pose2> = (0..n)
-        .map(|k| {
-            let lap = (k / PER_LAP) as f64;
-            let phi = std::f64::consts::TAU * (k % PER_LAP) as f64 / PER_LAP as f64;
-            let r = 1.6 + 0.05 * (1.3 * lap).sin();
-            Pose2::new(r * phi.cos(), r * phi.sin(), angle::wrap_pi(phi + std::f64::consts::FRAC_PI_2))
-        })
-        .collect();
-    let mut poses = vec![truth[0]];
-    let mut edges = Vec::new();
-    let mut labels = Vec::new();
-    let p_closure = 0.08 * n as f64 / (n - PER_LAP) as f64;
     let n_wrong = if wrong { ((0.002 * n as f64).round() as usize).max(1) } else { 0 };
-    let wrong_at: Vec<usize> = (0..n_wrong).map(|_| rng.gen_range(PER_LAP..n)).collect();
-    let noisy = |t: Pose2, d: &Normal<f64>, rng: &mut ChaCha8Rng| {
-        Pose2::new(t.x + d.sample(rng), t.y + d.sample(rng), t.theta + d.sample(rng))
-    };
-    for k in 1..n {
-        let m = noisy(truth[k - 1].between(&truth[k]), &n_odo, &mut rng);
-        poses.push(poses[k - 1].compose(&m));
-        edges.push(Edge { from: k - 1, to: k, delta: m, information: info(s_odo) });
-        if k >= PER_LAP && rng.gen_bool(p_closure.min(1.0)) {
-            let j = k - PER_LAP;
-            edges.push(Edge {
-                from: k,
-                to: j,
-                delta: noisy(truth[k].between(&truth[j]), &n_lc, &mut rng),
-                information: info(s_lc),
-            });
-            labels.push(((k as u32, j as u32), true));
-        }
-        for _ in wrong_at.iter().filter(|&&w| w == k) {
-            let j = rng.gen_range(0..k - PER_LAP / 2);
-            edges.push(Edge { from: k, to: j, delta: Pose2::default(), information: info(s_lc) });
-            labels.push(((k as u32, j as u32), false));
-        }
-    }
-    let gt = truth.iter().enumerate().map(|(k, p)| (k as u32, p.x, p.y)).collect();
+    let g = laps::laps(n, seed, n_wrong, info);
+    let edge = |k: usize| (g.graph.edges[k].from as u32, g.graph.edges[k].to as u32);
+    let labels = g.closures.iter().map(|&(k, right)| (edge(k), right)).collect();
+    let gt = g.truth.iter().enumerate().map(|(k, p)| (k as u32, p.x, p.y)).collect();
     let name = format!("synthetic {}k{}", n / 1000, if wrong { " +0.2% wrong" } else { " clean" });
-    Case { name, graph: PoseGraph { poses, edges, ..Default::default() }, gt, labels }
+    Case { name, graph: g.graph, gt, labels }
 }
 
 fn run(case: &Case, params: &SolverParams, graduated: bool, reps: usize) -> (PoseGraph, SolveReport, [f64; 3]) {

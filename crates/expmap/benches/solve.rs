@@ -15,14 +15,12 @@
 //! - position RMSE against the generated ground truth after SE(2) alignment.
 //!
 //! Run: `cargo bench -p cogmap-expmap --bench solve`.
-use cogmap_core::{angle, Pose2};
+use cogmap_core::Pose2;
 use cogmap_expmap::{aligned_rmse, relax, solve, Edge, Loss, Params, PoseGraph, SolveReport, Solver, SolverParams};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use laps::PER_LAP;
 use std::time::Instant;
 
-const PER_LAP: usize = 100;
+mod laps;
 
 struct Problem {
     truth: Vec<Pose2>,
@@ -34,53 +32,18 @@ struct Problem {
     clean: PoseGraph,
 }
 
+/// The laps graph ([`laps`]) with 0.2 % wrong closures (at least one), every link weighing the map's
+/// default information.
 fn generate(n: usize, seed: u64) -> Problem {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let w = Params::default().information();
-    let odo_xy = Normal::new(0.0, 0.01).expect("σ > 0");
-    let odo_th = Normal::new(0.0, 0.01).expect("σ > 0");
-    let lc = Normal::new(0.0, 0.005).expect("σ > 0");
-    let truth: Vec<Pose2> = (0..n)
-        .map(|k| {
-            let lap = (k / PER_LAP) as f64;
-            let phi = std::f64::consts::TAU * (k % PER_LAP) as f64 / PER_LAP as f64;
-            let r = 1.6 + 0.05 * (1.3 * lap).sin();
-            Pose2::new(r * phi.cos(), r * phi.sin(), angle::wrap_pi(phi + std::f64::consts::FRAC_PI_2))
-        })
-        .collect();
-    let mut edges = Vec::new();
-    let mut poses = vec![truth[0]];
-    let mut closures = Vec::new();
-    let p_closure = 0.08 * n as f64 / (n - PER_LAP) as f64;
     let n_wrong = ((0.002 * n as f64).round() as usize).max(1);
-    let wrong_at: Vec<usize> = (0..n_wrong).map(|_| rng.gen_range(PER_LAP..n)).collect();
-    let mut wrong = 0;
-    let mut wrong_edges = Vec::new();
-    for k in 1..n {
-        let t = truth[k - 1].between(&truth[k]);
-        let m =
-            Pose2::new(t.x + odo_xy.sample(&mut rng), t.y + odo_xy.sample(&mut rng), t.theta + odo_th.sample(&mut rng));
-        poses.push(poses[k - 1].compose(&m));
-        edges.push(Edge { from: k - 1, to: k, delta: m, information: w });
-        if k >= PER_LAP && rng.gen_bool(p_closure.min(1.0)) {
-            let j = k - PER_LAP;
-            let t = truth[k].between(&truth[j]);
-            let m =
-                Pose2::new(t.x + lc.sample(&mut rng), t.y + lc.sample(&mut rng), t.theta + lc.sample(&mut rng) * 1.0);
-            closures.push(edges.len());
-            edges.push(Edge { from: k, to: j, delta: m, information: w });
-        }
-        for _ in wrong_at.iter().filter(|&&w| w == k) {
-            let j = rng.gen_range(0..k - PER_LAP / 2);
-            edges.push(Edge { from: k, to: j, delta: Pose2::default(), information: w });
-            wrong_edges.push(edges.len() - 1);
-            wrong += 1;
-        }
-    }
-    let last_closure = closures.last().copied().unwrap_or(0);
-    let clean_edges = edges.iter().enumerate().filter(|(k, _)| !wrong_edges.contains(k)).map(|(_, e)| *e).collect();
-    let clean = PoseGraph { poses: poses.clone(), edges: clean_edges, ..Default::default() };
-    Problem { truth, graph: PoseGraph { poses, edges, ..Default::default() }, last_closure, wrong, clean }
+    let laps::Laps { truth, graph, closures } = laps::laps(n, seed, n_wrong, |_| w);
+    let last_closure = closures.iter().rev().find(|c| c.1).map_or(0, |c| c.0);
+    let wrong_edges: Vec<usize> = closures.iter().filter(|c| !c.1).map(|c| c.0).collect();
+    let clean_edges =
+        graph.edges.iter().enumerate().filter(|(k, _)| !wrong_edges.contains(k)).map(|(_, e)| *e).collect();
+    let clean = PoseGraph { poses: graph.poses.clone(), edges: clean_edges, ..Default::default() };
+    Problem { truth, graph, last_closure, wrong: wrong_edges.len(), clean }
 }
 
 /// CPU time of this thread, seconds (`/proc/thread-self/schedstat`, nanoseconds on the CPU), so figures

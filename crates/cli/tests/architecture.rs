@@ -127,24 +127,10 @@ fn offline_path_has_no_ros_client_below_it() {
 }
 
 #[test]
-fn layout_has_every_crate_of_the_design() {
+fn the_bag_runner_is_shared_and_the_closure_sees_ros() {
+    // Which crates exist, and what each depends on, is the architecture page's table, checked against
+    // every Cargo.toml by `architecture_doc.rs`; here, on the resolved graph:
     let g = graph();
-    for c in [
-        "cogmap-bag",
-        "cogmap-msgs",
-        "cogmap-sim",
-        "cogmap-view",
-        "cogmap-attractor",
-        "cogmap-expmap",
-        "cogmap-pipeline",
-        "cogmap-eval",
-        "cogmap-figures",
-        "cogmap-offline",
-        "cogmap-ros",
-        "cogmap",
-    ] {
-        assert!(g.contains_key(c), "crate {c} missing");
-    }
     // The one bag -> pipeline loop is shared: both the command and the nodes' offline reference use it.
     for user in ["cogmap", "cogmap-ros"] {
         assert!(g.get(user).is_some_and(|d| d.contains("cogmap-offline")), "{user} does not use cogmap-offline");

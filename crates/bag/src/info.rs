@@ -56,7 +56,7 @@ pub struct BagInfo {
     pub chunks: Vec<ChunkSummary>,
     /// `true` if the index was read; `false` if the bag was scanned because the index was missing or invalid.
     pub indexed: bool,
-    /// The damage found while opening, if any (the same error [`BagReader::messages`] yields last).
+    /// The damage found while opening, if any (the same error [`BagReader::messages`](crate::BagReader::messages) yields last).
     pub damage: Option<String>,
 }
 

@@ -1,5 +1,5 @@
 //! The run directory: `map.g2o`, `experiences.csv`, `links.csv`, `actions.csv`, `phases.csv`,
-//! `ground_truth.csv`, `summary.json`; written by [`write`], read back by
+//! `ground_truth.csv`, `summary.json`; written by [`write()`], read back by
 //! [`read_dir`]. Stamps are written as `sec.nsec` (exact), numbers in Rust's shortest
 //! round-trip form, so reading gives back the same values.
 use cogmap_core::{ActionKind, Pose2, Stamp, TopologicalAction};
@@ -92,7 +92,7 @@ pub fn to_csv(record: &RunRecord) -> Vec<(&'static str, String)> {
     vec![("experiences.csv", e), ("links.csv", l), ("actions.csv", a), ("phases.csv", ph), ("ground_truth.csv", g)]
 }
 
-/// Reads a run directory written by [`write`]. `phases.csv` and `ground_truth.csv` may be
+/// Reads a run directory written by [`write()`]. `phases.csv` and `ground_truth.csv` may be
 /// missing (empty), `summary.json` too (then [`RunRecord::neural`](cogmap_pipeline::RunRecord::neural) is `None`).
 ///
 /// # Errors

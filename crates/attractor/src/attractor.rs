@@ -1,7 +1,7 @@
 //! The attractor: HD ring + grid torus, views, experiences, and phase correction.
 use crate::correction::phase_offset;
-use crate::network::familiar_torus;
-use crate::{CorrectionReport, Experience, Network, Params, ParamsError, Phases, TemplateLink};
+use crate::module::{ClosureCheck, ModulePhases};
+use crate::{CorrectionReport, Experience, GridModule, Network, Params, ParamsError, Phases, TemplateLink};
 use cogmap_core::angle::{signed_delta, wrap_2pi};
 use cogmap_core::{
     ActionKind, MapCorrection, OdomStep, Odometry, OdometryClock, OdometryRejection, TopologicalAction, ViewTemplate,
@@ -21,9 +21,15 @@ pub struct Attractor {
     hd_cell_rad: f64,
     clock: OdometryClock,
     hd: Network,
-    grid: [Network; 2],
+    /// Every grid module; `modules[0]` is the paper's torus (its phases are `Phases::grid`).
+    modules: Vec<GridModule>,
     experiences: Vec<Experience>,
+    /// The phases of modules `1..` of every experience, `[experience id][module − 1]`.
+    module_experiences: Vec<Vec<ModulePhases>>,
     templates: BTreeMap<u32, TemplateLink>,
+    /// The phases of modules `1..` each view is linked to, `[template id][module − 1]`.
+    module_templates: BTreeMap<u32, Vec<ModulePhases>>,
+    closure_checks: Vec<ClosureCheck>,
     current_exp: Option<u32>,
     current_vt: Option<u32>,
 }
@@ -47,15 +53,31 @@ impl Attractor {
     pub fn try_new(params: Params) -> Result<Attractor, ParamsError> {
         params.validate()?;
         let net = |phase| Network::new(phase, params.energy, params.weight_floor);
+        let modules = params
+            .module_specs()
+            .into_iter()
+            .map(|spec| {
+                GridModule::new(
+                    params.grid_lattice,
+                    spec,
+                    params.initial_grid_phase_rad,
+                    params.energy,
+                    params.weight_floor,
+                )
+            })
+            .collect();
         Ok(Attractor {
             v_scale: params.v_scale(),
             theta_0: params.theta_0(),
             hd_cell_rad: params.hd_cell_size_deg.to_radians(),
             clock: OdometryClock::new(params.max_odometry_gap_s),
             hd: net(params.initial_hd_phase_rad),
-            grid: [net(params.initial_grid_phase_rad[0]), net(params.initial_grid_phase_rad[1])],
+            modules,
             experiences: Vec::new(),
+            module_experiences: Vec::new(),
             templates: BTreeMap::new(),
+            module_templates: BTreeMap::new(),
+            closure_checks: Vec::new(),
             current_exp: None,
             current_vt: None,
             params,
@@ -88,19 +110,16 @@ impl Attractor {
         };
         let d_hd = omega * dt;
         let heading = wrap_2pi(self.hd.integrator.mu + d_hd) + self.theta_0;
-        let dist = v * dt * self.v_scale;
-        let (mx, my) = (dist * heading.cos(), dist * heading.sin());
-        let (s, c) = self.params.theta_rot_rad.sin_cos();
-        let d_grid = [c * mx - s * my, s * mx + c * my];
-        if !(d_hd.is_finite() && d_grid[0].is_finite() && d_grid[1].is_finite()) {
+        let d_grid: Vec<[f64; 2]> = self.modules.iter().map(|m| m.step_of(v * dt, heading)).collect();
+        if !(d_hd.is_finite() && d_grid.iter().flatten().all(|d| d.is_finite())) {
             return OdomStep::Rejected(OdometryRejection::NonFinite);
         }
         let p = &self.params;
-        let [gx, gy] = &mut self.grid;
-        for (net, delta) in [(&mut self.hd, d_hd), (gx, d_grid[0]), (gy, d_grid[1])] {
-            net.global_inhibition(p.energy);
-            net.mutual_inhibition(p.delta_inte, p.delta_cali, p.weight_floor);
-            net.path_integrate(delta);
+        self.hd.global_inhibition(p.energy);
+        self.hd.mutual_inhibition(p.delta_inte, p.delta_cali, p.weight_floor);
+        self.hd.path_integrate(d_hd);
+        for (m, delta) in self.modules.iter_mut().zip(d_grid) {
+            m.integrate(delta, p.energy, p.delta_inte, p.delta_cali, p.weight_floor);
         }
         self.calibrate();
         step
@@ -147,6 +166,8 @@ impl Attractor {
                     experiences: Vec::new(),
                 };
                 self.templates.insert(vt.id, link);
+                let extra = self.modules[1..].iter().map(|m| ModulePhases::at(m.phase())).collect();
+                self.module_templates.insert(vt.id, extra);
             }
             Some(link) => {
                 if p.closed_loop && u64::from(vt.id) + u64::from(p.vt_inject_min_age) < n_templates {
@@ -157,8 +178,11 @@ impl Attractor {
                     if w > 0.0 {
                         let target = link.corrected;
                         self.hd.inject(wrap_2pi(target.hd + rel), w);
-                        self.grid[0].inject(target.grid[0], w);
-                        self.grid[1].inject(target.grid[1], w);
+                        self.modules[0].inject(target.grid, w);
+                        let extra = self.module_templates.get(&vt.id).map_or(&[][..], |v| &v[..]);
+                        for (m, t) in self.modules[1..].iter_mut().zip(extra) {
+                            m.inject(t.corrected, w);
+                        }
                     }
                 }
             }
@@ -172,19 +196,22 @@ impl Attractor {
     }
 
     /// Step 5: the phase estimate and familiarity decision of Eq. (6), on the ring and on the torus;
-    /// with [`Params::familiarity_joint`] the place is familiar only if it is for both.
+    /// with [`Params::familiarity_joint`] the place is familiar only if it is for both (the ring and
+    /// the first module; a further module takes its `μ_cc` when it is familiar itself and, joint, the
+    /// ring and the first module are too). The torus distance is the lattice's ([`crate::Lattice`]).
     fn calibrate(&mut self) {
         let threshold = self.params.familiarity_threshold_rad;
         let hd = self.hd.familiar(threshold);
-        let grid = familiar_torus(&self.grid, threshold);
-        let accept = !self.params.familiarity_joint || (hd.is_some() && grid.is_some());
+        let grids: Vec<Option<[f64; 2]>> = self.modules.iter().map(|m| m.familiar(threshold)).collect();
+        let accept = !self.params.familiarity_joint || (hd.is_some() && grids[0].is_some());
         let (absorb, floor) = (self.params.familiar_absorbs_calibration, self.params.weight_floor);
         if let (Some(mu_cc), true) = (hd, accept) {
             self.hd.accept(mu_cc, absorb, floor);
         }
-        if let (Some(mu_cc), true) = (grid, accept) {
-            self.grid[0].accept(mu_cc[0], absorb, floor);
-            self.grid[1].accept(mu_cc[1], absorb, floor);
+        for (m, grid) in self.modules.iter_mut().zip(grids) {
+            if let (Some(mu_cc), true) = (grid, accept) {
+                m.accept(mu_cc, absorb, floor);
+            }
         }
     }
 
@@ -207,6 +234,7 @@ impl Attractor {
             .min_by(|a, b| a.0.total_cmp(&b.0));
         match nearest {
             Some((delta, id)) if self.params.closed_loop && delta < threshold => {
+                self.check_closure(vt, current, id);
                 self.current_exp = Some(id);
                 if self.params.recalibrate_on_closure {
                     self.recalibrate_to(id, rel);
@@ -224,6 +252,26 @@ impl Attractor {
         }
     }
 
+    /// Records how far every grid module is from experience `dest`'s corrected phases
+    /// ([`Attractor::closure_checks`]).
+    fn check_closure(&mut self, vt: &ViewTemplate, src: u32, dest: u32) {
+        let Some(phases) = self.module_phases(dest) else {
+            return;
+        };
+        let disagreement_m = self
+            .modules
+            .iter()
+            .zip(&phases)
+            .map(|(m, p)| m.lattice.distance(m.phase(), p.corrected) / m.v_scale())
+            .collect();
+        self.closure_checks.push(ClosureCheck { stamp: vt.stamp, src_id: src, dest_id: dest, disagreement_m });
+    }
+
+    /// Every loop closure's module check, in order ([`ClosureCheck`]).
+    pub fn closure_checks(&self) -> &[ClosureCheck] {
+        &self.closure_checks
+    }
+
     /// Sets both cells of every network to experience `id`'s corrected phases (HD plus `rel`), as the
     /// experience map sets the robot onto the experience on a loop closure.
     fn recalibrate_to(&mut self, id: u32, rel: f64) {
@@ -231,11 +279,12 @@ impl Attractor {
             return;
         };
         let now = self.phases();
-        let mut shift = now.delta_to(&target);
-        shift.hd = signed_delta(now.hd, wrap_2pi(target.hd + rel));
-        self.hd.shift(shift.hd);
-        self.grid[0].shift(shift.grid[0]);
-        self.grid[1].shift(shift.grid[1]);
+        self.hd.shift(signed_delta(now.hd, wrap_2pi(target.hd + rel)));
+        let extra = self.module_experiences.get(id as usize).map_or(&[][..], |v| &v[..]);
+        let targets = std::iter::once(target.grid).chain(extra.iter().map(|t| t.corrected));
+        for (m, t) in self.modules.iter_mut().zip(targets) {
+            m.shift(m.lattice.delta(m.phase(), t));
+        }
     }
 
     /// The phase distance `δ` (in cells) from the current phases (HD minus `rel`) to experience `id`'s
@@ -244,15 +293,16 @@ impl Attractor {
         let Some(exp) = self.experiences.get(id as usize) else {
             return f64::INFINITY;
         };
-        let d = exp.corrected.delta_to(now);
-        let d_grid = d.grid[0].hypot(d.grid[1]) / (self.v_scale * self.params.pc_cell_x_size);
-        let d_hd = signed_delta(rel, d.hd) / self.hd_cell_rad;
+        let d_hd = signed_delta(rel, signed_delta(exp.corrected.hd, now.hd)) / self.hd_cell_rad;
+        let d_grid = self.modules[0].lattice.distance(exp.corrected.grid, now.grid)
+            / (self.v_scale * self.params.pc_cell_x_size);
         d_grid.hypot(d_hd)
     }
 
     fn create_experience(&mut self, vt: &ViewTemplate, now: Phases, rel: f64) -> TopologicalAction {
         let id = self.experiences.len() as u32;
         self.experiences.push(Experience { id, template_id: vt.id, stamp: vt.stamp, created: now, corrected: now });
+        self.module_experiences.push(self.modules[1..].iter().map(|m| ModulePhases::at(m.phase())).collect());
         if let Some(link) = self.templates.get_mut(&vt.id) {
             link.experiences.push(id);
             link.experience_id.get_or_insert(id);
@@ -280,32 +330,70 @@ impl Attractor {
     pub fn apply_correction(&mut self, c: &MapCorrection) -> CorrectionReport {
         let mut report = CorrectionReport::default();
         let before = self.current_exp.and_then(|id| self.experiences.get(id as usize)).map(|e| e.corrected);
+        let before_extra = self.current_module_phases();
         for entry in &c.entries {
             let Some(exp) = self.experiences.get_mut(entry.id as usize) else {
                 report.unknown_ids += 1;
                 continue;
             };
-            let Some(offset) = phase_offset(entry, self.v_scale, self.params.theta_rot_rad) else {
+            let Some(offset) = phase_offset(entry, &self.modules[0]) else {
                 report.non_finite += 1;
                 continue;
             };
             exp.corrected = exp.created.shifted(&offset);
             report.applied += 1;
+            let (dx, dy) = (entry.optimised.x - entry.created.x, entry.optimised.y - entry.created.y);
+            if let Some(extra) = self.module_experiences.get_mut(entry.id as usize) {
+                for (m, e) in self.modules[1..].iter().zip(extra.iter_mut()) {
+                    e.correct(m.lattice.wrap(m.phase_of(dx, dy)));
+                }
+            }
         }
         for link in self.templates.values_mut() {
             if let Some(exp) = link.experience_id.and_then(|id| self.experiences.get(id as usize)) {
                 link.corrected = link.created.shifted(&exp.created.delta_to(&exp.corrected));
             }
         }
+        for (t, extra) in self.module_templates.iter_mut() {
+            let exp = self.templates.get(t).and_then(|l| l.experience_id);
+            if let Some(exp_extra) = exp.and_then(|id| self.module_experiences.get(id as usize)) {
+                for (e, x) in extra.iter_mut().zip(exp_extra) {
+                    e.correct(x.offset());
+                }
+            }
+        }
         let after = self.current_exp.and_then(|id| self.experiences.get(id as usize)).map(|e| e.corrected);
         if let (Some(before), Some(after), true) = (before, after, self.params.recalibrate_on_correction) {
             let shift = before.delta_to(&after);
             self.hd.shift(shift.hd);
-            self.grid[0].shift(shift.grid[0]);
-            self.grid[1].shift(shift.grid[1]);
+            self.modules[0].shift(shift.grid);
             report.network_shift = shift;
+            let after_extra = self.current_module_phases();
+            for ((m, b), a) in self.modules[1..].iter_mut().zip(before_extra).zip(after_extra) {
+                m.shift([signed_delta(b[0], a[0]), signed_delta(b[1], a[1])]);
+            }
         }
         report
+    }
+
+    /// The corrected phases of modules `1..` of the current experience (empty if none).
+    fn current_module_phases(&self) -> Vec<[f64; 2]> {
+        let extra = self.current_exp.and_then(|id| self.module_experiences.get(id as usize));
+        extra.map_or_else(Vec::new, |v| v.iter().map(|e| e.corrected).collect())
+    }
+
+    /// The phases of every grid module of experience `id` (module 0 is `Experience::created.grid` /
+    /// `corrected.grid`); `None` for an unknown id.
+    pub fn module_phases(&self, id: u32) -> Option<Vec<ModulePhases>> {
+        let e = self.experiences.get(id as usize)?;
+        let first = ModulePhases { created: e.created.grid, corrected: e.corrected.grid };
+        let extra = self.module_experiences.get(id as usize).map_or(&[][..], |v| &v[..]);
+        Some(std::iter::once(first).chain(extra.iter().copied()).collect())
+    }
+
+    /// Every grid module; `modules()[0]` is the one [`Attractor::grid`] and [`Phases::grid`] show.
+    pub fn modules(&self) -> &[GridModule] {
+        &self.modules
     }
 
     /// Every experience, indexed by id.
@@ -333,9 +421,9 @@ impl Attractor {
         &self.hd
     }
 
-    /// The grid torus, one ring per axis `[x, y]`.
+    /// The first grid module's torus, one ring per axis `[x, y]`.
     pub fn grid(&self) -> [&Network; 2] {
-        [&self.grid[0], &self.grid[1]]
+        [&self.modules[0].net[0], &self.modules[0].net[1]]
     }
 
     /// The current phase estimate: the integrator means, which carry the familiarity decision of
@@ -343,7 +431,7 @@ impl Attractor {
     /// integrator cells "represent the head direction and position of the robot", Zeng et al. §2.1).
     /// [`Network::estimate`] gives `μ_cc` itself.
     pub fn phases(&self) -> Phases {
-        Phases { hd: self.hd.integrator.mu, grid: [self.grid[0].integrator.mu, self.grid[1].integrator.mu] }
+        Phases { hd: self.hd.integrator.mu, grid: self.modules[0].phase() }
     }
 
     /// Ring activity image for viewers: `2×n` grey values, row 0 the integrator and row 1 the
@@ -355,7 +443,7 @@ impl Attractor {
     /// Torus activity image for viewers: `n×n` grey values, row `j` = `φy = 2πj/n`, column `i` =
     /// `φx = 2πi/n`, each the larger of the integrator and calibration bumps; see [`crate::activity`].
     pub fn grid_activity(&self, n: usize) -> Vec<u8> {
-        crate::activity::torus_image(&self.grid, n)
+        crate::activity::torus_image(&self.modules[0].net, n)
     }
 }
 

@@ -62,11 +62,15 @@ pub mod activity;
 mod attractor;
 mod correction;
 mod experience;
+mod lattice;
+mod module;
 mod network;
 mod params;
 
 pub use attractor::Attractor;
 pub use correction::{phase_offset, CorrectionReport};
 pub use experience::{Experience, Phases, TemplateLink};
-pub use network::{calibrate_torus, familiar_torus, Cell, Network};
+pub use lattice::Lattice;
+pub use module::{ClosureCheck, GridModule, ModulePhases, ModuleSpec};
+pub use network::{Cell, Network};
 pub use params::{Params, ParamsError};

@@ -123,28 +123,6 @@ impl Network {
     }
 }
 
-/// The familiarity decision of Eq. (6) of Zeng et al. on the torus (two rings, `[x, y]`): the place is
-/// familiar when the torus distance `‖μ_cc − μ_cali‖ = hypot(Δx, Δy)` (each wrapped) is below
-/// `threshold`, and then both integrators take their `μ_cc`. One decision for the torus, not one per
-/// axis, so that a cue is never accepted along one axis and rejected along the other. Returns whether
-/// it was familiar.
-pub fn calibrate_torus(grid: &mut [Network; 2], threshold: f64) -> bool {
-    let familiar = familiar_torus(grid, threshold);
-    if let Some(mu_cc) = familiar {
-        grid[0].integrator.mu = mu_cc[0];
-        grid[1].integrator.mu = mu_cc[1];
-    }
-    familiar.is_some()
-}
-
-/// The familiarity test of [`calibrate_torus`] without the assignment: `Some([μ_cc,x, μ_cc,y])` if
-/// the torus distance `‖μ_cc − μ_cali‖` is below `threshold`.
-pub fn familiar_torus(grid: &[Network; 2], threshold: f64) -> Option<[f64; 2]> {
-    let mu_cc = [grid[0].estimate(), grid[1].estimate()];
-    let gap = [0, 1].map(|i| signed_delta(mu_cc[i], grid[i].calibration.mu));
-    (gap[0].hypot(gap[1]) < threshold).then_some(mu_cc)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -220,19 +198,5 @@ mod tests {
         assert!(!n.calibrate(0.55));
         assert!(n.calibrate(0.65));
         assert!((n.integrator.mu - 0.6).abs() < 1e-12);
-    }
-
-    #[test]
-    fn torus_familiarity_is_one_decision() {
-        // gaps 0.3 on x and 0.4 on y: each below 0.45, but the torus distance 0.5 is not
-        let axis = |gap_cc: f64| Network {
-            integrator: Cell { mu: 0.0, w: 50.0 },
-            calibration: Cell { mu: 2.0 * gap_cc, w: 50.0 },
-        };
-        let mut grid = [axis(0.3), axis(0.4)];
-        assert!(!calibrate_torus(&mut grid, 0.45));
-        assert_eq!((grid[0].integrator.mu, grid[1].integrator.mu), (0.0, 0.0));
-        assert!(calibrate_torus(&mut grid, 0.55));
-        assert!((grid[0].integrator.mu - 0.3).abs() < 1e-12 && (grid[1].integrator.mu - 0.4).abs() < 1e-12);
     }
 }

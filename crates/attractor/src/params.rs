@@ -1,4 +1,5 @@
 //! The attractor's parameters, one struct, `Default` = the iRat values.
+use crate::{Lattice, ModuleSpec};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -80,6 +81,17 @@ pub struct Params {
     /// grid correction). Path integration and phase correction use the same value. Unit: rad
     /// (default: `0.0`).
     pub theta_rot_rad: f64,
+    /// The lattice of every grid module's torus: `square` (the paper's untwisted torus, square firing
+    /// fields) or `hexagonal` (the twisted torus: velocity integrated in a 60° basis, hexagonal fields;
+    /// every phase comparison uses the lattice's minimum-image distance, see [`crate::Lattice`])
+    /// (default: `square`).
+    pub grid_lattice: Lattice,
+    /// Further grid modules run alongside the first (`grid_spacing_m`, `theta_rot_rad`), each its own
+    /// torus with its own integrator and calibration cells, fed by the same HD ring and odometry, injected
+    /// by the same views and corrected from the same map (Eq. (11) with its own `v_scale`, `θ_rot`).
+    /// The experience decisions use the first module. Each entry: `{spacing_m, theta_rot_rad}` (m, rad)
+    /// (default: `[]`, one module as in the paper).
+    pub grid_modules: Vec<ModuleSpec>,
     /// HD phase at start, `μ_inte = μ_cali`. Unit: rad (default: `0.0`).
     pub initial_hd_phase_rad: f64,
     /// Grid phases `(φx, φy)` at start: the grid cell at `(0, 0)` fires at the map origin, as in the
@@ -142,6 +154,8 @@ impl Default for Params {
             familiar_absorbs_calibration: true,
             grid_spacing_m: 0.5,
             theta_rot_rad: 0.0,
+            grid_lattice: Lattice::Square,
+            grid_modules: Vec::new(),
             initial_hd_phase_rad: 0.0,
             initial_grid_phase_rad: [0.0, 0.0],
             exp_initial_em_deg: 140.0,
@@ -186,6 +200,12 @@ impl Params {
         self.exp_initial_em_deg.to_radians() - self.initial_hd_phase_rad
     }
 
+    /// Every grid module: the first from `grid_spacing_m`/`theta_rot_rad`, then [`Params::grid_modules`].
+    pub fn module_specs(&self) -> Vec<ModuleSpec> {
+        let first = ModuleSpec { spacing_m: self.grid_spacing_m, theta_rot_rad: self.theta_rot_rad };
+        std::iter::once(first).chain(self.grid_modules.iter().copied()).collect()
+    }
+
     /// Checks every value.
     ///
     /// # Errors
@@ -225,6 +245,22 @@ impl Params {
                 return Err(ParamsError::OutOfRange { key, value, expected });
             }
         }
+        for m in &self.grid_modules {
+            if !(m.spacing_m > 0.0 && m.spacing_m.is_finite() && (TAU / m.spacing_m).is_finite()) {
+                return Err(ParamsError::OutOfRange {
+                    key: "grid_modules[].spacing_m",
+                    value: m.spacing_m,
+                    expected: positive,
+                });
+            }
+            if !m.theta_rot_rad.is_finite() {
+                return Err(ParamsError::OutOfRange {
+                    key: "grid_modules[].theta_rot_rad",
+                    value: m.theta_rot_rad,
+                    expected: finite,
+                });
+            }
+        }
         Ok(())
     }
 }
@@ -248,6 +284,8 @@ mod tests {
         assert!(e.to_string().contains("grid_spacing_m"), "{e}");
         let p = Params { energy: f64::NAN, ..Params::default() };
         assert!(matches!(p.validate(), Err(ParamsError::OutOfRange { key: "energy", .. })));
+        let p = Params { grid_modules: vec![ModuleSpec { spacing_m: -0.7, theta_rot_rad: 0.0 }], ..Params::default() };
+        assert!(matches!(p.validate(), Err(ParamsError::OutOfRange { key: "grid_modules[].spacing_m", .. })));
     }
 
     #[test]
@@ -256,6 +294,10 @@ mod tests {
         assert_eq!(p.grid_spacing_m, 1.0);
         assert_eq!(p.energy, 100.0);
         assert!(serde_json::from_str::<Params>(r#"{"energy_typo": 1.0}"#).is_err());
+        let p: Params =
+            serde_json::from_str(r#"{"grid_lattice": "hexagonal", "grid_modules": [{"spacing_m": 0.7}]}"#).unwrap();
+        assert_eq!(p.grid_lattice, Lattice::Hexagonal);
+        assert_eq!(p.module_specs().iter().map(|m| m.spacing_m).collect::<Vec<_>>(), [0.5, 0.7]);
         let json = serde_json::to_string(&Params::default()).unwrap();
         assert_eq!(serde_json::from_str::<Params>(&json).unwrap(), Params::default());
     }

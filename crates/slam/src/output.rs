@@ -4,6 +4,7 @@
 //! round-trip form, so reading gives back the same values.
 use crate::pipeline::{RunResult, Summary};
 use crate::record::{ExperienceRecord, GroundTruthSample, LinkRecord, PhaseRecord, RunRecord};
+use cogmap_attractor::{ClosureCheck, ModulePhases};
 use cogmap_core::{ActionKind, Pose2, Stamp, TopologicalAction};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -38,6 +39,16 @@ const LINKS: &str = "from,to,d,heading_rad,facing_rad,delta_time_s,loop_closure"
 const ACTIONS: &str = "stamp,action,src_id,dest_id,relative_rad";
 const PHASES: &str = "id,hd_created,grid_x_created,grid_y_created,hd_corrected,grid_x_corrected,grid_y_corrected";
 const GROUND_TRUTH: &str = "stamp,x,y,theta";
+const CLOSURE_CHECKS: &str = "stamp,src_id,dest_id,disagreement_m";
+
+/// The header of `phases.csv` with `n` further grid modules (4 columns each after the first module's).
+fn phases_header(n: usize) -> String {
+    let mut h = PHASES.to_string();
+    for k in 1..=n {
+        let _ = write!(h, ",grid{k}_x_created,grid{k}_y_created,grid{k}_x_corrected,grid{k}_y_corrected");
+    }
+    h
+}
 
 fn action_name(k: ActionKind) -> &'static str {
     match k {
@@ -73,9 +84,11 @@ impl RunRecord {
         for x in &self.actions {
             let _ = writeln!(a, "{},{},{},{},{}", x.stamp, action_name(x.kind), x.src_id, x.dest_id, x.relative_rad);
         }
-        let mut ph = format!("{PHASES}\n");
+        let n_modules = self.phases.iter().map(|x| x.modules.len()).max().unwrap_or(0);
+        let mut ph = phases_header(n_modules);
+        ph.push('\n');
         for x in &self.phases {
-            let _ = writeln!(
+            let _ = write!(
                 ph,
                 "{},{},{},{},{},{},{}",
                 x.id,
@@ -86,12 +99,31 @@ impl RunRecord {
                 x.grid_corrected[0],
                 x.grid_corrected[1]
             );
+            for m in &x.modules {
+                let _ = write!(ph, ",{},{},{},{}", m.created[0], m.created[1], m.corrected[0], m.corrected[1]);
+            }
+            ph.push('\n');
         }
         let mut g = format!("{GROUND_TRUTH}\n");
         for x in &self.ground_truth {
             let _ = writeln!(g, "{},{},{},{}", x.stamp, x.pose.x, x.pose.y, x.pose.theta);
         }
-        vec![("experiences.csv", e), ("links.csv", l), ("actions.csv", a), ("phases.csv", ph), ("ground_truth.csv", g)]
+        let mut files = vec![
+            ("experiences.csv", e),
+            ("links.csv", l),
+            ("actions.csv", a),
+            ("phases.csv", ph),
+            ("ground_truth.csv", g),
+        ];
+        if !self.closure_checks.is_empty() {
+            let mut c = format!("{CLOSURE_CHECKS}\n");
+            for x in &self.closure_checks {
+                let d: Vec<String> = x.disagreement_m.iter().map(f64::to_string).collect();
+                let _ = writeln!(c, "{},{},{},{}", x.stamp, x.src_id, x.dest_id, d.join(";"));
+            }
+            files.push(("closure_checks.csv", c));
+        }
+        files
     }
 
     /// Reads a run directory written by [`RunResult::write`]. `phases.csv` and `ground_truth.csv` may be
@@ -135,13 +167,37 @@ impl RunRecord {
                 relative_rad: f.f64(4)?,
             })
         })?;
-        let phases = read_csv(&dir.join("phases.csv"), PHASES, false, |f| {
+        let phases_path = dir.join("phases.csv");
+        let n_modules = match std::fs::read_to_string(&phases_path) {
+            Ok(text) => {
+                let first = text.lines().next().unwrap_or_default().trim();
+                let n = first.split(',').count().saturating_sub(7) / 4;
+                if first != phases_header(n) {
+                    return Err(RecordError::Parse {
+                        path: phases_path,
+                        line: 1,
+                        message: format!("expected the header {:?} (and 4 columns per further module)", PHASES),
+                    });
+                }
+                n
+            }
+            Err(_) => 0,
+        };
+        let header = phases_header(n_modules);
+        let phases = read_csv(&phases_path, &header, false, |f| {
+            let modules = (0..n_modules)
+                .map(|k| {
+                    let c = 7 + 4 * k;
+                    Ok(ModulePhases { created: [f.f64(c)?, f.f64(c + 1)?], corrected: [f.f64(c + 2)?, f.f64(c + 3)?] })
+                })
+                .collect::<Result<Vec<_>, String>>()?;
             Ok(PhaseRecord {
                 id: f.u32(0)?,
                 hd_created: f.f64(1)?,
                 grid_created: [f.f64(2)?, f.f64(3)?],
                 hd_corrected: f.f64(4)?,
                 grid_corrected: [f.f64(5)?, f.f64(6)?],
+                modules,
             })
         })?;
         let ground_truth = read_csv(&dir.join("ground_truth.csv"), GROUND_TRUTH, false, |f| {
@@ -155,12 +211,22 @@ impl RunRecord {
                     line: e.line(),
                     message: e.to_string(),
                 })?;
-                Some(s.neural)
+                Some((s.neural, s.grid_modules))
             }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
             Err(source) => return Err(RecordError::Io { path: summary_path, source }),
         };
-        Ok(RunRecord { experiences, links, phases, actions, ground_truth, neural })
+        let (neural, grid_modules) = neural.map_or((None, Vec::new()), |(n, m)| (Some(n), m));
+        let closure_checks = read_csv(&dir.join("closure_checks.csv"), CLOSURE_CHECKS, false, |f| {
+            let disagreement_m = f
+                .get(3)?
+                .split(';')
+                .filter(|s| !s.is_empty())
+                .map(|s| s.parse().map_err(|_| format!("column 4: {s:?} is not a number")))
+                .collect::<Result<Vec<f64>, String>>()?;
+            Ok(ClosureCheck { stamp: f.stamp(0)?, src_id: f.u32(1)?, dest_id: f.u32(2)?, disagreement_m })
+        })?;
+        Ok(RunRecord { experiences, links, phases, actions, ground_truth, neural, grid_modules, closure_checks })
     }
 }
 

@@ -70,6 +70,9 @@ pub struct Summary {
     pub last_solve: Option<SolveReport>,
     /// The grid frame the phases are in.
     pub neural: NeuralFrame,
+    /// The frames of the further grid modules (`attractor.grid_modules`), in order.
+    #[serde(default)]
+    pub grid_modules: Vec<NeuralFrame>,
     /// Every parameter.
     pub params: SlamParams,
 }
@@ -301,9 +304,8 @@ impl Pipeline {
     }
 
     fn phases(&self) -> Vec<PhaseRecord> {
-        self.attractor
-            .attractor()
-            .experiences()
+        let a = self.attractor.attractor();
+        a.experiences()
             .iter()
             .map(|e| PhaseRecord {
                 id: e.id,
@@ -311,6 +313,7 @@ impl Pipeline {
                 grid_created: e.created.grid,
                 hd_corrected: e.corrected.hd,
                 grid_corrected: e.corrected.grid,
+                modules: a.module_phases(e.id).map_or_else(Vec::new, |m| m.into_iter().skip(1).collect()),
             })
             .collect()
     }
@@ -321,8 +324,7 @@ impl Pipeline {
 
     /// The grid frame of the attractor's phases.
     pub fn neural_frame(&self) -> NeuralFrame {
-        let a = &self.params.attractor;
-        NeuralFrame { grid_spacing_m: a.grid_spacing_m, theta_rot_rad: a.theta_rot_rad }
+        NeuralFrame::of_params(&self.params.attractor)[0]
     }
 
     /// Flushes the stages (end of input) and returns everything the run produced.
@@ -359,6 +361,7 @@ impl Pipeline {
         // Writing into a Vec cannot fail.
         let _ = cogmap_expmap::g2o::write_map(map, &mut g2o);
         let neural = self.neural_frame();
+        let grid_modules: Vec<NeuralFrame> = NeuralFrame::of_params(&self.params.attractor)[1..].to_vec();
         let record = RunRecord {
             experiences: self.experiences(),
             links,
@@ -366,6 +369,8 @@ impl Pipeline {
             actions: self.actions.clone(),
             ground_truth: self.ground_truth.clone(),
             neural: Some(neural),
+            grid_modules: grid_modules.clone(),
+            closure_checks: self.attractor.attractor().closure_checks().to_vec(),
         };
         let bag_duration_s = self.span.or(self.seen).map_or(0.0, |(a, b)| b.seconds_since(a));
         let view = *self.view.counts();
@@ -390,6 +395,7 @@ impl Pipeline {
             real_time_factor: if self.timings.total_s > 0.0 { bag_duration_s / self.timings.total_s } else { 0.0 },
             last_solve: map.last_solve().copied(),
             neural,
+            grid_modules,
             params: self.params.clone(),
         };
         RunResult { record, snapshots: self.snapshots, summary, g2o: String::from_utf8_lossy(&g2o).into_owned() }

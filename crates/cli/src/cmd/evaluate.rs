@@ -55,10 +55,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             } else {
                 SlamParams::default()
             };
-            let frame = NeuralFrame {
-                grid_spacing_m: params.attractor.grid_spacing_m,
-                theta_rot_rad: params.attractor.theta_rot_rad,
-            };
+            // The Phases message carries the first grid module only (see docs/notes/grid.md).
+            let frame = NeuralFrame::of_params(&params.attractor)[0];
             (record_from_bag(bag, frame)?, args.out.clone())
         }
         (None, None) => anyhow::bail!("give a run directory or --bag"),
@@ -144,6 +142,7 @@ fn record_from_bag(bag: &Path, frame: NeuralFrame) -> anyhow::Result<RunRecord> 
                         grid_created: [*p.grid_x_created.get(i)?, *p.grid_y_created.get(i)?],
                         hd_corrected: *p.hd_corrected.get(i)?,
                         grid_corrected: [*p.grid_x_corrected.get(i)?, *p.grid_y_corrected.get(i)?],
+                        modules: Vec::new(),
                     })
                 })
                 .collect()
@@ -156,5 +155,5 @@ fn record_from_bag(bag: &Path, frame: NeuralFrame) -> anyhow::Result<RunRecord> 
             map.node.len()
         );
     }
-    Ok(RunRecord { experiences, links, phases, actions, ground_truth, neural: Some(frame) })
+    Ok(RunRecord { experiences, links, phases, actions, ground_truth, neural: Some(frame), ..RunRecord::default() })
 }

@@ -3,7 +3,7 @@
 use super::run::{bag_or_default, human_summary, run_bag, ParamArgs};
 use anyhow::Context;
 use cogmap_slam::eval::{self, EvalOptions, Evaluation};
-use cogmap_slam::figures::{write_paper_figures, PaperRuns, Tuning};
+use cogmap_slam::figures::{write_grid_figures, write_paper_figures, PaperRuns, Tuning};
 use cogmap_slam::RunResult;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -101,9 +101,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         spacings: &spacings,
         quarters: &main.snapshots,
     };
-    let written = write_paper_figures(&args.out, &runs, &Tuning::default())?;
-
+    let mut written = write_paper_figures(&args.out, &runs, &Tuning::default())?;
     let options = EvalOptions::default();
+    written.extend(write_grid_figures(&args.out, &main.record, &options, &Tuning::default())?);
+
     let evals: Vec<NamedEvaluation> = results
         .iter()
         .map(|(name, r)| NamedEvaluation {

@@ -1,6 +1,6 @@
 //! `cogmap run`: the SLAM pipeline offline on a bag (logic in `cogmap_slam::Pipeline`).
 use anyhow::Context;
-use cogmap_slam::figures::{write_paper_figures, PaperRuns, Tuning};
+use cogmap_slam::figures::{write_grid_figures, write_paper_figures, PaperRuns, Tuning};
 use cogmap_slam::{eval, RunResult, SlamParams};
 use std::path::{Path, PathBuf};
 
@@ -180,6 +180,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let runs =
             PaperRuns { closed_loop: &result.record, open_loop: None, spacings: &[], quarters: &result.snapshots };
         for f in write_paper_figures(&args.out, &runs, &Tuning::default())? {
+            println!("wrote {}", f.display());
+        }
+        let options = eval::EvalOptions::default();
+        for f in write_grid_figures(&args.out, &result.record, &options, &Tuning::default())? {
             println!("wrote {}", f.display());
         }
     }

@@ -5,7 +5,14 @@
 //! `r_n = wrap(φ_n − v_scale·R(θ_rot)·p_n − c)` with `c` the circular mean of `φ_n − v_scale·R(θ_rot)·p_n`,
 //! per axis; the coherence is the root mean square of `r_n`. 0 is perfectly coherent; phases that do
 //! not depend on position (uniform on the circle) give `π/√3 ≈ 1.81` rad.
+//!
+//! On the hexagonal lattice `v_scale·R(θ_rot)·p_n` is taken in the lattice's phase coordinates
+//! ([`NeuralFrame::phase_of`]) and `r_n` is the minimum-image metric residual
+//! ([`cogmap_attractor::Lattice::metric_delta`], rad along the neural frame's axes, a spacing is `2π`),
+//! with `c` refined on the lattice; scrambled phases then give `π·√(5/18) ≈ 1.66` rad per axis (a
+//! uniform point in the hexagon around the nearest lattice point).
 use crate::record::NeuralFrame;
+use cogmap_attractor::Lattice;
 use cogmap_core::{angle, Pose2};
 use serde::{Deserialize, Serialize};
 
@@ -34,6 +41,42 @@ pub fn circular_rms_about_mean(u: &[f64]) -> Option<f64> {
     Some((ss / u.len() as f64).sqrt())
 }
 
+/// The mean phase of the points `(u_x[i], u_y[i])` on the torus: per-axis circular means, refined on
+/// the hexagonal lattice by the mean minimum-image difference (three steps). `[0, 0]` for none.
+fn lattice_mean(u_x: &[f64], u_y: &[f64], lattice: Lattice) -> [f64; 2] {
+    let n = u_x.len().min(u_y.len());
+    let mean = |u: &[f64]| angle::weighted_circular_mean(u.iter().map(|&a| (a, 1.0))).unwrap_or(0.0);
+    let mut c = [mean(u_x), mean(u_y)];
+    if lattice == Lattice::Hexagonal && n > 0 {
+        for _ in 0..3 {
+            let (mut sx, mut sy) = (0.0, 0.0);
+            for i in 0..n {
+                let d = lattice.delta(c, [u_x[i], u_y[i]]);
+                sx += d[0];
+                sy += d[1];
+            }
+            c = lattice.wrap([c[0] + sx / n as f64, c[1] + sy / n as f64]);
+        }
+    }
+    c
+}
+
+/// The offset `c` of grid phases `grid[n]` against positions `at[n]`: the lattice mean of
+/// `φ_n − v_scale·R(θ_rot)·p_n` (the phase the code gives the map origin). `None` for no samples.
+pub fn grid_offset(grid: &[[f64; 2]], at: &[[f64; 2]], frame: &NeuralFrame) -> Option<[f64; 2]> {
+    let n = grid.len().min(at.len());
+    if n == 0 {
+        return None;
+    }
+    let (mut u_x, mut u_y) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for i in 0..n {
+        let [px, py] = frame.phase_of(at[i][0], at[i][1]);
+        u_x.push(grid[i][0] - px);
+        u_y.push(grid[i][1] - py);
+    }
+    Some(lattice_mean(&u_x, &u_y, frame.lattice))
+}
+
 /// Coherence of HD phases `hd[n]` and grid phases `grid[n]` against poses `at[n]` (the same length;
 /// extra entries are ignored). `None` for no experiences.
 pub fn coherence(hd: &[f64], grid: &[[f64; 2]], at: &[Pose2], frame: &NeuralFrame) -> Option<Coherence> {
@@ -50,8 +93,16 @@ pub fn coherence(hd: &[f64], grid: &[[f64; 2]], at: &[Pose2], frame: &NeuralFram
         u_y.push(grid[i][1] - py);
     }
     let hd_rad = circular_rms_about_mean(&u_hd)?;
-    let grid_x_rad = circular_rms_about_mean(&u_x)?;
-    let grid_y_rad = circular_rms_about_mean(&u_y)?;
+    let lattice = frame.lattice;
+    let c = lattice_mean(&u_x, &u_y, lattice);
+    let (mut ss_x, mut ss_y) = (0.0, 0.0);
+    for i in 0..n {
+        let r = lattice.metric_delta(c, [u_x[i], u_y[i]]);
+        ss_x += r[0].powi(2);
+        ss_y += r[1].powi(2);
+    }
+    let grid_x_rad = (ss_x / n as f64).sqrt();
+    let grid_y_rad = (ss_y / n as f64).sqrt();
     Some(Coherence {
         hd_rad,
         grid_x_rad,
@@ -69,7 +120,8 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
     use std::f64::consts::{PI, TAU};
 
-    const FRAME: NeuralFrame = NeuralFrame { grid_spacing_m: 0.5, theta_rot_rad: 0.3 };
+    const FRAME: NeuralFrame = NeuralFrame { grid_spacing_m: 0.5, theta_rot_rad: 0.3, lattice: Lattice::Square };
+    const HEX: NeuralFrame = NeuralFrame { grid_spacing_m: 0.5, theta_rot_rad: 0.3, lattice: Lattice::Hexagonal };
 
     fn poses(rng: &mut ChaCha8Rng, n: usize) -> Vec<Pose2> {
         (0..n).map(|_| Pose2::new(rng.gen_range(-3.0..3.0), rng.gen_range(-2.0..2.0), rng.gen_range(-PI..PI))).collect()
@@ -120,5 +172,31 @@ mod tests {
             .collect();
         let c = coherence(&hd, &grid, &at, &FRAME).unwrap();
         assert!((c.hd_rad - 0.1).abs() < 0.005 && (c.grid_rad - 0.1).abs() < 0.005, "{c:?}");
+    }
+
+    #[test]
+    fn hexagonal_coherence_uses_the_minimum_image() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let at = poses(&mut rng, 20_000);
+        let hd: Vec<f64> = at.iter().map(|p| p.theta).collect();
+        // coherent on the twisted torus: phases B⁻¹·v_scale·R·p plus an offset plus 0.1 rad of metric noise
+        let noise = rand_distr::Normal::new(0.0, 0.1).unwrap();
+        let grid: Vec<[f64; 2]> = at
+            .iter()
+            .map(|p| {
+                let [a, b] = HEX.phase_of(p.x, p.y);
+                let n = Lattice::Hexagonal.to_phase([rng.sample(noise), rng.sample(noise)]);
+                [wrap_2pi(a + 3.0 + n[0]), wrap_2pi(b + 1.0 + n[1])]
+            })
+            .collect();
+        let c = coherence(&hd, &grid, &at, &HEX).unwrap();
+        assert!((c.grid_x_rad - 0.1).abs() < 0.005 && (c.grid_y_rad - 0.1).abs() < 0.005, "{c:?}");
+        // the same phases read on the square torus are far from coherent
+        let sq = coherence(&hd, &grid, &at, &FRAME).unwrap();
+        assert!(sq.grid_rad > 1.0, "{sq:?}");
+        // scrambled: a uniform point of the hexagon, π·√(5/18) per axis
+        let grid: Vec<[f64; 2]> = at.iter().map(|_| [rng.gen_range(0.0..TAU), rng.gen_range(0.0..TAU)]).collect();
+        let c = coherence(&hd, &grid, &at, &HEX).unwrap();
+        assert!((c.grid_rad - PI * (5.0f64 / 18.0).sqrt()).abs() < 0.03, "{c:?}");
     }
 }

@@ -6,13 +6,17 @@
 mod align;
 mod ate;
 mod coherence;
+pub mod gridness;
 mod ground_truth;
+pub mod modules;
 mod tum;
 
 pub use align::{umeyama, Alignment, Similarity2};
 pub use ate::{ate, AlignedAte, Ate, AteStats};
-pub use coherence::{circular_rms_about_mean, coherence, Coherence};
+pub use coherence::{circular_rms_about_mean, coherence, grid_offset, Coherence};
+pub use gridness::{RateMap, RateMapOptions};
 pub use ground_truth::GroundTruth;
+pub use modules::{ClosureCheckReport, Decoding, GridnessReport, ModuleEvaluation};
 pub use tum::to_tum;
 
 use crate::record::{ExperienceRecord, PhaseSet, RunRecord};
@@ -31,11 +35,29 @@ pub struct EvalOptions {
     /// Longest interval between two ground-truth samples that interpolation bridges, seconds
     /// (default: `1.0`); experiences created inside a longer gap are left out of ATE.
     pub max_ground_truth_gap_s: f64,
+    /// Firing-rate maps for the gridness score: bin size, smoothing, occupancy floor.
+    pub rate_map: RateMapOptions,
+    /// Gridness is scored for `n × n` cells per module, preferred phases `(2πi/n, 2πj/n)`
+    /// (default: `4`).
+    pub gridness_cells: usize,
+    /// Width `σ` of a grid cell's tuning `exp(−d²/(2σ²))`, rad of phase (default: `0.8`, as the
+    /// figures).
+    pub cell_sigma_rad: f64,
+    /// The modules' closure check flags a loop closure when a further module is farther than this from
+    /// the matched experience's phase, metres (default: `0.1`).
+    pub closure_check_threshold_m: f64,
 }
 
 impl Default for EvalOptions {
     fn default() -> Self {
-        EvalOptions { loop_closure_tolerance_m: 0.10, max_ground_truth_gap_s: 1.0 }
+        EvalOptions {
+            loop_closure_tolerance_m: 0.10,
+            max_ground_truth_gap_s: 1.0,
+            rate_map: RateMapOptions::default(),
+            gridness_cells: 4,
+            cell_sigma_rad: 0.8,
+            closure_check_threshold_m: 0.1,
+        }
     }
 }
 
@@ -114,6 +136,15 @@ pub struct Evaluation {
     pub loop_closures: LoopClosures,
     /// Phase coherence (`None` without phases or without the run's neural frame).
     pub coherence: Option<CoherenceReport>,
+    /// Every grid module: coherence and gridness (empty without the run's neural frame).
+    #[serde(default)]
+    pub modules: Vec<ModuleEvaluation>,
+    /// The position decoded from every module's corrected phases against ground truth.
+    #[serde(default)]
+    pub decoding: Option<Decoding>,
+    /// The further modules' check of the loop closures (`None` for a one-module run).
+    #[serde(default)]
+    pub closure_check: Option<ClosureCheckReport>,
 }
 
 /// The experiences that ground truth covers, with ground truth at their creation stamps.
@@ -158,7 +189,37 @@ pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
         ate_created: ate(&created_xy, &gt_xy),
         loop_closures: loop_closures(record, &gt, options.loop_closure_tolerance_m),
         coherence: coherence_report(record, &matched, ate_opt.map(|a| a.se2.transform)),
+        modules: module_evaluations(record, options),
+        decoding: ate_opt.and_then(|a| modules::decoding(record, &matched, &a.se2.transform.inverse())),
+        closure_check: modules::closure_check_report(
+            record,
+            &gt,
+            options.loop_closure_tolerance_m,
+            options.closure_check_threshold_m,
+        ),
     }
+}
+
+fn module_evaluations(record: &RunRecord, options: &EvalOptions) -> Vec<ModuleEvaluation> {
+    record
+        .module_frames()
+        .into_iter()
+        .enumerate()
+        .map(|(k, frame)| ModuleEvaluation {
+            frame,
+            coherence: modules::module_coherence(record, k, &frame),
+            gridness: (!record.phases.is_empty()).then(|| {
+                modules::gridness_report(
+                    record,
+                    k,
+                    frame.lattice,
+                    options.gridness_cells,
+                    options.cell_sigma_rad,
+                    &options.rate_map,
+                )
+            }),
+        })
+        .collect()
 }
 
 fn loop_closures(record: &RunRecord, gt: &GroundTruth, tolerance_m: f64) -> LoopClosures {
@@ -184,7 +245,7 @@ fn coherence_report(
     se2: Option<Similarity2>,
 ) -> Option<CoherenceReport> {
     let frame = record.neural?;
-    let phases: HashMap<u32, _> = record.phases.iter().map(|p| (p.id, *p)).collect();
+    let phases: HashMap<u32, _> = record.phases.iter().map(|p| (p.id, p)).collect();
     let pair = |at: &[(u32, Pose2)]| -> Option<CoherencePair> {
         let (mut poses, mut rows) = (Vec::new(), Vec::new());
         for (id, p) in at {
@@ -259,9 +320,53 @@ impl fmt::Display for Evaluation {
                 if let Some(w) = &r.world {
                     pair(f, "world", w)?;
                 }
-                Ok(())
             }
-            None => writeln!(f, "coherence: no phases recorded"),
+            None => writeln!(f, "coherence: no phases recorded")?,
         }
+        let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+        for (k, m) in self.modules.iter().enumerate() {
+            let coh = m
+                .coherence
+                .map_or("-".into(), |c| format!("{:.3} -> {:.3} rad", c.created.grid_rad, c.corrected.grid_rad));
+            let (gc, gg) = m.gridness.as_ref().map_or((None, None), |g| (g.median_created, g.median_corrected));
+            writeln!(
+                f,
+                "module {k} ({:?}, {:.2} m, θ_rot {:.2}): grid coherence vs map {coh}; median gridness {} -> {} (created -> corrected)",
+                m.frame.lattice,
+                m.frame.grid_spacing_m,
+                m.frame.theta_rot_rad,
+                show(gc),
+                show(gg)
+            )?;
+        }
+        if let Some(d) = &self.decoding {
+            writeln!(
+                f,
+                "decoded position ({} modules, n={}): error vs ground truth rmse {:.3} m, median {:.3} m, {:.1}% a wrong \
+                 period; vs map rmse {:.3} m (map vs ground truth {:.3} m)",
+                d.modules,
+                d.n,
+                d.rmse_m,
+                d.median_m,
+                100.0 * d.wrong_period,
+                d.vs_map_rmse_m,
+                d.map_rmse_m
+            )?;
+        }
+        if let Some(c) = &self.closure_check {
+            writeln!(
+                f,
+                "module closure check (> {:.2} m): {} of {} closures flagged, {} wrong by ground truth, {} flagged and \
+                 wrong: precision {}, recall {}",
+                c.threshold_m,
+                c.flagged,
+                c.evaluated,
+                c.wrong,
+                c.flagged_wrong,
+                show(c.precision),
+                show(c.recall)
+            )?;
+        }
+        Ok(())
     }
 }

@@ -3,15 +3,18 @@
 //! A firing-rate map draws every experience at its (optimised) experience-map position, coloured
 //! with the jet colormap by the rate a chosen HD or grid cell would fire with at the experience's
 //! stored phase ([`Cell::rate`]). [`write_paper_figures`] makes the whole set from a few runs.
+mod grid;
 mod plot;
 mod rate;
 
+pub use grid::write_grid_figures;
 pub use plot::{figure_size, render, Layout, Panel, Polyline};
 pub use rate::{grid_rate, hd_rate, jet, Cell, Tuning};
 
 use crate::eval::{umeyama, Alignment, GroundTruth};
 use crate::record::{PhaseSet, RunRecord, Snapshot};
 use crate::{ExperienceRecord, PhaseRecord};
+use cogmap_attractor::Lattice;
 use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -35,8 +38,46 @@ pub enum FigureError {
 
 const LINK_GREY: [u8; 3] = [215, 215, 215];
 
+/// Which grid module a panel reads: its index (0 = the first, [`PhaseRecord::module_grid`]) and
+/// lattice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ModuleRef {
+    /// Module index.
+    pub index: usize,
+    /// The module's lattice.
+    pub lattice: Lattice,
+}
+
+impl ModuleRef {
+    /// The first module of `run` (square when the run's frame is unknown).
+    pub fn first(run: &RunRecord) -> ModuleRef {
+        ModuleRef { index: 0, lattice: run.neural.map(|n| n.lattice).unwrap_or_default() }
+    }
+}
+
+/// `cell`'s rate at every experience of `experiences` that has phases (of `module`), at the
+/// experience's pose.
+pub fn experience_rates(
+    experiences: &[ExperienceRecord],
+    phases: &[PhaseRecord],
+    cell: &Cell,
+    set: PhaseSet,
+    module: ModuleRef,
+    tuning: &Tuning,
+) -> Vec<([f64; 2], f64)> {
+    let at: HashMap<u32, [f64; 2]> = experiences.iter().map(|e| (e.id, [e.pose.x, e.pose.y])).collect();
+    phases
+        .iter()
+        .filter_map(|p| {
+            let grid = p.module_grid(module.index, set)?;
+            Some((*at.get(&p.id)?, cell.rate(p.hd(set), grid, module.lattice, tuning)))
+        })
+        .collect()
+}
+
 /// A firing-rate panel: `cell`'s rate at every experience of `experiences` that has phases, at the
 /// experience's pose, with the map's links in light grey beneath.
+#[allow(clippy::too_many_arguments)]
 pub fn rate_panel(
     title: impl Into<String>,
     experiences: &[ExperienceRecord],
@@ -44,26 +85,31 @@ pub fn rate_panel(
     links: Option<&[crate::LinkRecord]>,
     cell: &Cell,
     set: PhaseSet,
+    module: ModuleRef,
     tuning: &Tuning,
 ) -> Panel {
     let at: HashMap<u32, [f64; 2]> = experiences.iter().map(|e| (e.id, [e.pose.x, e.pose.y])).collect();
-    let rates =
-        phases.iter().filter_map(|p| Some((*at.get(&p.id)?, cell.rate(p.hd(set), p.grid(set), tuning)))).collect();
+    let rates = experience_rates(experiences, phases, cell, set, module, tuning);
     let mut segments = Vec::new();
     for l in links.unwrap_or(&[]) {
         if let (Some(a), Some(b)) = (at.get(&l.from), at.get(&l.to)) {
             segments.extend([Some(*a), Some(*b), None]);
         }
     }
-    Panel { title: title.into(), rates, lines: vec![Polyline { points: segments, rgb: LINK_GREY, label: None }] }
+    Panel {
+        title: title.into(),
+        rates,
+        lines: vec![Polyline { points: segments, rgb: LINK_GREY, label: None }],
+        bin_m: None,
+    }
 }
 
 fn record_panel(title: String, run: &RunRecord, cell: &Cell, set: PhaseSet, tuning: &Tuning) -> Panel {
-    rate_panel(title, &run.experiences, &run.phases, Some(&run.links), cell, set, tuning)
+    rate_panel(title, &run.experiences, &run.phases, Some(&run.links), cell, set, ModuleRef::first(run), tuning)
 }
 
-fn snapshot_panel(title: String, s: &Snapshot, cell: &Cell, tuning: &Tuning) -> Panel {
-    rate_panel(title, &s.experiences, &s.phases, None, cell, PhaseSet::Corrected, tuning)
+fn snapshot_panel(title: String, s: &Snapshot, cell: &Cell, module: ModuleRef, tuning: &Tuning) -> Panel {
+    rate_panel(title, &s.experiences, &s.phases, None, cell, PhaseSet::Corrected, module, tuning)
 }
 
 /// Two panels of the map against ground truth: the creation-time poses (before any optimisation
@@ -97,6 +143,7 @@ pub fn map_vs_ground_truth_panels(run: &RunRecord, max_gap_s: f64) -> Option<[Pa
                 Polyline { points: odo, rgb: [20, 60, 200], label: Some("experience map".into()) },
                 Polyline { points: closures, rgb: [220, 30, 30], label: Some("loop-closure links".into()) },
             ],
+            bin_m: None,
         })
     };
     Some([
@@ -208,6 +255,7 @@ pub fn write_paper_figures(dir: &Path, runs: &PaperRuns<'_>, tuning: &Tuning) ->
                     format!("{l} grid (0, 0) after {:.0}% of the run", 100.0 * s.fraction),
                     s,
                     &grid_00,
+                    ModuleRef::first(run),
                     tuning,
                 )
             })
@@ -243,7 +291,7 @@ mod tests {
                 ExperienceRecord { id: i, stamp: Stamp(i64::from(i)), pose, created: pose }
             })
             .collect();
-        let frame = crate::NeuralFrame { grid_spacing_m: 0.5, theta_rot_rad: 0.0 };
+        let frame = crate::NeuralFrame { grid_spacing_m: 0.5, theta_rot_rad: 0.0, lattice: Lattice::Square };
         let phases: Vec<PhaseRecord> = experiences
             .iter()
             .map(|e| {
@@ -255,12 +303,16 @@ mod tests {
                     grid_created: g,
                     hd_corrected: 0.0,
                     grid_corrected: g,
+                    modules: Vec::new(),
                 }
             })
             .collect();
         let panels: Vec<Panel> = [PhaseSet::Created, PhaseSet::Corrected, PhaseSet::Created]
             .iter()
-            .map(|&s| rate_panel("t", &experiences, &phases, None, &Cell::Grid([0.0, 0.0]), s, &Tuning::default()))
+            .map(|&s| {
+                let m = ModuleRef::default();
+                rate_panel("t", &experiences, &phases, None, &Cell::Grid([0.0, 0.0]), s, m, &Tuning::default())
+            })
             .collect();
         let layout = Layout { cols: 2, panel_px: (300, 260) };
         let path = dir.path().join("f.png");

@@ -30,6 +30,9 @@ pub struct Panel {
     pub rates: Vec<([f64; 2], f64)>,
     /// Lines drawn beneath the dots.
     pub lines: Vec<Polyline>,
+    /// Draw each rate as a filled square bin of this size (metres) centred on its position instead of
+    /// a dot (binned rate maps, autocorrelograms).
+    pub bin_m: Option<f64>,
 }
 
 /// Layout of a figure.
@@ -169,13 +172,23 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
     }
     let mut dots = panel.rates.clone();
     dots.sort_by(|a, b| a.1.total_cmp(&b.1)); // peaks drawn last, on top
-    let radius = if dots.len() > 3000 { 2 } else { 3 };
-    chart
-        .draw_series(dots.iter().map(|&([x, y], r)| {
-            let [cr, cg, cb] = jet(r);
-            Circle::new((x, y), radius, RGBColor(cr, cg, cb).filled())
-        }))
-        .map_err(draw_err)?;
+    if let Some(b) = panel.bin_m {
+        let h = b / 2.0;
+        chart
+            .draw_series(dots.iter().map(|&([x, y], r)| {
+                let [cr, cg, cb] = jet(r);
+                Rectangle::new([(x - h, y - h), (x + h, y + h)], RGBColor(cr, cg, cb).filled())
+            }))
+            .map_err(draw_err)?;
+    } else {
+        let radius = if dots.len() > 3000 { 2 } else { 3 };
+        chart
+            .draw_series(dots.iter().map(|&([x, y], r)| {
+                let [cr, cg, cb] = jet(r);
+                Circle::new((x, y), radius, RGBColor(cr, cg, cb).filled())
+            }))
+            .map_err(draw_err)?;
+    }
     if legend {
         chart
             .configure_series_labels()

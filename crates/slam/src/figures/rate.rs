@@ -1,5 +1,5 @@
 //! Firing rates of single HD and grid cells (DESIGN §6) and the jet colormap of the paper's figures.
-use cogmap_core::angle;
+use cogmap_attractor::Lattice;
 use serde::{Deserialize, Serialize};
 
 /// A cell whose firing-rate map is drawn.
@@ -36,20 +36,14 @@ pub fn hd_rate(theta: f64, theta_c: f64, kappa: f64) -> f64 {
     (kappa * ((theta - theta_c).cos() - 1.0)).exp()
 }
 
-/// Rate of a grid cell preferring `(a, b)` at grid phase `phi`:
-/// `exp(−(wrap(φx − a)² + wrap(φy − b)²)/(2σ²))`, 1 at the preferred phase.
-pub fn grid_rate(phi: [f64; 2], ab: [f64; 2], sigma: f64) -> f64 {
-    let dx = angle::signed_delta(ab[0], phi[0]);
-    let dy = angle::signed_delta(ab[1], phi[1]);
-    (-(dx * dx + dy * dy) / (2.0 * sigma * sigma)).exp()
-}
+pub use crate::eval::modules::grid_rate;
 
 impl Cell {
-    /// The cell's rate for an experience with HD phase `hd` and grid phase `grid`.
-    pub fn rate(&self, hd: f64, grid: [f64; 2], tuning: &Tuning) -> f64 {
+    /// The cell's rate for an experience with HD phase `hd` and grid phase `grid` on `lattice`.
+    pub fn rate(&self, hd: f64, grid: [f64; 2], lattice: Lattice, tuning: &Tuning) -> f64 {
         match self {
             Cell::Hd(prefs) => prefs.iter().map(|&c| hd_rate(hd, c, tuning.kappa)).fold(0.0, f64::max),
-            Cell::Grid(ab) => grid_rate(grid, *ab, tuning.sigma_rad),
+            Cell::Grid(ab) => grid_rate(grid, *ab, tuning.sigma_rad, lattice),
         }
     }
 
@@ -107,11 +101,14 @@ mod tests {
         // Across the wrap: 6.25 → 0.05 is 0.05 + (2π − 6.25) ≈ 0.083 rad, not 6.2.
         let d = 0.05 + (std::f64::consts::TAU - 6.25);
         let expected = (-(2.0 * d * d) / (2.0 * 0.64)).exp();
-        assert!((grid_rate([0.05, 6.25], [6.25, 0.05], 0.8) - expected).abs() < 1e-12);
-        assert!((grid_rate([PI, PI], [0.0, 0.0], 1.0) - (-PI * PI).exp()).abs() < 1e-12);
+        let sq = Lattice::Square;
+        assert!((grid_rate([0.05, 6.25], [6.25, 0.05], 0.8, sq) - expected).abs() < 1e-12);
+        assert!((grid_rate([PI, PI], [0.0, 0.0], 1.0, sq) - (-PI * PI).exp()).abs() < 1e-12);
+        // hexagonal: (π, π) is π from the lattice (image (−π, π)), not √2·π
+        assert!((grid_rate([PI, PI], [0.0, 0.0], 1.0, Lattice::Hexagonal) - (-PI * PI / 2.0).exp()).abs() < 1e-12);
         let two = Cell::Hd(vec![0.0, PI]);
-        assert!((two.rate(PI, [0.0; 2], &Tuning::default()) - 1.0).abs() < 1e-12);
-        assert!(two.rate(PI / 2.0, [0.0; 2], &Tuning::default()) < 0.02);
+        assert!((two.rate(PI, [0.0; 2], sq, &Tuning::default()) - 1.0).abs() < 1e-12);
+        assert!(two.rate(PI / 2.0, [0.0; 2], sq, &Tuning::default()) < 0.02);
     }
 
     #[test]

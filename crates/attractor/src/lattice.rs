@@ -186,7 +186,9 @@ mod tests {
         assert!(m[0] > PI, "{m:?}"); // moved down through 0 on φx
         assert_eq!(h.fuse([1.0, 2.0], 0.0, [3.0, 4.0], 0.0), [1.0, 2.0]);
         // square: per-axis circular means, as the HD ring
+        // (0.1 and 6.2 − 2π = −0.083 average to 0.0084 across the wrap, not to π)
         let s = Lattice::Square.fuse([0.1, 6.2], 1.0, [6.2, 0.1], 1.0);
-        assert!(Lattice::Square.distance(s, [0.0, 0.0]) < 1e-9, "{s:?}");
+        let mid = (0.1 + 6.2 - TAU) / 2.0;
+        assert!(Lattice::Square.distance(s, [mid, mid]) < 1e-9, "{s:?}");
     }
 }

@@ -39,6 +39,12 @@ pub struct Args {
     /// A loop closure is right when ground truth puts its two ends this close, metres.
     #[arg(long, default_value_t = 0.10)]
     pub tolerance: f64,
+    /// Bin size of the firing-rate maps the gridness score is computed on, metres.
+    #[arg(long, default_value_t = 0.05)]
+    pub rate_bin: f64,
+    /// Gaussian smoothing σ of the firing-rate maps (rate and occupancy), bins.
+    #[arg(long, default_value_t = 1.0)]
+    pub rate_smooth: f64,
 }
 
 /// Runs `cogmap evaluate`.
@@ -61,7 +67,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         (None, None) => anyhow::bail!("give a run directory or --bag"),
     };
-    let options = EvalOptions { loop_closure_tolerance_m: args.tolerance, ..EvalOptions::default() };
+    let mut options = EvalOptions { loop_closure_tolerance_m: args.tolerance, ..EvalOptions::default() };
+    options.rate_map.bin_m = args.rate_bin;
+    options.rate_map.smooth_bins = args.rate_smooth;
+    anyhow::ensure!(args.rate_bin > 0.0 && args.rate_bin.is_finite(), "--rate-bin must be > 0 (got {})", args.rate_bin);
     let e = eval::evaluate(&record, &options);
     print!("{e}");
     if let Some(out) = out {

@@ -10,7 +10,7 @@
 //! 3. [`gridness`]: the autocorrelogram correlated with itself rotated by 30°, 60°, 90°, 120°, 150°
 //!    over an annulus around the central peak (inside: the central peak's radius, where the radial
 //!    profile first reaches a minimum; outside: the ring of the six nearest peaks, its radius plus the
-//!    central peak's radius). Hexagonal: `min(r60, r120) − max(r30, r90, r150)`; square (the 90°
+//!    central peak's radius; the ring is the profile's first local maximum beyond the central peak). Hexagonal: `min(r60, r120) − max(r30, r90, r150)`; square (the 90°
 //!    variant): `r90 − max(r45, r135)`.
 use cogmap_attractor::Lattice;
 use serde::{Deserialize, Serialize};
@@ -246,7 +246,13 @@ pub fn gridness(ac: &RateMap, lattice: Lattice) -> Option<Gridness> {
     let prof: Vec<f64> = sum.iter().zip(&cnt).map(|(s, c)| if *c > 0.0 { s / c } else { f64::NAN }).collect();
     // the central peak ends at the profile's first local minimum (or where it first drops below 0)
     let inner = (1..max_r).find(|&r| prof[r] < 0.0 || (prof[r] <= prof[r - 1] && prof[r] <= prof[r + 1]))?;
-    let peak = (inner + 1..=max_r).filter(|&r| prof[r].is_finite()).max_by(|&a, &b| prof[a].total_cmp(&prof[b]))?;
+    // the ring of the six nearest peaks: the profile's first local maximum beyond the central peak
+    let first_max =
+        (inner + 1..max_r).find(|&r| prof[r] >= prof[r - 1] && prof[r] >= prof[r + 1] && prof[r].is_finite());
+    let peak = match first_max {
+        Some(r) => r,
+        None => (inner + 1..=max_r).filter(|&r| prof[r].is_finite()).max_by(|&a, &b| prof[a].total_cmp(&prof[b]))?,
+    };
     let outer = (peak + inner).min(max_r);
     let (inner_f, outer_f) = (inner as f64, outer as f64);
     let r = |deg: f64| rotated_correlation(ac, deg, inner_f, outer_f);

@@ -354,8 +354,9 @@ mod tests {
                 let one = decode(&phi[..1], &frames[..1], &offsets[..1], lo, hi).unwrap();
                 single_wrong += usize::from((one[0] - p[0]).hypot(one[1] - p[1]) > 0.2);
             }
-            // 0.15 rad on a 0.5 m module is 1.2 cm; three modules decode within 3 cm everywhere
-            assert!(worst < 0.03, "{lattice:?}: worst {worst}");
+            // 0.15 rad is 1.2 cm on the 0.5 m module, 2.4 cm on the 1.0 m one (per axis, before the 60°
+            // basis stretches it): three modules decode within 4 cm everywhere, never a period off
+            assert!(worst < 0.04, "{lattice:?}: worst {worst}");
             // one module alone is right only about once per period inside the 3 × 2.4 m area
             assert!(single_wrong > 200, "{lattice:?}: {single_wrong}");
         }

@@ -108,7 +108,7 @@ impl Lattice {
             Lattice::Square => [fuse(a[0], wa, b[0], wb), fuse(a[1], wa, b[1], wb)],
             Lattice::Hexagonal => {
                 let total = wa + wb;
-                if !(total > 0.0) {
+                if total.is_nan() || total <= 0.0 {
                     return self.wrap(a);
                 }
                 let d = self.delta(a, b);

@@ -103,7 +103,7 @@ impl RateMap {
 
 /// Separable Gaussian smoothing (σ in bins, kernel ±3σ, zero outside the map); `σ ≤ 0` copies.
 fn smooth(v: &[f64], nx: usize, ny: usize, sigma: f64) -> Vec<f64> {
-    if !(sigma > 0.0) {
+    if sigma.is_nan() || sigma <= 0.0 {
         return v.to_vec();
     }
     let half = (3.0 * sigma).ceil() as isize;
@@ -219,7 +219,7 @@ fn rotated_correlation(ac: &RateMap, deg: f64, inner: f64, outer: f64) -> f64 {
         }
     }
     let var = (n * saa - sa * sa) * (n * sbb - sb * sb);
-    if n < 3.0 || !(var > 0.0) {
+    if n < 3.0 || var.is_nan() || var <= 0.0 {
         return f64::NAN;
     }
     (n * sab - sa * sb) / var.sqrt()

@@ -218,7 +218,7 @@ pub fn decode(
                 continue;
             }
             let cost = residual(p).1;
-            if best.map_or(true, |(_, c)| cost < c) {
+            if best.is_none_or(|(_, c)| cost < c) {
                 best = Some((p, cost));
             }
         }

@@ -227,6 +227,9 @@ impl RecordedRun {
             actions: self.actions,
             ground_truth: self.ground_truth,
             neural: self.neural,
+            // The Phases message carries the first grid module only, and no closure checks.
+            grid_modules: Vec::new(),
+            closure_checks: Vec::new(),
         };
         Some((record, report))
     }

@@ -2,7 +2,7 @@
 use crate::progress::Progress;
 use anyhow::Context;
 use cogmap_eval as eval;
-use cogmap_figures::{write_paper_figures, PaperRuns, Tuning};
+use cogmap_figures::{write_grid_figures, write_paper_figures, PaperRuns, Tuning};
 use cogmap_pipeline::{RunResult, SlamParams};
 use std::path::{Path, PathBuf};
 
@@ -168,6 +168,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             PaperRuns { closed_loop: &result.record, open_loop: None, spacings: &[], quarters: &result.snapshots };
         eprintln!("cogmap: drawing the figures of the run into {}", args.out.display());
         for f in write_paper_figures(&args.out, &runs, &Tuning::default())? {
+            println!("wrote {}", f.display());
+        }
+        let options = eval::EvalOptions::default();
+        for f in write_grid_figures(&args.out, &result.record, &options, &Tuning::default())? {
             println!("wrote {}", f.display());
         }
     }

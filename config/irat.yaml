@@ -105,14 +105,13 @@ attractor:
   # Path integration and phase correction use the same value. Unit: rad (default: 0.0).
   theta_rot_rad: 0.0
   # The lattice of every grid module's torus: square (the paper's untwisted torus, square firing fields) or hexagonal
-  # (the twisted torus: velocity integrated in a 60° basis, position -> phase through the inverse of [[1, 1/2], [0,
-  # √3/2]], hexagonal fields; every phase comparison, mean, decision and correction uses the lattice's minimum-image
-  # distance) (default: square).
+  # (the twisted torus: velocity integrated in a 60° basis, hexagonal fields; every phase comparison uses the
+  # lattice's minimum-image distance, see Lattice) (default: square).
   grid_lattice: square
-  # Further grid modules run alongside the first (grid_spacing_m, theta_rot_rad): each its own torus with its own
+  # Further grid modules run alongside the first (grid_spacing_m, theta_rot_rad), each its own torus with its own
   # integrator and calibration cells, fed by the same HD ring and odometry, injected by the same views and corrected
-  # from the same map. The experience decisions use the first module. Each entry {spacing_m: m, theta_rot_rad: rad},
-  # e.g. [{spacing_m: 0.7}, {spacing_m: 1.0}] for three modules 0.5, 0.7, 1.0 m (default: [], one module).
+  # from the same map (Eq. (11) with its own v_scale, θ_rot). The experience decisions use the first module. Each
+  # entry: {spacing_m, theta_rot_rad} (m, rad) (default: [], one module as in the paper).
   grid_modules: []
   # HD phase at start, μ_inte = μ_cali. Unit: rad (default: 0.0).
   initial_hd_phase_rad: 0.0

@@ -683,6 +683,57 @@ mod tests {
     }
 
     #[test]
+    fn every_module_follows_the_closure_model() {
+        // three modules: the first (0.5 m), a copy of it (0.5 m) and 1.0 m; views 0.5 m apart along x,
+        // back at view 0 after 6.012 m: a loop closure that keeps odometry (the default)
+        let spec = |spacing_m| crate::ModuleSpec { spacing_m, theta_rot_rad: 0.0 };
+        let params = Params { exp_initial_em_deg: 0.0, grid_modules: vec![spec(0.5), spec(1.0)], ..Params::default() };
+        assert!(params.closure_keeps_odometry);
+        let (mut a, _) = walk(params, 0.5);
+        let t = 12.0 * 0.5 / 0.2;
+        a.on_odometry(&odo(t + 0.06, 0.2, 0.0));
+        let act = a.on_view_template(&vt(t + 0.06, 0));
+        assert_eq!(act.map(|a| (a.kind, a.dest_id)), Some((ActionKind::CreateEdge, 0)));
+        // the recall pulled every module; each is set back onto its own dead-reckoned phase, path
+        // integration alone: 6.012 m is 2π·6.012/λ of φx
+        let m = a.modules();
+        for (k, lambda) in [(0, 0.5), (1, 0.5), (2, 1.0)] {
+            let expect = wrap_2pi(TAU * 6.012 / lambda);
+            assert!(close(m[k].phase()[0], expect, 1e-9) && close(m[k].phase()[1], 0.0, 1e-9), "{k} {:?}", m[k]);
+        }
+        // a correction moves every experience by (+0.1 m, 0): each module follows the followed
+        // experience by its own 2π·0.1/λ
+        let n = a.experiences().len() as u32;
+        let entries = (0..n)
+            .map(|id| CorrectionEntry { id, created: Pose2::default(), optimised: Pose2::new(0.1, 0.0, 0.0) })
+            .collect();
+        let before: Vec<[f64; 2]> = a.modules().iter().map(GridModule::phase).collect();
+        a.apply_correction(&MapCorrection { stamp: Stamp::default(), entries });
+        for (k, lambda) in [(0, 0.5), (1, 0.5), (2, 1.0)] {
+            let moved = signed_delta(before[k][0], a.modules()[k].phase()[0]);
+            assert!((moved - TAU * 0.1 / lambda).abs() < 1e-9, "{k} {moved}");
+        }
+        // a new view 0.3 m on: a new experience at the dead-reckoned phases of every module; the copy of
+        // the first module stores exactly the first module's phases, created and corrected
+        for i in 1..=30 {
+            a.on_odometry(&odo(t + 0.06 + 0.05 * f64::from(i), 0.2, 0.0));
+        }
+        let act = a.on_view_template(&vt(t + 1.6, 12));
+        assert_eq!(act.map(|a| a.kind), Some(ActionKind::CreateNode));
+        for e in a.experiences() {
+            let p = a.module_phases(e.id).unwrap_or_default();
+            assert_eq!(p.len(), 3);
+            for set in [|x: &ModulePhases| x.created, |x: &ModulePhases| x.corrected] {
+                let (a0, a1) = (set(&p[0]), set(&p[1]));
+                assert!(close(a0[0], a1[0], 1e-9) && close(a0[1], a1[1], 1e-9), "{}: {p:?}", e.id);
+            }
+        }
+        let last = a.module_phases(n).unwrap_or_default();
+        let expect = wrap_2pi(TAU * (6.012 + 0.3 + 0.1));
+        assert!(close(last[2].created[0], expect, 1e-9), "{last:?}");
+    }
+
+    #[test]
     fn decay_law_stops_a_lingering_view() {
         let (mut a, _) = walk_and_return();
         let mut weights = Vec::new();

@@ -18,9 +18,9 @@
 use super::coherence::{coherence, grid_offset, Coherence};
 use super::gridness::{autocorrelogram, gridness, median, RateMap, RateMapOptions};
 use super::{CoherencePair, GroundTruth};
-use cogmap_pipeline::{NeuralFrame, PhaseSet, RunRecord};
 use cogmap_attractor::Lattice;
 use cogmap_core::Pose2;
+use cogmap_pipeline::{NeuralFrame, PhaseSet, RunRecord};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::f64::consts::TAU;

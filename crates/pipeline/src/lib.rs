@@ -47,5 +47,7 @@ pub mod stage;
 pub use params::{ConfigError, SlamParams};
 pub use pipeline::{Pipeline, PipelineError, RunCounts, RunResult, Summary, Timings};
 pub use record::{
-    ClosureCheck, Experience, ModulePhases, GroundTruthSample, Link, NeuralFrame, PhaseRecord, PhaseSet, RunRecord, Snapshot};
+    ClosureCheck, Experience, GroundTruthSample, Link, ModulePhases, NeuralFrame, PhaseRecord, PhaseSet, RunRecord,
+    Snapshot,
+};
 pub use stage::{AttractorStage, MapStage, StageCounts, ViewStage};

@@ -23,7 +23,8 @@ pub struct Args {
     /// The bag to run on [default: bags/irat_synth.bag, simulated first if it does not exist].
     pub bag: Option<PathBuf>,
     /// Output directory: map.g2o, experiences.csv, links.csv, actions.csv, phases.csv,
-    /// ground_truth.csv, summary.json, and the figures one run makes (Figs. 2, 4, 6, map vs ground truth).
+    /// ground_truth.csv, closure_checks.csv, summary.json, and the figures one run makes (Figs. 2, 4, 6,
+    /// map vs ground truth, every grid module, rate-map autocorrelograms).
     #[arg(long, default_value = "runs/latest")]
     pub out: PathBuf,
     /// Do not draw the figures.

@@ -1,7 +1,7 @@
 //! The attractor: HD ring + grid torus, views, experiences, and phase correction.
 use crate::correction::phase_offset;
-use crate::network::familiar_torus;
-use crate::{CorrectionReport, Experience, Network, Params, ParamsError, Phases, TemplateLink};
+use crate::module::{ClosureCheck, ModulePhases};
+use crate::{CorrectionReport, Experience, GridModule, Network, Params, ParamsError, Phases, TemplateLink};
 use cogmap_core::angle::{signed_delta, wrap_2pi};
 use cogmap_core::{
     ActionKind, MapCorrection, OdomStep, Odometry, OdometryClock, OdometryRejection, TopologicalAction, ViewTemplate,
@@ -21,9 +21,15 @@ pub struct Attractor {
     hd_cell_rad: f64,
     clock: OdometryClock,
     hd: Network,
-    grid: [Network; 2],
+    /// Every grid module; `modules[0]` is the paper's torus (its phases are `Phases::grid`).
+    modules: Vec<GridModule>,
     experiences: Vec<Experience>,
+    /// The phases of modules `1..` of every experience, `[experience id][module − 1]`.
+    module_experiences: Vec<Vec<ModulePhases>>,
     templates: BTreeMap<u32, TemplateLink>,
+    /// The phases of modules `1..` each view is linked to, `[template id][module − 1]`.
+    module_templates: BTreeMap<u32, Vec<ModulePhases>>,
+    closure_checks: Vec<ClosureCheck>,
     current_exp: Option<u32>,
     current_vt: Option<u32>,
     /// The experience the network was last set onto (created there, or recalibrated onto it), which
@@ -32,6 +38,9 @@ pub struct Attractor {
     /// The phases by path integration alone since the network was set onto `followed_exp`: where the
     /// experience map, counting odometry from that experience, puts the robot.
     dead_reckoned: Phases,
+    /// The dead-reckoned phases of modules `1..`, `[module − 1]`: each module follows the same
+    /// closure model as the first.
+    module_dead_reckoned: Vec<[f64; 2]>,
 }
 
 impl Attractor {
@@ -53,15 +62,31 @@ impl Attractor {
     pub fn try_new(params: Params) -> Result<Attractor, ParamsError> {
         params.validate()?;
         let net = |phase| Network::new(phase, params.energy, params.weight_floor);
+        let modules = params
+            .module_specs()
+            .into_iter()
+            .map(|spec| {
+                GridModule::new(
+                    params.grid_lattice,
+                    spec,
+                    params.initial_grid_phase_rad,
+                    params.energy,
+                    params.weight_floor,
+                )
+            })
+            .collect();
         Ok(Attractor {
             v_scale: params.v_scale(),
             theta_0: params.theta_0(),
             hd_cell_rad: params.hd_cell_size_deg.to_radians(),
             clock: OdometryClock::new(params.max_odometry_gap_s),
             hd: net(params.initial_hd_phase_rad),
-            grid: [net(params.initial_grid_phase_rad[0]), net(params.initial_grid_phase_rad[1])],
+            modules,
             experiences: Vec::new(),
+            module_experiences: Vec::new(),
             templates: BTreeMap::new(),
+            module_templates: BTreeMap::new(),
+            closure_checks: Vec::new(),
             current_exp: None,
             current_vt: None,
             followed_exp: None,
@@ -69,6 +94,7 @@ impl Attractor {
                 hd: wrap_2pi(params.initial_hd_phase_rad),
                 grid: params.initial_grid_phase_rad.map(wrap_2pi),
             },
+            module_dead_reckoned: vec![params.initial_grid_phase_rad.map(wrap_2pi); params.grid_modules.len()],
             params,
         })
     }
@@ -99,24 +125,24 @@ impl Attractor {
         };
         let d_hd = omega * dt;
         let heading = wrap_2pi(self.hd.integrator.mu + d_hd) + self.theta_0;
-        let dist = v * dt * self.v_scale;
-        let (mx, my) = (dist * heading.cos(), dist * heading.sin());
-        let (s, c) = self.params.theta_rot_rad.sin_cos();
-        let d_grid = [c * mx - s * my, s * mx + c * my];
-        if !(d_hd.is_finite() && d_grid[0].is_finite() && d_grid[1].is_finite()) {
+        let d_grid: Vec<[f64; 2]> = self.modules.iter().map(|m| m.step_of(v * dt, heading)).collect();
+        if !(d_hd.is_finite() && d_grid.iter().flatten().all(|d| d.is_finite())) {
             return OdomStep::Rejected(OdometryRejection::NonFinite);
         }
         let p = &self.params;
-        let [gx, gy] = &mut self.grid;
-        for (net, delta) in [(&mut self.hd, d_hd), (gx, d_grid[0]), (gy, d_grid[1])] {
-            net.global_inhibition(p.energy);
-            net.mutual_inhibition(p.delta_inte, p.delta_cali, p.weight_floor);
-            net.path_integrate(delta);
+        self.hd.global_inhibition(p.energy);
+        self.hd.mutual_inhibition(p.delta_inte, p.delta_cali, p.weight_floor);
+        self.hd.path_integrate(d_hd);
+        for (m, delta) in self.modules.iter_mut().zip(d_grid) {
+            m.integrate(delta, p.energy, p.delta_inte, p.delta_cali, p.weight_floor);
         }
         let dr_heading = wrap_2pi(self.dead_reckoned.hd + d_hd) + self.theta_0;
-        let (dx, dy) = (dist * dr_heading.cos(), dist * dr_heading.sin());
-        let dr_grid = [c * dx - s * dy, s * dx + c * dy];
+        let dr_grid = self.modules[0].step_of(v * dt, dr_heading);
         self.dead_reckoned = self.dead_reckoned.shifted(&Phases { hd: d_hd, grid: dr_grid });
+        for (dr, m) in self.module_dead_reckoned.iter_mut().zip(&self.modules[1..]) {
+            let d = m.step_of(v * dt, dr_heading);
+            *dr = m.lattice.wrap([dr[0] + d[0], dr[1] + d[1]]);
+        }
         self.calibrate();
         step
     }
@@ -162,6 +188,8 @@ impl Attractor {
                     experiences: Vec::new(),
                 };
                 self.templates.insert(vt.id, link);
+                let extra = self.modules[1..].iter().map(|m| ModulePhases::at(m.phase())).collect();
+                self.module_templates.insert(vt.id, extra);
             }
             Some(link) => {
                 if p.closed_loop && u64::from(vt.id) + u64::from(p.vt_inject_min_age) < n_templates {
@@ -172,8 +200,11 @@ impl Attractor {
                     if w > 0.0 {
                         let target = link.corrected;
                         self.hd.inject(wrap_2pi(target.hd + rel), w);
-                        self.grid[0].inject(target.grid[0], w);
-                        self.grid[1].inject(target.grid[1], w);
+                        self.modules[0].inject(target.grid, w);
+                        let extra = self.module_templates.get(&vt.id).map_or(&[][..], |v| &v[..]);
+                        for (m, t) in self.modules[1..].iter_mut().zip(extra) {
+                            m.inject(t.corrected, w);
+                        }
                     }
                 }
             }
@@ -187,19 +218,22 @@ impl Attractor {
     }
 
     /// Step 5: the phase estimate and familiarity decision of Eq. (6), on the ring and on the torus;
-    /// with [`Params::familiarity_joint`] the place is familiar only if it is for both.
+    /// with [`Params::familiarity_joint`] the place is familiar only if it is for both (the ring and
+    /// the first module; a further module takes its `μ_cc` when it is familiar itself and, joint, the
+    /// ring and the first module are too). The torus distance is the lattice's ([`crate::Lattice`]).
     fn calibrate(&mut self) {
         let threshold = self.params.familiarity_threshold_rad;
         let hd = self.hd.familiar(threshold);
-        let grid = familiar_torus(&self.grid, threshold);
-        let accept = !self.params.familiarity_joint || (hd.is_some() && grid.is_some());
+        let grids: Vec<Option<[f64; 2]>> = self.modules.iter().map(|m| m.familiar(threshold)).collect();
+        let accept = !self.params.familiarity_joint || (hd.is_some() && grids[0].is_some());
         let (absorb, floor) = (self.params.familiar_absorbs_calibration, self.params.weight_floor);
         if let (Some(mu_cc), true) = (hd, accept) {
             self.hd.accept(mu_cc, absorb, floor);
         }
-        if let (Some(mu_cc), true) = (grid, accept) {
-            self.grid[0].accept(mu_cc[0], absorb, floor);
-            self.grid[1].accept(mu_cc[1], absorb, floor);
+        for (m, grid) in self.modules.iter_mut().zip(grids) {
+            if let (Some(mu_cc), true) = (grid, accept) {
+                m.accept(mu_cc, absorb, floor);
+            }
         }
     }
 
@@ -222,9 +256,10 @@ impl Attractor {
             .min_by(|a, b| a.0.total_cmp(&b.0));
         match nearest {
             Some((delta, id)) if self.params.closed_loop && delta < threshold => {
+                self.check_closure(vt, current, id);
                 self.current_exp = Some(id);
                 if self.params.closure_keeps_odometry {
-                    self.set_phases(self.dead_reckoned);
+                    self.set_dead_reckoned();
                 } else {
                     self.followed_exp = Some(id);
                     if self.params.recalibrate_on_closure {
@@ -244,22 +279,54 @@ impl Attractor {
         }
     }
 
+    /// Records how far every grid module is from experience `dest`'s corrected phases
+    /// ([`Attractor::closure_checks`]).
+    fn check_closure(&mut self, vt: &ViewTemplate, src: u32, dest: u32) {
+        let Some(phases) = self.module_phases(dest) else {
+            return;
+        };
+        let disagreement_m = self
+            .modules
+            .iter()
+            .zip(&phases)
+            .map(|(m, p)| m.lattice.distance(m.phase(), p.corrected) / m.v_scale())
+            .collect();
+        self.closure_checks.push(ClosureCheck { stamp: vt.stamp, src_id: src, dest_id: dest, disagreement_m });
+    }
+
+    /// Every loop closure's module check, in order ([`ClosureCheck`]).
+    pub fn closure_checks(&self) -> &[ClosureCheck] {
+        &self.closure_checks
+    }
+
     /// Sets both cells of every network to experience `id`'s corrected phases (HD plus `rel`), as the
     /// experience map sets the robot onto the experience on a loop closure.
     fn recalibrate_to(&mut self, id: u32, rel: f64) {
         let Some(target) = self.experiences.get(id as usize).map(|e| e.corrected) else {
             return;
         };
-        self.set_phases(Phases { hd: wrap_2pi(target.hd + rel), ..target });
+        let extra: Vec<[f64; 2]> =
+            self.module_experiences.get(id as usize).map_or_else(Vec::new, |v| v.iter().map(|t| t.corrected).collect());
+        self.set_phases(Phases { hd: wrap_2pi(target.hd + rel), ..target }, &extra);
         self.dead_reckoned = self.phases();
+        self.module_dead_reckoned = self.modules[1..].iter().map(GridModule::phase).collect();
     }
 
-    /// Shifts both cells of every network so that the phase estimate is `target`.
-    fn set_phases(&mut self, target: Phases) {
+    /// Sets every network onto its dead-reckoned phases (every module onto its own).
+    fn set_dead_reckoned(&mut self) {
+        let extra = self.module_dead_reckoned.clone();
+        self.set_phases(self.dead_reckoned, &extra);
+    }
+
+    /// Shifts both cells of every network so that the phase estimate is `target` (the HD ring and the
+    /// first module) and module `k ≥ 1`'s phase is `extra[k − 1]`.
+    fn set_phases(&mut self, target: Phases, extra: &[[f64; 2]]) {
         let shift = self.phases().delta_to(&target);
         self.hd.shift(shift.hd);
-        self.grid[0].shift(shift.grid[0]);
-        self.grid[1].shift(shift.grid[1]);
+        self.modules[0].shift(shift.grid);
+        for (m, t) in self.modules[1..].iter_mut().zip(extra) {
+            m.shift(m.lattice.delta(m.phase(), *t));
+        }
     }
 
     /// The phase distance `δ` (in cells) from the current phases (HD minus `rel`) to experience `id`'s
@@ -268,9 +335,9 @@ impl Attractor {
         let Some(exp) = self.experiences.get(id as usize) else {
             return f64::INFINITY;
         };
-        let d = exp.corrected.delta_to(now);
-        let d_grid = d.grid[0].hypot(d.grid[1]) / (self.v_scale * self.params.pc_cell_x_size);
-        let d_hd = signed_delta(rel, d.hd) / self.hd_cell_rad;
+        let d_hd = signed_delta(rel, signed_delta(exp.corrected.hd, now.hd)) / self.hd_cell_rad;
+        let d_grid = self.modules[0].lattice.distance(exp.corrected.grid, now.grid)
+            / (self.v_scale * self.params.pc_cell_x_size);
         d_grid.hypot(d_hd)
     }
 
@@ -279,14 +346,15 @@ impl Attractor {
     /// differ from its created pose's by the same offset as those of the experience it follows, so
     /// recalls' pulls do not accumulate along the chain of experiences.
     fn create_experience(&mut self, vt: &ViewTemplate, now: Phases, rel: f64) -> TopologicalAction {
-        let now = if self.params.closure_keeps_odometry && self.followed_exp.is_some() {
-            self.set_phases(self.dead_reckoned);
-            self.dead_reckoned
+        let (now, extra) = if self.params.closure_keeps_odometry && self.followed_exp.is_some() {
+            self.set_dead_reckoned();
+            (self.dead_reckoned, self.module_dead_reckoned.clone())
         } else {
-            now
+            (now, self.modules[1..].iter().map(GridModule::phase).collect())
         };
         let id = self.experiences.len() as u32;
         self.experiences.push(Experience { id, template_id: vt.id, stamp: vt.stamp, created: now, corrected: now });
+        self.module_experiences.push(extra.iter().copied().map(ModulePhases::at).collect());
         if let Some(link) = self.templates.get_mut(&vt.id) {
             link.experiences.push(id);
             link.experience_id.get_or_insert(id);
@@ -294,6 +362,7 @@ impl Attractor {
         let src = self.current_exp.replace(id).unwrap_or(id);
         self.followed_exp = Some(id);
         self.dead_reckoned = now;
+        self.module_dead_reckoned = extra;
         TopologicalAction { stamp: vt.stamp, kind: ActionKind::CreateNode, src_id: src, dest_id: id, relative_rad: rel }
     }
 
@@ -317,33 +386,74 @@ impl Attractor {
         let mut report = CorrectionReport::default();
         let followed = self.followed_exp.and_then(|id| self.experiences.get(id as usize));
         let before = followed.map(|e| e.corrected);
+        let before_extra = self.followed_module_phases();
         for entry in &c.entries {
             let Some(exp) = self.experiences.get_mut(entry.id as usize) else {
                 report.unknown_ids += 1;
                 continue;
             };
-            let Some(offset) = phase_offset(entry, self.v_scale, self.params.theta_rot_rad) else {
+            let Some(offset) = phase_offset(entry, &self.modules[0]) else {
                 report.non_finite += 1;
                 continue;
             };
             exp.corrected = exp.created.shifted(&offset);
             report.applied += 1;
+            let (dx, dy) = (entry.optimised.x - entry.created.x, entry.optimised.y - entry.created.y);
+            if let Some(extra) = self.module_experiences.get_mut(entry.id as usize) {
+                for (m, e) in self.modules[1..].iter().zip(extra.iter_mut()) {
+                    e.correct(m.lattice.wrap(m.phase_of(dx, dy)));
+                }
+            }
         }
         for link in self.templates.values_mut() {
             if let Some(exp) = link.experience_id.and_then(|id| self.experiences.get(id as usize)) {
                 link.corrected = link.created.shifted(&exp.created.delta_to(&exp.corrected));
             }
         }
+        for (t, extra) in self.module_templates.iter_mut() {
+            let exp = self.templates.get(t).and_then(|l| l.experience_id);
+            if let Some(exp_extra) = exp.and_then(|id| self.module_experiences.get(id as usize)) {
+                for (e, x) in extra.iter_mut().zip(exp_extra) {
+                    e.correct(x.offset());
+                }
+            }
+        }
         let after = self.followed_exp.and_then(|id| self.experiences.get(id as usize)).map(|e| e.corrected);
         if let (Some(before), Some(after), true) = (before, after, self.params.recalibrate_on_correction) {
             let shift = before.delta_to(&after);
             self.hd.shift(shift.hd);
-            self.grid[0].shift(shift.grid[0]);
-            self.grid[1].shift(shift.grid[1]);
+            self.modules[0].shift(shift.grid);
             self.dead_reckoned = self.dead_reckoned.shifted(&shift);
             report.network_shift = shift;
+            let after_extra = self.followed_module_phases();
+            let moves = self.modules[1..].iter_mut().zip(&mut self.module_dead_reckoned).zip(before_extra);
+            for (((m, dr), b), a) in moves.zip(after_extra) {
+                let d = [signed_delta(b[0], a[0]), signed_delta(b[1], a[1])];
+                m.shift(d);
+                *dr = m.lattice.wrap([dr[0] + d[0], dr[1] + d[1]]);
+            }
         }
         report
+    }
+
+    /// The corrected phases of modules `1..` of the followed experience (empty if none).
+    fn followed_module_phases(&self) -> Vec<[f64; 2]> {
+        let extra = self.followed_exp.and_then(|id| self.module_experiences.get(id as usize));
+        extra.map_or_else(Vec::new, |v| v.iter().map(|e| e.corrected).collect())
+    }
+
+    /// The phases of every grid module of experience `id` (module 0 is `Experience::created.grid` /
+    /// `corrected.grid`); `None` for an unknown id.
+    pub fn module_phases(&self, id: u32) -> Option<Vec<ModulePhases>> {
+        let e = self.experiences.get(id as usize)?;
+        let first = ModulePhases { created: e.created.grid, corrected: e.corrected.grid };
+        let extra = self.module_experiences.get(id as usize).map_or(&[][..], |v| &v[..]);
+        Some(std::iter::once(first).chain(extra.iter().copied()).collect())
+    }
+
+    /// Every grid module; `modules()[0]` is the one [`Attractor::grid`] and [`Phases::grid`] show.
+    pub fn modules(&self) -> &[GridModule] {
+        &self.modules
     }
 
     /// Every experience, indexed by id.
@@ -371,9 +481,9 @@ impl Attractor {
         &self.hd
     }
 
-    /// The grid torus, one ring per axis `[x, y]`.
+    /// The first grid module's torus, one ring per axis `[x, y]`.
     pub fn grid(&self) -> [&Network; 2] {
-        [&self.grid[0], &self.grid[1]]
+        [&self.modules[0].net[0], &self.modules[0].net[1]]
     }
 
     /// The current phase estimate: the integrator means, which carry the familiarity decision of
@@ -381,7 +491,7 @@ impl Attractor {
     /// integrator cells "represent the head direction and position of the robot", Zeng et al. §2.1).
     /// [`Network::estimate`] gives `μ_cc` itself.
     pub fn phases(&self) -> Phases {
-        Phases { hd: self.hd.integrator.mu, grid: [self.grid[0].integrator.mu, self.grid[1].integrator.mu] }
+        Phases { hd: self.hd.integrator.mu, grid: self.modules[0].phase() }
     }
 
     /// Ring activity image for viewers: `2×n` grey values, row 0 the integrator and row 1 the
@@ -393,7 +503,7 @@ impl Attractor {
     /// Torus activity image for viewers: `n×n` grey values, row `j` = `φy = 2πj/n`, column `i` =
     /// `φx = 2πi/n`, each the larger of the integrator and calibration bumps; see [`crate::activity`].
     pub fn grid_activity(&self, n: usize) -> Vec<u8> {
-        crate::activity::torus_image(&self.grid, n)
+        crate::activity::torus_image(&self.modules[0].net, n)
     }
 }
 
@@ -570,6 +680,57 @@ mod tests {
         // the next odometry step's global inhibition restores w_inte + w_cali = E
         a.on_odometry(&odo(t + 0.11, 0.0, 0.0));
         assert!((a.grid()[0].integrator.w + a.grid()[0].calibration.w - 100.0).abs() < 0.5);
+    }
+
+    #[test]
+    fn every_module_follows_the_closure_model() {
+        // three modules: the first (0.5 m), a copy of it (0.5 m) and 1.0 m; views 0.5 m apart along x,
+        // back at view 0 after 6.012 m: a loop closure that keeps odometry (the default)
+        let spec = |spacing_m| crate::ModuleSpec { spacing_m, theta_rot_rad: 0.0 };
+        let params = Params { exp_initial_em_deg: 0.0, grid_modules: vec![spec(0.5), spec(1.0)], ..Params::default() };
+        assert!(params.closure_keeps_odometry);
+        let (mut a, _) = walk(params, 0.5);
+        let t = 12.0 * 0.5 / 0.2;
+        a.on_odometry(&odo(t + 0.06, 0.2, 0.0));
+        let act = a.on_view_template(&vt(t + 0.06, 0));
+        assert_eq!(act.map(|a| (a.kind, a.dest_id)), Some((ActionKind::CreateEdge, 0)));
+        // the recall pulled every module; each is set back onto its own dead-reckoned phase, path
+        // integration alone: 6.012 m is 2π·6.012/λ of φx
+        let m = a.modules();
+        for (k, lambda) in [(0, 0.5), (1, 0.5), (2, 1.0)] {
+            let expect = wrap_2pi(TAU * 6.012 / lambda);
+            assert!(close(m[k].phase()[0], expect, 1e-9) && close(m[k].phase()[1], 0.0, 1e-9), "{k} {:?}", m[k]);
+        }
+        // a correction moves every experience by (+0.1 m, 0): each module follows the followed
+        // experience by its own 2π·0.1/λ
+        let n = a.experiences().len() as u32;
+        let entries = (0..n)
+            .map(|id| CorrectionEntry { id, created: Pose2::default(), optimised: Pose2::new(0.1, 0.0, 0.0) })
+            .collect();
+        let before: Vec<[f64; 2]> = a.modules().iter().map(GridModule::phase).collect();
+        a.apply_correction(&MapCorrection { stamp: Stamp::default(), entries });
+        for (k, lambda) in [(0, 0.5), (1, 0.5), (2, 1.0)] {
+            let moved = signed_delta(before[k][0], a.modules()[k].phase()[0]);
+            assert!((moved - TAU * 0.1 / lambda).abs() < 1e-9, "{k} {moved}");
+        }
+        // a new view 0.3 m on: a new experience at the dead-reckoned phases of every module; the copy of
+        // the first module stores exactly the first module's phases, created and corrected
+        for i in 1..=30 {
+            a.on_odometry(&odo(t + 0.06 + 0.05 * f64::from(i), 0.2, 0.0));
+        }
+        let act = a.on_view_template(&vt(t + 1.6, 12));
+        assert_eq!(act.map(|a| a.kind), Some(ActionKind::CreateNode));
+        for e in a.experiences() {
+            let p = a.module_phases(e.id).unwrap_or_default();
+            assert_eq!(p.len(), 3);
+            for set in [|x: &ModulePhases| x.created, |x: &ModulePhases| x.corrected] {
+                let (a0, a1) = (set(&p[0]), set(&p[1]));
+                assert!(close(a0[0], a1[0], 1e-9) && close(a0[1], a1[1], 1e-9), "{}: {p:?}", e.id);
+            }
+        }
+        let last = a.module_phases(n).unwrap_or_default();
+        let expect = wrap_2pi(TAU * (6.012 + 0.3 + 0.1));
+        assert!(close(last[2].created[0], expect, 1e-9), "{last:?}");
     }
 
     #[test]

@@ -51,6 +51,8 @@ impl RecordedRun {
                     grid_created: [*p.grid_x_created.get(i)?, *p.grid_y_created.get(i)?],
                     hd_corrected: *p.hd_corrected.get(i)?,
                     grid_corrected: [*p.grid_x_corrected.get(i)?, *p.grid_y_corrected.get(i)?],
+                    // the message carries the first grid module only
+                    modules: Vec::new(),
                 })
             })
             .collect();

@@ -46,5 +46,8 @@ pub mod stage;
 
 pub use params::{ConfigError, SlamParams};
 pub use pipeline::{Pipeline, PipelineError, RunCounts, RunResult, Summary, Timings};
-pub use record::{Experience, GroundTruthSample, Link, NeuralFrame, PhaseRecord, PhaseSet, RunRecord, Snapshot};
+pub use record::{
+    ClosureCheck, Experience, GroundTruthSample, Link, ModulePhases, NeuralFrame, PhaseRecord, PhaseSet, RunRecord,
+    Snapshot,
+};
 pub use stage::{AttractorStage, MapStage, StageCounts, ViewStage};

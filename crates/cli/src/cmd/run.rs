@@ -2,7 +2,7 @@
 use crate::progress::Progress;
 use anyhow::Context;
 use cogmap_eval as eval;
-use cogmap_figures::{write_paper_figures, PaperRuns, Tuning};
+use cogmap_figures::{write_grid_figures, write_paper_figures, PaperRuns, Tuning};
 use cogmap_pipeline::{RunResult, SlamParams};
 use std::path::{Path, PathBuf};
 
@@ -23,7 +23,8 @@ pub struct Args {
     /// The bag to run on [default: bags/irat_synth.bag, simulated first if it does not exist].
     pub bag: Option<PathBuf>,
     /// Output directory: map.g2o, experiences.csv, links.csv, actions.csv, phases.csv,
-    /// ground_truth.csv, summary.json, and the figures one run makes (Figs. 2, 4, 6, map vs ground truth).
+    /// ground_truth.csv, closure_checks.csv, summary.json, and the figures one run makes (Figs. 2, 4, 6,
+    /// map vs ground truth, every grid module, rate-map autocorrelograms).
     #[arg(long, default_value = "runs/latest")]
     pub out: PathBuf,
     /// Do not draw the figures.
@@ -168,6 +169,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             PaperRuns { closed_loop: &result.record, open_loop: None, spacings: &[], quarters: &result.snapshots };
         eprintln!("cogmap: drawing the figures of the run into {}", args.out.display());
         for f in write_paper_figures(&args.out, &runs, &Tuning::default())? {
+            println!("wrote {}", f.display());
+        }
+        let options = eval::EvalOptions::default();
+        for f in write_grid_figures(&args.out, &result.record, &options, &Tuning::default())? {
             println!("wrote {}", f.display());
         }
     }

@@ -130,6 +130,11 @@ attractor:
   # Longest odometry interval integrated as one step; longer gaps are skipped (cogmap_core::OdometryRejection::Gap).
   # Unit: s (default: 2.0).
   max_odometry_gap_s: 2.0
+  # Largest plausible forward speed |v|; faster odometry is rejected as corrupt and counted (OdometryRejection::TooFast).
+  # Unit: m/s (default: 5.0, over ten times the iRat's top speed).
+  max_speed_mps: 5.0
+  # Largest plausible yaw rate |omega|; faster odometry is rejected as corrupt and counted. Unit: rad/s (default: 20.0).
+  max_yaw_rate_rad_s: 20.0
 
 expmap:
   # Experience map: links from odometry, Huber least-squares optimisation (cogmap-expmap).
@@ -177,3 +182,9 @@ expmap:
   initial_trust_region_radius: 1e4
   # Longest odometry interval integrated as one step, seconds; longer gaps are skipped (default: 2.0).
   max_odometry_gap_s: 2.0
+  # Largest plausible forward speed |v|, m/s; faster odometry is rejected (must equal attractor.max_speed_mps)
+  # (default: 5.0).
+  max_speed_mps: 5.0
+  # Largest plausible yaw rate |omega|, rad/s; faster odometry is rejected (must equal attractor.max_yaw_rate_rad_s)
+  # (default: 20.0).
+  max_yaw_rate_rad_s: 20.0

@@ -51,7 +51,8 @@ impl Attractor {
             v_scale: params.v_scale(),
             theta_0: params.theta_0(),
             hd_cell_rad: params.hd_cell_size_deg.to_radians(),
-            clock: OdometryClock::new(params.max_odometry_gap_s),
+            clock: OdometryClock::new(params.max_odometry_gap_s)
+                .with_limits(params.max_speed_mps, params.max_yaw_rate_rad_s),
             hd: net(params.initial_hd_phase_rad),
             grid: [net(params.initial_grid_phase_rad[0]), net(params.initial_grid_phase_rad[1])],
             experiences: Vec::new(),

@@ -127,6 +127,13 @@ pub struct Params {
     /// Longest odometry interval integrated as one step; longer gaps are skipped
     /// ([`cogmap_core::OdometryRejection::Gap`]). Unit: s (default: `2.0`).
     pub max_odometry_gap_s: f64,
+    /// Largest plausible forward speed `|v|`; faster odometry is rejected as corrupt
+    /// ([`cogmap_core::OdometryRejection::TooFast`]) and counted. Unit: m/s (default: `5.0`, over ten times the
+    /// iRat's top speed).
+    pub max_speed_mps: f64,
+    /// Largest plausible yaw rate `|ω|`; faster odometry is rejected as corrupt and counted. Unit: rad/s
+    /// (default: `20.0`).
+    pub max_yaw_rate_rad_s: f64,
 }
 
 impl Default for Params {
@@ -155,6 +162,8 @@ impl Default for Params {
             recalibrate_on_closure: true,
             recalibrate_on_correction: true,
             max_odometry_gap_s: 2.0,
+            max_speed_mps: cogmap_core::OdometryClock::MAX_SPEED_MPS,
+            max_yaw_rate_rad_s: cogmap_core::OdometryClock::MAX_YAW_RATE_RAD_S,
         }
     }
 }
@@ -194,7 +203,7 @@ impl Params {
         let positive = "finite and > 0";
         let non_negative = "finite and >= 0";
         let finite = "finite";
-        let checks: [(&'static str, f64, &'static str, bool); 19] = [
+        let checks: [(&'static str, f64, &'static str, bool); 21] = [
             ("energy", self.energy, positive, self.energy > 0.0),
             ("delta_inte", self.delta_inte, "in [0, 1)", (0.0..1.0).contains(&self.delta_inte)),
             ("delta_cali", self.delta_cali, "in [0, 1)", (0.0..1.0).contains(&self.delta_cali)),
@@ -218,6 +227,8 @@ impl Params {
             ("vt_active_decay", self.vt_active_decay, non_negative, self.vt_active_decay >= 0.0),
             ("pc_vt_restore", self.pc_vt_restore, non_negative, self.pc_vt_restore >= 0.0),
             ("max_odometry_gap_s", self.max_odometry_gap_s, positive, self.max_odometry_gap_s > 0.0),
+            ("max_speed_mps", self.max_speed_mps, positive, self.max_speed_mps > 0.0),
+            ("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, positive, self.max_yaw_rate_rad_s > 0.0),
             ("v_scale (from grid_spacing_m)", self.v_scale(), positive, self.v_scale() > 0.0),
         ];
         for (key, value, expected, ok) in checks {

@@ -32,11 +32,14 @@ pub struct CheckParams {
     pub max_offset_s: f64,
     /// At most this many gaps and order violations are listed per topic; all are counted (default: `5`).
     pub max_listed: usize,
+    /// An error is given when the header-stamp clocks of two topics differ by more than this, in seconds
+    /// ([`clock_offset_s`]) (default: `1.0`).
+    pub max_clock_offset_s: f64,
 }
 
 impl Default for CheckParams {
     fn default() -> Self {
-        CheckParams { gap_factor: 3.0, max_offset_s: 0.5, max_listed: 5 }
+        CheckParams { gap_factor: 3.0, max_offset_s: 0.5, max_listed: 5, max_clock_offset_s: 1.0 }
     }
 }
 
@@ -90,6 +93,10 @@ pub struct TopicReport {
     pub bad_headers: u64,
     /// Distinct header `frame_id`s (at most 8 listed).
     pub frame_ids: Vec<String>,
+    /// Header stamps equal to 0 (an unset clock).
+    pub zero_stamps: u64,
+    /// First and last header stamp (`None` without headers).
+    pub stamp_span: Option<(Stamp, Stamp)>,
     max_listed: usize,
     max_offset_s: f64,
     gap_factor: f64,
@@ -111,6 +118,12 @@ impl TopicReport {
         }
         if self.bad_headers > 0 {
             out.push(format!("{}: {} messages have no decodable std_msgs/Header prefix", self.topic, self.bad_headers));
+        }
+        if self.zero_stamps > 0 {
+            out.push(format!(
+                "{}: {} of {} header stamps are 0 (unset clock)",
+                self.topic, self.zero_stamps, self.count
+            ));
         }
         out
     }
@@ -252,6 +265,8 @@ impl TopicSeries {
             offset_s,
             bad_headers: self.bad_headers,
             frame_ids: self.frame_ids.clone(),
+            zero_stamps: self.stamps.iter().filter(|&&t| t == 0).count() as u64,
+            stamp_span: self.stamps.first().zip(self.stamps.last()).map(|(&a, &b)| (Stamp(a), Stamp(b))),
             max_listed: p.max_listed,
             max_offset_s: p.max_offset_s,
             gap_factor: p.gap_factor,
@@ -268,13 +283,19 @@ pub struct CheckReport {
     pub topics: Vec<TopicReport>,
     /// The error that stopped reading, if any (damage, an undecompressable chunk).
     pub read_error: Option<String>,
+    /// Pairs of topics whose header-stamp clocks differ by more than
+    /// [`CheckParams::max_clock_offset_s`]: `(topic a, topic b, seconds a is ahead of b)`.
+    pub clock_offsets: Vec<(String, String, f64)>,
 }
 
 impl CheckReport {
-    /// All errors: the read error and every topic's.
+    /// All errors: the read error, every topic's, and clock offsets between topics.
     pub fn errors(&self) -> Vec<String> {
         let mut out: Vec<String> = self.read_error.iter().cloned().collect();
         out.extend(self.topics.iter().flat_map(TopicReport::errors));
+        for (a, b, s) in &self.clock_offsets {
+            out.push(format!("{a}: header-stamp clock runs {s:.3} s ahead of the clock of {b}"));
+        }
         out
     }
 
@@ -307,6 +328,20 @@ pub fn header_prefix(data: &[u8]) -> Option<(Stamp, &str)> {
     Some((Stamp::from_sec_nsec(sec, nsec), frame_id))
 }
 
+/// The offset between the clocks of two topics, seconds, from their header-stamp spans `(first, last)`: the
+/// smaller of the start and end differences when both have the same sign (one clock runs ahead of the
+/// other over the whole bag), else 0 (a topic that starts late or stops early is not an offset). A camera
+/// clock 1 000 s ahead of odometry gives 1 000.
+pub fn clock_offset_s(a: (Stamp, Stamp), b: (Stamp, Stamp)) -> f64 {
+    let start = a.0.seconds_since(b.0);
+    let end = a.1.seconds_since(b.1);
+    if start * end > 0.0 {
+        start.abs().min(end.abs())
+    } else {
+        0.0
+    }
+}
+
 /// Reads every message of `bag` and checks each topic.
 pub fn check(bag: &BagReader, params: &CheckParams) -> CheckReport {
     let mut series: BTreeMap<String, TopicSeries> = BTreeMap::new();
@@ -327,7 +362,21 @@ pub fn check(bag: &BagReader, params: &CheckParams) -> CheckReport {
             Err(e) => read_error = Some(e.to_string()),
         }
     }
-    CheckReport { info: bag.info(), topics: series.values().map(|s| s.report(params)).collect(), read_error }
+    let topics: Vec<TopicReport> = series.values().map(|s| s.report(params)).collect();
+    let mut clock_offsets = Vec::new();
+    for (i, a) in topics.iter().enumerate() {
+        for b in &topics[i + 1..] {
+            if let (Some(sa), Some(sb)) = (a.stamp_span, b.stamp_span) {
+                let off = clock_offset_s(sa, sb);
+                if off > params.max_clock_offset_s {
+                    let ahead = sa.0 > sb.0;
+                    let (x, y) = if ahead { (a, b) } else { (b, a) };
+                    clock_offsets.push((x.topic.clone(), y.topic.clone(), off));
+                }
+            }
+        }
+    }
+    CheckReport { info: bag.info(), topics, read_error, clock_offsets }
 }
 
 /// Opens `path` and checks it.

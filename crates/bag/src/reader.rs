@@ -260,6 +260,20 @@ impl BagReader {
         Messages { reader: self, wanted, order, next: 0, heap: BinaryHeap::new(), seq: 0, done: false }
     }
 
+    /// Reads every chunk (decompressing it and parsing every record), as [`messages`](Self::messages) would:
+    /// `(messages read, the first error)`. The index alone can describe a bag whose chunks are corrupt;
+    /// this finds out. Costs one pass over the file.
+    pub fn verify(&self) -> (u64, Option<BagError>) {
+        let mut read = 0;
+        for m in self.messages(&[]) {
+            match m {
+                Ok(_) => read += 1,
+                Err(e) => return (read, Some(e)),
+            }
+        }
+        (read, None)
+    }
+
     fn damage_error(&self, d: &Damage) -> BagError {
         let (path, offset, what) = (self.path.clone(), d.offset, d.what.clone());
         match d.kind {

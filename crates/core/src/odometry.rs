@@ -38,6 +38,15 @@ pub enum OdometryRejection {
         /// The gap, seconds.
         seconds: f64,
     },
+    /// `|v|` above [`OdometryClock::max_speed_mps`] or `|ω|` above [`OdometryClock::max_yaw_rate_rad_s`]:
+    /// beyond what the robot can do, so a corrupt sample, not motion; the clock advances to this stamp and
+    /// the interval is lost, as for [`OdometryRejection::NonFinite`].
+    TooFast {
+        /// The sample's forward speed, m/s.
+        v: f64,
+        /// The sample's yaw rate, rad/s.
+        omega: f64,
+    },
 }
 
 /// What one odometry sample means for an integrator.
@@ -67,18 +76,51 @@ pub struct OdometryClock {
     /// [`OdometryRejection::Gap`].
     pub max_gap_s: f64,
     previous: Option<Stamp>,
+    /// Largest plausible `|v|`, m/s (default: [`OdometryClock::MAX_SPEED_MPS`]); faster samples are
+    /// [`OdometryRejection::TooFast`].
+    #[serde(default = "default_max_speed")]
+    pub max_speed_mps: f64,
+    /// Largest plausible `|ω|`, rad/s (default: [`OdometryClock::MAX_YAW_RATE_RAD_S`]); faster samples are
+    /// [`OdometryRejection::TooFast`].
+    #[serde(default = "default_max_yaw_rate")]
+    pub max_yaw_rate_rad_s: f64,
+}
+
+fn default_max_speed() -> f64 {
+    OdometryClock::MAX_SPEED_MPS
+}
+
+fn default_max_yaw_rate() -> f64 {
+    OdometryClock::MAX_YAW_RATE_RAD_S
 }
 
 impl Default for OdometryClock {
     fn default() -> Self {
-        OdometryClock { max_gap_s: 2.0, previous: None }
+        OdometryClock::new(2.0)
     }
 }
 
 impl OdometryClock {
-    /// A clock that integrates intervals up to `max_gap_s` seconds.
+    /// Default [`OdometryClock::max_speed_mps`]: 5 m/s, over ten times the iRat's top speed (≈ 0.4 m/s).
+    pub const MAX_SPEED_MPS: f64 = 5.0;
+    /// Default [`OdometryClock::max_yaw_rate_rad_s`]: 20 rad/s (about three turns a second).
+    pub const MAX_YAW_RATE_RAD_S: f64 = 20.0;
+
+    /// A clock that integrates intervals up to `max_gap_s` seconds, with the default speed limits.
     pub fn new(max_gap_s: f64) -> Self {
-        OdometryClock { max_gap_s, previous: None }
+        OdometryClock {
+            max_gap_s,
+            previous: None,
+            max_speed_mps: Self::MAX_SPEED_MPS,
+            max_yaw_rate_rad_s: Self::MAX_YAW_RATE_RAD_S,
+        }
+    }
+
+    /// The same clock with the speed limits `max_speed_mps` (m/s) and `max_yaw_rate_rad_s` (rad/s).
+    pub fn with_limits(mut self, max_speed_mps: f64, max_yaw_rate_rad_s: f64) -> Self {
+        self.max_speed_mps = max_speed_mps;
+        self.max_yaw_rate_rad_s = max_yaw_rate_rad_s;
+        self
     }
 
     /// The stamp of the last accepted sample.
@@ -98,6 +140,9 @@ impl OdometryClock {
         self.previous = Some(odo.stamp);
         if !odo.v.is_finite() || !odo.omega.is_finite() {
             return OdomStep::Rejected(OdometryRejection::NonFinite);
+        }
+        if odo.v.abs() > self.max_speed_mps || odo.omega.abs() > self.max_yaw_rate_rad_s {
+            return OdomStep::Rejected(OdometryRejection::TooFast { v: odo.v, omega: odo.omega });
         }
         let dt = odo.stamp.seconds_since(prev);
         if dt > self.max_gap_s {
@@ -124,5 +169,11 @@ mod tests {
             matches!(c.step(&o(15.0, 0.1)), OdomStep::Rejected(OdometryRejection::Gap { seconds }) if (seconds - 4.9).abs() < 1e-9)
         );
         assert!(matches!(c.step(&o(15.05, 0.1)), OdomStep::Move { dt, .. } if (dt - 0.05).abs() < 1e-9));
+        assert_eq!(c.step(&o(15.1, 1e300)), OdomStep::Rejected(OdometryRejection::TooFast { v: 1e300, omega: 0.0 }));
+        assert!(matches!(c.step(&o(15.15, -4.9)), OdomStep::Move { v, .. } if v == -4.9));
+        let mut c = OdometryClock::new(2.0).with_limits(1.0, 0.5);
+        c.step(&o(0.0, 0.0));
+        let spin = Odometry::new(Stamp::from_secs_f64(0.1), 0.0, -0.6);
+        assert!(matches!(c.step(&spin), OdomStep::Rejected(OdometryRejection::TooFast { .. })));
     }
 }

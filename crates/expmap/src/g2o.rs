@@ -70,6 +70,22 @@ fn numbers<const N: usize>(fields: &[&str], line: usize) -> Result<[f64; N], Map
     Ok(out)
 }
 
+/// Checks that a symmetric 3×3 information matrix is positive definite (Sylvester: every leading principal
+/// minor `> 0`), as a least-squares weight must be: a negative or singular one makes the cost unbounded
+/// below or the normal equations singular.
+fn check_information(o: &[[f64; 3]; 3]) -> Result<(), String> {
+    let m1 = o[0][0];
+    let m2 = o[0][0] * o[1][1] - o[0][1] * o[1][0];
+    let m3 = o[0][0] * (o[1][1] * o[2][2] - o[1][2] * o[2][1]) - o[0][1] * (o[1][0] * o[2][2] - o[1][2] * o[2][0])
+        + o[0][2] * (o[1][0] * o[2][1] - o[1][1] * o[2][0]);
+    for (k, m) in [(1, m1), (2, m2), (3, m3)] {
+        if !(m > 0.0 && m.is_finite()) {
+            return Err(format!("is not positive definite (leading {k}×{k} minor = {m})"));
+        }
+    }
+    Ok(())
+}
+
 fn vertex_id(field: &str, line: usize) -> Result<u32, MapError> {
     field.parse().map_err(|_| MapError::G2o { line, reason: format!("{field:?} is not a vertex id") })
 }
@@ -130,6 +146,10 @@ pub fn read(r: impl BufRead) -> Result<PoseGraph, MapError> {
     let mut edges = Vec::with_capacity(raw_edges.len());
     for (i, j, v, line) in raw_edges {
         let information = [[v[3], v[4], v[5]], [v[4], v[6], v[7]], [v[5], v[7], v[8]]];
+        check_information(&information).map_err(|reason| MapError::G2o {
+            line,
+            reason: format!("EDGE_SE2 {i} {j}: information matrix {reason}"),
+        })?;
         edges.push(Edge { from: find(i, line)?, to: find(j, line)?, delta: Pose2::new(v[0], v[1], v[2]), information });
     }
     let fixed = match fix {
@@ -186,5 +206,19 @@ mod tests {
         assert_eq!(e, "g2o line 3: unknown tag \"VERTEX_XY\"");
         let e = read("VERTEX_SE2 0 0 zero 0\n".as_bytes()).unwrap_err().to_string();
         assert_eq!(e, "g2o line 1: \"zero\" is not a number");
+    }
+
+    #[test]
+    fn an_information_matrix_that_is_not_positive_definite_is_refused() {
+        let graph = |info: &str| format!("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\n# c\nEDGE_SE2 0 1 1 0 0 {info}\n");
+        assert!(read(graph("1 0 0 1 0 1").as_bytes()).is_ok());
+        let e = read(graph("-1 0 0 -1 0 -1").as_bytes()).unwrap_err().to_string();
+        assert_eq!(e, "g2o line 4: EDGE_SE2 0 1: information matrix is not positive definite (leading 1×1 minor = -1)");
+        // positive diagonal, indefinite: minors 1, 1 − 4 = −3
+        let e = read(graph("1 2 0 1 0 1").as_bytes()).unwrap_err().to_string();
+        assert!(e.contains("line 4") && e.contains("2×2 minor = -3"), "{e}");
+        // singular in θ
+        let e = read(graph("1 0 0 1 0 0").as_bytes()).unwrap_err().to_string();
+        assert!(e.contains("3×3 minor = 0"), "{e}");
     }
 }

@@ -99,7 +99,8 @@ impl ExperienceMap {
     pub fn new(params: Params) -> ExperienceMap {
         let accum =
             Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(params.exp_initial_em_deg.to_radians()), time_s: 0.0 };
-        let clock = OdometryClock::new(params.max_odometry_gap_s);
+        let clock =
+            OdometryClock::new(params.max_odometry_gap_s).with_limits(params.max_speed_mps, params.max_yaw_rate_rad_s);
         ExperienceMap {
             params,
             experiences: Vec::new(),
@@ -129,6 +130,8 @@ impl ExperienceMap {
             links_from[l.from as usize].push(k);
         }
         clock.max_gap_s = params.max_odometry_gap_s;
+        clock.max_speed_mps = params.max_speed_mps;
+        clock.max_yaw_rate_rad_s = params.max_yaw_rate_rad_s;
         ExperienceMap { experiences, links, links_from, current, accum, clock, ..ExperienceMap::new(params) }
     }
 

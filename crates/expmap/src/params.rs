@@ -168,6 +168,12 @@ pub struct Params {
     pub initial_trust_region_radius: f64,
     /// Longest odometry interval integrated as one step, seconds; longer gaps are skipped (default: `2.0`).
     pub max_odometry_gap_s: f64,
+    /// Largest plausible forward speed `|v|`, m/s; faster odometry is rejected as corrupt (must equal
+    /// `attractor.max_speed_mps`) (default: `5.0`).
+    pub max_speed_mps: f64,
+    /// Largest plausible yaw rate `|ω|`, rad/s; faster odometry is rejected as corrupt (must equal
+    /// `attractor.max_yaw_rate_rad_s`) (default: `20.0`).
+    pub max_yaw_rate_rad_s: f64,
 }
 
 impl Default for Params {
@@ -189,6 +195,8 @@ impl Default for Params {
             parameter_tolerance: 1e-8,
             initial_trust_region_radius: 1e4,
             max_odometry_gap_s: 2.0,
+            max_speed_mps: cogmap_core::OdometryClock::MAX_SPEED_MPS,
+            max_yaw_rate_rad_s: cogmap_core::OdometryClock::MAX_YAW_RATE_RAD_S,
         }
     }
 }

@@ -34,4 +34,4 @@ mod records;
 mod run;
 
 pub use records::link_record;
-pub use run::{run_bag, BagRun, BagTopics, IoError, Progress, RunOptions};
+pub use run::{run_bag, BagRun, BagTopics, InputProblem, IoError, Progress, RunOptions, StampStats};

@@ -3,6 +3,7 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread;
 
+use cogmap_bag::check::clock_offset_s;
 use cogmap_bag::{BagError, BagMessage, BagReader};
 use cogmap_core::{Odometry, Pose2, Stamp};
 use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
@@ -31,7 +32,7 @@ impl Default for BagTopics {
 }
 
 /// How [`run_bag`] reads the bag.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RunOptions {
     /// The topics (default: the iRat bag's, [`BagTopics::default`]).
     pub topics: BagTopics,
@@ -41,12 +42,62 @@ pub struct RunOptions {
     /// Messages in flight between the reader, the workers and the pipeline, at least one per worker
     /// (default: `64`).
     pub look_ahead: usize,
+    /// A camera clock further than this from the odometry clock (header stamps, [`clock_offset_s`]) is an
+    /// [`InputProblem`], seconds (default: `1.0`).
+    pub max_clock_offset_s: f64,
+    /// Images skipped, odometry rejected or header stamps going backwards on more than this fraction of a
+    /// topic's messages is an [`InputProblem`] (fewer are only counted) (default: `0.01`).
+    pub max_dropped_fraction: f64,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
         let cores = thread::available_parallelism().map_or(1, |n| n.get());
-        RunOptions { topics: BagTopics::default(), workers: cores.saturating_sub(1).clamp(1, 4), look_ahead: 64 }
+        RunOptions {
+            topics: BagTopics::default(),
+            workers: cores.saturating_sub(1).clamp(1, 4),
+            look_ahead: 64,
+            max_clock_offset_s: 1.0,
+            max_dropped_fraction: 0.01,
+        }
+    }
+}
+
+/// Something wrong with a run's input that makes its map doubtful: a missing topic, a clock offset between
+/// topics, unset or reversed stamps, many dropped messages. `cogmap run` prints each as a warning and exits
+/// non-zero unless `--lenient`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InputProblem(pub String);
+
+impl std::fmt::Display for InputProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// Header stamps of one topic, as the pipeline received them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StampStats {
+    /// Messages.
+    pub count: u64,
+    /// Stamps equal to 0 (an unset clock).
+    pub zero: u64,
+    /// Stamps earlier than the one before.
+    pub backwards: u64,
+    /// First and last stamp in bag order.
+    pub span: Option<(Stamp, Stamp)>,
+    last: Option<Stamp>,
+}
+
+impl StampStats {
+    fn push(&mut self, s: Stamp) {
+        self.count += 1;
+        self.zero += u64::from(s == Stamp(0));
+        if self.last.is_some_and(|l| s < l) {
+            self.backwards += 1;
+        }
+        self.last = Some(s);
+        self.span = Some(self.span.map_or((s, s), |(a, _)| (a, s)));
     }
 }
 
@@ -59,15 +110,103 @@ pub struct Progress {
     pub total: u64,
 }
 
-/// What [`run_bag`] returns: the run and the messages it had to skip.
+/// What [`run_bag`] returns: the run, the messages it had to skip, and what was wrong with the input.
 #[derive(Debug)]
 pub struct BagRun {
-    /// The pipeline's result.
+    /// The pipeline's result (of every message read, also when reading stopped at damage).
     pub result: RunResult,
     /// Messages that did not decode, and images the view stage refused.
     pub skipped: u64,
     /// The first of them, described with topic and stamp.
     pub first_skipped: Option<String>,
+    /// The damage that ended reading early (a truncated or corrupt bag); the run holds what came before.
+    pub read_error: Option<BagError>,
+    /// Messages on the three topics read, and how many the bag's index (or scan) counts.
+    pub progress: Progress,
+    /// Header stamps of the camera topic.
+    pub camera: StampStats,
+    /// Header stamps of the odometry topic.
+    pub odometry: StampStats,
+    /// What is wrong with the input (see [`InputProblem`]); empty for a sound bag.
+    pub problems: Vec<InputProblem>,
+}
+
+impl BagRun {
+    /// How much of the bag was lost to [`BagRun::read_error`], in words: messages not read and the damage's
+    /// place in the file; `None` when the bag was read whole.
+    pub fn loss(&self, bag_size: u64) -> Option<String> {
+        let e = self.read_error.as_ref()?;
+        let Progress { done, total } = self.progress;
+        let offset = match e {
+            BagError::Truncated { offset, .. }
+            | BagError::Corrupt { offset, .. }
+            | BagError::Decompress { offset, .. }
+            | BagError::UnknownCompression { offset, .. } => Some(*offset),
+            _ => None,
+        };
+        let place = offset.filter(|_| bag_size > 0).map_or(String::new(), |o| {
+            format!(
+                ", damage at byte {o} of {bag_size} ({:.1} % of the file after it)",
+                100.0 * (bag_size.saturating_sub(o)) as f64 / bag_size as f64
+            )
+        });
+        let lost = if total > done {
+            format!(
+                "{} of {total} messages ({:.1} %) not read",
+                total - done,
+                100.0 * (total - done) as f64 / total as f64
+            )
+        } else {
+            format!("{done} messages read, those after the damage lost")
+        };
+        Some(format!("{lost}{place}: {e}"))
+    }
+}
+
+/// The [`InputProblem`]s of a finished run.
+fn problems(topics: &BagTopics, options: &RunOptions, run: &BagRun) -> Vec<InputProblem> {
+    let mut out = Vec::new();
+    let frac = |n: u64, of: u64| of > 0 && n as f64 > options.max_dropped_fraction * of as f64;
+    for (topic, kind, st) in [(&topics.camera, "camera", &run.camera), (&topics.odom, "odometry", &run.odometry)] {
+        if st.count == 0 {
+            out.push(InputProblem(format!("no {kind} messages: the bag has nothing on {topic}")));
+            continue;
+        }
+        if st.zero > 0 {
+            out.push(InputProblem(format!("{topic}: {} of {} header stamps are 0 (unset clock)", st.zero, st.count)));
+        }
+        if frac(st.backwards, st.count) {
+            out.push(InputProblem(format!("{topic}: {} of {} header stamps go backwards", st.backwards, st.count)));
+        }
+    }
+    if let (Some(c), Some(o)) = (run.camera.span, run.odometry.span) {
+        let off = clock_offset_s(c, o);
+        if off > options.max_clock_offset_s {
+            let which = if c.0 > o.0 { "ahead of" } else { "behind" };
+            out.push(InputProblem(format!(
+                "the camera clock ({}) is {off:.3} s {which} the odometry clock ({}) (more than {} s): views and motion do not line up",
+                topics.camera, topics.odom, options.max_clock_offset_s
+            )));
+        }
+    }
+    let s = &run.result.summary;
+    let odo = s.attractor.odometry;
+    if frac(odo.rejected, odo.received) {
+        out.push(InputProblem(format!(
+            "{}: {} of {} odometry samples rejected (stamps not increasing, NaN, a gap over max_odometry_gap_s, or faster than max_speed_mps / max_yaw_rate_rad_s)",
+            topics.odom, odo.rejected, odo.received
+        )));
+    }
+    if frac(s.counts.images_skipped, s.counts.images) {
+        out.push(InputProblem(format!(
+            "{}: {} of {} images not used (first: {})",
+            topics.camera,
+            s.counts.images_skipped,
+            s.counts.images,
+            run.first_skipped.as_deref().unwrap_or("-")
+        )));
+    }
+    out
 }
 
 /// Why [`run_bag`] failed.
@@ -147,6 +286,8 @@ struct Feeder<'a> {
     camera: &'a str,
     skipped: u64,
     first_skipped: Option<String>,
+    camera_stamps: StampStats,
+    odometry_stamps: StampStats,
 }
 
 impl Feeder<'_> {
@@ -159,11 +300,15 @@ impl Feeder<'_> {
     fn feed(&mut self, item: Item) -> Result<(), BagError> {
         match item {
             Item::Image(stamp, prepared) => {
+                self.camera_stamps.push(stamp);
                 if let Err(e) = self.pipeline.push_prepared_image(stamp, prepared) {
                     self.skip(format!("{} at {stamp}: {e}", self.camera));
                 }
             }
-            Item::Odometry(o) => self.pipeline.push_odometry(o),
+            Item::Odometry(o) => {
+                self.odometry_stamps.push(o.stamp);
+                self.pipeline.push_odometry(o);
+            }
             Item::GroundTruth(stamp, pose) => self.pipeline.push_ground_truth(stamp, pose),
             Item::Skipped(why) => self.skip(why),
             Item::Failed(e) => return Err(e),
@@ -176,11 +321,13 @@ impl Feeder<'_> {
 /// Runs the pipeline with `params` over the camera, odometry and ground-truth messages of `bag`, in bag
 /// order, with views prepared ahead on [`RunOptions::workers`] threads (see the crate docs). Messages that do
 /// not decode and images that give no template are counted and the first is described; they do not stop the
-/// run. `progress` is called every 512 messages and once at the end.
+/// run. Damage in the bag (a truncated or corrupt chunk) ends reading there, and the run is finished with
+/// every message read before it ([`BagRun::read_error`], [`BagRun::loss`]). What is wrong with the input is
+/// listed in [`BagRun::problems`]. `progress` is called every 512 messages and once at the end.
 ///
 /// # Errors
-/// [`IoError::Bag`] if the bag cannot be opened or is damaged (the run stops at the damage);
-/// [`IoError::Pipeline`] for invalid parameters; [`IoError::Thread`] if a thread died.
+/// [`IoError::Bag`] if the bag cannot be opened; [`IoError::Pipeline`] for invalid parameters;
+/// [`IoError::Thread`] if a thread died.
 pub fn run_bag(
     bag: &Path,
     params: SlamParams,
@@ -195,7 +342,15 @@ pub fn run_bag(
     let total = info.topics.iter().filter(|t| wanted.contains(&t.topic.as_str())).map(|t| t.count).sum();
     let pipeline = Pipeline::new(params)?.with_span(info.start, info.end);
     let mut preparer = pipeline.view_preparer();
-    let mut feeder = Feeder { pipeline, camera: &topics.camera, skipped: 0, first_skipped: None };
+    let mut feeder = Feeder {
+        pipeline,
+        camera: &topics.camera,
+        skipped: 0,
+        first_skipped: None,
+        camera_stamps: StampStats::default(),
+        odometry_stamps: StampStats::default(),
+    };
+    let mut read_error = None;
     let mut done = 0u64;
     let mut report = |done: u64| {
         if done & 511 == 0 {
@@ -205,7 +360,10 @@ pub fn run_bag(
     };
     if options.workers == 0 {
         for m in reader.messages(&wanted) {
-            feeder.feed(prepare(topics, &mut preparer, m)).map_err(bag_err)?;
+            if let Err(e) = feeder.feed(prepare(topics, &mut preparer, m)) {
+                read_error = Some(e);
+                break;
+            }
             done += 1;
             report(done);
         }
@@ -233,9 +391,16 @@ pub fn run_bag(
             // join every worker (no short circuit), then look at the outcomes
             let joined: Vec<bool> = handles.into_iter().map(|h| h.join().is_ok()).collect();
             let workers_ok = joined.iter().all(|&ok| ok);
-            outcome.map_err(bag_err)?;
+            if let Err(e) = outcome {
+                // the failed message was dealt and received but not fed
+                read_error = Some(e);
+                done += 1;
+            }
             let thread = match sent {
-                Ok(sent) if sent == done && workers_ok => return Ok(()),
+                Ok(sent) if sent == done && workers_ok => {
+                    done -= u64::from(read_error.is_some());
+                    return Ok(());
+                }
                 Ok(_) => "worker",
                 Err(_) => "reader",
             };
@@ -243,8 +408,19 @@ pub fn run_bag(
         })?;
     }
     progress(Progress { done, total });
-    let Feeder { pipeline, skipped, first_skipped, .. } = feeder;
-    Ok(BagRun { result: pipeline.finish(), skipped, first_skipped })
+    let Feeder { pipeline, skipped, first_skipped, camera_stamps, odometry_stamps, .. } = feeder;
+    let mut run = BagRun {
+        result: pipeline.finish(),
+        skipped,
+        first_skipped,
+        read_error,
+        progress: Progress { done, total },
+        camera: camera_stamps,
+        odometry: odometry_stamps,
+        problems: Vec::new(),
+    };
+    run.problems = problems(topics, options, &run);
+    Ok(run)
 }
 
 /// The reader thread: deals message `k` to worker `k mod W`; returns how many it dealt. Stops after an

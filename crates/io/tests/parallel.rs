@@ -1,8 +1,8 @@
-//! Views prepared ahead on worker threads give exactly the single-threaded run, and a damaged bag is an error
+//! Views prepared ahead on worker threads give exactly the single-threaded run, and a damaged bag is reported
 //! naming the bag in both modes.
 #![allow(clippy::unwrap_used)] // tests on a bag they make themselves
 
-use cogmap_io::{run_bag, BagRun, IoError, RunOptions};
+use cogmap_io::{run_bag, BagRun, RunOptions};
 use cogmap_slam::SlamParams;
 use cogmap_view::ViewMatch;
 use std::path::Path;
@@ -73,7 +73,7 @@ fn prepared_views_on_threads_give_the_same_view_matches() {
 }
 
 #[test]
-fn a_cut_bag_is_an_error_naming_it_in_both_modes() {
+fn a_cut_bag_is_reported_naming_it_in_both_modes() {
     let dir = tempfile::tempdir().unwrap();
     let path = bag(dir.path(), 20.0);
     let bytes = std::fs::read(&path).unwrap();
@@ -81,9 +81,10 @@ fn a_cut_bag_is_an_error_naming_it_in_both_modes() {
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
     for workers in [0, 2] {
         let options = RunOptions { workers, ..RunOptions::default() };
-        let e = run_bag(&cut, SlamParams::default(), &options, |_| {}).unwrap_err();
-        assert!(matches!(e, IoError::Bag { .. }), "{workers} workers: {e}");
-        assert!(e.to_string().contains("cut.bag"), "{e}");
+        let run = run_bag(&cut, SlamParams::default(), &options, |_| {}).unwrap();
+        let e = run.read_error.expect("the damage is reported");
+        assert!(e.to_string().contains("cut.bag"), "{workers} workers: {e}");
+        assert!(run.result.summary.counts.images > 100, "{workers} workers: what came before the damage is used");
     }
     let e = run_bag(&dir.path().join("missing.bag"), SlamParams::default(), &RunOptions::default(), |_| {});
     assert!(e.unwrap_err().to_string().contains("missing.bag"));

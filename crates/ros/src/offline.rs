@@ -65,5 +65,8 @@ pub fn run_bag(bag: &Path, params: SlamParams, topics: &Topics) -> Result<Offlin
         ..cogmap_io::RunOptions::default()
     };
     let run = cogmap_io::run_bag(bag, params, &options, |_| {})?;
+    if let Some(source) = run.read_error {
+        return Err(OfflineError::Bag { path: bag.into(), source });
+    }
     Ok(OfflineRun { result: run.result, skipped: run.skipped, first_skipped: run.first_skipped })
 }

@@ -47,7 +47,7 @@ mod pipeline;
 mod record;
 pub mod stage;
 
-pub use output::{parse_stamp, RecordError};
+pub use output::{parse_stamp, prepare_run_dir, write_atomic, RecordError, RUN_FILES};
 pub use params::{ConfigError, SlamParams};
 pub use pipeline::{Pipeline, PipelineError, RunCounts, RunResult, Summary, Timings};
 pub use record::{

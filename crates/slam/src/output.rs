@@ -21,6 +21,14 @@ pub enum RecordError {
         #[source]
         source: std::io::Error,
     },
+    /// The output directory holds files of an earlier run (refused without `--force`).
+    #[error("{} holds files of an earlier run ({}); use --force to replace them, or another directory", dir.display(), files.join(", "))]
+    StaleRun {
+        /// The directory.
+        dir: PathBuf,
+        /// The stale files' names.
+        files: Vec<String>,
+    },
     /// A file's contents are not what cogmap writes.
     #[error("{}:{line}: {message}", path.display())]
     Parse {
@@ -47,10 +55,85 @@ fn action_name(k: ActionKind) -> &'static str {
     }
 }
 
+/// Writes `bytes` to `path` atomically: into a temporary file beside it (`.NAME.tmp`), flushed to disk,
+/// then renamed over `path`. A failure (a full disk, say) removes the temporary file, so `path` is either its
+/// old self or complete, never truncated.
+///
+/// # Errors
+/// [`RecordError::Io`] naming `path`.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RecordError> {
+    use std::io::Write as _;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let result = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
+        .and_then(|()| std::fs::rename(&tmp, path));
+    result.map_err(|source| {
+        let _ = std::fs::remove_file(&tmp);
+        RecordError::Io { path: path.into(), source }
+    })
+}
+
 fn write_file(dir: &Path, name: &str, text: &str) -> Result<PathBuf, RecordError> {
     let path = dir.join(name);
-    std::fs::write(&path, text).map_err(|source| RecordError::Io { path: path.clone(), source })?;
+    write_atomic(&path, text.as_bytes())?;
     Ok(path)
+}
+
+/// The files a run directory may hold from an earlier `cogmap run`, `evaluate` or `figures`: what
+/// [`prepare_run_dir`] removes (`fig*.png` and `map_vs_ground_truth.png` besides these).
+pub const RUN_FILES: &[&str] = &[
+    "map.g2o",
+    "experiences.csv",
+    "links.csv",
+    "actions.csv",
+    "phases.csv",
+    "ground_truth.csv",
+    "summary.json",
+    "evaluation.json",
+    "est.tum",
+    "gt.tum",
+    "map_vs_ground_truth.png",
+];
+
+fn is_run_file(name: &str) -> bool {
+    RUN_FILES.contains(&name)
+        || (name.starts_with("fig") && name.ends_with(".png"))
+        || (name.starts_with('.') && name.ends_with(".tmp"))
+}
+
+/// Makes `dir` ready for a new run: created if missing; if it holds files of an earlier run (see
+/// [`RUN_FILES`]), they are removed when `force`, else the run is refused, so that stale figures or an old
+/// evaluation never sit beside new CSVs. Other files are left alone.
+///
+/// # Errors
+/// [`RecordError::StaleRun`] listing the stale files (without `force`); [`RecordError::Io`].
+pub fn prepare_run_dir(dir: &Path, force: bool) -> Result<(), RecordError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| RecordError::Io { path, source }
+    };
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let mut stale = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(io(dir))? {
+        let entry = entry.map_err(io(dir))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if is_run_file(&name) && entry.file_type().map_err(io(dir))?.is_file() {
+            stale.push(name);
+        }
+    }
+    stale.sort();
+    if stale.is_empty() {
+        return Ok(());
+    }
+    if !force {
+        return Err(RecordError::StaleRun { dir: dir.into(), files: stale });
+    }
+    for name in stale {
+        let path = dir.join(name);
+        std::fs::remove_file(&path).map_err(io(&path))?;
+    }
+    Ok(())
 }
 
 impl RunRecord {
@@ -99,7 +182,8 @@ impl RunRecord {
     ///
     /// # Errors
     /// [`RecordError::Io`] for a missing `experiences.csv`, `links.csv` or `actions.csv`;
-    /// [`RecordError::Parse`] naming file and line.
+    /// [`RecordError::Parse`] naming file and line, also for a NaN or infinite number, a duplicate experience
+    /// or phase id, and a link to an experience that `experiences.csv` does not have.
     pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
         let experiences = read_csv(&dir.join("experiences.csv"), EXPERIENCES, true, |f| {
             Ok(ExperienceRecord {
@@ -160,7 +244,15 @@ impl RunRecord {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
             Err(source) => return Err(RecordError::Io { path: summary_path, source }),
         };
-        Ok(RunRecord { experiences, links, phases, actions, ground_truth, neural })
+        check_rows(dir, &experiences, &links, &phases)?;
+        Ok(RunRecord {
+            experiences: values(experiences),
+            links: values(links),
+            phases: values(phases),
+            actions: values(actions),
+            ground_truth: values(ground_truth),
+            neural,
+        })
     }
 }
 
@@ -169,14 +261,28 @@ impl RunResult {
     ///
     /// # Errors
     /// [`RecordError::Io`] naming the file.
+    ///
+    /// Every file is written atomically ([`write_atomic`]) and `summary.json` last; if any write fails, the
+    /// files this call wrote are removed again, so a full disk leaves no half run behind that looks whole.
+    /// Call [`prepare_run_dir`] first for a fresh directory.
     pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
         std::fs::create_dir_all(dir).map_err(|source| RecordError::Io { path: dir.into(), source })?;
-        let mut written = vec![write_file(dir, "map.g2o", &self.g2o)?];
-        for (name, text) in self.record.to_csv() {
-            written.push(write_file(dir, name, &text)?);
-        }
         let summary = serde_json::to_string_pretty(&self.summary).unwrap_or_default();
-        written.push(write_file(dir, "summary.json", &summary)?);
+        let mut files = vec![("map.g2o", self.g2o.clone())];
+        files.extend(self.record.to_csv());
+        files.push(("summary.json", summary));
+        let mut written = Vec::new();
+        for (name, text) in files {
+            match write_file(dir, name, &text) {
+                Ok(path) => written.push(path),
+                Err(e) => {
+                    for path in &written {
+                        let _ = std::fs::remove_file(path);
+                    }
+                    return Err(e);
+                }
+            }
+        }
         Ok(written)
     }
 }
@@ -190,7 +296,11 @@ impl<'a> Fields<'a> {
     }
     fn f64(&self, i: usize) -> Result<f64, String> {
         let s = self.get(i)?;
-        s.parse().map_err(|_| format!("column {}: {s:?} is not a number", i + 1))
+        let v: f64 = s.parse().map_err(|_| format!("column {}: {s:?} is not a number", i + 1))?;
+        if !v.is_finite() {
+            return Err(format!("column {}: {s:?} is not a finite number", i + 1));
+        }
+        Ok(v)
     }
     fn u32(&self, i: usize) -> Result<u32, String> {
         let s = self.get(i)?;
@@ -215,7 +325,7 @@ fn read_csv<T>(
     header: &str,
     required: bool,
     row: impl Fn(&Fields<'_>) -> Result<T, String>,
-) -> Result<Vec<T>, RecordError> {
+) -> Result<Vec<(usize, T)>, RecordError> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if !required && e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -229,6 +339,51 @@ fn read_csv<T>(
     }
     lines
         .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| row(&Fields(l.split(',').map(str::trim).collect())).map_err(|m| err(i + 1, m)))
+        .map(|(i, l)| {
+            row(&Fields(l.split(',').map(str::trim).collect())).map(|v| (i + 1, v)).map_err(|m| err(i + 1, m))
+        })
         .collect()
+}
+
+/// The checks [`RunRecord::read_dir`] makes across rows: experience ids unique, every link joining two
+/// experiences of `experiences.csv`, phase ids unique. Errors name the file and line.
+fn check_rows(
+    dir: &Path,
+    experiences: &[(usize, ExperienceRecord)],
+    links: &[(usize, LinkRecord)],
+    phases: &[(usize, PhaseRecord)],
+) -> Result<(), RecordError> {
+    let err = |file: &str, line, message| RecordError::Parse { path: dir.join(file), line, message };
+    let mut ids = std::collections::HashMap::new();
+    for (line, e) in experiences {
+        if let Some(first) = ids.insert(e.id, *line) {
+            return Err(err("experiences.csv", *line, format!("experience {} already defined on line {first}", e.id)));
+        }
+    }
+    for (line, l) in links {
+        for end in [l.from, l.to] {
+            if !ids.contains_key(&end) {
+                return Err(err(
+                    "links.csv",
+                    *line,
+                    format!("link {} -> {} names experience {end}, which experiences.csv does not have", l.from, l.to),
+                ));
+            }
+        }
+    }
+    let mut phase_ids = std::collections::HashMap::new();
+    for (line, p) in phases {
+        if let Some(first) = phase_ids.insert(p.id, *line) {
+            return Err(err(
+                "phases.csv",
+                *line,
+                format!("phases of experience {} already given on line {first}", p.id),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn values<T>(rows: Vec<(usize, T)>) -> Vec<T> {
+    rows.into_iter().map(|(_, v)| v).collect()
 }

@@ -125,7 +125,31 @@ impl SlamParams {
                 ),
             ));
         }
+        for (key, ours, theirs) in [
+            ("max_speed_mps", m.max_speed_mps, a.max_speed_mps),
+            ("max_yaw_rate_rad_s", m.max_yaw_rate_rad_s, a.max_yaw_rate_rad_s),
+        ] {
+            if ours != theirs {
+                return Err((format!("expmap.{key}"), format!("{ours} differs from attractor.{key} = {theirs}")));
+            }
+        }
+        // Ranges of the experience-map keys (`0` turns Huber and the DCS guard off; negative values are
+        // typing mistakes, not a way to say "off").
         for (key, v) in [
+            ("expmap.huber_delta", m.huber_delta),
+            ("expmap.dcs_phi", m.dcs_phi),
+            ("expmap.function_tolerance", m.function_tolerance),
+            ("expmap.gradient_tolerance", m.gradient_tolerance),
+            ("expmap.parameter_tolerance", m.parameter_tolerance),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((key.into(), format!("{v} must be finite and >= 0")));
+            }
+        }
+        for (key, v) in [
+            ("expmap.max_speed_mps", m.max_speed_mps),
+            ("expmap.max_yaw_rate_rad_s", m.max_yaw_rate_rad_s),
+            ("expmap.initial_trust_region_radius", m.initial_trust_region_radius),
             ("expmap.exp_correction", m.exp_correction),
             ("expmap.weight_xy", m.weight_xy),
             ("expmap.weight_theta", m.weight_theta),
@@ -166,6 +190,23 @@ mod tests {
         assert!(e.to_string().contains("expmap.exp_initial_em_deg"), "{e}");
         let e = SlamParams::from_yaml_str("view:\n  vt_step_match: 0\n", Path::new("x")).unwrap_err();
         assert!(e.to_string().contains("view.vt_step_match"), "{e}");
+    }
+
+    #[test]
+    fn negative_huber_delta_and_time_budget_are_refused_naming_key_and_bound() {
+        let e = SlamParams::from_yaml_str("expmap:\n  huber_delta: -0.05\n", Path::new("r.yaml")).unwrap_err();
+        assert_eq!(e.to_string(), "r.yaml: key `expmap.huber_delta`: -0.05 must be finite and >= 0");
+        let e = SlamParams::from_yaml_str("expmap:\n  max_solve_seconds: -1\n", Path::new("r.yaml")).unwrap_err();
+        assert_eq!(e.to_string(), "r.yaml: key `expmap.max_solve_seconds`: -1 must be finite and > 0");
+        let e = SlamParams::from_yaml_str("expmap:\n  max_speed_mps: 1.0\n", Path::new("r.yaml")).unwrap_err();
+        assert!(e.to_string().contains("expmap.max_speed_mps") && e.to_string().contains("attractor"), "{e}");
+        let both = "attractor:\n  max_speed_mps: 1.0\nexpmap:\n  max_speed_mps: 1.0\n";
+        assert_eq!(SlamParams::from_yaml_str(both, Path::new("r.yaml")).unwrap().expmap.max_speed_mps, 1.0);
+        let e =
+            SlamParams::from_yaml_str("attractor:\n  max_speed_mps: 0\nexpmap:\n  max_speed_mps: 0\n", Path::new("r"))
+                .unwrap_err();
+        assert!(e.to_string().contains("attractor.max_speed_mps"), "{e}");
+        assert!(SlamParams::from_yaml_str("expmap:\n  huber_delta: 0\n", Path::new("r")).is_ok(), "0 = least squares");
     }
 
     #[test]

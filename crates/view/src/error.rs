@@ -57,6 +57,21 @@ pub enum ViewError {
         /// `template_x_size · template_y_size` of the cells.
         expected: usize,
     },
+    /// An image of another size than the first image of the run: one camera sends one size, so this is a
+    /// corrupt or foreign frame, and its template would not be comparable with the others.
+    #[error(
+        "image is {width}×{height}, but this run's camera sends {expected_width}×{expected_height} (its first image)"
+    )]
+    SizeChanged {
+        /// Width, pixels.
+        width: u32,
+        /// Height, pixels.
+        height: u32,
+        /// The first image's width, pixels.
+        expected_width: u32,
+        /// The first image's height, pixels.
+        expected_height: u32,
+    },
     /// The compressed or raw image could not be decoded.
     #[error(transparent)]
     Decode(#[from] DecodeError),

@@ -63,6 +63,30 @@ pub enum DecodeError {
         /// Height, pixels.
         height: u32,
     },
+    /// A JPEG whose data does not end with the end-of-image marker `FF D9`: cut short (a half-sent or
+    /// truncated frame). Decoders fill the missing part with grey, which would make a wrong template.
+    #[error(
+        "JPEG image (format {format:?}, {len} bytes) is truncated: it does not end with the end-of-image marker FF D9"
+    )]
+    Truncated {
+        /// The message's format string.
+        format: String,
+        /// Payload length, bytes.
+        len: usize,
+    },
+    /// The image is larger than [`MAX_IMAGE_SIDE`] or [`MAX_IMAGE_PIXELS`] (from its header, before
+    /// decoding), or has a side of 0.
+    #[error("image (format {format:?}) is {width}×{height}: {reason}")]
+    AbsurdSize {
+        /// The message's format string or encoding.
+        format: String,
+        /// Width, pixels.
+        width: u32,
+        /// Height, pixels.
+        height: u32,
+        /// Which limit it breaks.
+        reason: String,
+    },
     /// A raw image encoding other than `bgr8`, `rgb8`, `bgra8`, `rgba8`, `mono8`, `8UC1`, `8UC3`.
     #[error("raw image encoding {encoding:?} is not supported (use bgr8, rgb8, bgra8, rgba8 or mono8)")]
     UnsupportedEncoding {
@@ -129,6 +153,86 @@ pub fn compressed_format(format: &str, data: &[u8]) -> Result<CompressedFormat, 
     }
 }
 
+/// Largest image side accepted, pixels (`4096`): a header claiming more is refused before decoding (the
+/// iRat camera sends 416×240; a corrupt header could ask for gigabytes).
+pub const MAX_IMAGE_SIDE: u32 = 4096;
+/// Largest image accepted, pixels (`4 194 304`, e.g. 2048×2048).
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 22;
+
+/// The size limits every decoded image passes: sides `1..=`[`MAX_IMAGE_SIDE`], at most
+/// [`MAX_IMAGE_PIXELS`] pixels.
+///
+/// # Errors
+/// [`DecodeError::AbsurdSize`] naming the limit.
+pub fn check_size(format: &str, width: u32, height: u32) -> Result<(), DecodeError> {
+    let reason = if width == 0 || height == 0 {
+        "a side is 0".to_string()
+    } else if width.max(height) > MAX_IMAGE_SIDE {
+        format!("a side is larger than {MAX_IMAGE_SIDE} pixels (MAX_IMAGE_SIDE)")
+    } else if u64::from(width) * u64::from(height) > MAX_IMAGE_PIXELS {
+        format!("more than {MAX_IMAGE_PIXELS} pixels (MAX_IMAGE_PIXELS)")
+    } else {
+        return Ok(());
+    };
+    Err(DecodeError::AbsurdSize { format: format.to_owned(), width, height, reason })
+}
+
+/// `(width, height)` from a JPEG's frame header (SOF0–SOF15), walking the marker segments; `None` if the
+/// segments end or break before one.
+fn jpeg_frame_size(data: &[u8]) -> Option<(u32, u32)> {
+    let mut pos = 2;
+    loop {
+        if *data.get(pos)? != 0xFF {
+            return None;
+        }
+        while *data.get(pos + 1)? == 0xFF {
+            pos += 1; // fill bytes
+        }
+        let marker = *data.get(pos + 1)?;
+        if marker == 0x01 || (0xD0..=0xD7).contains(&marker) {
+            pos += 2; // no length
+            continue;
+        }
+        let len = usize::from(u16::from_be_bytes([*data.get(pos + 2)?, *data.get(pos + 3)?]));
+        let is_sof = (0xC0..=0xCF).contains(&marker) && !matches!(marker, 0xC4 | 0xC8 | 0xCC);
+        if is_sof {
+            let h = u16::from_be_bytes([*data.get(pos + 5)?, *data.get(pos + 6)?]);
+            let w = u16::from_be_bytes([*data.get(pos + 7)?, *data.get(pos + 8)?]);
+            return Some((u32::from(w), u32::from(h)));
+        }
+        if marker == 0xDA || marker == 0xD9 || len < 2 {
+            return None; // scan data (or the end) before any frame header
+        }
+        pos += 2 + len;
+    }
+}
+
+/// The one check every compressed payload passes before any decoder sees it (the full-size, fast and
+/// reduced-scale paths all call it): which format it is ([`compressed_format`]), and for JPEG that the
+/// data is complete — it ends with the end-of-image marker `FF D9` (trailing zero padding allowed) — and
+/// that the frame header's size is within [`check_size`]'s limits. The decoders then run in strict mode,
+/// so corrupt entropy data is an error too, never a half-grey image.
+///
+/// # Errors
+/// [`DecodeError::Empty`], [`DecodeError::UnknownFormat`], [`DecodeError::Truncated`],
+/// [`DecodeError::AbsurdSize`], or [`DecodeError::Jpeg`] for a JPEG without a frame header.
+pub fn check_compressed(format: &str, data: &[u8]) -> Result<CompressedFormat, DecodeError> {
+    let kind = compressed_format(format, data)?;
+    if kind == CompressedFormat::Jpeg && data.starts_with(JPEG_MAGIC) {
+        let end = data.len() - data.iter().rev().take_while(|&&b| b == 0).count();
+        if !data[..end].ends_with(&[0xFF, 0xD9]) {
+            return Err(DecodeError::Truncated { format: format.to_owned(), len: data.len() });
+        }
+        let (w, h) = jpeg_frame_size(data).ok_or_else(|| DecodeError::Jpeg {
+            format: format.to_owned(),
+            len: data.len(),
+            message: "no frame header (SOF) before the scan data".into(),
+        })?;
+        check_size(format, w, h)?;
+    }
+    Ok(kind)
+}
+
 /// A decoded image that may be a reduced-scale version of the sent one.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ScaledImage {
@@ -170,13 +274,14 @@ pub fn decode_compressed_scaled(
     data: &[u8],
     choose_scale: impl FnOnce(u32, u32) -> u32,
 ) -> Result<ScaledImage, DecodeError> {
-    let kind = compressed_format(format, data)?;
+    let kind = check_compressed(format, data)?;
     guarded(format, data, kind, || match kind {
         CompressedFormat::Jpeg => match jpeg_fast_header(data) {
             Some((w, h, _)) => {
                 let scale = choose_scale(w, h);
                 let mut pixels = Vec::new();
-                match (scale <= 1).then(|| decode_jpeg_fast(data, &mut pixels)).flatten() {
+                let fast = if scale <= 1 { decode_jpeg_fast(format, data, &mut pixels)? } else { None };
+                match fast {
                     Some((width, height, colour)) => {
                         let image = if colour {
                             Image::new(width, height, Channels::Bgr, rgb_to_bgr(&pixels, 3))?
@@ -214,9 +319,11 @@ pub(crate) fn guarded<T>(
     })
 }
 
+/// zune-jpeg in strict mode: a premature end, a bad Huffman code or a marker inside the entropy data is an
+/// error (by default zune-jpeg logs it and fills the rest of the image with grey).
 fn zune_options(colour: bool) -> zune_core::options::DecoderOptions {
     use zune_core::colorspace::ColorSpace;
-    zune_core::options::DecoderOptions::default().jpeg_set_out_colorspace(if colour {
+    zune_core::options::DecoderOptions::default().set_strict_mode(true).jpeg_set_out_colorspace(if colour {
         ColorSpace::RGB
     } else {
         ColorSpace::Luma
@@ -254,17 +361,28 @@ fn jpeg_fast_header(data: &[u8]) -> Option<(u32, u32, bool)> {
 /// `out` (resized, so one buffer serves every frame). Returns `(width, height, colour)`: colour pixels are
 /// **RGB** bytes (the template sums the channels, so no reordering is needed), grey ones one byte.
 ///
-/// `None` when zune-jpeg refuses the data or the colour space is not 8-bit YCbCr, RGB or grey; the caller then
-/// uses jpeg-decoder, whose verdict (and error message) stands. Call it under [`guarded`].
-pub(crate) fn decode_jpeg_fast(data: &[u8], out: &mut Vec<u8>) -> Option<(u32, u32, bool)> {
-    let (mut decoder, w, h, colour) = jpeg_fast_decoder(data)?;
-    let len = decoder.output_buffer_size()?;
+/// `Ok(None)` when zune-jpeg refuses the headers or the colour space is not 8-bit YCbCr, RGB or grey; the
+/// caller then uses jpeg-decoder, whose verdict (and error message) stands. Corrupt entropy data that
+/// zune-jpeg's strict mode finds is an error, not a reason to try the more lenient jpeg-decoder. Call it
+/// under [`guarded`], after [`check_compressed`].
+pub(crate) fn decode_jpeg_fast(
+    format: &str,
+    data: &[u8],
+    out: &mut Vec<u8>,
+) -> Result<Option<(u32, u32, bool)>, DecodeError> {
+    let Some((mut decoder, w, h, colour)) = jpeg_fast_decoder(data) else { return Ok(None) };
+    check_size(format, w, h)?;
+    let Some(len) = decoder.output_buffer_size() else { return Ok(None) };
     if len != w as usize * h as usize * if colour { 3 } else { 1 } {
-        return None;
+        return Ok(None);
     }
     out.resize(len, 0);
-    decoder.decode_into(out).ok()?;
-    Some((w, h, colour))
+    decoder.decode_into(out).map_err(|e| DecodeError::Jpeg {
+        format: format.to_owned(),
+        len: data.len(),
+        message: e.to_string(),
+    })?;
+    Ok(Some((w, h, colour)))
 }
 
 /// The jpeg-decoder path: every baseline and progressive variant, and the reduced-scale decode.
@@ -284,6 +402,7 @@ fn decode_jpeg(
         .info()
         .ok_or_else(|| jpeg_err(jpeg_decoder::Error::Format("no frame header after read_info".into())))?;
     let (full_width, full_height) = (u32::from(info.width), u32::from(info.height));
+    check_size(format, full_width, full_height)?;
     let channels = match info.pixel_format {
         jpeg_decoder::PixelFormat::RGB24 => Channels::Bgr,
         jpeg_decoder::PixelFormat::L8 => Channels::Mono,
@@ -336,6 +455,7 @@ fn decode_png(format: &str, data: &[u8]) -> Result<Image, DecodeError> {
         message: e.to_string(),
     })?;
     let (width, height) = (dynamic.width(), dynamic.height());
+    check_size(format, width, height)?;
     match dynamic {
         D::ImageLuma8(g) => Image::new(width, height, Channels::Mono, g.into_raw()),
         D::ImageLumaA8(g) => {
@@ -382,6 +502,7 @@ pub fn from_raw(encoding: &str, width: u32, height: u32, step: u32, data: &[u8])
     if width == 0 || height == 0 {
         return Err(size_err("a side is 0".into()));
     }
+    check_size(encoding, width, height)?;
     let row = u64::from(width) * bpp as u64;
     if u64::from(step) < row {
         return Err(size_err(format!("step {step} is less than width·{bpp} = {row}")));

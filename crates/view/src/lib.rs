@@ -109,6 +109,9 @@ mod template;
 pub use cells::{LocalViewCells, ViewMatch};
 pub use error::ViewError;
 pub use image::{Channels, Image};
-pub use input::{decode_compressed, from_raw, DecodeError, ScaledImage};
+pub use input::{
+    check_compressed, check_size, decode_compressed, from_raw, DecodeError, ScaledImage, MAX_IMAGE_PIXELS,
+    MAX_IMAGE_SIDE,
+};
 pub use params::Params;
 pub use prepare::{PreparedView, ViewPreparer};

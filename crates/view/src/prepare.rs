@@ -3,7 +3,7 @@
 //! matcher, which must see them in order.
 use std::time::Instant;
 
-use crate::input::{compressed_format, decode_compressed_scaled, decode_jpeg_fast, guarded, CompressedFormat};
+use crate::input::{check_compressed, decode_compressed_scaled, decode_jpeg_fast, guarded, CompressedFormat};
 use crate::template::{self, Geometry, Pixels};
 use crate::{Image, Params, ScaledImage, ViewError};
 
@@ -21,6 +21,8 @@ pub struct PreparedView {
     pub(crate) decode_s: f64,
     /// Seconds spent building the template.
     pub(crate) build_s: f64,
+    /// `(width, height)` of the full-size image, pixels.
+    pub(crate) size: (u32, u32),
 }
 
 impl PreparedView {
@@ -43,6 +45,11 @@ impl PreparedView {
     /// Wall-clock seconds spent building the template from the pixels.
     pub fn build_seconds(&self) -> f64 {
         self.build_s
+    }
+
+    /// `(width, height)` of the full-size image the view was made from, pixels.
+    pub fn image_size(&self) -> (u32, u32) {
+        self.size
     }
 }
 
@@ -90,10 +97,10 @@ impl ViewPreparer {
     /// [`ViewError::CropSmallerThanTemplate`] if the crop does not fit.
     pub fn compressed(&mut self, format: &str, data: &[u8]) -> Result<PreparedView, ViewError> {
         let t0 = Instant::now();
-        let kind = compressed_format(format, data)?;
+        let kind = check_compressed(format, data)?;
         if kind == CompressedFormat::Jpeg {
             let buffer = &mut self.pixels;
-            let fast = guarded(format, data, kind, || Ok(decode_jpeg_fast(data, buffer)))?;
+            let fast = guarded(format, data, kind, || decode_jpeg_fast(format, data, buffer))?;
             if let Some((width, height, colour)) = fast {
                 let decode_s = t0.elapsed().as_secs_f64();
                 let pixels = Pixels { data: &self.pixels[..], width, height, colour };
@@ -139,7 +146,7 @@ fn build(
     let g = Geometry::new(params, full_width, full_height)?;
     let (values, mean) = template::build(pixels, scale, params, &g)?;
     let view = template::quantise(&values);
-    Ok(PreparedView { view, mean, decode_s: 0.0, build_s: t0.elapsed().as_secs_f64() })
+    Ok(PreparedView { view, mean, decode_s: 0.0, build_s: t0.elapsed().as_secs_f64(), size: (full_width, full_height) })
 }
 
 #[cfg(test)]

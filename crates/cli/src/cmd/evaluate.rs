@@ -71,13 +71,39 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let json = serde_json::to_string_pretty(&e)?;
         let (est, gt) = eval::tum_trajectories(&record, &options);
         for (name, text) in [("evaluation.json", json), ("est.tum", est), ("gt.tum", gt)] {
-            let path = out.join(name);
-            std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+            cogmap_slam::write_atomic(&out.join(name), text.as_bytes())?;
         }
         println!(
             "wrote {}/{{evaluation.json, est.tum, gt.tum}} (check: evo_ape tum gt.tum est.tum --align)",
             out.display()
         );
+    }
+    Ok(())
+}
+
+/// The checks `RunRecord::read_dir` makes on a run directory, for a recorded map: finite poses, unique node
+/// ids, every edge between two nodes of the map.
+fn check_map(map: &cogmap::TopologicalMap) -> anyhow::Result<()> {
+    let mut ids = std::collections::HashSet::new();
+    for (k, n) in map.node.iter().enumerate() {
+        let p = convert::pose_from_msg(&n.pose);
+        if !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite()) {
+            anyhow::bail!("node[{k}] (id {}) has a non-finite pose ({}, {}, {})", n.id, p.x, p.y, p.theta);
+        }
+        if !ids.insert(n.id) {
+            anyhow::bail!("node[{k}]: id {} appears twice", n.id);
+        }
+    }
+    for (k, e) in map.edge.iter().enumerate() {
+        for end in [e.source_id, e.destination_id] {
+            if !ids.contains(&end) {
+                anyhow::bail!(
+                    "edge[{k}] {} -> {} names node {end}, which the map does not have",
+                    e.source_id,
+                    e.destination_id
+                );
+            }
+        }
     }
     Ok(())
 }
@@ -110,6 +136,7 @@ fn record_from_bag(bag: &Path, frame: NeuralFrame) -> anyhow::Result<RunRecord> 
         }
     }
     let map = map.with_context(|| format!("{} has no {MAP_TOPIC} message", bag.display()))?;
+    check_map(&map).with_context(|| format!("{}: the last {MAP_TOPIC}", bag.display()))?;
     actions.sort_by_key(|a| a.stamp);
     let mut created_at: HashMap<u32, Stamp> = HashMap::new();
     for a in actions.iter().filter(|a| a.kind == ActionKind::CreateNode) {

@@ -83,7 +83,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     let mut results: Vec<(&'static str, RunResult)> = Vec::new();
     for (name, params) in variants {
-        let r = run_bag(&bag, params, name)?;
+        let run = run_bag(&bag, params, name)?;
+        super::run::verdict(&bag, &run, false)?;
+        let r = run.result;
         eprintln!("== {name}\n{}", human_summary(&r));
         if args.keep_runs {
             let dir = args.out.join("runs").join(name);

@@ -54,6 +54,20 @@ fn read_bag(bag: &Path, topic: &str, params: &Params) -> anyhow::Result<PoseGrap
         .with_context(|| format!("{}: TopologicalMap on {topic}", bag.display()))
 }
 
+/// The experience-map checks of `SlamParams::validate` (the one place that knows the ranges), with the
+/// attractor keys that must agree with the map's taken from `params`.
+fn check_params(params: &Params) -> anyhow::Result<()> {
+    let attractor = cogmap_attractor::Params {
+        exp_initial_em_deg: params.exp_initial_em_deg,
+        max_odometry_gap_s: params.max_odometry_gap_s,
+        max_speed_mps: params.max_speed_mps,
+        max_yaw_rate_rad_s: params.max_yaw_rate_rad_s,
+        ..cogmap_attractor::Params::default()
+    };
+    let all = cogmap_slam::SlamParams { expmap: params.clone(), attractor, ..cogmap_slam::SlamParams::default() };
+    all.validate().map_err(|(key, reason)| anyhow::anyhow!("key `{key}`: {reason}"))
+}
+
 fn create(path: &Path) -> anyhow::Result<BufWriter<std::fs::File>> {
     Ok(BufWriter::new(std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?))
 }
@@ -69,6 +83,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => Params::default(),
     };
     params.backend = args.backend;
+    check_params(&params).with_context(|| {
+        format!(
+            "{}: bad experience-map parameters",
+            args.params.as_deref().unwrap_or(Path::new("<defaults>")).display()
+        )
+    })?;
     let mut graph = match (&args.g2o, &args.bag) {
         (Some(path), None) => {
             let f = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;

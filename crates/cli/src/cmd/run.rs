@@ -27,6 +27,13 @@ pub struct Args {
     /// Do not draw the figures.
     #[arg(long)]
     pub no_figures: bool,
+    /// Replace the files of an earlier run in `--out` (without it such a directory is refused).
+    #[arg(long)]
+    pub force: bool,
+    /// Go on, with exit status 0, past a missing topic, a clock offset between topics or implausible stamps
+    /// (still printed as warnings).
+    #[arg(long)]
+    pub lenient: bool,
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -116,11 +123,11 @@ fn progress_bar(msg: &'static str, unit: &str) -> anyhow::Result<indicatif::Prog
 
 /// Runs the pipeline with `params` over the camera, odometry and ground-truth messages of `bag`,
 /// in bag order (`cogmap_io::run_bag`, views prepared ahead on worker threads). Messages that do not decode
-/// are counted and reported, not fatal.
+/// are counted and reported, not fatal; damage in the bag ends reading there ([`cogmap_io::BagRun::loss`]).
 ///
 /// # Errors
-/// The bag cannot be opened or is damaged; the parameters are invalid.
-pub fn run_bag(bag: &Path, params: SlamParams, label: &'static str) -> anyhow::Result<RunResult> {
+/// The bag cannot be opened; the parameters are invalid.
+pub fn run_bag(bag: &Path, params: SlamParams, label: &'static str) -> anyhow::Result<cogmap_io::BagRun> {
     let bar = progress_bar(label, "messages")?;
     let options = cogmap_io::RunOptions {
         topics: cogmap_io::BagTopics {
@@ -136,9 +143,53 @@ pub fn run_bag(bag: &Path, params: SlamParams, label: &'static str) -> anyhow::R
     })?;
     bar.finish_and_clear();
     if run.skipped > 0 {
-        eprintln!("cogmap: {} messages skipped; the first: {}", run.skipped, run.first_skipped.unwrap_or_default());
+        eprintln!(
+            "cogmap: {} messages skipped; the first: {}",
+            run.skipped,
+            run.first_skipped.as_deref().unwrap_or_default()
+        );
     }
-    Ok(run.result)
+    Ok(run)
+}
+
+/// What the stages refused, one line (also in `summary.json`): images without a template, odometry
+/// rejected, actions and corrections rejected.
+pub fn rejected_summary(run: &RunResult) -> String {
+    let s = &run.summary;
+    let (odo, act, cor) = (s.attractor.odometry, s.map.actions, s.attractor.corrections);
+    format!(
+        "rejected: {} of {} images, {} of {} odometry samples (attractor; map {} of {}), {} of {} actions, {} of {} corrections",
+        s.counts.images_skipped,
+        s.counts.images,
+        odo.rejected,
+        odo.received,
+        s.map.odometry.rejected,
+        s.map.odometry.received,
+        act.rejected,
+        act.received,
+        cor.rejected,
+        cor.received
+    )
+}
+
+/// The verdict on a finished run's input: warnings for its problems on stderr; an error if the bag was
+/// damaged (always) or had problems (unless `lenient`).
+pub fn verdict(bag: &Path, run: &cogmap_io::BagRun, lenient: bool) -> anyhow::Result<()> {
+    for p in &run.problems {
+        eprintln!("cogmap: warning: {p}");
+    }
+    let size = std::fs::metadata(bag).map_or(0, |m| m.len());
+    if let Some(loss) = run.loss(size) {
+        anyhow::bail!("{} is damaged: {loss}; the outputs hold every message read before the damage", bag.display());
+    }
+    if !run.problems.is_empty() && !lenient {
+        anyhow::bail!(
+            "{}: {} input problem(s), printed above; the outputs are written, but rerun with --lenient to accept them",
+            bag.display(),
+            run.problems.len()
+        );
+    }
+    Ok(())
 }
 
 /// A few lines for humans: counts, speed, accuracy and coherence.
@@ -172,9 +223,12 @@ pub fn human_summary(run: &RunResult) -> String {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let params = args.params.load()?;
     let bag = bag_or_default(args.bag)?;
-    let result = run_bag(&bag, params, "running")?;
+    cogmap_slam::prepare_run_dir(&args.out, args.force)?;
+    let run = run_bag(&bag, params, "running")?;
+    let result = &run.result;
     result.write(&args.out).with_context(|| format!("writing the run to {}", args.out.display()))?;
-    println!("{}", human_summary(&result));
+    println!("{}", human_summary(result));
+    println!("{}", rejected_summary(result));
     if !args.no_figures {
         // Figs. 3 and 5 need runs with other parameters: `cogmap figures` makes the whole set.
         let runs =
@@ -184,5 +238,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     println!("wrote {}", args.out.display());
-    Ok(())
+    verdict(&bag, &run, args.lenient)
 }

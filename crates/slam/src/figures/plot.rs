@@ -97,7 +97,11 @@ pub fn render(path: &Path, title: &str, panels: &[Panel], layout: &Layout) -> Re
         root.present().map_err(draw_err)?;
     }
     let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| FigureError::Draw("buffer size".into()))?;
-    img.save_with_format(path, image::ImageFormat::Png)
+    // Encoded in memory, then written atomically: a full disk leaves no truncated PNG behind.
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png)
+        .map_err(|source| FigureError::Write { path: path.to_path_buf(), source: Box::new(source) })?;
+    crate::write_atomic(path, png.get_ref())
         .map_err(|source| FigureError::Write { path: path.to_path_buf(), source: Box::new(source) })
 }
 

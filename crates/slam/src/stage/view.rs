@@ -41,6 +41,8 @@ pub struct ViewStage {
     preparer: ViewPreparer,
     counts: ViewCounts,
     timings: ViewTimings,
+    /// The first image's `(width, height)`: later images must have it ([`ViewError::SizeChanged`]).
+    size: Option<(u32, u32)>,
 }
 
 impl ViewStage {
@@ -55,6 +57,7 @@ impl ViewStage {
             cells,
             counts: ViewCounts::default(),
             timings: ViewTimings::default(),
+            size: None,
         })
     }
 
@@ -89,6 +92,7 @@ impl ViewStage {
         let t0 = Instant::now();
         let result = prepared.and_then(|view| {
             self.timings.decode_s += view.decode_seconds() + view.build_seconds();
+            self.check_size(view.image_size())?;
             self.cells.observe_prepared(&view)
         });
         self.timings.match_s += t0.elapsed().as_secs_f64();
@@ -102,9 +106,23 @@ impl ViewStage {
     pub fn handle_image(&mut self, stamp: Stamp, image: &Image) -> Result<ViewTemplate, ViewError> {
         self.counts.images += 1;
         let t0 = Instant::now();
-        let result = self.cells.observe(image);
+        let result = self.check_size((image.width(), image.height())).and_then(|()| self.cells.observe(image));
         self.timings.match_s += t0.elapsed().as_secs_f64();
         self.finish(stamp, result)
+    }
+
+    /// The first image fixes the run's image size; an image of another size is refused.
+    fn check_size(&mut self, (width, height): (u32, u32)) -> Result<(), ViewError> {
+        match self.size {
+            None => {
+                self.size = Some((width, height));
+                Ok(())
+            }
+            Some((w, h)) if (w, h) == (width, height) => Ok(()),
+            Some((expected_width, expected_height)) => {
+                Err(ViewError::SizeChanged { width, height, expected_width, expected_height })
+            }
+        }
     }
 
     fn finish(

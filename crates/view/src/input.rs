@@ -586,7 +586,10 @@ mod tests {
     fn corrupt_data_is_an_error_not_a_panic() {
         assert!(matches!(decode_compressed("jpeg", &[]), Err(DecodeError::Empty { .. })));
         let e = decode_compressed("bgr8; jpeg compressed bgr8", &[0xFF, 0xD8, 0xFF, 0xE0, 0, 1]).unwrap_err();
-        assert!(matches!(e, DecodeError::Jpeg { len: 6, .. }), "{e}");
+        assert!(matches!(e, DecodeError::Truncated { len: 6, .. }), "{e}");
+        // complete framing but no frame header
+        let e = decode_compressed("jpeg", &[0xFF, 0xD8, 0xFF, 0xDA, 0, 2, 0xFF, 0xD9]).unwrap_err();
+        assert!(matches!(e, DecodeError::Jpeg { len: 8, .. }) && e.to_string().contains("no frame header"), "{e}");
         let e = decode_compressed("tiff", &[1, 2, 3]).unwrap_err().to_string();
         assert!(e.contains("tiff") && e.contains("3 bytes"), "{e}");
         let png = png_bytes(&[1; 12], 2, 2);

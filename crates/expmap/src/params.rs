@@ -208,6 +208,12 @@ pub struct Params {
     pub initial_trust_region_radius: f64,
     /// Longest odometry interval integrated as one step, seconds; longer gaps are skipped (default: `2.0`).
     pub max_odometry_gap_s: f64,
+    /// Largest plausible forward speed `|v|`, m/s; faster odometry is rejected as corrupt (must equal
+    /// `attractor.max_speed_mps`) (default: `5.0`).
+    pub max_speed_mps: f64,
+    /// Largest plausible yaw rate `|ω|`, rad/s; faster odometry is rejected as corrupt (must equal
+    /// `attractor.max_yaw_rate_rad_s`) (default: `20.0`).
+    pub max_yaw_rate_rad_s: f64,
 }
 
 impl Default for Params {
@@ -236,6 +242,8 @@ impl Default for Params {
             parameter_tolerance: 1e-8,
             initial_trust_region_radius: 1e4,
             max_odometry_gap_s: 2.0,
+            max_speed_mps: cogmap_core::OdometryClock::MAX_SPEED_MPS,
+            max_yaw_rate_rad_s: cogmap_core::OdometryClock::MAX_YAW_RATE_RAD_S,
         }
     }
 }
@@ -279,6 +287,8 @@ impl Params {
             positive,
         )?;
         check("max_odometry_gap_s", self.max_odometry_gap_s, self.max_odometry_gap_s > 0.0, positive)?;
+        check("max_speed_mps", self.max_speed_mps, self.max_speed_mps > 0.0, positive)?;
+        check("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, self.max_yaw_rate_rad_s > 0.0, positive)?;
         for (key, value) in [
             ("closure_sigma_along_m", self.closure_sigma_along_m),
             ("closure_sigma_across_m", self.closure_sigma_across_m),
@@ -368,6 +378,14 @@ mod tests {
         assert!(e.contains("dcs_phi"), "{e}");
         let e = Params { max_iterations: 0, ..Params::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("max_iterations") && e.contains("≥ 1"), "{e}");
+        let e = Params { huber_delta: -0.5, ..Params::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("huber_delta") && e.contains("-0.5") && e.contains("≥ 0"), "{e}");
+        let e = Params { max_solve_seconds: -1.0, ..Params::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("max_solve_seconds") && e.contains("> 0"), "{e}");
+        let e = Params { max_speed_mps: 0.0, ..Params::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("max_speed_mps") && e.contains("> 0"), "{e}");
+        let e = Params { max_yaw_rate_rad_s: f64::INFINITY, ..Params::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("max_yaw_rate_rad_s"), "{e}");
     }
 
     #[test]

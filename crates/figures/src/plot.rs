@@ -97,8 +97,28 @@ pub fn render(path: &Path, title: &str, panels: &[Panel], layout: &Layout) -> Re
         root.present().map_err(draw_err)?;
     }
     let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| FigureError::Draw("buffer size".into()))?;
-    img.save_with_format(path, image::ImageFormat::Png)
+    // Encoded in memory, then written atomically: a full disk leaves no truncated PNG behind.
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png)
+        .map_err(|source| FigureError::Write { path: path.to_path_buf(), source: Box::new(source) })?;
+    write_atomic(path, png.get_ref())
         .map_err(|source| FigureError::Write { path: path.to_path_buf(), source: Box::new(source) })
+}
+
+/// `bytes` into `.NAME.tmp` beside `path`, flushed, then renamed over `path`; on failure the temporary file is
+/// removed. The rule of `cogmap_offline::rundir::write_atomic` for the run's other files (this crate
+/// cannot depend on that one: nothing that plots sees bags).
+fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let result = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
+        .and_then(|()| std::fs::rename(&tmp, path));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }
 
 /// The data range of everything in `panel`, padded and stretched to the drawing area's aspect ratio

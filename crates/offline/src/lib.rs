@@ -35,4 +35,4 @@ mod run;
 pub mod rundir;
 
 pub use records::map_edge;
-pub use run::{run_bag, BagRun, BagTopics, IoError, Progress, RunOptions};
+pub use run::{run_bag, BagRun, BagTopics, InputProblem, IoError, Progress, RunOptions, StampStats};

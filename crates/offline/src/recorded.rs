@@ -176,6 +176,32 @@ impl RecordedRun {
         self.neural = frame;
     }
 
+    /// The checks [`crate::rundir::read_dir`] makes on a run directory, for the last map: finite poses,
+    /// unique experience ids, every edge between two experiences of the map.
+    ///
+    /// # Errors
+    /// What is wrong, naming the node or edge by its place in the map.
+    pub fn check_last_map(&self) -> Result<(), String> {
+        let Some((_, nodes, edges)) = &self.map else { return Ok(()) };
+        let mut ids = HashSet::new();
+        for (k, (id, p)) in nodes.iter().enumerate() {
+            if !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite()) {
+                return Err(format!("node[{k}] (id {id}) has a non-finite pose ({}, {}, {})", p.x, p.y, p.theta));
+            }
+            if !ids.insert(*id) {
+                return Err(format!("node[{k}]: id {id} appears twice"));
+            }
+        }
+        for (k, e) in edges.iter().enumerate() {
+            for end in [e.from, e.to] {
+                if !ids.contains(&end) {
+                    return Err(format!("edge[{k}] {} -> {} names node {end}, which the map does not have", e.from, e.to));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The record of the last map, and what was found beside it; `None` when the recording has no map.
     pub fn finish(mut self) -> Option<(RunRecord, RecordedReport)> {
         let (_, nodes, edges) = self.map.take()?;
@@ -296,6 +322,23 @@ mod tests {
             shown.contains("1 experiences created after it") && shown.contains("unknown codes (first: 9)"),
             "{shown}"
         );
+    }
+
+    #[test]
+    fn a_map_with_a_nan_pose_a_duplicate_id_or_a_dangling_edge_is_refused() {
+        let nodes = |x: f64, second: u32| vec![(0, Pose2::new(0.0, 0.0, 0.0)), (second, Pose2::new(x, 0.0, 0.0))];
+        let check = |nodes, edges| {
+            let mut rec = RecordedRun::default();
+            rec.push_map(t(1.0), nodes, edges);
+            rec.check_last_map()
+        };
+        assert_eq!(check(nodes(1.0, 1), vec![edge(0, 1)]), Ok(()));
+        let e = check(nodes(f64::NAN, 1), vec![edge(0, 1)]).unwrap_err();
+        assert!(e.contains("node[1] (id 1) has a non-finite pose"), "{e}");
+        let e = check(nodes(1.0, 0), vec![]).unwrap_err();
+        assert!(e.contains("node[1]: id 0 appears twice"), "{e}");
+        let e = check(nodes(1.0, 1), vec![edge(0, 1), edge(1, 7)]).unwrap_err();
+        assert!(e.contains("edge[1] 1 -> 7 names node 7"), "{e}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! matcher, which must see them in order.
 use std::time::Instant;
 
-use crate::input::{compressed_format, decode_compressed_scaled, decode_jpeg_fast, guarded, CompressedFormat};
+use crate::input::{check_compressed, decode_compressed_scaled, decode_jpeg_fast, guarded, CompressedFormat};
 use crate::jpeg::{self, Cells, Outcome};
 use crate::template::{self, Geometry, Pixels};
 use crate::{DecodeError, DecodeScale, Image, Params, ScaledImage, ViewError};
@@ -22,6 +22,8 @@ pub struct PreparedView {
     pub(crate) decode_s: f64,
     /// Seconds spent building the template.
     pub(crate) build_s: f64,
+    /// `(width, height)` of the full-size image, pixels.
+    pub(crate) size: (u32, u32),
 }
 
 impl PreparedView {
@@ -44,6 +46,11 @@ impl PreparedView {
     /// Wall-clock seconds spent building the template from the pixels.
     pub fn build_seconds(&self) -> f64 {
         self.build_s
+    }
+
+    /// `(width, height)` of the full-size image the view was made from, pixels.
+    pub fn image_size(&self) -> (u32, u32) {
+        self.size
     }
 }
 
@@ -84,16 +91,20 @@ impl ViewPreparer {
         &self.params
     }
 
-    /// Decodes a `sensor_msgs/CompressedImage` payload and builds its template: the fast path. JPEG that is
-    /// 8-bit YCbCr or grey is decoded at full size by zune-jpeg into the reused buffer; every other JPEG by
-    /// jpeg-decoder, PNG by the `image` crate (see [`crate::input`]).
+    /// Decodes a `sensor_msgs/CompressedImage` payload and builds its template: the fast path. Every payload
+    /// first passes [`check_compressed`] (a JPEG must be complete and of a sane size), then, with
+    /// [`DecodeScale::Auto`], a JPEG the template-sized decode takes ([`crate::jpeg`]) goes that way; the
+    /// rest, 8-bit YCbCr or grey, is decoded at full size by zune-jpeg (strict) into the reused buffer; every
+    /// other JPEG by jpeg-decoder, PNG by the `image` crate (see [`crate::input`]). Corrupt data is an error on
+    /// every path, never a reason to try a more lenient one.
     ///
     /// # Errors
-    /// [`ViewError::Decode`] for empty, corrupt or unsupported data; [`ViewError::ImageSmallerThanCrop`] or
+    /// [`ViewError::Decode`] for empty, truncated, absurdly large, corrupt or unsupported data;
+    /// [`ViewError::ImageSmallerThanCrop`] or
     /// [`ViewError::CropSmallerThanTemplate`] if the crop does not fit.
     pub fn compressed(&mut self, format: &str, data: &[u8]) -> Result<PreparedView, ViewError> {
         let t0 = Instant::now();
-        let kind = compressed_format(format, data)?;
+        let kind = check_compressed(format, data)?;
         if kind == CompressedFormat::Jpeg && self.params.decode_scale == DecodeScale::Auto {
             if let Some(prepared) = self.jpeg_sized(format, data, t0)? {
                 return Ok(prepared);
@@ -101,7 +112,7 @@ impl ViewPreparer {
         }
         if kind == CompressedFormat::Jpeg {
             let buffer = &mut self.pixels;
-            let fast = guarded(format, data, kind, || Ok(decode_jpeg_fast(data, buffer)))?;
+            let fast = guarded(format, data, kind, || decode_jpeg_fast(format, data, buffer))?;
             if let Some((width, height, colour)) = fast {
                 let decode_s = t0.elapsed().as_secs_f64();
                 let pixels = Pixels { data: &self.pixels[..], width, height, colour };
@@ -134,8 +145,8 @@ impl ViewPreparer {
                 message: e.0,
             })
         });
-        let sums = match outcome {
-            Ok(Outcome::Sums { sums, .. }) => sums,
+        let (width, height, sums) = match outcome {
+            Ok(Outcome::Sums { width, height, sums }) => (width, height, sums),
             Ok(Outcome::Unsupported(_)) => return Ok(None),
             // the crop does not fit: the full path reports it with its own error
             Err(_) if geometry.is_none() => return Ok(None),
@@ -147,7 +158,7 @@ impl ViewPreparer {
         let norm = 3.0 * 255.0 * f64::from(g.bx) * f64::from(g.by);
         let (values, mean) = template::normalise(sums.into_iter().map(|s| s / norm).collect(), params, &g);
         let view = template::quantise(&values);
-        Ok(Some(PreparedView { view, mean, decode_s, build_s: t1.elapsed().as_secs_f64() }))
+        Ok(Some(PreparedView { view, mean, decode_s, build_s: t1.elapsed().as_secs_f64(), size: (width, height) }))
     }
 
     /// Builds the template of a full-size decoded image.
@@ -180,7 +191,7 @@ fn build(
     let g = Geometry::new(params, full_width, full_height)?;
     let (values, mean) = template::build(pixels, scale, params, &g)?;
     let view = template::quantise(&values);
-    Ok(PreparedView { view, mean, decode_s: 0.0, build_s: t0.elapsed().as_secs_f64() })
+    Ok(PreparedView { view, mean, decode_s: 0.0, build_s: t0.elapsed().as_secs_f64(), size: (full_width, full_height) })
 }
 
 #[cfg(test)]

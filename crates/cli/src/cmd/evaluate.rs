@@ -71,8 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let json = serde_json::to_string_pretty(&e)?;
         let (est, gt) = eval::tum_trajectories(&record, &options);
         for (name, text) in [("evaluation.json", json), ("est.tum", est), ("gt.tum", gt)] {
-            let path = out.join(name);
-            std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+            cogmap_offline::rundir::write_atomic(&out.join(name), text.as_bytes())?;
         }
         println!(
             "wrote {}/{{evaluation.json, est.tum, gt.tum}} (check: evo_ape tum gt.tum est.tum --align)",
@@ -112,6 +111,7 @@ fn record_from_bag(bag: &Path, frame: NeuralFrame) -> anyhow::Result<RunRecord> 
             }
         }
     }
+    rec.check_last_map().map_err(|e| anyhow::anyhow!("{}: the last {MAP_TOPIC}: {e}", bag.display()))?;
     let (record, report) = rec.finish().with_context(|| format!("{} has no {MAP_TOPIC} message", bag.display()))?;
     println!("{}: {report}", bag.display());
     Ok(record)

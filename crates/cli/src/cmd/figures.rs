@@ -84,7 +84,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut results: Vec<(&'static str, RunResult)> = Vec::new();
     let n = variants.len();
     for (i, (name, params)) in variants.into_iter().enumerate() {
-        let r = run_bag(&bag, params, &format!("run {}/{n} ({name})", i + 1))?;
+        let run = run_bag(&bag, params, &format!("run {}/{n} ({name})", i + 1))?;
+        super::run::verdict(&bag, &run, false)?;
+        let r = run.result;
         eprintln!("== {name}\n{}", human_summary(&r));
         if args.keep_runs {
             let dir = args.out.join("runs").join(name);

@@ -136,6 +136,9 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         seen.corrections
     );
     let (off, off_wall) = offline.join().map_err(|_| anyhow::anyhow!("the offline run panicked"))??;
+    if let Some(e) = &off.read_error {
+        anyhow::bail!("the offline reference stopped at damage in {bag}: {e}");
+    }
     eprintln!(
         "test_e2e: offline run {:.1} s wall ({} messages skipped{})",
         off_wall.as_secs_f64(),

@@ -151,10 +151,10 @@ attractor:
   # Longest odometry interval integrated as one step; longer gaps are skipped (OdometryRejection::Gap). Unit: s
   # (default: 2.0).
   max_odometry_gap_s: 2.0
-  # Largest plausible forward speed |v|; faster odometry is rejected as corrupt and counted (OdometryRejection::TooFast).
-  # Unit: m/s (default: 5.0, over ten times the iRat's top speed).
+  # Largest plausible forward speed |v|; faster odometry is rejected as corrupt (OdometryRejection::TooFast) and
+  # counted. Unit: m/s (default: 5.0, over ten times the iRat's top speed).
   max_speed_mps: 5.0
-  # Largest plausible yaw rate |omega|; faster odometry is rejected as corrupt and counted. Unit: rad/s (default: 20.0).
+  # Largest plausible yaw rate |ω|; faster odometry is rejected as corrupt and counted. Unit: rad/s (default: 20.0).
   max_yaw_rate_rad_s: 20.0
 
 expmap:
@@ -243,9 +243,9 @@ expmap:
   initial_trust_region_radius: 10000.0
   # Longest odometry interval integrated as one step, seconds; longer gaps are skipped (default: 2.0).
   max_odometry_gap_s: 2.0
-  # Largest plausible forward speed |v|, m/s; faster odometry is rejected (must equal attractor.max_speed_mps)
-  # (default: 5.0).
+  # Largest plausible forward speed |v|, m/s; faster odometry is rejected as corrupt (must equal
+  # attractor.max_speed_mps) (default: 5.0).
   max_speed_mps: 5.0
-  # Largest plausible yaw rate |omega|, rad/s; faster odometry is rejected (must equal attractor.max_yaw_rate_rad_s)
-  # (default: 20.0).
+  # Largest plausible yaw rate |ω|, rad/s; faster odometry is rejected as corrupt (must equal
+  # attractor.max_yaw_rate_rad_s) (default: 20.0).
   max_yaw_rate_rad_s: 20.0

@@ -477,9 +477,10 @@ mod tests {
         assert!(p.hd.is_finite() && p.grid.iter().all(|g| g.is_finite()));
         assert!((p.hd - before.hd - 0.01).abs() < 1e-9); // Δt = 9.10 − 9.00 s (the gap advanced the clock)
                                                          // finite inputs whose phase step overflows (an absurd grid spacing) are rejected too
-        let mut a = Attractor::new(Params { grid_spacing_m: 1e-300, ..Params::default() });
+                                                         // (at a speed within max_speed_mps: faster odometry is TooFast before any phase step)
+        let mut a = Attractor::new(Params { grid_spacing_m: 1e-307, ..Params::default() });
         a.on_odometry(&odo(0.0, 0.0, 0.0));
-        let r = a.on_odometry(&odo(0.05, 1e10, 0.0));
+        let r = a.on_odometry(&odo(1.0, 4.0, 0.0)); // 4 m/s · 1 s · 2π/1e-307 overflows
         assert_eq!(r, OdomStep::Rejected(OdometryRejection::NonFinite));
         assert!(a.phases().grid.iter().all(|g| g.is_finite()));
     }

@@ -152,14 +152,14 @@ fn optimize_refuses_a_non_positive_definite_information_matrix_and_bad_params() 
     let params = dir.path().join("p.json");
     std::fs::write(&params, r#"{"huber_delta": -0.5}"#).unwrap();
     let err = fails(&["optimize", s(&good), "--params", s(&params)]);
-    assert!(err.contains("p.json") && err.contains("key `expmap.huber_delta`: -0.5 must be finite and >= 0"), "{err}");
+    assert!(err.contains("p.json: expmap parameter huber_delta = -0.5 must be finite and ≥ 0 (0 = off)"), "{err}");
     std::fs::write(&params, r#"{"max_solve_seconds": -1}"#).unwrap();
     let err = fails(&["optimize", s(&good), "--params", s(&params)]);
-    assert!(err.contains("key `expmap.max_solve_seconds`: -1 must be finite and > 0"), "{err}");
+    assert!(err.contains("p.json: expmap parameter max_solve_seconds = -1 must be finite and > 0"), "{err}");
     let yaml = dir.path().join("p.yaml");
     std::fs::write(&yaml, "expmap:\n  huber_delta: -1\n").unwrap();
     let err = fails(&["run", s(&fixture().1), "--config", s(&yaml), "--out", s(&dir.path().join("o"))]);
-    assert!(err.contains("p.yaml: key `expmap.huber_delta`: -1 must be finite and >= 0"), "{err}");
+    assert!(err.contains("p.yaml: key `expmap.huber_delta`: -1 must be finite and ≥ 0 (0 = off)"), "{err}");
 }
 
 #[test]

@@ -6,15 +6,14 @@
 mod mutate;
 
 use cogmap_core::{ActionKind, CorrectionEntry, MapCorrection, Pose2, Stamp, TopologicalAction, ViewTemplate};
-use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs, RosMsg};
+use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs, RosMessage};
 use proptest::prelude::*;
 use std::sync::OnceLock;
 
-/// Serialised messages of the types cogmap reads (without ROS's outer length prefix, as in a bag).
+/// Serialised messages of the types cogmap reads (no length prefix, as in a bag).
 fn corpus() -> &'static [Vec<u8>] {
     static CORPUS: OnceLock<Vec<Vec<u8>>> = OnceLock::new();
     CORPUS.get_or_init(|| {
-        let body = |v: Vec<u8>| v[4..].to_vec();
         let mut odom =
             nav_msgs::Odometry { header: convert::header(Stamp(5_000_000_007), "odom"), ..Default::default() };
         odom.twist.twist.linear.x = 0.2;
@@ -44,20 +43,12 @@ fn corpus() -> &'static [Vec<u8>] {
                 })
                 .collect(),
         });
-        vec![
-            body(odom.encode_vec().unwrap()),
-            body(image.encode_vec().unwrap()),
-            body(pose.encode_vec().unwrap()),
-            body(action.encode_vec().unwrap()),
-            body(vt.encode_vec().unwrap()),
-            body(correction.encode_vec().unwrap()),
-        ]
+        vec![odom.encode(), image.encode(), pose.encode(), action.encode(), vt.encode(), correction.encode()]
     })
 }
 
-fn decode<T: RosMsg>(bytes: &[u8]) -> Option<T> {
-    let mut rest = bytes;
-    T::decode(&mut rest).ok()
+fn decode<T: RosMessage>(bytes: &[u8]) -> Option<T> {
+    T::decode(bytes).ok()
 }
 
 /// Every decoder and conversion cogmap applies to a message it receives, on `bytes`.

@@ -195,7 +195,10 @@ impl RecordedRun {
         for (k, e) in edges.iter().enumerate() {
             for end in [e.from, e.to] {
                 if !ids.contains(&end) {
-                    return Err(format!("edge[{k}] {} -> {} names node {end}, which the map does not have", e.from, e.to));
+                    return Err(format!(
+                        "edge[{k}] {} -> {} names node {end}, which the map does not have",
+                        e.from, e.to
+                    ));
                 }
             }
         }

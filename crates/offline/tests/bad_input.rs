@@ -3,10 +3,10 @@
 #![allow(clippy::unwrap_used)] // tests on bags they make themselves
 
 use cogmap_bag::{BagReader, BagWriter, Compression, Stamp};
-use cogmap_offline::{run_bag, BagRun, RunOptions};
 use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
-use cogmap_sim::{CAMERA_TOPIC, ODOM_TOPIC, POSE_TOPIC};
+use cogmap_offline::{run_bag, BagRun, RunOptions};
 use cogmap_pipeline::SlamParams;
+use cogmap_sim::{CAMERA_TOPIC, ODOM_TOPIC, POSE_TOPIC};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 

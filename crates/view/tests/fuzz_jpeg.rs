@@ -1,17 +1,24 @@
 //! Bounded fuzzing of the JPEG (and PNG) → template path: mutated images go through
-//! [`ViewPreparer::compressed`] (the fast path) and [`decode_compressed`]; nothing panics, the two agree on
-//! what they refuse, and what they accept gives a template of the configured size. Every cut of a valid
-//! JPEG is refused (never a half-grey image).
+//! [`ViewPreparer::compressed`] on both decode paths (`decode_scale: auto`, the template-sized decode, and
+//! `full`) and [`decode_compressed`]; nothing panics, they agree on what they refuse, and what they accept
+//! gives a template of the configured size. Every cut of a valid JPEG is refused on both paths (never a
+//! half-grey image).
 #![allow(clippy::unwrap_used)] // test code
 #[path = "../../../tests/fuzz/mutate.rs"]
 mod mutate;
 
-use cogmap_view::{decode_compressed, DecodeError, Params, ViewError, ViewPreparer};
+use cogmap_view::{decode_compressed, DecodeError, DecodeScale, Params, ViewError, ViewPreparer};
 use proptest::prelude::*;
 use std::sync::OnceLock;
 
 fn params() -> Params {
     Params { image_crop_y_max: -1, template_x_size: 16, template_y_size: 8, ..Params::default() }
+}
+
+/// A preparer of each decode path: the template-sized decode ([`DecodeScale::Auto`]) and the full one.
+fn preparers() -> [ViewPreparer; 2] {
+    [DecodeScale::Auto, DecodeScale::Full]
+        .map(|decode_scale| ViewPreparer::new(Params { decode_scale, ..params() }).unwrap())
 }
 
 /// The corpus: a colour and a grey JPEG and a PNG of a 64×48 test card (made here with the `image`
@@ -38,19 +45,20 @@ fn corpus() -> &'static [Vec<u8>] {
 }
 
 fn exercise(bytes: &[u8]) {
-    let mut preparer = ViewPreparer::new(params()).unwrap();
-    let fast = preparer.compressed("bgr8; jpeg compressed bgr8", bytes);
     let full = decode_compressed("bgr8; jpeg compressed bgr8", bytes);
-    if let Ok(view) = &fast {
-        assert_eq!(view.pixels().len(), 16 * 8);
-        assert!(full.is_ok(), "the fast path accepted what the full decode refuses: {:?}", full.err());
-    }
     if let Ok(image) = &full {
         assert!(image.width() > 0 && image.height() > 0);
     }
-    // what the full decode refuses for being corrupt, the fast path refuses too
-    if let Err(e) = &full {
-        assert!(fast.is_err(), "the fast path accepted what the full decode refuses: {e}");
+    for (mut preparer, path) in preparers().into_iter().zip(["auto", "full"]) {
+        let fast = preparer.compressed("bgr8; jpeg compressed bgr8", bytes);
+        if let Ok(view) = &fast {
+            assert_eq!(view.pixels().len(), 16 * 8);
+            assert!(full.is_ok(), "the {path} path accepted what the full decode refuses: {:?}", full.as_ref().err());
+        }
+        // what the full decode refuses for being corrupt, each path refuses too
+        if let Err(e) = &full {
+            assert!(fast.is_err(), "the {path} path accepted what the full decode refuses: {e}");
+        }
     }
 }
 
@@ -65,31 +73,34 @@ proptest! {
     fn every_cut_of_a_jpeg_is_refused(seed in 0usize..2, cut in any::<prop::sample::Index>()) {
         let jpeg = &corpus()[seed];
         let cut = &jpeg[..cut.index(jpeg.len() - 1)];
-        let mut preparer = ViewPreparer::new(params()).unwrap();
-        prop_assert!(preparer.compressed("jpeg", cut).is_err());
+        for mut preparer in preparers() {
+            prop_assert!(preparer.compressed("jpeg", cut).is_err());
+        }
         prop_assert!(decode_compressed("jpeg", cut).is_err());
     }
 }
 
 #[test]
 fn the_corpus_decodes_and_a_half_jpeg_is_named_truncated() {
-    let mut preparer = ViewPreparer::new(params()).unwrap();
-    for c in corpus() {
-        assert_eq!(preparer.compressed("", c).unwrap().image_size(), (64, 48));
+    for mut preparer in preparers() {
+        for c in corpus() {
+            assert_eq!(preparer.compressed("", c).unwrap().image_size(), (64, 48));
+        }
+        let half = &corpus()[0][..corpus()[0].len() / 2];
+        let e = preparer.compressed("jpeg", half).unwrap_err();
+        assert!(matches!(e, ViewError::Decode(DecodeError::Truncated { .. })), "{e}");
+        assert!(e.to_string().contains("truncated"), "{e}");
     }
-    let half = &corpus()[0][..corpus()[0].len() / 2];
-    let e = preparer.compressed("jpeg", half).unwrap_err();
-    assert!(matches!(e, ViewError::Decode(DecodeError::Truncated { .. })), "{e}");
-    assert!(e.to_string().contains("truncated"), "{e}");
 }
 
-/// Valid headers, garbage entropy data (the end-of-image marker kept): zune-jpeg's strict mode refuses it.
+/// Valid headers, garbage entropy data (the end-of-image marker kept): the template-sized decode and
+/// zune-jpeg's strict mode refuse it.
 #[test]
 fn garbage_entropy_data_is_refused() {
     let jpeg = &corpus()[0];
     let sos = jpeg.windows(2).position(|w| w == [0xFF, 0xDA]).unwrap();
     let start = sos + 2 + usize::from(u16::from_be_bytes([jpeg[sos + 2], jpeg[sos + 3]]));
-    let mut refused = 0;
+    let mut refused = [0; 2];
     for seed in 0..50u64 {
         let mut g = jpeg.clone();
         let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
@@ -99,11 +110,13 @@ fn garbage_entropy_data_is_refused() {
             x ^= x << 17;
             *b = x as u8;
         }
-        let mut preparer = ViewPreparer::new(params()).unwrap();
-        refused += usize::from(preparer.compressed("jpeg", &g).is_err());
+        for (n, mut preparer) in refused.iter_mut().zip(preparers()) {
+            *n += usize::from(preparer.compressed("jpeg", &g).is_err());
+        }
     }
-    // measured: 48 of 50 (a random scan can decode without a strict-mode error)
-    assert!(refused >= 45, "{refused} of 50 garbage frames refused");
+    // measured: auto 49, full 48 of 50 (a random scan can decode without a strict-mode error)
+    eprintln!("garbage entropy data refused: auto {} of 50, full {} of 50", refused[0], refused[1]);
+    assert!(refused.iter().all(|&n| n >= 45), "{refused:?} of 50 garbage frames refused (auto, full)");
 }
 
 /// A header claiming more than the documented maximum is refused before decoding.
@@ -115,6 +128,8 @@ fn absurd_sizes_are_refused_naming_the_limit() {
     let e = decode_compressed("jpeg", &jpeg).unwrap_err().to_string();
     assert_eq!(e, "image (format \"jpeg\") is 4000×3000: more than 4194304 pixels (MAX_IMAGE_PIXELS)");
     jpeg[sof + 5..sof + 9].copy_from_slice(&[0x00, 0x10, 0xFF, 0xF0]); // 16 × 65520
-    let e = ViewPreparer::new(params()).unwrap().compressed("jpeg", &jpeg).unwrap_err().to_string();
-    assert!(e.contains("65520×16") && e.contains("MAX_IMAGE_SIDE"), "{e}");
+    for mut preparer in preparers() {
+        let e = preparer.compressed("jpeg", &jpeg).unwrap_err().to_string();
+        assert!(e.contains("65520×16") && e.contains("MAX_IMAGE_SIDE"), "{e}");
+    }
 }

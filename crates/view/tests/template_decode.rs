@@ -177,11 +177,16 @@ fn damaged_entropy_data_is_an_error() {
     let good = jpeg(&scene(1), 85);
     let start = scan_start(&good);
     assert!(auto.compressed("jpeg", &good).is_ok());
-    // truncated inside the crop's MCU rows (the crop is the top 150 of 240 rows)
+    // truncated inside the crop's MCU rows (the crop is the top 150 of 240 rows): refused before any decoder
+    // (`check_compressed`: no end-of-image marker); with the marker put back, by the template-sized decode
     for frac in [0.05, 0.3, 0.5] {
         let cut = start + ((good.len() - start) as f64 * frac) as usize;
         let e = decode_error(&mut auto, &good[..cut]);
-        assert!(e.contains("corrupt") && e.contains("entropy data"), "cut at {cut}: {e}");
+        assert!(e.contains("is truncated") && e.contains("end-of-image marker"), "cut at {cut}: {e}");
+        let mut ended = good[..cut].to_vec();
+        ended.extend([0xFF, 0xD9]);
+        let e = decode_error(&mut auto, &ended);
+        assert!(e.contains("corrupt") && e.contains("entropy data"), "cut at {cut}, FF D9 appended: {e}");
     }
     // an end-of-image marker in the middle of the crop's data
     let mut eoi = good[..start + (good.len() - start) / 4].to_vec();

@@ -1,5 +1,5 @@
 //! What a user sees for bad data and faults, through the real binary: one test per class of the README's
-//! Reliability table (docs/notes/baddata.md).
+//! Reliability table (README, "Bad data is refused, counted or reported").
 #![allow(clippy::unwrap_used)] // tests on files they make themselves
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

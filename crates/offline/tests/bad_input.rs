@@ -13,7 +13,7 @@ use std::sync::OnceLock;
 /// One message of the base bag, typed.
 enum Msg {
     Camera(sensor_msgs::CompressedImage),
-    Odom(nav_msgs::Odometry),
+    Odom(Box<nav_msgs::Odometry>),
     Pose(geometry_msgs::PoseStamped),
 }
 
@@ -43,7 +43,7 @@ fn rewrite(dir: &Path, name: &str, mut edit: impl FnMut(&mut Msg, &mut Stamp) ->
         let mut time = m.time;
         let mut msg = match &*m.topic {
             CAMERA_TOPIC => Msg::Camera(m.decode().unwrap()),
-            ODOM_TOPIC => Msg::Odom(m.decode().unwrap()),
+            ODOM_TOPIC => Msg::Odom(Box::new(m.decode().unwrap())),
             _ => Msg::Pose(m.decode().unwrap()),
         };
         if !edit(&mut msg, &mut time) {
@@ -51,7 +51,7 @@ fn rewrite(dir: &Path, name: &str, mut edit: impl FnMut(&mut Msg, &mut Stamp) ->
         }
         match &msg {
             Msg::Camera(c) => w.write(cam, time, c).unwrap(),
-            Msg::Odom(o) => w.write(odo, time, o).unwrap(),
+            Msg::Odom(o) => w.write(odo, time, &**o).unwrap(),
             Msg::Pose(p) => w.write(gt, time, p).unwrap(),
         }
     }

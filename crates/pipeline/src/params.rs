@@ -97,8 +97,8 @@ impl SlamParams {
     }
 
     /// Checks every section's values and that the keys the attractor and the experience map share agree
-    /// (`exp_initial_em_deg`, `max_odometry_gap_s`: both integrate the same odometry from the same
-    /// initial heading, or the grid would not follow the map).
+    /// (`exp_initial_em_deg`, `max_odometry_gap_s`, `max_speed_mps`, `max_yaw_rate_rad_s`: both integrate the
+    /// same odometry from the same initial heading, or the grid would not follow the map).
     ///
     /// # Errors
     /// `(dotted key, reason)` of the first problem.
@@ -146,6 +146,14 @@ impl SlamParams {
                     m.max_odometry_gap_s, a.max_odometry_gap_s
                 ),
             ));
+        }
+        for (key, ours, theirs) in [
+            ("max_speed_mps", m.max_speed_mps, a.max_speed_mps),
+            ("max_yaw_rate_rad_s", m.max_yaw_rate_rad_s, a.max_yaw_rate_rad_s),
+        ] {
+            if ours != theirs {
+                return Err((format!("expmap.{key}"), format!("{ours} differs from attractor.{key} = {theirs}")));
+            }
         }
         for (key, v) in [
             ("expmap.exp_correction", m.exp_correction),
@@ -199,6 +207,23 @@ mod tests {
         assert!(e.to_string().contains("expmap.exp_initial_em_deg"), "{e}");
         let e = SlamParams::from_yaml_str("view:\n  vt_step_match: 0\n", Path::new("x")).unwrap_err();
         assert!(e.to_string().contains("view.vt_step_match"), "{e}");
+    }
+
+    #[test]
+    fn negative_huber_delta_and_time_budget_are_refused_naming_key_and_bound() {
+        let e = SlamParams::from_yaml_str("expmap:\n  huber_delta: -0.05\n", Path::new("r.yaml")).unwrap_err();
+        assert_eq!(e.to_string(), "r.yaml: key `expmap.huber_delta`: -0.05 must be finite and ≥ 0 (0 = off)");
+        let e = SlamParams::from_yaml_str("expmap:\n  max_solve_seconds: -1\n", Path::new("r.yaml")).unwrap_err();
+        assert_eq!(e.to_string(), "r.yaml: key `expmap.max_solve_seconds`: -1 must be finite and > 0");
+        let e = SlamParams::from_yaml_str("expmap:\n  max_speed_mps: 1.0\n", Path::new("r.yaml")).unwrap_err();
+        assert!(e.to_string().contains("expmap.max_speed_mps") && e.to_string().contains("attractor"), "{e}");
+        let both = "attractor:\n  max_speed_mps: 1.0\nexpmap:\n  max_speed_mps: 1.0\n";
+        assert_eq!(SlamParams::from_yaml_str(both, Path::new("r.yaml")).unwrap().expmap.max_speed_mps, 1.0);
+        let e =
+            SlamParams::from_yaml_str("attractor:\n  max_speed_mps: 0\nexpmap:\n  max_speed_mps: 0\n", Path::new("r"))
+                .unwrap_err();
+        assert!(e.to_string().contains("attractor.max_speed_mps"), "{e}");
+        assert!(SlamParams::from_yaml_str("expmap:\n  huber_delta: 0\n", Path::new("r")).is_ok(), "0 = least squares");
     }
 
     #[test]

@@ -110,6 +110,9 @@ mod template;
 pub use cells::{LocalViewCells, ViewMatch};
 pub use error::ViewError;
 pub use image::{Channels, Image};
-pub use input::{decode_compressed, from_raw, DecodeError, ScaledImage};
+pub use input::{
+    check_compressed, check_size, decode_compressed, from_raw, DecodeError, ScaledImage, MAX_IMAGE_PIXELS,
+    MAX_IMAGE_SIDE,
+};
 pub use params::{DecodeScale, Params};
 pub use prepare::{PreparedView, ViewPreparer};

@@ -99,6 +99,9 @@ fn run_one(bag: &Path, variant: &str, params: &ParamArgs) -> anyhow::Result<Meas
     };
     let t0 = Instant::now();
     let run = cogmap_offline::run_bag(bag, p, &options, |_| {})?;
+    if let Some(e) = &run.read_error {
+        anyhow::bail!("{} is damaged: {e}", bag.display());
+    }
     let wall_s = t0.elapsed().as_secs_f64();
     let (cpu_user_s, cpu_system_s) = cpu_seconds()?;
     let result = run.result;

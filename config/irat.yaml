@@ -220,7 +220,8 @@ expmap:
   closure_keeps_odometry: true
   # Mean position of the robot along its path relative to the matched experience at a loop closure, metres (negative:
   # short of it), with closure_keeps_odometry. Measured by cogmap evaluate (closure offsets against ground truth,
-  # zero-offset model) on the five synthetic bags; see docs/notes/closures.md (default: -0.004).
+  # zero-offset model) on the five synthetic bags; see the README, "Loop closures that keep the robot where odometry
+  # puts it" (default: -0.004).
   closure_offset_along_m: -0.004
   # σ of that offset along the robot's path, metres (measured as above) (default: 0.017).
   closure_sigma_along_m: 0.017

@@ -176,7 +176,8 @@ pub struct Params {
     /// Mean position of the robot along its path relative to the matched experience at a loop closure,
     /// metres (negative: short of it), with [`closure_keeps_odometry`](Self::closure_keeps_odometry).
     /// Measured by `cogmap evaluate` (closure offsets against ground truth, zero-offset model) on the five
-    /// synthetic bags; see `docs/notes/closures.md` (default: `-0.004`).
+    /// synthetic bags; see the README, "Loop closures that keep the robot where odometry puts it"
+    /// (default: `-0.004`).
     pub closure_offset_along_m: f64,
     /// σ of that offset along the robot's path, metres (measured as above) (default: `0.017`).
     pub closure_sigma_along_m: f64,

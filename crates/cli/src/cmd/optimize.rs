@@ -38,7 +38,8 @@ pub struct Args {
     /// (the same DCS reached by graduated non-convexity from least squares), or
     /// `params` (the kernel of `--params`, the experience map's `huber_delta` and `dcs_phi`).
     /// Default `gnc`: on a clean graph it ends at the least-squares optimum, and it keeps the wrong
-    /// closures of Bovisa and of the synthetic benchmark out (docs/notes/backend.md).
+    /// closures of Bovisa and of the synthetic benchmark out (README, "The back end on the field's pose
+    /// graphs"; docs/BENCHMARKS.md).
     #[arg(long, default_value = "gnc")]
     pub robust: Robust,
     /// The robust kernel's parameter in whitened units (default: huber 1.0, dcs 5.0).

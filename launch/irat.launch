@@ -12,7 +12,8 @@
   <arg name="rviz" default="false" doc="true starts rviz with config/cogmap.rviz"/>
   <arg name="topic_root" default="irat_red" doc="topic root of the robot's topics"/>
   <arg name="config" default="$(find cogmap)/config/irat.yaml" doc="parameter file (sections view, attractor, expmap)"/>
-  <arg name="map_file" default="" doc="experience map file: loaded at start if it exists, saved at shutdown"/>
+  <arg name="map_file" default="" doc="experience map file: loaded at start if it exists, saved while it changes and at shutdown (the attractor and local view keep MAP.attractor, MAP.templates beside it)"/>
+  <arg name="respawn" default="false" doc="true: roslaunch restarts a pipeline node that dies"/>
   <arg name="idle_flush" default="2.0" doc="seconds without input after which the attractor flushes"/>
   <arg name="required" default="false" doc="true: shut the launch down when a pipeline node dies"/>
 
@@ -22,6 +23,7 @@
     <arg name="topic_root" value="$(arg topic_root)"/>
     <arg name="config" value="$(arg config)"/>
     <arg name="map_file" value="$(arg map_file)"/>
+    <arg name="respawn" value="$(arg respawn)"/>
     <arg name="idle_flush" value="$(arg idle_flush)"/>
     <arg name="rviz" value="$(arg rviz)"/>
     <arg name="required" value="$(arg required)"/>

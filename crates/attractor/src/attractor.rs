@@ -13,7 +13,9 @@ use std::collections::BTreeMap;
 /// Feed it odometry ([`Attractor::on_odometry`]) and view templates ([`Attractor::on_view_template`]) in
 /// stamp order (odometry up to a template's stamp, then the template), and the experience map's
 /// corrections ([`Attractor::apply_correction`]) when they arrive.
-#[derive(Debug, Clone)]
+///
+/// It serializes whole (serde), so a node can save its state and continue after a restart.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Attractor {
     params: Params,
     v_scale: f64,

@@ -78,6 +78,8 @@ pub struct ExperienceMap {
     pub(crate) current: Option<u32>,
     pub(crate) accum: Accumulator,
     pub(crate) clock: OdometryClock,
+    /// Stamp of the latest action applied ([`ExperienceMap::last_action`]).
+    pub(crate) last_action: Option<Stamp>,
     last_solve: Option<SolveReport>,
     warnings: Vec<MapWarning>,
     solver: Solver,
@@ -108,6 +110,7 @@ impl ExperienceMap {
             current: None,
             accum,
             clock,
+            last_action: None,
             last_solve: None,
             warnings: Vec::new(),
             solver: Solver::new(),
@@ -123,13 +126,23 @@ impl ExperienceMap {
         current: Option<u32>,
         accum: Accumulator,
         mut clock: OdometryClock,
+        last_action: Option<Stamp>,
     ) -> ExperienceMap {
         let mut links_from = vec![Vec::new(); experiences.len()];
         for (k, l) in links.iter().enumerate() {
             links_from[l.from as usize].push(k);
         }
         clock.max_gap_s = params.max_odometry_gap_s;
-        ExperienceMap { experiences, links, links_from, current, accum, clock, ..ExperienceMap::new(params) }
+        ExperienceMap {
+            experiences,
+            links,
+            links_from,
+            current,
+            accum,
+            clock,
+            last_action,
+            ..ExperienceMap::new(params)
+        }
     }
 
     /// The parameters.
@@ -189,6 +202,7 @@ impl ExperienceMap {
                 }
             }
         }
+        self.last_action = self.last_action.max(Some(action.stamp));
         match action.kind {
             ActionKind::CreateNode => {
                 let id = self.experiences.len() as u32;
@@ -369,6 +383,12 @@ impl ExperienceMap {
         self.last_solve.as_ref()
     }
 
+    /// The stamp of the latest action applied (`None` before the first): what a restarted node
+    /// tells the attractor it has, so that only later actions are sent again.
+    pub fn last_action(&self) -> Option<Stamp> {
+        self.last_action
+    }
+
     /// Warnings since the last call (ids out of lockstep, …), oldest first.
     pub fn take_warnings(&mut self) -> Vec<MapWarning> {
         std::mem::take(&mut self.warnings)
@@ -397,6 +417,7 @@ impl PartialEq for ExperienceMap {
             && self.current == other.current
             && self.accum == other.accum
             && self.clock == other.clock
+            && self.last_action == other.last_action
     }
 }
 

@@ -86,11 +86,27 @@ fn foreign_and_inconsistent_files_are_rejected() {
     assert_rejected_untouched(&path, "not a JSON object");
     std::fs::write(&path, br#"{"format": "cogmap-expmap", "version": 9}"#).unwrap();
     assert_rejected_untouched(&path, "format version 9");
-    // a link to an experience that does not exist
+    std::fs::write(&path, br#"{"format": "cogmap-expmap", "version": 1}"#).unwrap();
+    assert_rejected_untouched(&path, "format version 1, this build reads version 2");
+    // a link to an experience that does not exist: the checksum catches any edit
     driven_map().save(&path).unwrap();
     let text = std::fs::read_to_string(&path).unwrap().replacen("\"to\":1,", "\"to\":42,", 1);
     std::fs::write(&path, text).unwrap();
-    assert_rejected_untouched(&path, "links[0] joins 0 → 42, but there are 8 experiences");
+    assert_rejected_untouched(&path, "the file was modified or damaged");
+}
+
+#[test]
+fn one_flipped_digit_fails_the_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("map.json");
+    driven_map().save(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    // the first digit of the first link's length
+    let at = text.find("\"d\":").unwrap() + 4;
+    let mut bytes = text.into_bytes();
+    bytes[at] = if bytes[at] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&path, &bytes).unwrap();
+    assert_rejected_untouched(&path, "checksum");
 }
 
 #[test]

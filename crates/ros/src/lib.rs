@@ -11,6 +11,8 @@
 //! - [`node`]: start-up that waits for the master, subscriptions that only forward into one
 //!   channel, wait loops that stop on shutdown;
 //! - [`replay`]: the replayer's slice, pacing and progress line;
+//! - [`restart`]: what each node saves so that it survives a kill -9 and how a restarted node
+//!   re-synchronises with the others;
 //! - [`rostest`]: the JUnit writer behind every Rust rostest node (`--gtest_output=xml:PATH`).
 //!
 //! Binaries are named `cogmap-<node>`; roslaunch runs them through the launchers `nodes/<type>`.
@@ -24,6 +26,7 @@ pub mod node;
 pub mod offline;
 pub mod params;
 pub mod replay;
+pub mod restart;
 pub mod rostest;
 pub mod smoke;
 pub mod topics;

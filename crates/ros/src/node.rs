@@ -13,9 +13,17 @@ use std::time::{Duration, Instant};
 
 /// Connects to the master as node `name`, waiting for it instead of panicking as `rosrust::init`
 /// does (roslaunch starts nodes alongside the master; `rosrun` may be started first).
+///
+/// A command-line parameter that cannot be read (`_rate:=[`, a bad name) is not a master that is
+/// starting up: it is reported and the process exits with status 2 instead of waiting forever.
 pub fn init(name: &str) {
+    use rosrust::error::ErrorKind;
     let mut warned = false;
     while let Err(e) = rosrust::try_init(name) {
+        if matches!(e.kind(), ErrorKind::BadYamlData(_) | ErrorKind::CannotResolveName(_) | ErrorKind::Naming(_)) {
+            eprintln!("{name}: bad command-line argument: {e}");
+            std::process::exit(2);
+        }
         if !warned {
             eprintln!(
                 "{name}: no ROS master at {} ({e}); waiting for it (start roscore)",

@@ -124,6 +124,17 @@ impl Topics {
     pub fn correction(&self) -> String {
         self.under("ExperienceMap/Correction")
     }
+    /// `std_msgs/Header`, latched, once per start of the experience map: `seq` = its experiences,
+    /// `stamp` = its last applied action (0 = none); the attractor answers with what came after
+    /// (see [`crate::restart`]).
+    pub fn map_sync(&self) -> String {
+        self.under("ExperienceMap/Sync")
+    }
+    /// `std_msgs/Header`: the attractor's answer to a map sync, sent after the replayed actions:
+    /// `seq` = actions sent again, `stamp` = its last emitted action (0 = none).
+    pub fn attractor_sync(&self) -> String {
+        self.under("Attractor/Sync")
+    }
 }
 
 #[cfg(test)]

@@ -276,10 +276,10 @@ impl Pipeline {
         let t0 = Instant::now();
         let actions = if flush { self.attractor.flush() } else { self.attractor.poll() };
         let t1 = Instant::now();
-        for a in &actions {
-            self.map.push_action(*a);
-        }
-        let corrections = if flush { self.map.flush() } else { self.map.poll() };
+        // Offline, every action is new: `push_action` only answers replays with a correction.
+        let replayed: Vec<_> = actions.iter().filter_map(|a| self.map.push_action(*a)).collect();
+        let mut corrections = if flush { self.map.flush() } else { self.map.poll() };
+        corrections.extend(replayed);
         self.timings.attractor_s += (t1 - t0).as_secs_f64();
         self.timings.map_s += t1.elapsed().as_secs_f64();
         let quiet = actions.is_empty() && corrections.is_empty();

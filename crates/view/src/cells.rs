@@ -204,6 +204,32 @@ impl LocalViewCells {
         Ok(self.store(&v.view, v.mean))
     }
 
+    /// `mean(v)` of template `id`, in `[0, 1]`: with [`LocalViewCells::template`] what
+    /// [`LocalViewCells::restore_template`] needs to store the template again.
+    pub fn template_mean(&self, id: u32) -> Option<f64> {
+        self.means.get(id as usize).copied()
+    }
+
+    /// Stores a template saved from [`LocalViewCells::template`] and
+    /// [`LocalViewCells::template_mean`] (a restarted node's templates) and returns its id.
+    ///
+    /// # Errors
+    /// [`ViewError::InvalidParam`] if `pixels` is not `template_x_size × template_y_size` long or
+    /// `mean` is not in `[0, 1]`; nothing is stored.
+    pub fn restore_template(&mut self, pixels: &[u16], mean: f64) -> Result<u32, ViewError> {
+        if pixels.len() != self.template_len() || !(0.0..=1.0).contains(&mean) {
+            return Err(ViewError::InvalidParam {
+                key: "template",
+                reason: format!(
+                    "{} pixels with mean {mean}, expected {} pixels with a mean in [0, 1]",
+                    pixels.len(),
+                    self.template_len()
+                ),
+            });
+        }
+        Ok(self.store(pixels, mean))
+    }
+
     fn store(&mut self, view: &[u16], mean: f64) -> u32 {
         if !self.params.vt_panoramic {
             let x = self.params.template_x_size as usize;

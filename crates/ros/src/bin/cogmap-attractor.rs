@@ -7,9 +7,12 @@
 //! header stamp inside `AttractorStage`, so the result does not depend on playback rate. After
 //! `~idle_flush` s without input (default 2) the stage is flushed, so a missing experience map never
 //! holds it back. Parameters of the network: the `~attractor` section of `config/irat.yaml`.
+//! With `~map_file` set, the whole stage is saved to `<map_file>.attractor` before any action is
+//! published, every `~save_period` s (default 1) and at shutdown, and loaded at start; on every
+//! `ExperienceMap/Sync` the actions the map has not got are sent again (`cogmap_ros::restart`).
 use cogmap_core::Stamp;
-use cogmap_msgs::{cogmap, convert, nav_msgs, sensor_msgs};
-use cogmap_ros::{convert as ros_convert, node, params, topics::Topics};
+use cogmap_msgs::{cogmap, convert, nav_msgs, sensor_msgs, std_msgs};
+use cogmap_ros::{convert as ros_convert, node, params, restart, topics::Topics};
 use cogmap_slam::AttractorStage;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -25,6 +28,7 @@ enum In {
     Odom(nav_msgs::Odometry),
     Template(cogmap::ViewTemplate),
     Correction(cogmap::MapCorrection),
+    MapSync(std_msgs::Header),
 }
 
 struct Out {
@@ -33,14 +37,45 @@ struct Out {
     phases: rosrust::Publisher<cogmap::ExperiencePhases>,
     hd: rosrust::Publisher<sensor_msgs::Image>,
     grid: rosrust::Publisher<sensor_msgs::Image>,
+    sync: rosrust::Publisher<std_msgs::Header>,
+    state: Option<restart::AttractorState>,
     published: u64,
     last: Stamp,
 }
 
 impl Out {
-    fn actions(&mut self, actions: Vec<cogmap_core::TopologicalAction>) {
-        for a in actions {
-            self.last = a.stamp;
+    /// Saves the state (so that it holds every action the map may get), then publishes `actions`.
+    fn emit(&mut self, stage: &AttractorStage, actions: Vec<cogmap_core::TopologicalAction>) -> anyhow::Result<()> {
+        if actions.is_empty() {
+            return Ok(());
+        }
+        if let Some(state) = &self.state {
+            state.save(stage, false)?;
+        }
+        self.actions(&actions);
+        Ok(())
+    }
+    /// A map (re)started with its actions up to `h.stamp`: send it the later ones, then say so.
+    fn resync(&mut self, stage: &AttractorStage, h: &std_msgs::Header) {
+        let t = convert::stamp_from_ros(h.stamp);
+        let again = stage.actions_after((t != Stamp::default()).then_some(t));
+        if stage.attractor().experiences().len() < h.seq as usize {
+            rosrust::ros_err!(
+                "the experience map has {} experiences, this attractor {}: start it with the map's ~map_file state",
+                h.seq,
+                stage.attractor().experiences().len()
+            );
+        }
+        rosrust::ros_info!("the experience map has its actions up to {t}: sending {} again", again.len());
+        self.actions(again);
+        let last = stage.actions_after(None).last().map_or(Stamp::default(), |a| a.stamp);
+        let answer =
+            std_msgs::Header { seq: again.len() as u32, stamp: convert::stamp_to_ros(last), frame_id: String::new() };
+        node::send(&self.sync, &self.topics.attractor_sync(), answer);
+    }
+    fn actions(&mut self, actions: &[cogmap_core::TopologicalAction]) {
+        for &a in actions {
+            self.last = self.last.max(a.stamp);
             if node::send(&self.actions, &self.topics.action(), convert::action_msg(&a)) {
                 self.published += 1;
             }
@@ -71,8 +106,26 @@ fn run() -> anyhow::Result<()> {
     let attractor = params::slam_params()?.attractor;
     let idle_flush = Duration::from_secs_f64(params::get_or("~idle_flush", 2.0)?);
     let activity_period: f64 = params::get_or("~activity_period", 0.2)?;
-    let mut stage = AttractorStage::new(attractor);
+    let map_file: String = params::get_or("~map_file", String::new())?;
+    let state = (!map_file.is_empty())
+        .then(|| restart::AttractorState::new(restart::companion(std::path::Path::new(&map_file), ".attractor")));
+    let save_period = Duration::from_secs_f64(params::get_or("~save_period", 1.0)?);
+    let loaded = match &state {
+        Some(s) => s.load(&attractor)?,
+        None => None,
+    };
+    if let (Some(st), Some(s)) = (&loaded, &state) {
+        rosrust::ros_info!(
+            "loaded {} experiences, {} actions from {}",
+            st.attractor().experiences().len(),
+            st.actions_after(None).len(),
+            s.path().display()
+        );
+    }
+    let mut stage = loaded.unwrap_or_else(|| AttractorStage::new(attractor));
     let mut out = Out {
+        sync: node::publisher(&topics.attractor_sync())?,
+        state,
         actions: node::publisher(&topics.action())?,
         phases: node::publisher(&topics.phases())?,
         hd: node::publisher(&topics.hd_activity())?,
@@ -86,6 +139,7 @@ fn run() -> anyhow::Result<()> {
         node::forward(&topics.odom(), &tx, In::Odom)?,
         node::forward(&topics.template(), &tx, In::Template)?,
         node::forward(&topics.correction(), &tx, In::Correction)?,
+        node::forward(&topics.map_sync(), &tx, In::MapSync)?,
     ];
     drop(tx);
     // Idle flushing: after `idle_flush` without input everything buffered is processed; while the
@@ -93,17 +147,23 @@ fn run() -> anyhow::Result<()> {
     // flushed at once, as the offline pipeline drains its stages at the end.
     let (mut last_input, mut last_activity) = (Instant::now(), Instant::now());
     let (mut pending, mut draining) = (false, false);
+    let (mut last_save, mut unsaved) = (Instant::now(), false);
+    let mut gate_since: Option<(Stamp, Instant)> = None;
     while rosrust::is_ok() {
         match rx.recv_timeout(Duration::from_millis(20)) {
+            Ok(In::MapSync(h)) => out.resync(&stage, &h),
             Ok(m) => {
                 let correction = matches!(m, In::Correction(_));
                 handle(&mut stage, m);
+                unsaved = true;
                 if correction && draining {
-                    out.actions(stage.flush());
+                    let a = stage.flush();
+                    out.emit(&stage, a)?;
                 } else {
                     (pending, draining) = (true, false);
                     last_input = Instant::now();
-                    out.actions(stage.poll());
+                    let a = stage.poll();
+                    out.emit(&stage, a)?;
                 }
                 if correction {
                     out.phases(&stage);
@@ -118,9 +178,33 @@ fn run() -> anyhow::Result<()> {
                     "no MapCorrection for the CREATE_EDGE at {t} after {idle_flush:?}; going on without it"
                 );
             }
-            out.actions(stage.flush());
+            let a = stage.flush();
+            out.emit(&stage, a)?;
             out.phases(&stage);
             (pending, draining) = (false, true);
+        }
+        // Waiting for a correction while the input goes on: the CREATE_EDGE (or its correction) may
+        // have been lost across a restart; send it again (the map answers a repeat with the correction).
+        match (stage.waiting_for_correction(), gate_since) {
+            (None, _) => gate_since = None,
+            (Some(t), Some((g, since))) if g == t => {
+                if since.elapsed() >= idle_flush {
+                    if let Some(a) = stage.actions_after(None).last().filter(|a| a.stamp == t).copied() {
+                        rosrust::ros_warn!(
+                            "no MapCorrection for the CREATE_EDGE at {t} after {idle_flush:?}: sending it again"
+                        );
+                        out.actions(&[a]);
+                    }
+                    gate_since = Some((t, Instant::now()));
+                }
+            }
+            (Some(t), _) => gate_since = Some((t, Instant::now())),
+        }
+        if unsaved && last_save.elapsed() >= save_period {
+            if let Some(s) = &out.state {
+                s.save(&stage, false)?;
+            }
+            (last_save, unsaved) = (Instant::now(), false);
         }
         if activity_period > 0.0 && last_activity.elapsed().as_secs_f64() >= activity_period {
             out.activity(&stage);
@@ -130,7 +214,12 @@ fn run() -> anyhow::Result<()> {
     while let Ok(m) = rx.try_recv() {
         handle(&mut stage, m); // what arrived before shutdown
     }
-    out.actions(stage.flush());
+    let a = stage.flush();
+    out.emit(&stage, a)?;
+    if let Some(s) = &out.state {
+        s.save(&stage, true)?;
+        rosrust::ros_info!("saved the attractor's state to {}", s.path().display());
+    }
     out.phases(&stage);
     out.activity(&stage);
     let received: Vec<String> = inputs.iter().map(|i| format!("{} on {}", i.received(), i.topic())).collect();
@@ -144,6 +233,7 @@ fn handle(stage: &mut AttractorStage, m: In) {
         In::Odom(m) => stage.push_odometry(convert::odometry(&m)),
         In::Template(m) => stage.push_template(convert::view_template(&m)),
         In::Correction(m) => stage.push_correction(convert::correction(&m)),
+        In::MapSync(_) => {}
     }
 }
 

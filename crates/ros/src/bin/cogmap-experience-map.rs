@@ -5,13 +5,17 @@
 //! every CREATE_EDGE (the attractor waits for it), and every `~publish_period` s (default 0.5) when
 //! the map changed: `ExperienceMap/Map` (cogmap/TopologicalMap, latched), `MapMarker` (latched),
 //! `RobotPose`, `Path` and `/tf` `map → base_link`. `~map_file` (default empty = none): loaded at
-//! start if it exists, saved atomically at shutdown. After `~idle_flush` s without input (default 5,
+//! start if it exists (a file that fails its checks stops the node and is left untouched), saved
+//! atomically every `~save_period` s (default 1) while it changes and at shutdown; on start the map
+//! re-synchronises with the attractor (`ExperienceMap/Sync`, `Attractor/Sync`, see
+//! `cogmap_ros::restart`): it applies nothing until the attractor has answered, or `~sync_wait` s
+//! (default 2) pass with no attractor, or twice `~idle_flush` with no answer. After `~idle_flush` s without input (default 5,
 //! longer than the attractor's, whose last actions come only after its own flush) the buffered
 //! odometry is integrated. Parameters of the map: the `~expmap` section of `config/irat.yaml`.
 use anyhow::Context;
 use cogmap_core::{MapCorrection, Stamp};
 use cogmap_expmap::ExperienceMap;
-use cogmap_msgs::{cogmap, convert, geometry_msgs, nav_msgs, tf2_msgs, visualization_msgs};
+use cogmap_msgs::{cogmap, convert, geometry_msgs, nav_msgs, std_msgs, tf2_msgs, visualization_msgs};
 use cogmap_ros::{convert as ros_convert, node, params, topics, topics::Topics};
 use cogmap_slam::MapStage;
 use std::path::PathBuf;
@@ -23,6 +27,7 @@ use std::time::{Duration, Instant};
 enum In {
     Odom(nav_msgs::Odometry),
     Action(cogmap::TopologicalAction),
+    Sync(std_msgs::Header),
 }
 
 struct Out {
@@ -71,12 +76,15 @@ fn run() -> anyhow::Result<()> {
     let map_file = (!map_file.is_empty()).then(|| PathBuf::from(map_file));
     let idle_flush = Duration::from_secs_f64(params::get_or("~idle_flush", 5.0)?);
     let period = Duration::from_secs_f64(params::get_or("~publish_period", 0.5)?);
+    let save_period = Duration::from_secs_f64(params::get_or("~save_period", 1.0)?);
+    let sync_wait = Duration::from_secs_f64(params::get_or("~sync_wait", 2.0)?);
     let map = match &map_file {
         Some(f) => ExperienceMap::load_or_new(f, params).with_context(|| format!("~map_file {}", f.display()))?,
         None => ExperienceMap::new(params),
     };
     let loaded = map.experiences().len();
     let mut stage = MapStage::with_map(map);
+    stage.hold(); // until the attractor has sent again what this map missed (cogmap_ros::restart)
     let mut out = Out {
         correction: node::publisher(&topics.correction())?,
         map: latched(&topics.map())?,
@@ -99,28 +107,75 @@ fn run() -> anyhow::Result<()> {
     }
     let (tx, rx) = mpsc::channel();
     let inputs = [node::forward(&topics.odom(), &tx, In::Odom)?, node::forward(&topics.action(), &tx, In::Action)?];
+    let answers = node::forward(&topics.attractor_sync(), &tx, In::Sync)?;
     drop(tx);
+    let sync = latched::<std_msgs::Header>(&topics.map_sync())?;
+    let sync_msg = |stage: &MapStage| {
+        let m = stage.map();
+        std_msgs::Header {
+            seq: m.experiences().len() as u32,
+            stamp: convert::stamp_to_ros(m.last_action().unwrap_or_default()),
+            frame_id: String::new(),
+        }
+    };
+    stage.resync_on_gaps(true);
+    let started = Instant::now();
+    let mut sync_sent = false;
     let handle = |stage: &mut MapStage, out: &mut Out, m: In| match m {
         In::Odom(m) => stage.push_odometry(convert::odometry(&m)),
         In::Action(m) => match convert::action(&m) {
             Ok(a) => {
                 out.last = out.last.max(a.stamp);
                 out.visited.push(a.dest_id);
-                stage.push_action(a);
+                if let Some(c) = stage.push_action(a) {
+                    out.corrections(vec![c]); // a restarted attractor waits for it
+                }
             }
             Err(e) => {
                 out.dropped += 1;
                 rosrust::ros_warn!("action on {} not used: {e}", topics.action());
             }
         },
+        In::Sync(h) => {
+            if stage.holding() {
+                let last = convert::stamp_from_ros(h.stamp);
+                rosrust::ros_info!("the attractor sent {} actions again; its last is at {last}", h.seq);
+                stage.release_after((last != Stamp::default()).then_some(last), h.seq as usize);
+            }
+        }
+    };
+    let save = |stage: &MapStage| -> anyhow::Result<()> {
+        if let Some(f) = &map_file {
+            stage.map().save(f).with_context(|| format!("saving ~map_file {}", f.display()))?;
+        }
+        Ok(())
     };
     let (mut last_input, mut last_publish, mut pending, mut changed) = (Instant::now(), Instant::now(), false, false);
+    let (mut last_save, mut unsaved) = (Instant::now(), false);
     while rosrust::is_ok() {
+        // Announce this map once the attractor's publishers are connected, so that its answer arrives.
+        if !sync_sent && inputs[1].publisher_count() > 0 && answers.publisher_count() > 0 {
+            node::send(&sync, &topics.map_sync(), sync_msg(&stage));
+            sync_sent = true;
+        }
+        // No attractor that answers (none running, or a test node driving the map): go on.
+        if stage.holding() && answers.publisher_count() == 0 && started.elapsed() >= sync_wait {
+            rosrust::ros_info!("no publisher on {} after {sync_wait:?}: not waiting for a replay", answers.topic());
+            stage.release();
+        }
+        if stage.holding() && started.elapsed() >= idle_flush + idle_flush {
+            rosrust::ros_warn!(
+                "no answer from the attractor on {} after {:?}; going on",
+                answers.topic(),
+                started.elapsed()
+            );
+            stage.release();
+        }
         match rx.recv_timeout(Duration::from_millis(20)) {
             Ok(m) => {
                 handle(&mut stage, &mut out, m);
                 out.corrections(stage.poll());
-                (last_input, pending, changed) = (Instant::now(), true, true);
+                (last_input, pending, changed, unsaved) = (Instant::now(), true, true, true);
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
@@ -128,6 +183,15 @@ fn run() -> anyhow::Result<()> {
         if pending && last_input.elapsed() >= idle_flush {
             out.corrections(stage.flush());
             pending = false;
+        }
+        if stage.take_sync_request() {
+            let m = sync_msg(&stage);
+            rosrust::ros_warn!("actions after {} were lost on the way: asking the attractor for them again", m.stamp);
+            node::send(&sync, &topics.map_sync(), m);
+        }
+        if unsaved && last_save.elapsed() >= save_period {
+            save(&stage)?;
+            (last_save, unsaved) = (Instant::now(), false);
         }
         if changed && last_publish.elapsed() >= period {
             log_problems(&mut stage);
@@ -138,6 +202,7 @@ fn run() -> anyhow::Result<()> {
     while let Ok(m) = rx.try_recv() {
         handle(&mut stage, &mut out, m); // what arrived before shutdown
     }
+    stage.release();
     out.corrections(stage.flush());
     log_problems(&mut stage);
     out.map(stage.map());
@@ -152,7 +217,7 @@ fn run() -> anyhow::Result<()> {
         out.corrections
     );
     if let Some(f) = &map_file {
-        m.save(f).with_context(|| format!("saving ~map_file {}", f.display()))?;
+        save(&stage)?;
         rosrust::ros_info!("saved the map to {}", f.display());
     }
     Ok(())

@@ -4,10 +4,12 @@
 //! `~image_transport: raw`), publishes one `<root>/LocalView/Template` per decoded image with
 //! stamp = image stamp, and every `~image_every` images (default 10; 0 = never) the current view
 //! beside its matched template on `<root>/LocalView/TemplateImage`. Parameters of the cells: the
-//! `~view` section of `config/irat.yaml`.
+//! `~view` section of `config/irat.yaml`. With `~map_file` set, every template is appended to
+//! `<map_file>.templates` before its id is published and restored from it at start
+//! (`cogmap_ros::restart::TemplateJournal`).
 use cogmap_core::Stamp;
 use cogmap_msgs::{convert, sensor_msgs};
-use cogmap_ros::{convert as ros_convert, node, params, topics::Topics};
+use cogmap_ros::{convert as ros_convert, node, params, restart, topics::Topics};
 use cogmap_slam::ViewStage;
 use std::sync::mpsc;
 use std::time::Duration;
@@ -24,6 +26,16 @@ fn run() -> anyhow::Result<()> {
     let raw: bool = params::get_or::<String>("~image_transport", "compressed".into())? == "raw";
     let image_every: u64 = params::get_or("~image_every", 10)?;
     let mut stage = ViewStage::new(view)?;
+    let map_file: String = params::get_or("~map_file", String::new())?;
+    let mut journal = match map_file.is_empty() {
+        true => None,
+        false => {
+            let path = restart::companion(std::path::Path::new(&map_file), ".templates");
+            let (j, n) = restart::TemplateJournal::open(path, &mut stage)?;
+            rosrust::ros_info!("restored {n} templates from {}", j.path().display());
+            Some(j)
+        }
+    };
     let templates = node::publisher(&topics.template())?;
     let pictures = node::publisher(&topics.template_image())?;
     let (tx, rx) = mpsc::channel();
@@ -47,6 +59,10 @@ fn run() -> anyhow::Result<()> {
                 (stamp, image.map_err(cogmap_view::ViewError::from).and_then(|i| stage.handle_image(stamp, &i)))
             }
         };
+        let result = result.map_err(anyhow::Error::from).and_then(|vt| match &mut journal {
+            Some(j) => j.append_new(&stage).map(|()| vt).map_err(anyhow::Error::from),
+            None => Ok(vt),
+        });
         match result {
             Ok(vt) => {
                 processed += 1;
@@ -57,7 +73,7 @@ fn run() -> anyhow::Result<()> {
             }
             Err(e) => {
                 dropped += 1;
-                rosrust::ros_warn!("image at {stamp} on {} not used: {e}", input.topic());
+                rosrust::ros_warn!("image at {stamp} on {} not used: {e:#}", input.topic());
             }
         }
     };

@@ -19,7 +19,10 @@ use cogmap_core::{ActionKind, MapCorrection, OdomStep, Odometry, Stamp, Topologi
 /// assert_eq!(actions.len(), 1, "the first template creates experience 0");
 /// assert_eq!(stage.counts().odometry.processed, 1, "odometry after the template waits for the next one");
 /// ```
-#[derive(Debug)]
+///
+/// The stage serializes whole (serde: the network, its buffers and every action it emitted), so
+/// a node can save it before publishing actions and continue exactly there after a restart.
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
 pub struct AttractorStage {
     attractor: Attractor,
     odometry: StampQueue<Odometry>,
@@ -30,6 +33,8 @@ pub struct AttractorStage {
     last_template: Option<Stamp>,
     gate: Option<Stamp>,
     counts: StageCounts,
+    /// Every action emitted, in order: what [`AttractorStage::actions_after`] sends again.
+    emitted: Vec<TopologicalAction>,
 }
 
 impl AttractorStage {
@@ -49,6 +54,7 @@ impl AttractorStage {
             last_template: None,
             gate: None,
             counts: StageCounts::default(),
+            emitted: Vec::new(),
         }
     }
 
@@ -105,6 +111,13 @@ impl AttractorStage {
     /// The stamp of the CREATE_EDGE whose correction the stage is waiting for.
     pub fn waiting_for_correction(&self) -> Option<Stamp> {
         self.gate
+    }
+
+    /// The actions emitted after `stamp` (all of them for `None`), oldest first: what a map that
+    /// restarted with its actions up to `stamp` has missed.
+    pub fn actions_after(&self, stamp: Option<Stamp>) -> &[TopologicalAction] {
+        let from = self.emitted.partition_point(|a| Some(a.stamp) <= stamp);
+        &self.emitted[from..]
     }
 
     /// The attractor network.
@@ -170,6 +183,7 @@ impl AttractorStage {
                 if a.kind == ActionKind::CreateEdge {
                     self.gate = Some(a.stamp);
                 }
+                self.emitted.push(a);
                 out.push(a);
             }
         }

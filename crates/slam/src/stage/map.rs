@@ -1,7 +1,7 @@
 //! [`MapStage`]: the experience map fed in header-stamp order.
 use super::queue::StampQueue;
 use super::StageCounts;
-use cogmap_core::{MapCorrection, OdomStep, Odometry, Stamp, TopologicalAction};
+use cogmap_core::{ActionKind, MapCorrection, OdomStep, Odometry, Stamp, TopologicalAction};
 use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 
 /// The experience map behind the stamp-ordering rule of DESIGN §7: an action at `t` is applied after
@@ -35,6 +35,20 @@ pub struct MapStage {
     last_action: Option<Stamp>,
     errors: Vec<MapError>,
     counts: StageCounts,
+    hold: Option<Hold>,
+    /// An action that named an experience the map does not have yet (see [`MapStage::take_sync_request`]).
+    gap_at: Option<Stamp>,
+    sync_requested: bool,
+    resync_on_gaps: bool,
+}
+
+/// Why a [`MapStage`] holds its input (see [`MapStage::hold`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Hold {
+    /// Until the attractor says what its last action is.
+    Answer,
+    /// Until the `count` actions the attractor sent again, the last stamped `last`, are in.
+    Actions { last: Stamp, count: usize },
 }
 
 impl MapStage {
@@ -46,14 +60,18 @@ impl MapStage {
     /// A stage around an existing map (e.g. one loaded with [`ExperienceMap::load`]).
     pub fn with_map(map: ExperienceMap) -> Self {
         MapStage {
-            map,
             odometry: StampQueue::default(),
             actions: StampQueue::default(),
             newest_odometry: None,
             last_odometry: None,
-            last_action: None,
+            last_action: map.last_action(),
             errors: Vec::new(),
             counts: StageCounts::default(),
+            hold: None,
+            gap_at: None,
+            sync_requested: false,
+            resync_on_gaps: false,
+            map,
         }
     }
 
@@ -64,10 +82,83 @@ impl MapStage {
         self.odometry.push(o.stamp, o);
     }
 
-    /// Buffers one action of the attractor.
-    pub fn push_action(&mut self, a: TopologicalAction) {
+    /// Buffers one action of the attractor. An action the map already has (its stamp is not later
+    /// than the last applied, or one with its stamp is buffered) is a replay from an attractor
+    /// re-synchronising with a restarted map and is dropped, counted in
+    /// [`StageCounts::duplicates`]; a replay of the last applied action when that was a CREATE_EDGE
+    /// (an attractor restarted while waiting for its correction) returns that correction again.
+    pub fn push_action(&mut self, a: TopologicalAction) -> Option<MapCorrection> {
+        if Some(a.stamp) <= self.last_action || self.actions.contains(a.stamp) {
+            self.counts.duplicates += 1;
+            let last = Some(a.stamp) == self.last_action && a.kind == ActionKind::CreateEdge;
+            return last.then(|| self.map.correction(a.stamp));
+        }
         self.counts.actions.received += 1;
         self.actions.push(a.stamp, a);
+        self.check_hold();
+        None
+    }
+
+    /// Stops applying anything (inputs are still buffered) until [`MapStage::release_after`] or
+    /// [`MapStage::release`]: a restarted map waits for the attractor to send again the actions
+    /// it missed, which are older than the live ones, so that it applies them in stamp order.
+    pub fn hold(&mut self) {
+        self.hold = Some(Hold::Answer);
+    }
+
+    /// The attractor's answer: it sent again the `count` actions it emitted after the map's last
+    /// ([`ExperienceMap::last_action`]), the last of them stamped `last` (`None`: it has emitted
+    /// none). The hold ends once all of them are in, whatever order they arrive in (live actions
+    /// may come before the replayed ones, and the answer before either).
+    pub fn release_after(&mut self, last: Option<Stamp>, count: usize) {
+        if self.hold.is_some() {
+            self.hold = last.filter(|_| count > 0).map(|last| Hold::Actions { last, count });
+            self.check_hold();
+        }
+    }
+
+    /// Ends the hold whatever came (the attractor did not answer).
+    pub fn release(&mut self) {
+        self.hold = None;
+    }
+
+    /// `true` while [`MapStage::hold`] is in force.
+    pub fn holding(&self) -> bool {
+        self.hold.is_some()
+    }
+
+    /// Turns on holding at a gap (off by default: the offline pipeline never loses actions). See
+    /// [`MapStage::take_sync_request`].
+    pub fn resync_on_gaps(&mut self, on: bool) {
+        self.resync_on_gaps = on;
+    }
+
+    /// With [`MapStage::resync_on_gaps`], `true` once after the map met an action naming an experience it does not have yet (a
+    /// CREATE_NODE beyond its next id, a link or SET_NODE to an unknown id): actions were lost on
+    /// the way (sent before this node's subscription was connected, or while it was down). The
+    /// stage then holds; the node asks the attractor for what came after
+    /// [`ExperienceMap::last_action`] and calls [`MapStage::release_after`] with its answer. If the
+    /// same action still has a gap after that, it is applied as it is (a warning or error names it).
+    pub fn take_sync_request(&mut self) -> bool {
+        std::mem::take(&mut self.sync_requested)
+    }
+
+    /// Whether `a` names an experience beyond what the map has.
+    fn has_gap(&self, a: &TopologicalAction) -> bool {
+        let n = self.map.experiences().len() as u32;
+        match a.kind {
+            ActionKind::CreateNode => a.dest_id > n,
+            ActionKind::CreateEdge => a.src_id >= n || a.dest_id >= n,
+            ActionKind::SetNode => a.dest_id >= n,
+        }
+    }
+
+    fn check_hold(&mut self) {
+        if let Some(Hold::Actions { last, count }) = self.hold {
+            if self.actions.count_in(self.last_action, last) >= count {
+                self.hold = None;
+            }
+        }
     }
 
     /// Applies every buffered action whose turn has come (with the odometry before it) and returns
@@ -112,6 +203,9 @@ impl MapStage {
     }
 
     fn step(&mut self, force: bool, out: &mut Vec<MapCorrection>) -> bool {
+        if self.hold.is_some() {
+            return false;
+        }
         let (o, t_next) = (self.odometry.front_stamp(), self.actions.front_stamp());
         let odometry_first = match (o, t_next) {
             (Some(o), Some(t)) => o <= t,
@@ -130,7 +224,16 @@ impl MapStage {
                 }
                 self.last_odometry = self.last_odometry.max(Some(s));
             }
-        } else if let Some((s, action)) = self.actions.pop() {
+        } else {
+            if let Some((s, a)) = self.actions.front() {
+                if self.resync_on_gaps && self.gap_at != Some(s) && self.has_gap(a) {
+                    self.gap_at = Some(s);
+                    self.sync_requested = true;
+                    self.hold = Some(Hold::Answer);
+                    return false;
+                }
+            }
+            let Some((s, action)) = self.actions.pop() else { return false };
             self.counts.actions.processed += 1;
             if self.last_odometry > Some(s) {
                 self.counts.actions.late += 1;

@@ -70,6 +70,10 @@ pub struct StageCounts {
     pub corrections: InputCounts,
     /// Correction gates dropped by `flush` because the correction did not come (attractor only).
     pub corrections_missed: u64,
+    /// Actions dropped because the map already had them: replays after a restart (map only; not
+    /// counted in `actions`).
+    #[serde(default)]
+    pub duplicates: u64,
 }
 
 impl fmt::Display for StageCounts {
@@ -92,7 +96,7 @@ impl fmt::Display for StageCounts {
         one(f, "actions", &self.actions)?;
         f.write_str("; ")?;
         one(f, "corrections", &self.corrections)?;
-        write!(f, "; corrections missed: {}", self.corrections_missed)
+        write!(f, "; corrections missed: {}; duplicate actions: {}", self.corrections_missed, self.duplicates)
     }
 }
 
@@ -228,5 +232,91 @@ mod tests {
         }
         assert_eq!(links[0], links[1]);
         assert!((links[0].d - 0.1).abs() < 1e-9 && (links[0].delta_time_s - 1.0).abs() < 1e-9, "{:?}", links[0]);
+    }
+
+    /// A restarted map (from a file with its actions up to 0.5 s) holds its input until the
+    /// attractor has sent again what it missed, whatever order live actions, replayed actions and
+    /// the answer arrive in; replayed actions it has are dropped.
+    #[test]
+    fn a_restarted_map_holds_for_the_replay_and_drops_what_it_has() {
+        let node = |t: f64, id: u32| cogmap_core::TopologicalAction {
+            stamp: s(t),
+            kind: ActionKind::CreateNode,
+            src_id: id.max(1) - 1,
+            dest_id: id,
+            relative_rad: 0.0,
+        };
+        let moving = |k: i32| Odometry::new(s(0.1 * f64::from(k)), 0.1, 0.0);
+        let all = [node(0.2, 0), node(0.5, 1), node(0.8, 2), node(1.1, 3)];
+        let mut uninterrupted = MapStage::new(cogmap_expmap::Params::default());
+        let mut first = MapStage::new(cogmap_expmap::Params::default());
+        for k in 0..=12 {
+            uninterrupted.push_odometry(moving(k));
+        }
+        for a in all {
+            uninterrupted.push_action(a);
+        }
+        uninterrupted.flush();
+        for k in 0..=5 {
+            first.push_odometry(moving(k));
+        }
+        first.push_action(all[0]);
+        first.push_action(all[1]);
+        first.poll();
+        assert_eq!(first.map().last_action(), Some(s(0.5)));
+        // Killed; restarted from its file.
+        let dir = std::env::temp_dir().join(format!("cogmap-stage-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("map.json");
+        first.map().save(&file).unwrap();
+        let loaded = cogmap_expmap::ExperienceMap::load(&file, cogmap_expmap::Params::default()).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let mut restarted = MapStage::with_map(loaded);
+        restarted.hold();
+        for k in 5..=12 {
+            restarted.push_odometry(moving(k));
+        }
+        // A live action, then the answer (2 actions after 0.5 s, the last at 1.1 s), then the replay.
+        assert!(restarted.push_action(all[3]).is_none());
+        assert!(restarted.poll().is_empty() && restarted.map().experiences().len() == 2, "held");
+        restarted.release_after(Some(s(1.1)), 2);
+        assert!(restarted.holding(), "0.8 s is not in yet");
+        for a in all {
+            assert!(restarted.push_action(a).is_none());
+        }
+        assert!(!restarted.holding());
+        assert_eq!(restarted.counts().duplicates, 3, "0.2 and 0.5 (applied) and 1.1 (buffered)");
+        restarted.flush();
+        assert_eq!(restarted.take_warnings(), Vec::new(), "ids in lockstep");
+        assert_eq!(restarted.map(), uninterrupted.map(), "nothing was lost while it was down: the same map");
+        // An attractor that has emitted nothing releases at once.
+        let mut fresh = MapStage::new(cogmap_expmap::Params::default());
+        fresh.hold();
+        fresh.release_after(None, 0);
+        assert!(!fresh.holding());
+    }
+
+    /// An attractor restarted while waiting for a correction gets it by replaying its CREATE_EDGE.
+    #[test]
+    fn a_replayed_last_create_edge_is_answered_with_its_correction() {
+        let (st, actions) = stage_at_loop_closure();
+        let mut map = MapStage::new(cogmap_expmap::Params::default());
+        for k in 0..=13 {
+            map.push_odometry(odo(0.1 * f64::from(k)));
+        }
+        for a in &actions {
+            assert!(map.push_action(*a).is_none());
+        }
+        let first = map.poll();
+        assert_eq!(first.len(), 1, "the CREATE_EDGE's correction");
+        // The attractor state survives a save and load (serde), and replays everything after `None`.
+        let json = serde_json::to_string(&st).unwrap();
+        let back: AttractorStage = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.waiting_for_correction(), st.waiting_for_correction());
+        assert_eq!(back.actions_after(None), &actions[..]);
+        assert_eq!(back.actions_after(Some(actions[11].stamp)), &actions[12..]);
+        let again: Vec<MapCorrection> = back.actions_after(None).iter().filter_map(|a| map.push_action(*a)).collect();
+        assert_eq!(again, first, "only the last CREATE_EDGE is answered, with the same correction");
+        assert_eq!(map.counts().duplicates, 13);
     }
 }

@@ -3,7 +3,7 @@ use cogmap_core::Stamp;
 use std::collections::VecDeque;
 
 /// Items sorted by stamp. Pushing in stamp order (the normal case) is O(1).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub(crate) struct StampQueue<T> {
     items: VecDeque<(Stamp, T)>,
 }
@@ -22,6 +22,13 @@ impl<T> StampQueue<T> {
     }
     pub(crate) fn front_stamp(&self) -> Option<Stamp> {
         self.items.front().map(|(s, _)| *s)
+    }
+    /// Items with a stamp in `(after, last]`.
+    pub(crate) fn count_in(&self, after: Option<Stamp>, last: Stamp) -> usize {
+        self.items.iter().filter(|(s, _)| Some(*s) > after && *s <= last).count()
+    }
+    pub(crate) fn front(&self) -> Option<(Stamp, &T)> {
+        self.items.front().map(|(s, t)| (*s, t))
     }
     pub(crate) fn pop(&mut self) -> Option<(Stamp, T)> {
         self.items.pop_front()

@@ -130,6 +130,15 @@ impl ViewStage {
         &self.cells
     }
 
+    /// Stores a template of an earlier run of this node again (see
+    /// [`LocalViewCells::restore_template`]) and returns its id.
+    ///
+    /// # Errors
+    /// [`ViewError::InvalidParam`] for pixels or a mean that do not fit the parameters.
+    pub fn restore_template(&mut self, pixels: &[u16], mean: f64) -> Result<u32, ViewError> {
+        self.cells.restore_template(pixels, mean)
+    }
+
     /// What the stage saw.
     pub fn counts(&self) -> &ViewCounts {
         &self.counts

@@ -175,7 +175,7 @@ fn check(file: &Body) -> Result<(), String> {
         for (what, p) in [("pose", e.pose), ("created", e.created)] {
             if !metres(p.x) || !metres(p.y) || !angle(p.theta) {
                 return Err(format!(
-                    "experience {k}: {what} ({}, {}, {}) out of range (finite, |x|, |y| <= {MAX_METRES} m, |theta| <= pi)",
+                    "experience {k}: {what} ({:?}, {:?}, {:?}) out of range (finite, |x|, |y| <= {MAX_METRES} m, |theta| <= pi)",
                     p.x, p.y, p.theta
                 ));
             }
@@ -191,7 +191,7 @@ fn check(file: &Body) -> Result<(), String> {
         }
         if !metres(l.d) || l.d < 0.0 || !angle(l.heading_rad) || !angle(l.facing_rad) || !seconds(l.delta_time_s) {
             return Err(format!(
-                "links[{k}] ({} -> {}): d {}, heading {}, facing {}, time {} s out of range",
+                "links[{k}] ({} -> {}): d {:?}, heading {:?}, facing {:?}, time {:?} s out of range",
                 l.from, l.to, l.d, l.heading_rad, l.facing_rad, l.delta_time_s
             ));
         }
@@ -203,7 +203,7 @@ fn check(file: &Body) -> Result<(), String> {
     }
     let a = &file.accumulator;
     if !metres(a.x) || !metres(a.y) || !angle(a.facing) || !seconds(a.time_s) {
-        return Err(format!("accumulator ({}, {}, {}, {} s) out of range", a.x, a.y, a.facing, a.time_s));
+        return Err(format!("accumulator ({:?}, {:?}, {:?}, {:?} s) out of range", a.x, a.y, a.facing, a.time_s));
     }
     if file.last_action < previous {
         return Err("last action's stamp before the last experience's".into());
@@ -264,9 +264,9 @@ mod tests {
         refused(&resealed(d, |b| b["experiences"][1]["created"]["theta"] = 7.0.into()), "experience 1: created");
         refused(&resealed(d, |b| b["experiences"][3]["id"] = 5.into()), "experiences[3] has id 5, expected 3");
         refused(&resealed(d, |b| b["links"][0]["to"] = 42.into()), "links[0] joins 0 -> 42, but there are 4");
-        refused(&resealed(d, |b| b["links"][1]["d"] = (-1.0).into()), "links[1] (1 -> 2): d -1");
+        refused(&resealed(d, |b| b["links"][1]["d"] = (-1.0).into()), "links[1] (1 -> 2): d -1.0");
         refused(&resealed(d, |b| b["links"][1]["delta_time_s"] = 1e9.into()), "links[1]");
-        refused(&resealed(d, |b| b["accumulator"]["x"] = 2e6.into()), "accumulator (2000000");
+        refused(&resealed(d, |b| b["accumulator"]["x"] = 2e6.into()), "accumulator (2000000.0");
         refused(&resealed(d, |b| b["current"] = 9.into()), "current experience 9");
         refused(&resealed(d, |b| b["experiences"][1]["stamp"] = 0.into()), "before the previous experience");
     }

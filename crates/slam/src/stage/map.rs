@@ -37,10 +37,14 @@ pub struct MapStage {
     counts: StageCounts,
     hold: Option<Hold>,
     /// An action that named an experience the map does not have yet (see [`MapStage::take_sync_request`]).
-    gap_at: Option<Stamp>,
+    /// The action at a gap and how many syncs it has asked for.
+    gap_at: Option<(Stamp, u32)>,
     sync_requested: bool,
     resync_on_gaps: bool,
 }
+
+/// Syncs one action at a gap may ask for before it is applied as it is.
+pub(crate) const GAP_SYNCS: u32 = 3;
 
 /// Why a [`MapStage`] holds its input (see [`MapStage::hold`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -138,7 +142,8 @@ impl MapStage {
     /// the way (sent before this node's subscription was connected, or while it was down). The
     /// stage then holds; the node asks the attractor for what came after
     /// [`ExperienceMap::last_action`] and calls [`MapStage::release_after`] with its answer. If the
-    /// same action still has a gap after that, it is applied as it is (a warning or error names it).
+    /// same action still has a gap after `GAP_SYNCS` (3) of them, it is applied as it is (a warning or
+    /// error names it).
     pub fn take_sync_request(&mut self) -> bool {
         std::mem::take(&mut self.sync_requested)
     }
@@ -226,8 +231,9 @@ impl MapStage {
             }
         } else {
             if let Some((s, a)) = self.actions.front() {
-                if self.resync_on_gaps && self.gap_at != Some(s) && self.has_gap(a) {
-                    self.gap_at = Some(s);
+                let tries = self.gap_at.filter(|g| g.0 == s).map_or(0, |g| g.1);
+                if self.resync_on_gaps && tries < GAP_SYNCS && self.has_gap(a) {
+                    self.gap_at = Some((s, tries + 1));
                     self.sync_requested = true;
                     self.hold = Some(Hold::Answer);
                     return false;

@@ -95,15 +95,7 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         let (bag, slam, topics) = (bag.clone(), slam.clone(), topics.clone());
         std::thread::spawn(move || {
             let t = Instant::now();
-            let options = cogmap_offline::RunOptions {
-                topics: cogmap_offline::BagTopics {
-                    camera: format!("/{}", topics.camera_compressed()),
-                    odom: format!("/{}", topics.odom()),
-                    ground_truth: topics::OVERHEAD_POSE.into(),
-                },
-                ..cogmap_offline::RunOptions::default()
-            };
-            cogmap_offline::run_bag(std::path::Path::new(&bag), slam, &options, |_| {}).map(|r| (r, t.elapsed()))
+            rostest::offline_run(std::path::Path::new(&bag), slam, &topics).map(|r| (r, t.elapsed()))
         })
     };
 

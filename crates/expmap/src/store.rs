@@ -283,6 +283,9 @@ mod tests {
         refused(&resealed(d, |b| b["links"][1]["delta_time_s"] = 1e9.into()), "links[1]");
         refused(&resealed(d, |b| b["accumulator"]["x"] = 2e6.into()), "accumulator (2000000.0");
         refused(&resealed(d, |b| b["current"] = 9.into()), "current experience 9");
+        refused(&resealed(d, |b| b["anchor"] = 4.into()), "anchor experience 4, but there are 4");
+        refused(&resealed(d, |b| b["links"][2]["information"][0][0] = (-1.0).into()), "links[2] (2 -> 3): information");
+        refused(&resealed(d, |b| b["links"][0]["information"][0][1] = 0.5.into()), "not a finite symmetric matrix");
         refused(&resealed(d, |b| b["experiences"][1]["stamp"] = 0.into()), "before the previous experience");
     }
 }

@@ -117,3 +117,29 @@ fn load_or_new_starts_empty_without_a_file() {
     let err = ExperienceMap::load(&dir.path().join("none.json"), Params::default()).unwrap_err();
     assert!(err.to_string().contains("none.json"), "{err}");
 }
+
+/// The loop closure of `driven_map` keeps odometry (the default): the map counts odometry from an anchor
+/// that is not the current experience, and the closure link carries its own information matrix. Both are
+/// saved, restored, and covered by the checksum.
+#[test]
+fn the_closure_anchor_and_the_link_information_are_saved_under_the_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("map.json");
+    let map = driven_map();
+    let closure = map.links().iter().find(|l| l.loop_closure).expect("a closure link");
+    assert!(closure.has_information(), "the closure carries its information: {closure:?}");
+    assert_eq!(map.current_experience(), Some(1), "the closure made experience 1 current");
+    map.save(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("\"anchor\":7"), "odometry counts from experience 7, the anchor, and the file says so");
+    let loaded = ExperienceMap::load(&path, Params::default()).unwrap();
+    assert_eq!(loaded, map, "anchor and information restored");
+    assert_eq!(loaded.robot_pose(), map.robot_pose());
+    // one digit of the closure's information matrix changed
+    let info = text.find("\"loop_closure\":true,\"information\":[[").unwrap();
+    let at = info + text[info..].find(|c: char| c.is_ascii_digit() && c != '0').unwrap();
+    let mut bytes = text.into_bytes();
+    bytes[at] = if bytes[at] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&path, &bytes).unwrap();
+    assert_rejected_untouched(&path, "checksum");
+}

@@ -275,7 +275,7 @@ impl TemplateJournal {
 mod tests {
     #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
     use super::*;
-    use cogmap_core::{Odometry, Stamp, ViewTemplate};
+    use cogmap_core::{ActionKind, Odometry, Stamp, ViewTemplate};
 
     fn view_stage() -> ViewStage {
         ViewStage::new(cogmap_view::Params::default()).unwrap()
@@ -363,5 +363,61 @@ mod tests {
         assert!(e.contains("map.json.attractor") && e.contains("other ~attractor parameters"), "{e}");
         std::fs::write(state.path(), b"{\"format\":\"x\",\"version\":1,\"stage\":0}").unwrap();
         assert!(state.load(&Params::default()).unwrap_err().to_string().contains("this build reads"));
+    }
+
+    /// Three laps of a circle, the same template at each place every lap: the attractor closes loops
+    /// (with `closure_keeps_odometry`, the default, it then follows the matched experience and keeps
+    /// dead-reckoned phases); the map's corrections come back as in the pipeline. Returns every action.
+    fn drive(
+        stage: &mut AttractorStage,
+        map: &mut cogmap_pipeline::MapStage,
+        steps: std::ops::Range<u32>,
+    ) -> Vec<cogmap_core::TopologicalAction> {
+        let mut all = Vec::new();
+        for k in steps {
+            let t = Stamp::from_secs_f64(0.2 * f64::from(k + 1));
+            let o = Odometry::new(t, 0.3, 2.0 * std::f64::consts::PI / 8.0);
+            stage.push_odometry(o);
+            map.push_odometry(o);
+            stage.push_template(ViewTemplate { stamp: t, id: k % 40, relative_rad: 0.0 });
+            loop {
+                let actions = stage.poll();
+                let mut corrections: Vec<_> = actions.iter().filter_map(|a| map.push_action(*a)).collect();
+                corrections.extend(map.flush());
+                all.extend(actions.iter().copied());
+                let quiet = actions.is_empty() && corrections.is_empty();
+                corrections.into_iter().for_each(|c| stage.push_correction(c));
+                if quiet {
+                    break;
+                }
+            }
+        }
+        all
+    }
+
+    #[test]
+    fn a_restarted_attractor_continues_exactly_after_loop_closures() {
+        let dir = tempfile::tempdir().unwrap();
+        let state = AttractorState::new(dir.path().join("map.json.attractor"));
+        let params = Params::default();
+        assert!(params.closure_keeps_odometry, "the default keeps odometry through a closure");
+        let map_params = cogmap_expmap::Params::default();
+        let (mut a, mut map_a) =
+            (AttractorStage::new(params.clone()), cogmap_pipeline::MapStage::new(map_params.clone()));
+        let whole = drive(&mut a, &mut map_a, 0..120);
+        let (mut b, mut map_b) = (AttractorStage::new(params.clone()), cogmap_pipeline::MapStage::new(map_params));
+        let mut split = drive(&mut b, &mut map_b, 0..70);
+        assert!(
+            split.iter().any(|a| a.kind == ActionKind::CreateEdge),
+            "a loop closure before the restart: {} actions",
+            split.len()
+        );
+        state.save(&b, true).unwrap();
+        drop(b);
+        let mut b = state.load(&params).unwrap().unwrap();
+        split.extend(drive(&mut b, &mut map_b, 70..120));
+        assert_eq!(split, whole, "the same actions as without the restart");
+        assert_eq!(serde_json::to_value(&b).unwrap(), serde_json::to_value(&a).unwrap(), "the same state, every field");
+        assert_eq!(b.attractor().phases(), a.attractor().phases());
     }
 }

@@ -162,6 +162,8 @@ fn run() -> anyhow::Result<()> {
         if stage.holding() && answers.publisher_count() == 0 && started.elapsed() >= sync_wait {
             rosrust::ros_info!("no publisher on {} after {sync_wait:?}: not waiting for a replay", answers.topic());
             stage.release();
+            out.corrections(stage.poll()); // what was held is applied now
+            (changed, unsaved) = (true, true);
         }
         if stage.holding() && started.elapsed() >= idle_flush + idle_flush {
             rosrust::ros_warn!(
@@ -170,6 +172,8 @@ fn run() -> anyhow::Result<()> {
                 started.elapsed()
             );
             stage.release();
+            out.corrections(stage.poll());
+            (changed, unsaved) = (true, true);
         }
         match rx.recv_timeout(Duration::from_millis(20)) {
             Ok(m) => {
@@ -182,7 +186,7 @@ fn run() -> anyhow::Result<()> {
         }
         if pending && last_input.elapsed() >= idle_flush {
             out.corrections(stage.flush());
-            pending = false;
+            (pending, changed, unsaved) = (false, true, true);
         }
         if stage.take_sync_request() {
             let m = sync_msg(&stage);

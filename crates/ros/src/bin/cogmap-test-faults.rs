@@ -12,7 +12,7 @@
 //! of the offline run's last); no "out of lockstep" on `/rosout`; the final `ExperienceMap/Map`
 //! has at least `~min_experience_ratio` of the offline run's experiences; no link joins
 //! experiences more than `~max_link_gt_m` apart in ground truth (at their creation stamps); ATE
-//! under `~max_ate_m`; and with `~expect_up`, that node (started with an empty private
+//! under `~max_ate_m` (creation stamps from the map's own `~map_file`); and with `~expect_up`, that node (started with an empty private
 //! parameter, `_map_file:=`) is running.
 use anyhow::Context;
 use cogmap_core::{ActionKind, Stamp, TopologicalAction};
@@ -107,6 +107,7 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let timeout = Duration::from_secs_f64(params::get_or("~timeout", 600.0)?);
     let quiet = Duration::from_secs_f64(params::get_or("~quiet", 12.0)?);
     let expect_up: String = params::get_or("~expect_up", String::new())?;
+    let map_file: String = params::get_or("~map_file", String::new())?;
 
     let (tx, rx) = mpsc::channel();
     let _inputs = [
@@ -240,8 +241,17 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         )
     });
 
-    // Creation stamp of each experience: the first CREATE_NODE naming it.
+    // Creation stamp of each experience: as the map saved it in `~map_file` (saved within `~save_period`
+    // of its last change, long before the run goes quiet), else the first CREATE_NODE naming it that this
+    // node received (an action published while this node was reconnecting to a restarted attractor is
+    // not received here, although the map got it in the replay).
     let mut created: BTreeMap<u32, Stamp> = BTreeMap::new();
+    if !map_file.is_empty() {
+        match cogmap_expmap::ExperienceMap::load(std::path::Path::new(&map_file), slam.expmap.clone()) {
+            Ok(m) => created.extend(m.experiences().iter().map(|e| (e.id, e.stamp))),
+            Err(e) => eprintln!("test_faults: creation stamps from the actions only: {e}"),
+        }
+    }
     for a in actions.values().filter(|a| a.kind == ActionKind::CreateNode) {
         created.entry(a.dest_id).or_insert(a.stamp);
     }

@@ -105,6 +105,8 @@ pub struct ExperienceMap {
     pub(crate) anchor: Option<u32>,
     pub(crate) accum: Accumulator,
     pub(crate) clock: OdometryClock,
+    /// Stamp of the latest action applied ([`ExperienceMap::last_action`]).
+    pub(crate) last_action: Option<Stamp>,
     last_solve: Option<SolveReport>,
     warnings: Vec<MapWarning>,
     solver: Solver,
@@ -137,6 +139,7 @@ impl ExperienceMap {
             anchor: None,
             accum,
             clock,
+            last_action: None,
             last_solve: None,
             warnings: Vec::new(),
             solver: Solver::new(),
@@ -152,6 +155,7 @@ impl ExperienceMap {
         current: Option<u32>,
         accum: Accumulator,
         mut clock: OdometryClock,
+        last_action: Option<Stamp>,
     ) -> ExperienceMap {
         let mut links_from = vec![Vec::new(); experiences.len()];
         for (k, l) in links.iter().enumerate() {
@@ -160,7 +164,16 @@ impl ExperienceMap {
         clock.max_gap_s = params.max_odometry_gap_s;
         clock.max_speed_mps = params.max_speed_mps;
         clock.max_yaw_rate_rad_s = params.max_yaw_rate_rad_s;
-        ExperienceMap { experiences, links, links_from, current, accum, clock, ..ExperienceMap::new(params) }
+        ExperienceMap {
+            experiences,
+            links,
+            links_from,
+            current,
+            accum,
+            clock,
+            last_action,
+            ..ExperienceMap::new(params)
+        }
     }
 
     /// The parameters.
@@ -220,6 +233,7 @@ impl ExperienceMap {
                 }
             }
         }
+        self.last_action = self.last_action.max(Some(action.stamp));
         match action.kind {
             ActionKind::CreateNode => {
                 let id = self.experiences.len() as u32;
@@ -469,6 +483,12 @@ impl ExperienceMap {
         self.last_solve.as_ref()
     }
 
+    /// The stamp of the latest action applied (`None` before the first): what a restarted node
+    /// tells the attractor it has, so that only later actions are sent again.
+    pub fn last_action(&self) -> Option<Stamp> {
+        self.last_action
+    }
+
     /// Warnings since the last call (ids out of lockstep, …), oldest first.
     pub fn take_warnings(&mut self) -> Vec<MapWarning> {
         std::mem::take(&mut self.warnings)
@@ -498,6 +518,7 @@ impl PartialEq for ExperienceMap {
             && self.anchor == other.anchor
             && self.accum == other.accum
             && self.clock == other.clock
+            && self.last_action == other.last_action
     }
 }
 

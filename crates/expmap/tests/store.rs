@@ -86,11 +86,27 @@ fn foreign_and_inconsistent_files_are_rejected() {
     assert_rejected_untouched(&path, "not a JSON object");
     std::fs::write(&path, br#"{"format": "cogmap-expmap", "version": 9}"#).unwrap();
     assert_rejected_untouched(&path, "format version 9");
-    // a link to an experience that does not exist
+    std::fs::write(&path, br#"{"format": "cogmap-expmap", "version": 1}"#).unwrap();
+    assert_rejected_untouched(&path, "format version 1, this build reads version 2");
+    // a link to an experience that does not exist: the checksum catches any edit
     driven_map().save(&path).unwrap();
     let text = std::fs::read_to_string(&path).unwrap().replacen("\"to\":1,", "\"to\":42,", 1);
     std::fs::write(&path, text).unwrap();
-    assert_rejected_untouched(&path, "links[0] joins 0 → 42, but there are 8 experiences");
+    assert_rejected_untouched(&path, "the file was modified or damaged");
+}
+
+#[test]
+fn one_flipped_digit_fails_the_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("map.json");
+    driven_map().save(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    // the first digit of the first link's length
+    let at = text.find("\"d\":").unwrap() + 4;
+    let mut bytes = text.into_bytes();
+    bytes[at] = if bytes[at] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&path, &bytes).unwrap();
+    assert_rejected_untouched(&path, "checksum");
 }
 
 #[test]
@@ -100,4 +116,30 @@ fn load_or_new_starts_empty_without_a_file() {
     assert!(map.experiences().is_empty() && map.current_experience().is_none());
     let err = ExperienceMap::load(&dir.path().join("none.json"), Params::default()).unwrap_err();
     assert!(err.to_string().contains("none.json"), "{err}");
+}
+
+/// The loop closure of `driven_map` keeps odometry (the default): the map counts odometry from an anchor
+/// that is not the current experience, and the closure link carries its own information matrix. Both are
+/// saved, restored, and covered by the checksum.
+#[test]
+fn the_closure_anchor_and_the_link_information_are_saved_under_the_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("map.json");
+    let map = driven_map();
+    let closure = map.links().iter().find(|l| l.loop_closure).expect("a closure link");
+    assert!(closure.has_information(), "the closure carries its information: {closure:?}");
+    assert_eq!(map.current_experience(), Some(1), "the closure made experience 1 current");
+    map.save(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("\"anchor\":7"), "odometry counts from experience 7, the anchor, and the file says so");
+    let loaded = ExperienceMap::load(&path, Params::default()).unwrap();
+    assert_eq!(loaded, map, "anchor and information restored");
+    assert_eq!(loaded.robot_pose(), map.robot_pose());
+    // one digit of the closure's information matrix changed
+    let info = text.find("\"loop_closure\":true,\"information\":[[").unwrap();
+    let at = info + text[info..].find(|c: char| c.is_ascii_digit() && c != '0').unwrap();
+    let mut bytes = text.into_bytes();
+    bytes[at] = if bytes[at] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&path, &bytes).unwrap();
+    assert_rejected_untouched(&path, "checksum");
 }

@@ -27,6 +27,7 @@ fn md5_table() -> Vec<(&'static str, &'static str, &'static str)> {
         row!(nav_msgs::Odometry, "cd5e73d190d741a2f92e81eda573aca7"),
         row!(nav_msgs::Path, "6227e2b7e9cce15051f669a5e197bbf7"),
         row!(rosgraph_msgs::Clock, "a9c97c1d230cfc112e270351a944ee47"),
+        row!(rosgraph_msgs::Log, "acffd30cd6b6de30f120938c17c593fb"),
         row!(sensor_msgs::CompressedImage, "8f7a12909da2c9d3332d540a0977563f"),
         row!(sensor_msgs::Image, "060021388200f6f0f447d0fcd9c64743"),
         row!(std_msgs::ColorRGBA, "a29a96539573343b1310c73607334b00"),

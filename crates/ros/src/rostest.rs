@@ -191,6 +191,28 @@ pub fn main(suite: &str, run: impl FnOnce(&mut TestReport) -> anyhow::Result<()>
     }
 }
 
+/// The reference of a rostest node: the offline pipeline on `bag` with `slam`, reading the bag's camera
+/// and odometry under `topics`' root and the ground truth from
+/// [`OVERHEAD_POSE`](crate::topics::OVERHEAD_POSE) — what the ROS nodes get from the replayer.
+///
+/// # Errors
+/// [`cogmap_offline::run_bag`]'s, naming the bag.
+pub fn offline_run(
+    bag: &std::path::Path,
+    slam: cogmap_pipeline::SlamParams,
+    topics: &crate::topics::Topics,
+) -> anyhow::Result<cogmap_offline::BagRun> {
+    let options = cogmap_offline::RunOptions {
+        topics: cogmap_offline::BagTopics {
+            camera: format!("/{}", topics.camera_compressed()),
+            odom: format!("/{}", topics.odom()),
+            ground_truth: crate::topics::OVERHEAD_POSE.into(),
+        },
+        ..cogmap_offline::RunOptions::default()
+    };
+    Ok(cogmap_offline::run_bag(bag, slam, &options, |_| {})?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -93,7 +93,7 @@ impl ViewPreparer {
 
     /// Decodes a `sensor_msgs/CompressedImage` payload and builds its template: the fast path. Every payload
     /// first passes [`check_compressed`] (a JPEG must be complete and of a sane size), then, with
-    /// [`DecodeScale::Auto`], a JPEG the template-sized decode takes ([`crate::jpeg`]) goes that way; the
+    /// [`DecodeScale::Auto`], a JPEG the template-sized decode takes goes that way; the
     /// rest, 8-bit YCbCr or grey, is decoded at full size by zune-jpeg (strict) into the reused buffer; every
     /// other JPEG by jpeg-decoder, PNG by the `image` crate (see [`crate::input`]). Corrupt data is an error on
     /// every path, never a reason to try a more lenient one.

@@ -120,6 +120,8 @@ fn run() -> anyhow::Result<()> {
     };
     stage.resync_on_gaps(true);
     let started = Instant::now();
+    // When the current hold began: at the start (waiting for the attractor's replay), or at a gap.
+    let mut hold_since = started;
     let mut sync_sent = false;
     let handle = |stage: &mut MapStage, out: &mut Out, m: In| match m {
         In::Odom(m) => stage.push_odometry(convert::odometry(&m)),
@@ -165,11 +167,11 @@ fn run() -> anyhow::Result<()> {
             out.corrections(stage.poll()); // what was held is applied now
             (changed, unsaved) = (true, true);
         }
-        if stage.holding() && started.elapsed() >= idle_flush + idle_flush {
+        if stage.holding() && hold_since.elapsed() >= idle_flush + idle_flush {
             rosrust::ros_warn!(
                 "no answer from the attractor on {} after {:?}; going on",
                 answers.topic(),
-                started.elapsed()
+                hold_since.elapsed()
             );
             stage.release();
             out.corrections(stage.poll());
@@ -189,6 +191,7 @@ fn run() -> anyhow::Result<()> {
             (pending, changed, unsaved) = (false, true, true);
         }
         if stage.take_sync_request() {
+            hold_since = Instant::now(); // the stage holds again until the attractor answers this request
             let m = sync_msg(&stage);
             rosrust::ros_warn!(
                 "actions after {} were lost on the way: asking the attractor for them again",

@@ -11,8 +11,8 @@ use cogmap_msgs::convert::header;
 use cogmap_msgs::{nav_msgs, sensor_msgs};
 use std::time::Instant;
 
-const IMAGE: &str = "/irat_red/camera/image/compressed";
-const ODOM: &str = "/irat_red/odom";
+const IMAGE: &str = cogmap_msgs::topics::IRAT_CAMERA;
+const ODOM: &str = cogmap_msgs::topics::IRAT_ODOM;
 const IMAGE_BYTES: usize = 12 * 1024;
 
 fn mb(bytes: u64, secs: f64) -> f64 {

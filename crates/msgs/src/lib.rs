@@ -23,6 +23,7 @@
 #![allow(clippy::all, clippy::pedantic)]
 
 pub mod convert;
+pub mod topics;
 pub mod wire;
 
 include!(concat!(env!("OUT_DIR"), "/messages.rs"));

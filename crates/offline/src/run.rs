@@ -24,9 +24,9 @@ pub struct BagTopics {
 impl Default for BagTopics {
     fn default() -> Self {
         BagTopics {
-            camera: "/irat_red/camera/image/compressed".into(),
-            odom: "/irat_red/odom".into(),
-            ground_truth: "/overhead/pose".into(),
+            camera: cogmap_msgs::topics::IRAT_CAMERA.into(),
+            odom: cogmap_msgs::topics::IRAT_ODOM.into(),
+            ground_truth: cogmap_msgs::topics::OVERHEAD_POSE.into(),
         }
     }
 }

@@ -17,15 +17,15 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Onboard camera topic (as in the real iRat bag).
-pub const CAMERA_TOPIC: &str = "/irat_red/camera/image/compressed";
+pub const CAMERA_TOPIC: &str = cogmap_msgs::topics::IRAT_CAMERA;
 /// Wheel odometry topic.
-pub const ODOM_TOPIC: &str = "/irat_red/odom";
+pub const ODOM_TOPIC: &str = cogmap_msgs::topics::IRAT_ODOM;
 /// Overhead-tracker ground truth topic.
-pub const POSE_TOPIC: &str = "/overhead/pose";
+pub const POSE_TOPIC: &str = cogmap_msgs::topics::OVERHEAD_POSE;
 /// Optional top-view camera topic.
-pub const OVERHEAD_IMAGE_TOPIC: &str = "/overhead/camera/image/compressed";
+pub const OVERHEAD_IMAGE_TOPIC: &str = cogmap_msgs::topics::OVERHEAD_IMAGE;
 /// `frame_id` of the onboard camera images (the real bag's is unknown).
-pub const CAMERA_FRAME: &str = "irat_red/camera";
+pub const CAMERA_FRAME: &str = cogmap_msgs::topics::CAMERA_FRAME;
 /// `format` of the JPEG images, as `image_transport`'s compressed plugin writes it.
 pub const JPEG_FORMAT: &str = "bgr8; jpeg compressed bgr8";
 /// Rate of the overhead images, Hz.

@@ -9,15 +9,15 @@ use cogmap_pipeline::{GroundTruthSample, NeuralFrame, RunRecord, SlamParams};
 use std::path::{Path, PathBuf};
 
 /// Map topic of a cogmap ROS run.
-pub const MAP_TOPIC: &str = "/irat_red/ExperienceMap/Map";
+pub const MAP_TOPIC: &str = cogmap_msgs::topics::IRAT_MAP;
 /// Correction topic (creation-time poses).
-pub const CORRECTION_TOPIC: &str = "/irat_red/ExperienceMap/Correction";
+pub const CORRECTION_TOPIC: &str = cogmap_msgs::topics::IRAT_CORRECTION;
 /// cogmap's action topic.
-pub const ACTION_TOPIC: &str = "/irat_red/Attractor/TopologicalAction";
+pub const ACTION_TOPIC: &str = cogmap_msgs::topics::IRAT_ACTION;
 /// OpenRatSLAM's action topic.
-pub const RATSLAM_ACTION_TOPIC: &str = "/irat_red/PoseCell/TopologicalAction";
+pub const RATSLAM_ACTION_TOPIC: &str = cogmap_msgs::topics::RATSLAM_ACTION;
 /// The attractor's stored phases.
-pub const PHASES_TOPIC: &str = "/irat_red/Attractor/Phases";
+pub const PHASES_TOPIC: &str = cogmap_msgs::topics::IRAT_PHASES;
 
 /// Arguments of `cogmap evaluate`.
 #[derive(Debug, clap::Args)]

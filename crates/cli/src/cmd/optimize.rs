@@ -18,7 +18,7 @@ pub struct Args {
     #[arg(long, conflicts_with = "g2o")]
     pub bag: Option<PathBuf>,
     /// Topic of the TopologicalMap in `--bag`.
-    #[arg(long, default_value = "/irat_red/ExperienceMap/Map")]
+    #[arg(long, default_value = cogmap_msgs::topics::IRAT_MAP)]
     pub topic: String,
     /// Back end: huber_lm or relaxation.
     #[arg(long, default_value = "huber_lm")]

@@ -7,11 +7,11 @@ use cogmap_pipeline::{RunResult, SlamParams};
 use std::path::{Path, PathBuf};
 
 /// Camera topic read by the pipeline.
-pub const CAMERA_TOPIC: &str = "/irat_red/camera/image/compressed";
+pub const CAMERA_TOPIC: &str = cogmap_msgs::topics::IRAT_CAMERA;
 /// Odometry topic read by the pipeline.
-pub const ODOM_TOPIC: &str = "/irat_red/odom";
+pub const ODOM_TOPIC: &str = cogmap_msgs::topics::IRAT_ODOM;
 /// Ground-truth topic (evaluation only).
-pub const POSE_TOPIC: &str = "/overhead/pose";
+pub const POSE_TOPIC: &str = cogmap_msgs::topics::OVERHEAD_POSE;
 /// The bag `cogmap run` and `cogmap figures` make when none is given.
 pub const DEFAULT_BAG: &str = "bags/irat_synth.bag";
 /// The configuration read when `--config` is not given (built-in defaults if it does not exist).

@@ -102,7 +102,7 @@ impl Out {
 
 fn run() -> anyhow::Result<()> {
     node::init("attractor");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let attractor = params::slam_params()?.attractor;
     let idle_flush = Duration::from_secs_f64(params::get_or("~idle_flush", 2.0)?);
     let activity_period: f64 = params::get_or("~activity_period", 0.2)?;

@@ -70,7 +70,7 @@ fn latched<T: cogmap_msgs::RosMessage>(topic: &str) -> anyhow::Result<node::Publ
 
 fn run() -> anyhow::Result<()> {
     node::init("experience_map");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let params = params::slam_params()?.expmap;
     let map_file: String = params::get_or("~map_file", String::new())?;
     let map_file = (!map_file.is_empty()).then(|| PathBuf::from(map_file));

@@ -21,7 +21,7 @@ enum In {
 
 fn run() -> anyhow::Result<()> {
     node::init("local_view");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let view = params::slam_params()?.view;
     let raw: bool = params::get_or::<String>("~image_transport", "compressed".into())? == "raw";
     let image_every: u64 = params::get_or("~image_every", 10)?;

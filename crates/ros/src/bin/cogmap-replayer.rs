@@ -14,7 +14,7 @@ use cogmap_bag::BagReader;
 use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
 use cogmap_ros::replay::{header_stamp, progress_line, Pace, Slice};
-use cogmap_ros::{node, params, topics, topics::Topics};
+use cogmap_ros::{node, params, topics};
 use rosrust::{RawMessage, RawMessageDescription};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::mpsc;
@@ -24,7 +24,7 @@ const IMAGE_TYPES: [&str; 2] = ["sensor_msgs/CompressedImage", "sensor_msgs/Imag
 
 fn run() -> anyhow::Result<()> {
     node::init("replayer");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let path: String = params::get_or("~bag", String::new())?;
     if path.is_empty() {
         bail!("parameter ~bag is not set (e.g. `rosrun cogmap replayer _bag:=/path/to.bag`)");

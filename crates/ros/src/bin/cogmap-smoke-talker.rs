@@ -3,12 +3,12 @@
 //!
 //! Parameters: `~template_id` (default 7), `~topic_root` (default `irat_red`).
 use cogmap_msgs::convert;
-use cogmap_ros::{node, params, smoke, topics::Topics};
+use cogmap_ros::{node, params, smoke};
 use std::process::ExitCode;
 
 fn run() -> anyhow::Result<()> {
     node::init("smoke_talker");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let id: u32 = params::get_or("~template_id", 7)?;
     let templates = node::publisher(&topics.template())?;
     let actions = node::publisher(&topics.action())?;

@@ -8,7 +8,6 @@ use cogmap_msgs::{cogmap, convert, nav_msgs};
 use cogmap_ros::{
     node,
     rostest::{self, TestReport},
-    topics::Topics,
 };
 use std::sync::mpsc;
 use std::time::Duration;
@@ -28,7 +27,7 @@ fn t(s: f64) -> Stamp {
 
 fn run(report: &mut TestReport) -> anyhow::Result<()> {
     node::init("test_attractor");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let odom = node::publisher::<nav_msgs::Odometry>(&topics.odom())?;
     let templates = node::publisher::<cogmap::ViewTemplate>(&topics.template())?;
     let corrections = node::publisher::<cogmap::MapCorrection>(&topics.correction())?;

@@ -8,7 +8,6 @@ use cogmap_msgs::{cogmap, convert, nav_msgs, visualization_msgs};
 use cogmap_ros::{
     node,
     rostest::{self, TestReport},
-    topics::Topics,
 };
 use std::sync::mpsc;
 use std::time::Duration;
@@ -85,7 +84,7 @@ impl Seen {
 
 fn run(report: &mut TestReport) -> anyhow::Result<()> {
     node::init("test_experience_map");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let odom = node::publisher::<nav_msgs::Odometry>(&topics.odom())?;
     let actions = node::publisher::<cogmap::TopologicalAction>(&topics.action())?;
     let (tx, rx) = mpsc::channel();

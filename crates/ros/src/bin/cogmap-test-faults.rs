@@ -23,7 +23,6 @@ use cogmap_ros::{
     node, params,
     rostest::{self, TestReport},
     topics,
-    topics::Topics,
 };
 use std::collections::BTreeMap;
 use std::sync::mpsc;
@@ -95,7 +94,7 @@ fn main() {
 
 fn run(report: &mut TestReport) -> anyhow::Result<()> {
     node::init("test_faults");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let bag: String = params::get_or("~bag", String::new())?;
     anyhow::ensure!(!bag.is_empty(), "parameter ~bag is not set");
     let slam = params::slam_params()?;

@@ -6,7 +6,6 @@ use cogmap_msgs::{cogmap, convert, sensor_msgs};
 use cogmap_ros::{
     node,
     rostest::{self, TestReport},
-    topics::Topics,
 };
 use std::sync::mpsc;
 use std::time::Duration;
@@ -38,7 +37,7 @@ enum In {
 
 fn run(report: &mut TestReport) -> anyhow::Result<()> {
     node::init("test_local_view");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let cards = [card(0)?, card(1)?, card(2)?];
     let script = [0usize, 1, 0, 2, 0];
     let want_ids = [0u32, 1, 0, 2, 0];

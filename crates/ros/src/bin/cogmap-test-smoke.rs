@@ -7,7 +7,6 @@ use cogmap_ros::{
     node, params,
     rostest::{self, TestReport},
     smoke,
-    topics::Topics,
 };
 use std::sync::mpsc;
 use std::time::Duration;
@@ -23,7 +22,7 @@ fn main() {
 
 fn run(report: &mut TestReport) -> anyhow::Result<()> {
     node::init("test_smoke");
-    let topics = Topics::from_param()?;
+    let topics = cogmap_ros::topics::from_param()?;
     let want_id: u32 = params::get_or("~expect_template_id", 7)?;
     let timeout: f64 = params::get_or("~timeout", 20.0)?;
     let (tx, rx) = mpsc::channel();

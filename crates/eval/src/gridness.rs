@@ -137,29 +137,17 @@ pub fn autocorrelogram(map: &RateMap, min_overlap: usize) -> RateMap {
     let mut v = vec![f64::NAN; ax * ay];
     for ty in -(ny - 1)..ny {
         for tx in -(nx - 1)..nx {
-            let (mut n, mut sa, mut sb, mut saa, mut sbb, mut sab) = (0usize, 0.0, 0.0, 0.0, 0.0, 0.0);
+            let mut p = Pearson::default();
             for j in 0.max(-ty)..ny.min(ny - ty) {
                 for i in 0.max(-tx)..nx.min(nx - tx) {
-                    let a = map.v[(j * nx + i) as usize];
-                    let b = map.v[((j + ty) * nx + i + tx) as usize];
-                    if a.is_finite() && b.is_finite() {
-                        n += 1;
-                        sa += a;
-                        sb += b;
-                        saa += a * a;
-                        sbb += b * b;
-                        sab += a * b;
-                    }
+                    p.add(map.v[(j * nx + i) as usize], map.v[((j + ty) * nx + i + tx) as usize]);
                 }
             }
-            if n < min_overlap.max(2) {
+            if p.n < min_overlap.max(2) {
                 continue;
             }
-            let nf = n as f64;
-            let cov = nf * sab - sa * sb;
-            let var = (nf * saa - sa * sa) * (nf * sbb - sb * sb);
-            if var > 0.0 {
-                v[((ty + ny - 1) as usize) * ax + (tx + nx - 1) as usize] = cov / var.sqrt();
+            if let Some(r) = p.r() {
+                v[((ty + ny - 1) as usize) * ax + (tx + nx - 1) as usize] = r;
             }
         }
     }
@@ -193,7 +181,7 @@ pub struct Gridness {
 fn rotated_correlation(ac: &RateMap, deg: f64, inner: f64, outer: f64) -> f64 {
     let (cx, cy) = ((ac.nx / 2) as f64, (ac.ny / 2) as f64);
     let (s, c) = deg.to_radians().sin_cos();
-    let (mut n, mut sa, mut sb, mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut p = Pearson::default();
     for j in 0..ac.ny {
         for i in 0..ac.nx {
             let (x, y) = (i as f64 - cx, j as f64 - cy);
@@ -206,23 +194,45 @@ fn rotated_correlation(ac: &RateMap, deg: f64, inner: f64, outer: f64) -> f64 {
             if ir < 0.0 || jr < 0.0 || ir >= ac.nx as f64 || jr >= ac.ny as f64 {
                 continue;
             }
-            let a = ac.at(i, j);
-            let b = ac.at(ir as usize, jr as usize);
-            if a.is_finite() && b.is_finite() {
-                n += 1.0;
-                sa += a;
-                sb += b;
-                saa += a * a;
-                sbb += b * b;
-                sab += a * b;
-            }
+            p.add(ac.at(i, j), ac.at(ir as usize, jr as usize));
         }
     }
-    let var = (n * saa - sa * sa) * (n * sbb - sb * sb);
-    if n < 3.0 || var.is_nan() || var <= 0.0 {
+    if p.n < 3 {
         return f64::NAN;
     }
-    (n * sab - sa * sb) / var.sqrt()
+    p.r().unwrap_or(f64::NAN)
+}
+
+/// Pearson's correlation accumulated over the pairs where both values are finite.
+#[derive(Debug, Default)]
+struct Pearson {
+    n: usize,
+    sa: f64,
+    sb: f64,
+    saa: f64,
+    sbb: f64,
+    sab: f64,
+}
+
+impl Pearson {
+    fn add(&mut self, a: f64, b: f64) {
+        if a.is_finite() && b.is_finite() {
+            self.n += 1;
+            self.sa += a;
+            self.sb += b;
+            self.saa += a * a;
+            self.sbb += b * b;
+            self.sab += a * b;
+        }
+    }
+
+    /// `(n·Σab − Σa·Σb) / √((n·Σa² − (Σa)²)(n·Σb² − (Σb)²))`; `None` when either variance is 0 (or the
+    /// sums are not finite).
+    fn r(&self) -> Option<f64> {
+        let n = self.n as f64;
+        let var = (n * self.saa - self.sa * self.sa) * (n * self.sbb - self.sb * self.sb);
+        (var > 0.0).then(|| (n * self.sab - self.sa * self.sb) / var.sqrt())
+    }
 }
 
 /// The gridness of an autocorrelogram ([`autocorrelogram`]) for `lattice`'s symmetry (see the module

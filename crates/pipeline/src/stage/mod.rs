@@ -108,6 +108,17 @@ mod tests {
     fn s(t: f64) -> Stamp {
         Stamp::from_secs_f64(t)
     }
+
+    /// CREATE_NODE of experience `id` (from `id − 1`) at `t` seconds.
+    fn node(t: f64, id: u32) -> cogmap_core::TopologicalAction {
+        cogmap_core::TopologicalAction {
+            stamp: s(t),
+            kind: ActionKind::CreateNode,
+            src_id: id.max(1) - 1,
+            dest_id: id,
+            relative_rad: 0.0,
+        }
+    }
     fn odo(t: f64) -> Odometry {
         Odometry::new(s(t), 0.0, 0.0)
     }
@@ -199,13 +210,6 @@ mod tests {
 
     #[test]
     fn the_map_integrates_exactly_the_odometry_before_each_action() {
-        let node = |t: f64, id: u32| cogmap_core::TopologicalAction {
-            stamp: s(t),
-            kind: ActionKind::CreateNode,
-            src_id: id.max(1) - 1,
-            dest_id: id,
-            relative_rad: 0.0,
-        };
         // 0.1 m/s for 2 s; actions at 0.5 s and 1.5 s. Whatever the arrival order, link 0 holds 1.0 s.
         let odometry: Vec<Odometry> = (0..=20).map(|k| Odometry::new(s(0.1 * f64::from(k)), 0.1, 0.0)).collect();
         let mut links = Vec::new();
@@ -239,13 +243,6 @@ mod tests {
     /// the answer arrive in; replayed actions it has are dropped.
     #[test]
     fn a_restarted_map_holds_for_the_replay_and_drops_what_it_has() {
-        let node = |t: f64, id: u32| cogmap_core::TopologicalAction {
-            stamp: s(t),
-            kind: ActionKind::CreateNode,
-            src_id: id.max(1) - 1,
-            dest_id: id,
-            relative_rad: 0.0,
-        };
         let moving = |k: i32| Odometry::new(s(0.1 * f64::from(k)), 0.1, 0.0);
         let all = [node(0.2, 0), node(0.5, 1), node(0.8, 2), node(1.1, 3)];
         let mut uninterrupted = MapStage::new(cogmap_expmap::Params::default());

@@ -83,8 +83,12 @@ pub struct BagReader {
     path: PathBuf,
     file: File,
     size: u64,
-    /// The `rosbag` crate's view of the file, when the index is good.
-    bag: Option<rosbag::RosBag>,
+    /// `true` when the index was good and is used.
+    ///
+    /// The `rosbag` crate reads the index through a memory map of the whole file; the map is dropped once the index
+    /// is read, and every chunk is read with positional reads and this crate's parser, so the pages of a large bag
+    /// do not stay resident for the whole run.
+    indexed: bool,
     conns: Vec<ConnectionInfo>,
     arcs: Vec<ConnArcs>,
     by_id: HashMap<u32, usize>,
@@ -98,7 +102,7 @@ impl fmt::Debug for BagReader {
         f.debug_struct("BagReader")
             .field("path", &self.path)
             .field("size", &self.size)
-            .field("indexed", &self.bag.is_some())
+            .field("indexed", &self.indexed)
             .field("connections", &self.conns.len())
             .field("chunks", &self.chunks.len())
             .field("damage", &self.damage)
@@ -136,7 +140,7 @@ impl BagReader {
             path,
             file,
             size,
-            bag: None,
+            indexed: false,
             conns: Vec::new(),
             arcs: Vec::new(),
             by_id: HashMap::new(),
@@ -145,7 +149,7 @@ impl BagReader {
         };
         let index_problem = reader.read_index(&header).err();
         if let Some(why) = index_problem {
-            reader.bag = None;
+            reader.indexed = false;
             reader.conns.clear();
             reader.chunks.clear();
             reader.scan(&header);
@@ -180,7 +184,7 @@ impl BagReader {
 
     /// `true` if the index was used; `false` if the bag was scanned.
     pub fn is_indexed(&self) -> bool {
-        self.bag.is_some()
+        self.indexed
     }
 
     /// The damage found at open (an invalid or missing index, or the first bad record of the scan), as the error
@@ -355,7 +359,7 @@ impl BagReader {
                 salvaged: None,
             });
         }
-        self.bag = Some(bag);
+        self.indexed = true;
         Ok(())
     }
 
@@ -523,26 +527,7 @@ impl BagReader {
             }
             return Ok(());
         }
-        if let Some(bag) = &self.bag {
-            let mut it = bag.chunk_records();
-            it.seek(c.pos).map_err(|e| self.rosbag_error(c, e))?;
-            let chunk = match it.next() {
-                Some(Ok(rosbag::ChunkRecord::Chunk(chunk))) => chunk,
-                Some(Ok(rosbag::ChunkRecord::IndexData(_))) => {
-                    return Err(self.corrupt(c.pos, "index points at an index data record, not a chunk".into()))
-                }
-                Some(Err(e)) => return Err(self.rosbag_error(c, e)),
-                None => return Err(self.corrupt(c.pos, "index points past the chunk section".into())),
-            };
-            for rec in chunk.messages() {
-                match rec.map_err(|e| self.rosbag_error(c, e))? {
-                    rosbag::MessageRecord::MessageData(m) => accept(m.conn_id, ns(m.time), m.data)?,
-                    rosbag::MessageRecord::Connection(_) => {}
-                }
-            }
-            return Ok(());
-        }
-        // A scanned bag: read the chunk with this crate's parser.
+        // Indexed or scanned: read the chunk with this crate's parser.
         let ch = self.chunk_header(c.pos, self.size).map_err(|what| self.corrupt(c.pos, what))?;
         let data = self.read_at(ch.data_pos, ch.data_len).map_err(|what| self.corrupt(c.pos, what))?;
         let plain = decompress(ch.compression, &data, ch.size).map_err(|what| BagError::Decompress {
@@ -564,20 +549,6 @@ impl BagReader {
             pos = next;
         }
         Ok(())
-    }
-
-    fn rosbag_error(&self, c: &Chunk, e: rosbag::Error) -> BagError {
-        match e {
-            rosbag::Error::Bzip2DecompressionError(what) | rosbag::Error::Lz4DecompressionError(what) => {
-                BagError::Decompress {
-                    path: self.path.clone(),
-                    offset: c.pos,
-                    compression: c.compression.as_str(),
-                    what,
-                }
-            }
-            e => self.corrupt(c.pos, format!("chunk ({}): {e}", c.compression)),
-        }
     }
 }
 

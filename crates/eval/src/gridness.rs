@@ -131,23 +131,32 @@ fn smooth(v: &[f64], nx: usize, ny: usize, sigma: f64) -> Vec<f64> {
 /// The spatial autocorrelogram of `map` (Sargolini et al. 2006): `(2nx − 1) × (2ny − 1)` values, the
 /// centre `(nx − 1, ny − 1)` is lag 0; each is Pearson's correlation over the bins visited both at
 /// `x` and `x + τ`, `NaN` where fewer than `min_overlap` such bins.
+///
+/// Lag `−τ` pairs the same bins as `τ` with the two roles swapped, in the same order, and Pearson's `r`
+/// is symmetric in its two variables, so only half the lags are summed and the other half is mirrored
+/// (bit for bit the same values).
 pub fn autocorrelogram(map: &RateMap, min_overlap: usize) -> RateMap {
     let (nx, ny) = (map.nx as isize, map.ny as isize);
     let (ax, ay) = (2 * map.nx - 1, 2 * map.ny - 1);
+    let visited = Visited::new(&map.v);
     let mut v = vec![f64::NAN; ax * ay];
-    for ty in -(ny - 1)..ny {
-        for tx in -(nx - 1)..nx {
+    let at = |tx: isize, ty: isize| ((ty + ny - 1) as usize) * ax + (tx + nx - 1) as usize;
+    for ty in 0..ny {
+        let first_tx = if ty == 0 { 0 } else { -(nx - 1) };
+        for tx in first_tx..nx {
             let mut p = Pearson::default();
-            for j in 0.max(-ty)..ny.min(ny - ty) {
-                for i in 0.max(-tx)..nx.min(nx - tx) {
-                    p.add(map.v[(j * nx + i) as usize], map.v[((j + ty) * nx + i + tx) as usize]);
-                }
+            let (i0, i1) = (0.max(-tx), nx.min(nx - tx));
+            for j in 0..ny - ty {
+                let a = (j * nx + i0) as usize..(j * nx + i1) as usize;
+                let b = ((j + ty) * nx + i0 + tx) as usize..((j + ty) * nx + i1 + tx) as usize;
+                visited.add_pairs(&mut p, a, b);
             }
             if p.n < min_overlap.max(2) {
                 continue;
             }
             if let Some(r) = p.r() {
-                v[((ty + ny - 1) as usize) * ax + (tx + nx - 1) as usize] = r;
+                v[at(tx, ty)] = r;
+                v[at(-tx, -ty)] = r;
             }
         }
     }
@@ -157,6 +166,41 @@ pub fn autocorrelogram(map: &RateMap, min_overlap: usize) -> RateMap {
         bin_m: map.bin_m,
         origin: [-(nx as f64 - 0.5) * map.bin_m, -(ny as f64 - 0.5) * map.bin_m],
         v,
+    }
+}
+
+/// A rate map's values laid out for branch-free pair sums: the value (0 where unvisited), its square
+/// and a 0/1 mask. Adding the zeros of unvisited bins leaves every sum exactly as skipping them would.
+struct Visited {
+    value: Vec<f64>,
+    square: Vec<f64>,
+    mask: Vec<f64>,
+}
+
+impl Visited {
+    fn new(v: &[f64]) -> Self {
+        let value: Vec<f64> = v.iter().map(|&x| if x.is_finite() { x } else { 0.0 }).collect();
+        let square = value.iter().map(|x| x * x).collect();
+        let mask = v.iter().map(|x| if x.is_finite() { 1.0 } else { 0.0 }).collect();
+        Visited { value, square, mask }
+    }
+
+    /// [`Pearson::add`] of the pairs `(v[a_k], v[b_k])` where both are visited.
+    fn add_pairs(&self, p: &mut Pearson, a: std::ops::Range<usize>, b: std::ops::Range<usize>) {
+        let (va, vb) = (&self.value[a.clone()], &self.value[b.clone()]);
+        let (qa, qb) = (&self.square[a.clone()], &self.square[b.clone()]);
+        let (ma, mb) = (&self.mask[a], &self.mask[b]);
+        let mut n = 0.0;
+        for k in 0..va.len() {
+            let both = ma[k] * mb[k];
+            n += both;
+            p.sa += va[k] * mb[k];
+            p.sb += vb[k] * ma[k];
+            p.saa += qa[k] * mb[k];
+            p.sbb += qb[k] * ma[k];
+            p.sab += va[k] * vb[k];
+        }
+        p.n += n as usize;
     }
 }
 
@@ -321,6 +365,41 @@ mod tests {
         let map = RateMap::bin(samples, &RateMapOptions::default()).unwrap();
         let ac = autocorrelogram(&map, 20);
         gridness(&ac, lattice).map_or(f64::NAN, |g| g.score)
+    }
+
+    /// The autocorrelogram's definition, lag by lag, skipping unvisited bins.
+    fn autocorrelogram_by_definition(map: &RateMap, min_overlap: usize) -> Vec<f64> {
+        let (nx, ny) = (map.nx as isize, map.ny as isize);
+        let mut v = Vec::new();
+        for ty in -(ny - 1)..ny {
+            for tx in -(nx - 1)..nx {
+                let mut p = Pearson::default();
+                for j in 0.max(-ty)..ny.min(ny - ty) {
+                    for i in 0.max(-tx)..nx.min(nx - tx) {
+                        p.add(map.v[(j * nx + i) as usize], map.v[((j + ty) * nx + i + tx) as usize]);
+                    }
+                }
+                v.push(if p.n < min_overlap.max(2) { f64::NAN } else { p.r().unwrap_or(f64::NAN) });
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn the_autocorrelogram_equals_its_definition_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (nx, ny) = (23, 17);
+        // a third of the bins unvisited
+        let v = (0..nx * ny).map(|_| if rng.gen::<f64>() < 0.33 { f64::NAN } else { rng.gen::<f64>() * 5.0 });
+        let map = RateMap { nx, ny, bin_m: 0.05, origin: [0.0, 0.0], v: v.collect() };
+        let fast = autocorrelogram(&map, 20);
+        let slow = autocorrelogram_by_definition(&map, 20);
+        assert_eq!(fast.v.len(), slow.len());
+        let defined = slow.iter().filter(|r| r.is_finite()).count();
+        assert!(defined > slow.len() / 2, "{defined} of {} lags defined", slow.len());
+        for (k, (a, b)) in fast.v.iter().zip(&slow).enumerate() {
+            assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()), "lag {k}: {a} vs {b}");
+        }
     }
 
     #[test]

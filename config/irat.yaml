@@ -218,6 +218,10 @@ expmap:
   # offset closure_offset_along_m and the anisotropic information Params::closure_information; the odometry goes on
   # counting from that experience, and moves with it when the map is optimised. closure_weight_xy then does not apply.
   closure_keeps_odometry: true
+  # Estimate the odometry's yaw-rate bias from the optimised map after every optimisation and take it out of every
+  # link (facing + b·Δt; see the crate's calibration module): a constant yaw-rate error grows a loop's heading error
+  # with its length, which no single link information fits (cogmap; OpenRatSLAM has no such step) (default: true).
+  calibrate_yaw_rate_bias: true
   # Mean position of the robot along its path relative to the matched experience at a loop closure, metres (negative:
   # short of it), with closure_keeps_odometry. Measured by cogmap evaluate (closure offsets against ground truth,
   # zero-offset model) on the five synthetic bags; see the README, "Loop closures that keep the robot where odometry
@@ -231,12 +235,13 @@ expmap:
   # (default: 0.05).
   closure_sigma_theta_rad: 0.05
   # σ of an odometry link's position error, metres: the scale that weight_xy stands for, so that a closure's position
-  # weight is weight_xy·(link_sigma_xy_m/σ)² (measured as above: link errors against ground truth) (default:
-  # 0.004).
-  link_sigma_xy_m: 0.004
-  # σ of an odometry link's heading error, radians: the scale that weight_theta stands for (measured as above)
-  # (default: 0.028).
-  link_sigma_theta_rad: 0.028
+  # weight is weight_xy·(link_sigma_xy_m/σ)². Measured with cogmap evaluate --truth <bag>.gt.csv (odometry links
+  # against the simulator's exact ground truth; the recorded overhead pose adds its own 2 mm of noise) on the default
+  # irat bag: 2.9 mm along the path, 1.0 mm across (default: 0.002).
+  link_sigma_xy_m: 0.002
+  # σ of an odometry link's heading error, radians: the scale that weight_theta stands for (measured as above, 8
+  # mrad; with calibrate_yaw_rate_bias the part of it that grows with a loop's length is taken out) (default: 0.008).
+  link_sigma_theta_rad: 0.008
   # Most LM iterations per optimisation (default: 50).
   max_iterations: 50
   # Wall-clock safety net of one optimisation, seconds: results are decided by max_iterations and the tolerances, and

@@ -113,6 +113,9 @@ pub struct ExperienceMap {
     /// The graph last optimised ([`pose_graph`](ExperienceMap::pose_graph) kept between optimisations:
     /// links are only appended, so each optimisation appends the new ones instead of rebuilding it).
     graph: PoseGraph,
+    /// With [`Params::calibrate_yaw_rate_bias`]: the odometry's yaw-rate bias taken out of every link,
+    /// rad/s ([`crate::calibration`]), estimated after each optimisation.
+    yaw_rate_bias: f64,
 }
 
 fn kind_name(kind: ActionKind) -> &'static str {
@@ -144,6 +147,7 @@ impl ExperienceMap {
             warnings: Vec::new(),
             solver: Solver::new(),
             graph: PoseGraph::default(),
+            yaw_rate_bias: 0.0,
         }
     }
 
@@ -164,7 +168,7 @@ impl ExperienceMap {
         clock.max_gap_s = params.max_odometry_gap_s;
         clock.max_speed_mps = params.max_speed_mps;
         clock.max_yaw_rate_rad_s = params.max_yaw_rate_rad_s;
-        ExperienceMap {
+        let mut map = ExperienceMap {
             experiences,
             links,
             links_from,
@@ -173,12 +177,40 @@ impl ExperienceMap {
             clock,
             last_action,
             ..ExperienceMap::new(params)
+        };
+        map.estimate_yaw_rate_bias();
+        map
+    }
+
+    /// The odometry's yaw-rate bias the links are corrected by, rad/s (0 unless
+    /// [`Params::calibrate_yaw_rate_bias`]).
+    pub fn yaw_rate_bias(&self) -> f64 {
+        self.yaw_rate_bias
+    }
+
+    /// Re-estimates [`yaw_rate_bias`](Self::yaw_rate_bias) from the current poses and, when it changed,
+    /// re-makes the kept graph's constraints with it.
+    fn estimate_yaw_rate_bias(&mut self) {
+        if !self.params.calibrate_yaw_rate_bias {
+            return;
+        }
+        let Some(b) = crate::calibration::yaw_rate_bias(&self.links, &self.experiences) else { return };
+        if b != self.yaw_rate_bias {
+            self.yaw_rate_bias = b;
+            for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {
+                e.delta = crate::calibration::calibrated_delta(l, b);
+            }
         }
     }
 
     /// The parameters.
     pub fn params(&self) -> &Params {
         &self.params
+    }
+
+    /// The stamp of the last odometry sample the clock accepted or saw first (`None` before any).
+    pub fn odometry_stamp(&self) -> Option<Stamp> {
+        self.clock.previous()
     }
 
     /// Integrates one odometry sample into the accumulators (OpenRatSLAM `on_odo`), `Δt` from the stamps:
@@ -368,7 +400,7 @@ impl ExperienceMap {
         PoseGraph {
             poses: self.experiences.iter().map(|e| e.pose).collect(),
             ids: Vec::new(),
-            edges: self.links.iter().map(|l| link_edge(p, l)).collect(),
+            edges: self.links.iter().map(|l| link_edge(p, l, self.yaw_rate_bias)).collect(),
             fixed: 0,
         }
     }
@@ -402,7 +434,8 @@ impl ExperienceMap {
             graph.edges.clear();
         }
         let known = graph.edges.len();
-        graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l)));
+        let bias = self.yaw_rate_bias;
+        graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l, bias)));
         graph.poses.clear();
         graph.poses.extend(self.experiences.iter().map(|e| e.pose));
         graph.fixed = 0;
@@ -410,6 +443,7 @@ impl ExperienceMap {
         let poses = std::mem::take(&mut self.graph.poses);
         self.store_poses(&poses);
         self.graph.poses = poses;
+        self.estimate_yaw_rate_bias();
         self.last_solve = Some(report);
         report
     }
@@ -522,9 +556,11 @@ impl PartialEq for ExperienceMap {
     }
 }
 
-/// A link as a pose-graph constraint, weighted by [`Link::information_in_from_frame`].
-fn link_edge(p: &Params, l: &Link) -> Edge {
-    Edge { from: l.from as usize, to: l.to as usize, delta: l.delta(), information: l.information_in_from_frame(p) }
+/// A link as a pose-graph constraint with the yaw-rate bias `bias` taken out
+/// ([`crate::calibration::calibrated_delta`]), weighted by [`Link::information_in_from_frame`].
+fn link_edge(p: &Params, l: &Link, bias: f64) -> Edge {
+    let delta = crate::calibration::calibrated_delta(l, bias);
+    Edge { from: l.from as usize, to: l.to as usize, delta, information: l.information_in_from_frame(p) }
 }
 
 /// `R Ω Rᵀ`, `R` the rotation by `theta` of the `(x, y)` block: an information matrix given in a frame at

@@ -173,6 +173,11 @@ pub struct Params {
     /// anisotropic information [`Params::closure_information`]; the odometry goes on counting from that
     /// experience, and moves with it when the map is optimised. `closure_weight_xy` then does not apply.
     pub closure_keeps_odometry: bool,
+    /// Estimate the odometry's yaw-rate bias from the optimised map after every optimisation and take it
+    /// out of every link (`facing + b·Δt`; see the crate's `calibration` module): a constant yaw-rate
+    /// error grows a loop's heading error with its length, which no single link information fits
+    /// (cogmap; OpenRatSLAM has no such step) (default: `true`).
+    pub calibrate_yaw_rate_bias: bool,
     /// Mean position of the robot along its path relative to the matched experience at a loop closure,
     /// metres (negative: short of it), with [`closure_keeps_odometry`](Self::closure_keeps_odometry).
     /// Measured by `cogmap evaluate` (closure offsets against ground truth, zero-offset model) on the five
@@ -187,11 +192,14 @@ pub struct Params {
     /// as above) (default: `0.05`).
     pub closure_sigma_theta_rad: f64,
     /// σ of an odometry link's position error, metres: the scale that `weight_xy` stands for, so that a
-    /// closure's position weight is `weight_xy·(link_sigma_xy_m/σ)²` (measured as above: link errors
-    /// against ground truth) (default: `0.004`).
+    /// closure's position weight is `weight_xy·(link_sigma_xy_m/σ)²`. Measured with `cogmap evaluate
+    /// --truth <bag>.gt.csv` (odometry links against the simulator's exact ground truth; the recorded
+    /// overhead pose adds its own 2 mm of noise) on the default `irat` bag: 2.9 mm along the path, 1.0 mm
+    /// across (default: `0.002`).
     pub link_sigma_xy_m: f64,
     /// σ of an odometry link's heading error, radians: the scale that `weight_theta` stands for (measured
-    /// as above) (default: `0.028`).
+    /// as above, 8 mrad; with [`calibrate_yaw_rate_bias`](Self::calibrate_yaw_rate_bias) the part of it
+    /// that grows with a loop's length is taken out) (default: `0.008`).
     pub link_sigma_theta_rad: f64,
     /// Most LM iterations per optimisation (default: `50`).
     pub max_iterations: usize,
@@ -230,12 +238,13 @@ impl Default for Params {
             weight_theta: 10.0,
             closure_weight_xy: 0.03,
             closure_keeps_odometry: true,
+            calibrate_yaw_rate_bias: true,
             closure_offset_along_m: -0.004,
             closure_sigma_along_m: 0.017,
             closure_sigma_across_m: 0.017,
             closure_sigma_theta_rad: 0.05,
-            link_sigma_xy_m: 0.004,
-            link_sigma_theta_rad: 0.028,
+            link_sigma_xy_m: 0.002,
+            link_sigma_theta_rad: 0.008,
             max_iterations: 50,
             max_solve_seconds: 30.0,
             function_tolerance: 1e-6,
@@ -311,7 +320,12 @@ impl Params {
     /// OpenRatSLAM's experience map: its graph relaxation, and loop closures that put the robot on the
     /// matched experience ([`closure_keeps_odometry`](Self::closure_keeps_odometry) off).
     pub fn openratslam() -> Params {
-        Params { backend: Backend::Relaxation, closure_keeps_odometry: false, ..Params::default() }
+        Params {
+            backend: Backend::Relaxation,
+            closure_keeps_odometry: false,
+            calibrate_yaw_rate_bias: false,
+            ..Params::default()
+        }
     }
 
     /// The information of a loop closure with [`closure_keeps_odometry`](Self::closure_keeps_odometry),

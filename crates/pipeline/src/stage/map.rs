@@ -6,9 +6,10 @@ use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 
 /// The experience map behind the stamp-ordering rule (`docs/ARCHITECTURE.md`): an action at `t` is applied after
 /// all odometry `≤ t`, once odometry with stamp `≥ t` has arrived (or on [`MapStage::flush`]), so
-/// each link holds exactly the odometry between its two actions whatever the arrival order. Odometry
-/// is integrated only when an action needs it, so [`ExperienceMap::robot_pose`] lags by up to one
-/// action (see [`MapStage::pending_odometry`]).
+/// each link holds exactly the odometry between its two actions whatever the arrival order. The odometry
+/// interval that holds `t` is integrated up to `t` first (with the twist of the sample that ends it), so an
+/// experience is where the robot was at its action's stamp. Odometry is integrated only when an action needs
+/// it, so [`ExperienceMap::robot_pose`] lags by up to one action (see [`MapStage::pending_odometry`]).
 ///
 /// ```
 /// use cogmap_core::{ActionKind, Odometry, Stamp, TopologicalAction};
@@ -16,14 +17,18 @@ use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 /// let mut stage = MapStage::new(cogmap_expmap::Params::default());
 /// let node = |t, id| TopologicalAction { stamp: Stamp(t), kind: ActionKind::CreateNode, src_id: 0, dest_id: id, relative_rad: 0.0 };
 /// stage.push_odometry(Odometry::new(Stamp(0), 0.0, 0.0));
-/// stage.push_action(node(10, 0));
+/// stage.push_action(node(0, 0));
 /// stage.push_odometry(Odometry::new(Stamp(1_000_000_000), 0.2, 0.0));
 /// stage.push_action(node(1_500_000_000, 1));
 /// assert!(stage.poll().is_empty());
 /// assert_eq!(stage.map().experiences().len(), 1, "the second action waits for odometry after it");
-/// stage.flush();
+/// stage.push_odometry(Odometry::new(Stamp(2_000_000_000), 0.2, 0.0));
+/// stage.poll();
 /// assert_eq!(stage.map().experiences().len(), 2);
-/// assert!((stage.map().links()[0].d - 0.2).abs() < 1e-9, "0.2 m/s for 1 s");
+/// assert!((stage.map().links()[0].d - 0.3).abs() < 1e-9, "0.2 m/s up to the action's stamp, 1.5 s");
+/// stage.flush();
+/// let (robot, at) = (stage.map().robot_pose(), stage.map().experiences()[1].pose);
+/// assert!(((robot.x - at.x).hypot(robot.y - at.y) - 0.1).abs() < 1e-9, "and the rest of that interval after it");
 /// ```
 #[derive(Debug)]
 pub struct MapStage {
@@ -207,6 +212,18 @@ impl MapStage {
         &self.counts
     }
 
+    /// Integrates the odometry interval that holds the action stamp `t` up to `t`, so that an experience's
+    /// pose and a link's measurement are the robot's at the action's stamp, not at the last odometry sample
+    /// before it (up to one odometry period earlier). The sample after `t` carries the twist over its whole
+    /// interval; its part up to `t` is integrated now, and the rest when the sample itself is taken.
+    fn integrate_until(&mut self, t: Stamp) {
+        let (Some(last), Some((next, odo))) = (self.map.odometry_stamp(), self.odometry.front()) else { return };
+        let whole = next.seconds_since(last);
+        if last < t && t < next && whole <= self.map.params().max_odometry_gap_s {
+            self.map.on_odometry(&Odometry { stamp: t, ..*odo });
+        }
+    }
+
     fn step(&mut self, force: bool, out: &mut Vec<MapCorrection>) -> bool {
         if self.hold.is_some() {
             return false;
@@ -245,6 +262,7 @@ impl MapStage {
                 self.counts.actions.late += 1;
             }
             self.last_action = self.last_action.max(Some(s));
+            self.integrate_until(s);
             match self.map.on_action(&action) {
                 Ok(Some(c)) => {
                     self.counts.corrections.received += 1;

@@ -283,9 +283,7 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
             modules,
         })
     })?;
-    let ground_truth = read_csv(&dir.join("ground_truth.csv"), GROUND_TRUTH, false, |f| {
-        Ok(GroundTruthSample { stamp: f.stamp(0)?, pose: Pose2::new(f.f64(1)?, f.f64(2)?, f.f64(3)?) })
-    })?;
+    let ground_truth = ground_truth_rows(&dir.join("ground_truth.csv"), GROUND_TRUTH, false)?;
     let summary_path = dir.join("summary.json");
     let neural = match std::fs::read_to_string(&summary_path) {
         Ok(text) => {
@@ -448,6 +446,40 @@ fn check_rows(
     Ok(())
 }
 
+/// The header of the simulator's exact ground truth beside a bag (`<bag>.gt.csv`).
+const EXACT_GROUND_TRUTH: &str = "time,x,y,yaw";
+
+fn ground_truth_rows(
+    path: &Path,
+    header: &str,
+    required: bool,
+) -> Result<Vec<(usize, GroundTruthSample)>, RecordError> {
+    read_csv(path, header, required, |f| {
+        Ok(GroundTruthSample { stamp: f.stamp(0)?, pose: Pose2::new(f.f64(1)?, f.f64(2)?, f.f64(3)?) })
+    })
+}
+
+/// Ground truth from a file: the simulator's exact one (`<bag>.gt.csv`, header `time,x,y,yaw`) or a run
+/// directory's `ground_truth.csv` (`stamp,x,y,theta`), chosen by the file's header.
+///
+/// # Errors
+/// [`RecordError::Io`] if it cannot be read, [`RecordError::Parse`] (naming the line) for another header or a
+/// bad row.
+pub fn read_ground_truth(path: &Path) -> Result<Vec<GroundTruthSample>, RecordError> {
+    let text = std::fs::read_to_string(path).map_err(|source| RecordError::Io { path: path.into(), source })?;
+    let header = match text.lines().next().map(str::trim) {
+        Some(EXACT_GROUND_TRUTH) => EXACT_GROUND_TRUTH,
+        Some(GROUND_TRUTH) => GROUND_TRUTH,
+        _ => {
+            let message = format!(
+                "expected the header \"{EXACT_GROUND_TRUTH}\" (a simulated bag's .gt.csv) or \"{GROUND_TRUTH}\""
+            );
+            return Err(RecordError::Parse { path: path.into(), line: 1, message });
+        }
+    };
+    Ok(values(ground_truth_rows(path, header, true)?))
+}
+
 fn values<T>(rows: Vec<(usize, T)>) -> Vec<T> {
     rows.into_iter().map(|(_, v)| v).collect()
 }
@@ -458,6 +490,25 @@ mod tests {
 
     /// `prepare` clears (or refuses) exactly the files a run makes: every file `write` and the figures
     /// write must count as a run file, or a stale one would survive next to a new run.
+    #[test]
+    fn ground_truth_reads_both_headers_and_names_a_bad_one() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let (exact, run, bad) = (dir.path().join("b.gt.csv"), dir.path().join("g.csv"), dir.path().join("x.csv"));
+        std::fs::write(&exact, "time,x,y,yaw\n1.500000000,0.25,-1,3.0\n2,0,0,0\n").expect("write");
+        std::fs::write(&run, "stamp,x,y,theta\n1.5,0.25,-1,3.0\n").expect("write");
+        std::fs::write(&bad, "t,x,y\n1,2,3\n").expect("write");
+        let a = read_ground_truth(&exact).expect("exact");
+        assert_eq!(a.len(), 2);
+        assert_eq!(a[0].stamp, Stamp(1_500_000_000));
+        assert_eq!(a[0].pose, Pose2::new(0.25, -1.0, 3.0));
+        assert_eq!(read_ground_truth(&run).expect("run")[0], a[0]);
+        let e = read_ground_truth(&bad).expect_err("bad header").to_string();
+        assert!(e.contains("x.csv") && e.contains("time,x,y,yaw") && e.contains("stamp,x,y,theta"), "{e}");
+        std::fs::write(&bad, "time,x,y,yaw\n1,2,oops,0\n").expect("write");
+        let e = read_ground_truth(&bad).expect_err("bad row").to_string();
+        assert!(e.contains(":2"), "{e}");
+    }
+
     #[test]
     fn every_file_a_run_makes_is_a_run_file() {
         let check = ClosureCheck { stamp: Stamp::default(), src_id: 1, dest_id: 0, disagreement_m: vec![0.01] };

@@ -44,6 +44,11 @@ pub struct Args {
     /// Gaussian smoothing σ of the firing-rate maps (rate and occupancy), bins.
     #[arg(long, default_value_t = 1.0)]
     pub rate_smooth: f64,
+    /// Ground truth to evaluate against instead of the recorded /overhead/pose: the simulator's exact
+    /// `<bag>.gt.csv` (`time,x,y,yaw`; the bag's overhead pose carries the real tracker's noise) or a
+    /// `ground_truth.csv` (`stamp,x,y,theta`).
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
 }
 
 /// Runs `cogmap evaluate`.
@@ -67,6 +72,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         (None, None) => anyhow::bail!("give a run directory or --bag"),
     };
+    let mut record = record;
+    if let Some(truth) = &args.truth {
+        record.ground_truth = cogmap_offline::rundir::read_ground_truth(truth)
+            .with_context(|| format!("reading the ground truth {}", truth.display()))?;
+    }
     let mut options = EvalOptions { loop_closure_tolerance_m: args.tolerance, ..EvalOptions::default() };
     options.rate_map.bin_m = args.rate_bin;
     options.rate_map.smooth_bins = args.rate_smooth;

@@ -16,6 +16,11 @@
 use crate::map::{Experience, Link};
 use cogmap_core::{angle, Pose2};
 
+/// The smallest change of the estimate that re-makes every constraint, rad/s: 1e-4 rad/s turns a 100 s
+/// loop by 0.01 rad, a fifth of a loop closure's heading σ; smaller changes wait, so that the solver's
+/// warm start is not spent on them.
+pub const BIAS_STEP: f64 = 1e-4;
+
 /// The least-squares yaw-rate bias `b` (rad/s) of the odometry links at the poses of `experiences`;
 /// `None` without an odometry link of positive duration.
 pub fn yaw_rate_bias(links: &[Link], experiences: &[Experience]) -> Option<f64> {

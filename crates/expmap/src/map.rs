@@ -191,11 +191,11 @@ impl ExperienceMap {
     /// Re-estimates [`yaw_rate_bias`](Self::yaw_rate_bias) from the current poses and, when it changed,
     /// re-makes the kept graph's constraints with it.
     fn estimate_yaw_rate_bias(&mut self) {
-        if !self.params.calibrate_yaw_rate_bias {
+        if !(self.params.calibrate_yaw_rate_bias && self.params.closure_keeps_odometry) {
             return;
         }
         let Some(b) = crate::calibration::yaw_rate_bias(&self.links, &self.experiences) else { return };
-        if b != self.yaw_rate_bias {
+        if (b - self.yaw_rate_bias).abs() > crate::calibration::BIAS_STEP {
             self.yaw_rate_bias = b;
             for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {
                 e.delta = crate::calibration::calibrated_delta(l, b);

@@ -173,10 +173,13 @@ pub struct Params {
     /// anisotropic information [`Params::closure_information`]; the odometry goes on counting from that
     /// experience, and moves with it when the map is optimised. `closure_weight_xy` then does not apply.
     pub closure_keeps_odometry: bool,
-    /// Estimate the odometry's yaw-rate bias from the optimised map after every optimisation and take it
-    /// out of every link (`facing + b·Δt`; see the crate's `calibration` module): a constant yaw-rate
-    /// error grows a loop's heading error with its length, which no single link information fits
-    /// (cogmap; OpenRatSLAM has no such step) (default: `true`).
+    /// With [`closure_keeps_odometry`](Self::closure_keeps_odometry): estimate the odometry's yaw-rate
+    /// bias from the optimised map after every optimisation and take it out of every link
+    /// (`facing + b·Δt`; see the crate's `calibration` module). A constant yaw-rate error grows a loop's
+    /// heading error with its length, which no single link information fits. OpenRatSLAM's closure model
+    /// restarts the odometry at every closure and the attractor with it; there the map's turn away from
+    /// the attractor's stored headings made coherence worse (0.167 → 0.919 rad on the default bag), so
+    /// it is not used (cogmap; OpenRatSLAM has no such step) (default: `true`).
     pub calibrate_yaw_rate_bias: bool,
     /// Mean position of the robot along its path relative to the matched experience at a loop closure,
     /// metres (negative: short of it), with [`closure_keeps_odometry`](Self::closure_keeps_odometry).

@@ -6,9 +6,9 @@ use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 
 /// The experience map behind the stamp-ordering rule (`docs/ARCHITECTURE.md`): an action at `t` is applied after
 /// all odometry `≤ t`, once odometry with stamp `≥ t` has arrived (or on [`MapStage::flush`]), so
-/// each link holds exactly the odometry between its two actions whatever the arrival order. The odometry
-/// interval that holds `t` is integrated up to `t` first (with the twist of the sample that ends it), so an
-/// experience is where the robot was at its action's stamp. Odometry is integrated only when an action needs
+/// each link holds exactly the odometry between its two actions whatever the arrival order. With
+/// `closure_keeps_odometry` the odometry interval that holds `t` is integrated up to `t` first (with the twist
+/// of the sample that ends it), so an experience is where the robot was at its action's stamp. Odometry is integrated only when an action needs
 /// it, so [`ExperienceMap::robot_pose`] lags by up to one action (see [`MapStage::pending_odometry`]).
 ///
 /// ```
@@ -215,8 +215,15 @@ impl MapStage {
     /// Integrates the odometry interval that holds the action stamp `t` up to `t`, so that an experience's
     /// pose and a link's measurement are the robot's at the action's stamp, not at the last odometry sample
     /// before it (up to one odometry period earlier). The sample after `t` carries the twist over its whole
-    /// interval; its part up to `t` is integrated now, and the rest when the sample itself is taken.
+    /// interval; its part up to `t` is integrated now, and the rest when the sample itself is taken. Only with
+    /// `closure_keeps_odometry`: OpenRatSLAM's closure model restarts the odometry at the matched experience,
+    /// and the attractor, which integrates whole samples, restarts with it; splitting the sample there left the
+    /// two a part of a sample apart after every closure (grid coherence vs map 0.167 → 0.382 rad on the default
+    /// bag).
     fn integrate_until(&mut self, t: Stamp) {
+        if !self.map.params().closure_keeps_odometry {
+            return;
+        }
         let (Some(last), Some((next, odo))) = (self.map.odometry_stamp(), self.odometry.front()) else { return };
         let whole = next.seconds_since(last);
         if last < t && t < next && whole <= self.map.params().max_odometry_gap_s {

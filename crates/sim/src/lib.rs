@@ -47,6 +47,7 @@
 
 mod config;
 mod error;
+mod fastmath;
 mod geometry;
 mod noise;
 mod odometry;

@@ -28,7 +28,7 @@ fn smooth(t: f32) -> f32 {
 
 /// Smooth value noise in `[0, 1)` at `(x, y)` (lattice spacing 1).
 pub(crate) fn value2(seed: u64, x: f32, y: f32) -> f32 {
-    let (xf, yf) = (x.floor(), y.floor());
+    let (xf, yf) = (crate::fastmath::floor(x), crate::fastmath::floor(y));
     let (i, j) = (xf as i64, yf as i64);
     let (tx, ty) = (smooth(x - xf), smooth(y - yf));
     let a = hash2(seed, i, j);

@@ -1,5 +1,6 @@
 //! Procedural textures, baked into bitmaps when the world is built: sand walls, the painted
 //! backdrop (sky, clouds, palms, bushes), the dark road floor and the landmark billboards.
+use crate::fastmath;
 use crate::noise::{fbm2, hash1, hash2, mix, value1};
 
 /// Linear RGB colour, components in `[0, 1]`.
@@ -21,25 +22,38 @@ pub(crate) struct Bitmap {
     pub texel: f32,
     /// Wrap horizontally (the backdrop panorama) instead of clamping.
     pub wrap: bool,
+    /// Column-major (`i·h + j`): the renderer walks image columns, i.e. along texel columns.
     data: Vec<[u8; 3]>,
 }
 
 impl Bitmap {
     fn from_fn(w: usize, h: usize, texel: f32, wrap: bool, f: impl Fn(f32, f32) -> Rgb) -> Self {
         let mut data = Vec::with_capacity(w * h);
-        for j in 0..h {
-            for i in 0..w {
+        for i in 0..w {
+            for j in 0..h {
                 data.push(to8(f(i as f32 * texel, j as f32 * texel)));
             }
         }
         Bitmap { w, h, texel, wrap, data }
     }
 
-    fn get(&self, i: isize, j: isize) -> Rgb {
-        let i = if self.wrap { i.rem_euclid(self.w as isize) } else { i.clamp(0, self.w as isize - 1) } as usize;
-        let j = j.clamp(0, self.h as isize - 1) as usize;
-        let p = self.data[j * self.w + i];
-        [p[0] as f32 / 255.0, p[1] as f32 / 255.0, p[2] as f32 / 255.0]
+    /// Column index `i` wrapped (panorama) or clamped to the bitmap.
+    #[inline]
+    fn col_index(&self, i: isize) -> usize {
+        (if self.wrap { i.rem_euclid(self.w as isize) } else { i.clamp(0, self.w as isize - 1) }) as usize
+    }
+
+    /// Row index `j` clamped to the bitmap.
+    #[inline]
+    fn row_index(&self, j: isize) -> usize {
+        j.clamp(0, self.h as isize - 1) as usize
+    }
+
+    /// The texel at resolved indices, as `[0, 1]` colour.
+    #[inline]
+    fn texel(&self, i: usize, j: usize) -> Rgb {
+        let p = self.data[i * self.h + j];
+        [UNIT[p[0] as usize], UNIT[p[1] as usize], UNIT[p[2] as usize]]
     }
 
     fn put(&mut self, i: isize, j: isize, c: Rgb, alpha: f32) {
@@ -47,40 +61,39 @@ impl Bitmap {
         if i < 0 || j < 0 || i >= self.w as isize || j >= self.h as isize {
             return;
         }
-        let k = j as usize * self.w + i as usize;
+        let k = i as usize * self.h + j as usize;
         let old = self.data[k];
-        let o = [old[0] as f32 / 255.0, old[1] as f32 / 255.0, old[2] as f32 / 255.0];
+        let o = [UNIT[old[0] as usize], UNIT[old[1] as usize], UNIT[old[2] as usize]];
         self.data[k] = to8(mixc(o, c, alpha));
     }
 
     /// The two texel columns and the weight of the second for coordinate `x` metres (bilinear in
-    /// x, shared by every row of an image column).
-    pub fn column(&self, x: f32) -> (isize, f32) {
+    /// x, shared by every row of an image column), wrapped or clamped once.
+    #[inline]
+    pub fn column(&self, x: f32) -> Column {
         let fx = x / self.texel;
-        let i = fx.floor();
-        (i as isize, fx - i)
+        let i = fastmath::floor(fx);
+        let ii = i as isize;
+        Column { i0: self.col_index(ii), i1: self.col_index(ii + 1), t: fx - i }
     }
 
     /// Bilinear sample at column `col` (from [`Bitmap::column`]) and `y` metres.
-    pub fn sample_column(&self, col: (isize, f32), y: f32) -> Rgb {
+    #[inline]
+    pub fn sample_column(&self, col: &Column, y: f32) -> Rgb {
         let fy = y / self.texel;
-        let j = fy.floor();
+        let j = fastmath::floor(fy);
         let ty = fy - j;
         let j = j as isize;
-        let a = mixc(self.get(col.0, j), self.get(col.0 + 1, j), col.1);
-        let b = mixc(self.get(col.0, j + 1), self.get(col.0 + 1, j + 1), col.1);
+        let (j0, j1) = (self.row_index(j), self.row_index(j + 1));
+        let a = mixc(self.texel(col.i0, j0), self.texel(col.i1, j0), col.t);
+        let b = mixc(self.texel(col.i0, j1), self.texel(col.i1, j1), col.t);
         mixc(a, b, ty)
     }
 
     /// Bilinear sample at `(x, y)` metres.
+    #[inline]
     pub fn sample(&self, x: f32, y: f32) -> Rgb {
-        let (fx, fy) = (x / self.texel, y / self.texel);
-        let (i, j) = (fx.floor(), fy.floor());
-        let (tx, ty) = (fx - i, fy - j);
-        let (i, j) = (i as isize, j as isize);
-        let a = mixc(self.get(i, j), self.get(i + 1, j), tx);
-        let b = mixc(self.get(i, j + 1), self.get(i + 1, j + 1), tx);
-        mixc(a, b, ty)
+        self.sample_column(&self.column(x), y)
     }
 
     /// Paints a soft disc of radius `r` metres at `(x, y)`.
@@ -102,11 +115,28 @@ impl Bitmap {
 }
 
 fn to8(c: Rgb) -> [u8; 3] {
-    [
-        (c[0].clamp(0.0, 1.0) * 255.0).round() as u8,
-        (c[1].clamp(0.0, 1.0) * 255.0).round() as u8,
-        (c[2].clamp(0.0, 1.0) * 255.0).round() as u8,
-    ]
+    let q = |v: f32| fastmath::round(v.clamp(0.0, 1.0) * 255.0) as u8;
+    [q(c[0]), q(c[1]), q(c[2])]
+}
+
+/// `k / 255` for every 8-bit level `k` (the texel decoding, one load instead of a division).
+static UNIT: [f32; 256] = {
+    let mut t = [0f32; 256];
+    let mut k = 0;
+    while k < 256 {
+        t[k] = k as f32 / 255.0;
+        k += 1;
+    }
+    t
+};
+
+/// The horizontal part of a bilinear lookup: the two texel columns (wrapped or clamped) and the
+/// weight of the second.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Column {
+    i0: usize,
+    i1: usize,
+    t: f32,
 }
 
 /// Texel of walls and billboards, metres (1.5 mm: ≈ 4 px at the closest wall, blurred by bilinear sampling).

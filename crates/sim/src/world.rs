@@ -4,6 +4,7 @@ use crate::geometry::{build_walls, cross, dist, dot, lerp, point_segment_distanc
 use crate::noise::{hash1, mix};
 use crate::roads::RoadGraph;
 use crate::textures::{self, Bitmap, WallTexture};
+use rayon::prelude::*;
 
 /// A flat landmark board standing on the floor just in front of a wall, facing the corridor.
 #[derive(Debug, Clone)]
@@ -138,7 +139,9 @@ impl World {
                 k
             })
             .collect();
+        // Baked in parallel: each texture is a pure function of its seed, the order is kept.
         let textures = (0..total)
+            .into_par_iter()
             .map(|k| {
                 textures::wall_texture(
                     mix(seed ^ 0x5A4D ^ (u64::from(k) << 20)),
@@ -158,8 +161,8 @@ impl World {
         let m = h + params.backdrop_margin;
         let bb = [lo[0] - m, lo[1] - m, hi[0] + m, hi[1] + m];
         let perimeter = 2.0 * ((bb[2] - bb[0]) + (bb[3] - bb[1]));
-        let backdrop = textures::backdrop(seed, perimeter);
-        let floor = textures::floor(seed, bb[2] - bb[0], bb[3] - bb[1]);
+        let (backdrop, floor) =
+            rayon::join(|| textures::backdrop(seed, perimeter), || textures::floor(seed, bb[2] - bb[0], bb[3] - bb[1]));
         let grid = Grid::new(&walls, bb, 0.1);
         World {
             params: *params,

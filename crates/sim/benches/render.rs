@@ -1,67 +1,134 @@
-//! Render speed: frames/s of the ray caster alone, with sensor noise + JPEG, and seconds of bag per
-//! wall second for a 60 s bag (target: a 16-minute bag in under 2 minutes on 2 cores, i.e. ≥ 8 s/s).
+//! Render speed, per part of a camera frame and for whole bags, with min / median / max of repeats.
+//!
+//! Parts (one thread, ms per frame): the ray caster, the sensor (gain + pixel noise), the JPEG
+//! encoder of the bags ([`jpeg`]) and — the baseline measured in the same run — the `image` crate's
+//! `JpegEncoder`, which writes the same bytes. Then `simulate` of a 60 s bag on every core: wall
+//! and CPU seconds, and what that projects for the 16-minute default bag (17 311 frames; target
+//! ≤ 60 s on 2 cores).
 //!
 //! `cargo bench -p cogmap-sim --bench render`
 use cogmap_sim::{apply_sensor, jpeg, render, simulate, Camera, SensorDraw, SimConfig, Trajectory, World};
+use image::RgbImage;
 use rand::SeedableRng;
 use std::time::Instant;
 
+/// User + system CPU seconds of this process so far (Linux `/proc/self/stat`; NaN elsewhere).
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return f64::NAN };
+    // Fields after the `(comm)`: state is field 3, utime 14, stime 15 (clock ticks, 100 Hz on Linux).
+    let Some(rest) = stat.rsplit(')').next() else { return f64::NAN };
+    let f: Vec<f64> = rest.split_whitespace().filter_map(|v| v.parse().ok()).collect();
+    match (f.get(10), f.get(11)) {
+        (Some(u), Some(s)) => (u + s) / 100.0,
+        _ => f64::NAN,
+    }
+}
+
+/// `min / median / max` of the samples.
+fn stats(mut v: Vec<f64>) -> String {
+    v.sort_by(f64::total_cmp);
+    format!("{:7.3} / {:7.3} / {:7.3}", v[0], v[v.len() / 2], v[v.len() - 1])
+}
+
+/// Milliseconds per call of `f` over `n` calls, `reps` times.
+fn per_call_ms(reps: usize, n: usize, mut f: impl FnMut(usize)) -> Vec<f64> {
+    (0..reps)
+        .map(|_| {
+            let t0 = Instant::now();
+            for k in 0..n {
+                f(k);
+            }
+            t0.elapsed().as_secs_f64() * 1e3 / n as f64
+        })
+        .collect()
+}
+
 fn main() {
     let cfg = SimConfig::default();
-    let t0 = Instant::now();
+    let builds: Vec<f64> = (0..3)
+        .map(|_| {
+            let t0 = Instant::now();
+            std::hint::black_box(World::irat_maze(&cfg.world, cfg.seed));
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
     let world = World::irat_maze(&cfg.world, cfg.seed);
-    let build = t0.elapsed().as_secs_f64();
     let roads = world.roads().expect("default maze has roads");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let traj = Trajectory::generate(roads, &cfg.motion, 120.0, &mut rng);
     let cam = Camera::from(&cfg.camera);
-    let n = 300;
-    let poses: Vec<_> = (0..n).map(|k| traj.pose_at(k as f64 * 0.4)).collect();
-    let t0 = Instant::now();
-    let mut checksum = 0u64;
-    for p in &poses {
-        checksum += u64::from(render(&world, *p, &cam).as_raw()[5000]);
+    let (n, reps, q) = (100, 5, cfg.camera.jpeg_quality);
+    let poses: Vec<_> = (0..n).map(|k| traj.pose_at(k as f64 * 1.2)).collect();
+    let sensor = |k: usize| SensorDraw { gain: 1.0, sigma: 3.0, offset: k as u32 * 7919 };
+    let frames: Vec<RgbImage> = poses
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let mut img = render(&world, *p, &cam);
+            apply_sensor(&mut img, &sensor(k));
+            img
+        })
+        .collect();
+    let r_render = per_call_ms(reps, n, |k| {
+        std::hint::black_box(render(&world, poses[k], &cam));
+    });
+    let mut img = frames[0].clone();
+    let r_sensor = per_call_ms(reps, n, |k| apply_sensor(&mut img, &sensor(k)));
+    let mut same = true;
+    let r_jpeg = per_call_ms(reps, n, |k| {
+        std::hint::black_box(jpeg(&frames[k], q).expect("jpeg"));
+    });
+    let image_jpeg = |img: &RgbImage| {
+        let mut buf = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, q).encode_image(img).expect("jpeg");
+        buf
+    };
+    let r_image = per_call_ms(reps, n, |k| {
+        std::hint::black_box(image_jpeg(&frames[k]));
+    });
+    for f in &frames {
+        same &= jpeg(f, q).expect("jpeg") == image_jpeg(f);
     }
-    let render_fps = n as f64 / t0.elapsed().as_secs_f64();
-    let t0 = Instant::now();
-    let mut bytes = 0usize;
-    for (k, p) in poses.iter().enumerate() {
-        let mut img = render(&world, *p, &cam);
-        apply_sensor(&mut img, &SensorDraw { gain: 1.0, sigma: 3.0, offset: k as u32 * 7919 });
-        bytes += jpeg(&img, cfg.camera.jpeg_quality).expect("jpeg").len();
-    }
-    let full_fps = n as f64 / t0.elapsed().as_secs_f64();
-    let img0 = render(&world, poses[0], &cam);
-    let t0 = Instant::now();
-    for k in 0..n {
-        let mut img = img0.clone();
-        apply_sensor(&mut img, &SensorDraw { gain: 1.0, sigma: 3.0, offset: k as u32 * 7919 });
-        checksum += jpeg(&img, cfg.camera.jpeg_quality).expect("jpeg").len() as u64;
-    }
-    let jpeg_ms = t0.elapsed().as_secs_f64() * 1e3 / n as f64;
-    println!("noise + JPEG alone: {jpeg_ms:.2} ms/frame");
-    println!("world build: {build:.3} s");
-    println!("render only (1 thread):        {render_fps:7.1} frames/s  (checksum {checksum})");
+    println!("world build, s:                      {}", stats(builds));
+    println!("ms per frame, 1 thread (min / median / max of {reps} × {n} frames):");
+    println!("  ray caster                         {}", stats(r_render.clone()));
+    println!("  sensor (gain, noise)               {}", stats(r_sensor.clone()));
+    println!("  JPEG, bag encoder                  {}", stats(r_jpeg.clone()));
+    println!("  JPEG, image crate (baseline)       {}   same bytes: {same}", stats(r_image.clone()));
+    let med = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
     println!(
-        "render + noise + JPEG (1 thr): {full_fps:7.1} frames/s  = {:.2} × render-only (baseline)",
-        full_fps / render_fps
+        "  frame total {:.2} ms; with image's JPEG it would be {:.2} ms",
+        med(&r_render) + med(&r_sensor) + med(&r_jpeg),
+        med(&r_render) + med(&r_sensor) + med(&r_image)
     );
-    println!("mean JPEG size: {:.1} KB", bytes as f64 / n as f64 / 1024.0);
+
     let dir = std::env::temp_dir().join(format!("cogmap-sim-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let out = dir.join("bench.bag");
     let cfg60 = SimConfig { duration_s: 60.0, ..SimConfig::default() };
-    let t0 = Instant::now();
-    let s = simulate(&cfg60, &out, |_, _| {}).expect("simulate");
-    let wall = t0.elapsed().as_secs_f64();
-    let rate = s.duration_s / wall;
+    let (mut walls, mut cpus, mut per_frame) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..3 {
+        let (c0, t0) = (cpu_seconds(), Instant::now());
+        let s = simulate(&cfg60, &out, |_, _| {}).expect("simulate");
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
+        walls.push(wall);
+        cpus.push(cpu);
+        per_frame.push(cpu / s.camera_frames as f64 * 1e3);
+    }
+    let threads = rayon::current_num_threads();
+    println!("simulate 60 s bag ({threads} threads), min / median / max of 3:");
+    println!("  wall, s                            {}", stats(walls));
+    println!("  CPU, s                             {}", stats(cpus));
+    println!("  CPU per camera frame, ms           {}", stats(per_frame.clone()));
+    let proj = med(&per_frame) * 17_311.0 / 1e3;
     println!(
-        "simulate 60 s bag: {wall:.2} s wall → {rate:.1} s of bag per wall second ({} threads); {:.1} MB/min; \
-         16-min bag ≈ {:.0} s (target < 120 s: {})",
-        rayon::current_num_threads(),
-        s.bag.bytes as f64 / 1e6 / (s.duration_s / 60.0),
-        960.0 / rate,
-        if 960.0 / rate < 120.0 { "met" } else { "NOT met" }
+        "  16-minute bag: ≈ {proj:.0} CPU-s, ≈ {:.0} s wall on {threads} idle cores (target ≤ 60 s on 2: {})",
+        proj / threads as f64,
+        if proj / 2.0 <= 60.0 { "met" } else { "NOT met" }
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

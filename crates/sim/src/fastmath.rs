@@ -33,10 +33,30 @@ pub(crate) fn round(x: f32) -> f32 {
     }
 }
 
-/// `v ∈ [0, 1]` to 8 bits: `round(255·v)` clamped (NaN → 0).
+/// `v ∈ [0, 1]` to 8 bits: exactly `round(255·v).clamp(0, 255) as u8` (NaN → 0), branch-free so
+/// that a loop over a whole image vectorises.
 #[inline]
 pub(crate) fn unit_to_u8(v: f32) -> u8 {
-    round(v * 255.0).clamp(0.0, 255.0) as u8
+    // Clamping to [-1, 256] first changes no result (NaN → -1 → 0, as `NaN as u8` is 0).
+    let x = (v * 255.0).max(-1.0).min(256.0);
+    let i = x as i32;
+    let d = x - i as f32;
+    (i + i32::from(d >= 0.5) - i32::from(d <= -0.5)).clamp(0, 255) as u8
+}
+
+/// `(floor(x) as isize, x − floor(x))`: the texel index and the weight of the next one, exactly as
+/// with [`f32::floor`] (the weight may be `-0.0` where std gives `0.0`; a weight of zero, either
+/// sign, leaves the interpolated colour unchanged).
+#[inline]
+pub(crate) fn floor_frac(x: f32) -> (isize, f32) {
+    if x.abs() < FRACTIONAL {
+        let i = x as i32;
+        let f = i - i32::from(i as f32 > x);
+        (f as isize, x - f as f32)
+    } else {
+        let f = x.floor();
+        (f as isize, x - f)
+    }
 }
 
 #[cfg(test)]
@@ -70,6 +90,12 @@ mod tests {
             assert!(same(round(x), r), "{x}");
         }
         assert_eq!([unit_to_u8(f32::NAN), unit_to_u8(-1.0), unit_to_u8(0.5), unit_to_u8(7.0)], [0, 0, 128, 255]);
+        for b in (0..=u32::MAX).step_by(997).chain(0x3F00_0000..=0x3F80_0100) {
+            let v = f32::from_bits(b);
+            assert_eq!(unit_to_u8(v), (v * 255.0).round().clamp(0.0, 255.0) as u8, "{v:e}");
+            let (i, t) = floor_frac(v);
+            assert_eq!((i, t == v - v.floor() || (t.is_nan() && v.is_nan())), (v.floor() as isize, true), "{v:e}");
+        }
     }
 
     /// All 2^32 floats (about 20 s in release): `cargo test --release -p cogmap-sim -- --ignored exhaustive`.

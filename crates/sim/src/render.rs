@@ -207,18 +207,18 @@ pub fn render(world: &World, pose: Pose2, camera: &Camera) -> RgbImage {
             (df, ((df - 0.08) / 1.6).clamp(0.0, 0.45) as f32)
         })
         .collect();
-    let mut img = RgbImage::new(camera.width, camera.height);
-    let raw: &mut [u8] = &mut img;
+    let mut buf = vec![0f32; w * h * 3];
     let mut hits = Vec::new();
     for c in 0..w {
         let v = column_view(world, o, pose.theta, c, op, &mut hits);
         for (r, &floor_row) in floor_rows.iter().enumerate() {
-            let col = pixel(world, o, &v, op, r as f64 + 0.5, floor_row);
             let k = (r * w + c) * 3;
-            raw[k] = unit_to_u8(col[0]);
-            raw[k + 1] = unit_to_u8(col[1]);
-            raw[k + 2] = unit_to_u8(col[2]);
+            buf[k..k + 3].copy_from_slice(&pixel(world, o, &v, op, r as f64 + 0.5, floor_row));
         }
+    }
+    let mut img = RgbImage::new(camera.width, camera.height);
+    for (px, &v) in img.iter_mut().zip(&buf) {
+        *px = unit_to_u8(v);
     }
     img
 }

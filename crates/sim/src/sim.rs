@@ -5,7 +5,7 @@ use crate::render::{apply_sensor, overhead_background, render, render_overhead, 
 use crate::trajectory::{load_trajectory, Trajectory};
 use crate::world::World;
 use crate::SimError;
-use cogmap_bag::{BagSummary, BagWriter, Compression};
+use cogmap_bag::{BagSummary, BagWriter, Compression, ConnId};
 use cogmap_core::{Pose2, Stamp};
 use cogmap_msgs::{convert, geometry_msgs, nav_msgs, sensor_msgs};
 use image::RgbImage;
@@ -30,6 +30,9 @@ pub const CAMERA_FRAME: &str = cogmap_msgs::topics::CAMERA_FRAME;
 pub const JPEG_FORMAT: &str = "bgr8; jpeg compressed bgr8";
 /// Rate of the overhead images, Hz.
 const OVERHEAD_HZ: f64 = 2.0;
+/// Size and JPEG quality of the overhead images.
+const OVERHEAD_SIZE: (u32, u32) = (320, 240);
+const OVERHEAD_QUALITY: u8 = 80;
 /// Frames rendered per parallel batch (bounded memory, ordered output).
 const BATCH: usize = 64;
 
@@ -220,146 +223,225 @@ pub fn simulate(
     mut progress: impl FnMut(usize, usize),
 ) -> Result<SimSummary, SimError> {
     let (world, traj) = scene(config)?;
-    let tm = &config.timing;
     let duration = config.duration_s.min(traj.duration());
-    let period = 1.0 / tm.rate_hz;
     let ticks = draw_ticks(config, duration);
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |e: cogmap_bag::BagError| SimError::Output { path, source: Box::new(e) }
-    };
-    let compression = match config.compression {
-        BagCompression::None => Compression::None,
-        BagCompression::Lz4 => Compression::Lz4,
-        BagCompression::Bz2 => Compression::Bz2,
-    };
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| SimError::Output { path: dir.into(), source: Box::new(e) })?;
-    }
-    let mut bag = BagWriter::create(out, compression).map_err(io(out))?;
-    let c_cam = bag.add_connection::<sensor_msgs::CompressedImage>(CAMERA_TOPIC).map_err(io(out))?;
-    let c_odom = bag.add_connection::<nav_msgs::Odometry>(ODOM_TOPIC).map_err(io(out))?;
-    let c_pose = bag.add_connection::<geometry_msgs::PoseStamped>(POSE_TOPIC).map_err(io(out))?;
-    let c_over = if config.overhead_image {
-        Some(bag.add_connection::<sensor_msgs::CompressedImage>(OVERHEAD_IMAGE_TOPIC).map_err(io(out))?)
-    } else {
-        None
-    };
-    let gt_path = ground_truth_path(out);
-    let gt_err = |e: std::io::Error| SimError::Output { path: gt_path.clone(), source: Box::new(e) };
-    let mut gt_csv = std::io::BufWriter::new(std::fs::File::create(&gt_path).map_err(gt_err)?);
-    writeln!(gt_csv, "time,x,y,yaw").map_err(gt_err)?;
-    let start = Stamp::from_secs_f64(tm.start_time_s);
-    let stamp = |t: f64| Stamp(start.0 + Stamp::from_secs_f64(t).0);
-    let cam_p = &config.camera;
-    let camera = Camera::from(cam_p);
-    let over_bg = config.overhead_image.then(|| overhead_background(&world, 320, 240));
-    let over_every = ((tm.rate_hz / OVERHEAD_HZ).round() as usize).max(1);
     let (odometry, odo) = odometry_samples(config, &traj);
+    let camera = FrameRenderer { world: &world, traj: &traj, camera: Camera::from(&config.camera), quality: config.camera.jpeg_quality };
+    let mut writer = Recording::create(config, out, &world)?;
     let total_frames = ticks.iter().filter(|t| t.t_cam.is_some()).count();
-    let (mut frames, mut poses, mut overs, mut done) = (0usize, 0usize, 0usize, 0usize);
-    let quality = cam_p.jpeg_quality;
-    let (sxy, syaw) = (config.ground_truth.sigma_xy, config.ground_truth.sigma_yaw_deg.to_radians());
+    let mut done = 0;
     progress(0, total_frames);
-    // Camera frames of one batch render in parallel; the batch before is written (odometry, poses, chunk
-    // compression) at the same time, so no core waits for the writer. Order and bytes do not depend on it.
-    let render_batch = |b: usize, batch: &[Tick]| -> Vec<Result<Option<Vec<u8>>, SimError>> {
-        batch
-            .par_iter()
-            .enumerate()
-            .map(|(i, tick)| {
-                let Some(t) = tick.t_cam else { return Ok(None) };
-                let mut img = render(&world, traj.pose_at(t), &camera);
-                apply_sensor(&mut img, &tick.sensor);
-                jpeg(&img, quality).map(Some).map_err(|source| SimError::Encode { frame: b * BATCH + i, source })
-            })
-            .collect()
-    };
-    let mut write_batch =
-        |b: usize, batch: &[Tick], encoded: Vec<Result<Option<Vec<u8>>, SimError>>| -> Result<(), SimError> {
-            for (i, (tick, jpg)) in batch.iter().zip(encoded).enumerate() {
-                let k = b * BATCH + i;
-                let o = &odometry[k];
-                let t = o.t;
-                let (vo, wo) = (o.v, o.omega);
-                let pose_odo = o.pose;
-                let mut msgs: Vec<(Stamp, Msg)> =
-                    vec![(stamp(t), Msg::Odom(Box::new(odom_msg(stamp(t), pose_odo, vo, wo))))];
-                if let (Some(tc), Some(data)) = (tick.t_cam, jpg?) {
-                    let s = stamp(tc);
-                    let p = traj.pose_at(tc);
-                    writeln!(gt_csv, "{},{:.6},{:.6},{:.6}", s, p.x, p.y, p.theta).map_err(gt_err)?;
-                    let noisy = Pose2::new(
-                        p.x + sxy * tick.gt_noise[0],
-                        p.y + sxy * tick.gt_noise[1],
-                        cogmap_core::angle::wrap_pi(p.theta + syaw * tick.gt_noise[2]),
-                    );
-                    msgs.push((s, Msg::Image(image_msg(s, CAMERA_FRAME, data))));
-                    msgs.push((
-                        s,
-                        Msg::Pose(geometry_msgs::PoseStamped {
-                            header: convert::header(s, ""),
-                            pose: convert::pose_msg(&noisy),
-                        }),
-                    ));
-                    frames += 1;
-                    poses += 1;
-                }
-                if let (Some(c), Some(bg)) = (c_over, &over_bg) {
-                    if k.is_multiple_of(over_every) {
-                        let tb = (k as f64 * period).min(duration);
-                        let img = render_overhead(&world, bg, traj.pose_at(tb));
-                        let data = jpeg(&img, 80).map_err(|source| SimError::Encode { frame: k, source })?;
-                        msgs.push((stamp(tb), Msg::Over(c, image_msg(stamp(tb), "overhead_camera", data))));
-                        overs += 1;
-                    }
-                }
-                msgs.sort_by_key(|m| m.0);
-                for (s, m) in msgs {
-                    match m {
-                        Msg::Odom(o) => bag.write(c_odom, s, &*o),
-                        Msg::Image(im) => bag.write(c_cam, s, &im),
-                        Msg::Pose(p) => bag.write(c_pose, s, &p),
-                        Msg::Over(c, im) => bag.write(c, s, &im),
-                    }
-                    .map_err(io(out))?;
-                }
-            }
-            Ok(())
-        };
+    // The frames of one batch render in parallel while the batch before is written (odometry, poses,
+    // chunk compression), so no core waits for the writer. Order and bytes do not depend on it.
     let batches: Vec<&[Tick]> = ticks.chunks(BATCH).collect();
-    let mut pending = batches.first().map(|batch| render_batch(0, batch));
+    let mut pending = batches.first().map(|batch| camera.render_batch(0, batch));
     for (b, batch) in batches.iter().enumerate() {
         let encoded = pending.take().unwrap_or_default();
-        let (next, written) =
-            rayon::join(|| batches.get(b + 1).map(|n| render_batch(b + 1, n)), || write_batch(b, batch, encoded));
+        let (next, written) = rayon::join(
+            || batches.get(b + 1).map(|n| camera.render_batch(b + 1, n)),
+            || writer.write_batch(b * BATCH, batch, &odometry[b * BATCH..], encoded, &traj),
+        );
         written?;
         pending = next;
         done += batch.iter().filter(|t| t.t_cam.is_some()).count();
         progress(done, total_frames);
     }
-    gt_csv.flush().map_err(gt_err)?;
-    let summary = bag.finish().map_err(io(out))?;
+    let (bag, counts) = writer.finish()?;
     Ok(SimSummary {
-        bag: summary,
-        ground_truth_csv: gt_path,
+        bag,
+        ground_truth_csv: ground_truth_path(out),
         duration_s: duration,
         distance_m: traj.length_until(duration),
-        camera_frames: frames,
+        camera_frames: counts.frames,
         odometry_messages: odometry.len(),
-        pose_messages: poses,
-        overhead_images: overs,
+        pose_messages: counts.frames,
+        overhead_images: counts.overhead,
         k_omega: odo.k_omega(),
         final_bias: odo.bias(),
         textures: world.texture_counts(),
     })
 }
 
+/// One rendered, sensor-noised, JPEG-encoded camera frame (`None`: dropped).
+type EncodedFrame = Result<Option<Vec<u8>>, SimError>;
+
+/// Renders the camera frames of a run: world, motion, camera and JPEG quality.
+struct FrameRenderer<'a> {
+    world: &'a World,
+    traj: &'a Trajectory,
+    camera: Camera,
+    quality: u8,
+}
+
+impl FrameRenderer<'_> {
+    /// The frames of batch `b` (ticks `b·BATCH…`), rendered in parallel, in tick order.
+    fn render_batch(&self, b: usize, batch: &[Tick]) -> Vec<EncodedFrame> {
+        batch
+            .par_iter()
+            .enumerate()
+            .map(|(i, tick)| {
+                let Some(t) = tick.t_cam else { return Ok(None) };
+                let mut img = render(self.world, self.traj.pose_at(t), &self.camera);
+                apply_sensor(&mut img, &tick.sensor);
+                jpeg(&img, self.quality).map(Some).map_err(|source| SimError::Encode { frame: b * BATCH + i, source })
+            })
+            .collect()
+    }
+}
+
+/// Messages of each kind written so far.
+#[derive(Debug, Clone, Copy, Default)]
+struct Counts {
+    /// Camera frames (one `/overhead/pose` each).
+    frames: usize,
+    overhead: usize,
+}
+
+/// The bag being written, its connections, the ground-truth side file and the overhead view.
+struct Recording<'a> {
+    bag: BagWriter,
+    out: PathBuf,
+    cam: ConnId,
+    odom: ConnId,
+    pose: ConnId,
+    /// The overhead image connection and its static background (if `overhead_image`).
+    overhead: Option<(ConnId, RgbImage)>,
+    world: &'a World,
+    gt_csv: std::io::BufWriter<std::fs::File>,
+    gt_path: PathBuf,
+    start: Stamp,
+    period: f64,
+    duration: f64,
+    over_every: usize,
+    sigma_xy: f64,
+    sigma_yaw: f64,
+    counts: Counts,
+}
+
+impl<'a> Recording<'a> {
+    /// Creates `out` (and its directory) with its connections, and `<out>.gt.csv`.
+    fn create(config: &SimConfig, out: &Path, world: &'a World) -> Result<Self, SimError> {
+        let io = |e: cogmap_bag::BagError| SimError::Output { path: out.to_path_buf(), source: Box::new(e) };
+        let compression = match config.compression {
+            BagCompression::None => Compression::None,
+            BagCompression::Lz4 => Compression::Lz4,
+            BagCompression::Bz2 => Compression::Bz2,
+        };
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| SimError::Output { path: dir.into(), source: Box::new(e) })?;
+        }
+        let mut bag = BagWriter::create(out, compression).map_err(io)?;
+        let cam = bag.add_connection::<sensor_msgs::CompressedImage>(CAMERA_TOPIC).map_err(io)?;
+        let odom = bag.add_connection::<nav_msgs::Odometry>(ODOM_TOPIC).map_err(io)?;
+        let pose = bag.add_connection::<geometry_msgs::PoseStamped>(POSE_TOPIC).map_err(io)?;
+        let overhead = if config.overhead_image {
+            let c = bag.add_connection::<sensor_msgs::CompressedImage>(OVERHEAD_IMAGE_TOPIC).map_err(io)?;
+            Some((c, overhead_background(world, OVERHEAD_SIZE.0, OVERHEAD_SIZE.1)))
+        } else {
+            None
+        };
+        let gt_path = ground_truth_path(out);
+        let gt_err = |e: std::io::Error| SimError::Output { path: gt_path.clone(), source: Box::new(e) };
+        let mut gt_csv = std::io::BufWriter::new(std::fs::File::create(&gt_path).map_err(gt_err)?);
+        writeln!(gt_csv, "time,x,y,yaw").map_err(gt_err)?;
+        let tm = &config.timing;
+        Ok(Recording {
+            bag,
+            out: out.to_path_buf(),
+            cam,
+            odom,
+            pose,
+            overhead,
+            world,
+            gt_csv,
+            gt_path,
+            start: Stamp::from_secs_f64(tm.start_time_s),
+            period: 1.0 / tm.rate_hz,
+            duration: config.duration_s,
+            over_every: ((tm.rate_hz / OVERHEAD_HZ).round() as usize).max(1),
+            sigma_xy: config.ground_truth.sigma_xy,
+            sigma_yaw: config.ground_truth.sigma_yaw_deg.to_radians(),
+            counts: Counts::default(),
+        })
+    }
+
+    fn stamp(&self, t: f64) -> Stamp {
+        Stamp(self.start.0 + Stamp::from_secs_f64(t).0)
+    }
+
+    fn bag_err(&self) -> impl Fn(cogmap_bag::BagError) -> SimError + '_ {
+        |e| SimError::Output { path: self.out.clone(), source: Box::new(e) }
+    }
+
+    fn gt_err(&self) -> impl Fn(std::io::Error) -> SimError + '_ {
+        |e| SimError::Output { path: self.gt_path.clone(), source: Box::new(e) }
+    }
+
+    /// Writes the ticks `first…` of one batch: per tick the odometry, and the camera frame with its
+    /// ground truth (side file and noisy `/overhead/pose`) and the overhead image when due, in
+    /// stamp order.
+    fn write_batch(
+        &mut self,
+        first: usize,
+        batch: &[Tick],
+        odometry: &[OdometrySample],
+        encoded: Vec<EncodedFrame>,
+        traj: &Trajectory,
+    ) -> Result<(), SimError> {
+        for (i, ((tick, jpg), o)) in batch.iter().zip(encoded).zip(odometry).enumerate() {
+            let s = self.stamp(o.t);
+            let mut msgs: Vec<(Stamp, Msg)> = vec![(s, Msg::Odom(Box::new(odom_msg(s, o.pose, o.v, o.omega))))];
+            if let (Some(tc), Some(data)) = (tick.t_cam, jpg?) {
+                let s = self.stamp(tc);
+                let p = traj.pose_at(tc);
+                writeln!(self.gt_csv, "{},{:.6},{:.6},{:.6}", s, p.x, p.y, p.theta).map_err(self.gt_err())?;
+                let noisy = Pose2::new(
+                    p.x + self.sigma_xy * tick.gt_noise[0],
+                    p.y + self.sigma_xy * tick.gt_noise[1],
+                    cogmap_core::angle::wrap_pi(p.theta + self.sigma_yaw * tick.gt_noise[2]),
+                );
+                msgs.push((s, Msg::Image(image_msg(s, CAMERA_FRAME, data))));
+                let pose = geometry_msgs::PoseStamped { header: convert::header(s, ""), pose: convert::pose_msg(&noisy) };
+                msgs.push((s, Msg::Pose(pose)));
+                self.counts.frames += 1;
+            }
+            let k = first + i;
+            if let Some((c, bg)) = self.overhead.as_ref().filter(|_| k.is_multiple_of(self.over_every)) {
+                let tb = (k as f64 * self.period).min(self.duration.min(traj.duration()));
+                let img = render_overhead(self.world, bg, traj.pose_at(tb));
+                let data = jpeg(&img, OVERHEAD_QUALITY).map_err(|source| SimError::Encode { frame: k, source })?;
+                let s = self.stamp(tb);
+                msgs.push((s, Msg::Over(*c, image_msg(s, "overhead_camera", data))));
+                self.counts.overhead += 1;
+            }
+            msgs.sort_by_key(|m| m.0);
+            for (s, m) in msgs {
+                match m {
+                    Msg::Odom(o) => self.bag.write(self.odom, s, &*o),
+                    Msg::Image(im) => self.bag.write(self.cam, s, &im),
+                    Msg::Pose(p) => self.bag.write(self.pose, s, &p),
+                    Msg::Over(c, im) => self.bag.write(c, s, &im),
+                }
+                .map_err(self.bag_err())?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Flushes the side file and closes the bag (chunk index, connection records).
+    fn finish(mut self) -> Result<(BagSummary, Counts), SimError> {
+        self.gt_csv.flush().map_err(self.gt_err())?;
+        let counts = self.counts;
+        let io = |e| SimError::Output { path: self.out.clone(), source: Box::new(e) };
+        Ok((self.bag.finish().map_err(io)?, counts))
+    }
+}
+
 enum Msg {
     Odom(Box<nav_msgs::Odometry>),
     Image(sensor_msgs::CompressedImage),
     Pose(geometry_msgs::PoseStamped),
-    Over(cogmap_bag::ConnId, sensor_msgs::CompressedImage),
+    Over(ConnId, sensor_msgs::CompressedImage),
 }
 
 /// JPEG-encodes an RGB frame (colour, `quality` 1–100).

@@ -50,7 +50,7 @@ impl Bitmap {
     }
 
     /// The texel at resolved indices, as `[0, 1]` colour.
-    #[inline]
+    #[inline(always)]
     fn texel(&self, i: usize, j: usize) -> Rgb {
         let p = self.data[i * self.h + j];
         [UNIT[p[0] as usize], UNIT[p[1] as usize], UNIT[p[2] as usize]]
@@ -71,19 +71,14 @@ impl Bitmap {
     /// x, shared by every row of an image column), wrapped or clamped once.
     #[inline]
     pub fn column(&self, x: f32) -> Column {
-        let fx = x / self.texel;
-        let i = fastmath::floor(fx);
-        let ii = i as isize;
-        Column { i0: self.col_index(ii), i1: self.col_index(ii + 1), t: fx - i }
+        let (i, t) = fastmath::floor_frac(x / self.texel);
+        Column { i0: self.col_index(i), i1: self.col_index(i + 1), t }
     }
 
     /// Bilinear sample at column `col` (from [`Bitmap::column`]) and `y` metres.
-    #[inline]
+    #[inline(always)]
     pub fn sample_column(&self, col: &Column, y: f32) -> Rgb {
-        let fy = y / self.texel;
-        let j = fastmath::floor(fy);
-        let ty = fy - j;
-        let j = j as isize;
+        let (j, ty) = fastmath::floor_frac(y / self.texel);
         let (j0, j1) = (self.row_index(j), self.row_index(j + 1));
         let a = mixc(self.texel(col.i0, j0), self.texel(col.i1, j0), col.t);
         let b = mixc(self.texel(col.i0, j1), self.texel(col.i1, j1), col.t);

@@ -1,10 +1,11 @@
 //! Render speed, per part of a camera frame and for whole bags, with min / median / max of repeats.
 //!
-//! Parts (one thread, ms per frame): the ray caster, the sensor (gain + pixel noise), the JPEG
-//! encoder of the bags ([`jpeg`]) and — the baseline measured in the same run — the `image` crate's
-//! `JpegEncoder`, which writes the same bytes. Then `simulate` of a 60 s bag on every core: wall
-//! and CPU seconds, and what that projects for the 16-minute default bag (17 311 frames; target
-//! ≤ 60 s on 2 cores).
+//! Parts (one thread, ms per frame): the ray caster, the sensor (gain + pixel noise) and the JPEG
+//! encoder ([`jpeg`], the `image` crate's, unchanged by the render work: the baseline measured in
+//! the same run; the other parts are also given as multiples of it, which the load of a shared
+//! machine changes less than milliseconds). Then `simulate` of a 60 s bag on every core: wall and
+//! CPU seconds, and what that projects for the 16-minute default bag (17 311 frames; target ≤ 60 s
+//! on 2 cores).
 //!
 //! `cargo bench -p cogmap-sim --bench render`
 use cogmap_sim::{apply_sensor, jpeg, render, simulate, Camera, SensorDraw, SimConfig, Trajectory, World};
@@ -74,57 +75,46 @@ fn main() {
     });
     let mut img = frames[0].clone();
     let r_sensor = per_call_ms(reps, n, |k| apply_sensor(&mut img, &sensor(k)));
-    let mut same = true;
     let r_jpeg = per_call_ms(reps, n, |k| {
         std::hint::black_box(jpeg(&frames[k], q).expect("jpeg"));
     });
-    let image_jpeg = |img: &RgbImage| {
-        let mut buf = Vec::new();
-        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, q).encode_image(img).expect("jpeg");
-        buf
-    };
-    let r_image = per_call_ms(reps, n, |k| {
-        std::hint::black_box(image_jpeg(&frames[k]));
-    });
-    for f in &frames {
-        same &= jpeg(f, q).expect("jpeg") == image_jpeg(f);
-    }
-    println!("world build, s:                      {}", stats(builds));
-    println!("ms per frame, 1 thread (min / median / max of {reps} × {n} frames):");
-    println!("  ray caster                         {}", stats(r_render.clone()));
-    println!("  sensor (gain, noise)               {}", stats(r_sensor.clone()));
-    println!("  JPEG, bag encoder                  {}", stats(r_jpeg.clone()));
-    println!("  JPEG, image crate (baseline)       {}   same bytes: {same}", stats(r_image.clone()));
     let med = |v: &[f64]| {
         let mut v = v.to_vec();
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    println!(
-        "  frame total {:.2} ms; with image's JPEG it would be {:.2} ms",
-        med(&r_render) + med(&r_sensor) + med(&r_jpeg),
-        med(&r_render) + med(&r_sensor) + med(&r_image)
-    );
+    let base = med(&r_jpeg);
+    println!("world build, s:                      {}", stats(builds.clone()));
+    println!("ms per frame, 1 thread (min / median / max of {reps} × {n} frames; median ÷ JPEG's):");
+    println!("  ray caster                         {}   {:.2} × JPEG", stats(r_render.clone()), med(&r_render) / base);
+    println!("  sensor (gain, noise)               {}   {:.2} × JPEG", stats(r_sensor.clone()), med(&r_sensor) / base);
+    println!("  JPEG, image crate (baseline)       {}", stats(r_jpeg.clone()));
+    println!("  frame total {:.2} ms", med(&r_render) + med(&r_sensor) + base);
 
     let dir = std::env::temp_dir().join(format!("cogmap-sim-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let out = dir.join("bench.bag");
-    let cfg60 = SimConfig { duration_s: 60.0, ..SimConfig::default() };
+    // A 30 s and a 60 s bag: the difference is the cost per frame without the world build.
+    let run = |secs: f64| {
+        let cfg = SimConfig { duration_s: secs, ..SimConfig::default() };
+        let (c0, t0) = (cpu_seconds(), Instant::now());
+        let s = simulate(&cfg, &out, |_, _| {}).expect("simulate");
+        (t0.elapsed().as_secs_f64(), cpu_seconds() - c0, s.camera_frames as f64)
+    };
     let (mut walls, mut cpus, mut per_frame) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..3 {
-        let (c0, t0) = (cpu_seconds(), Instant::now());
-        let s = simulate(&cfg60, &out, |_, _| {}).expect("simulate");
-        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
+        let (_, cpu30, n30) = run(30.0);
+        let (wall, cpu60, n60) = run(60.0);
         walls.push(wall);
-        cpus.push(cpu);
-        per_frame.push(cpu / s.camera_frames as f64 * 1e3);
+        cpus.push(cpu60);
+        per_frame.push((cpu60 - cpu30) / (n60 - n30) * 1e3);
     }
     let threads = rayon::current_num_threads();
-    println!("simulate 60 s bag ({threads} threads), min / median / max of 3:");
-    println!("  wall, s                            {}", stats(walls));
-    println!("  CPU, s                             {}", stats(cpus));
-    println!("  CPU per camera frame, ms           {}", stats(per_frame.clone()));
-    let proj = med(&per_frame) * 17_311.0 / 1e3;
+    println!("simulate ({threads} threads), min / median / max of 3:");
+    println!("  60 s bag, wall s                   {}", stats(walls));
+    println!("  60 s bag, CPU s                    {}", stats(cpus));
+    println!("  CPU per frame (60 s − 30 s bag), ms {}", stats(per_frame.clone()));
+    let proj = med(&per_frame) * 17_311.0 / 1e3 + med(&builds);
     println!(
         "  16-minute bag: ≈ {proj:.0} CPU-s, ≈ {:.0} s wall on {threads} idle cores (target ≤ 60 s on 2: {})",
         proj / threads as f64,

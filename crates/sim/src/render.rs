@@ -1,8 +1,8 @@
 //! The column ray caster: one ray per image column, a pinhole projection of walls, billboards,
 //! floor and backdrop, then the sensor (gain, pixel noise).
 use crate::config::CameraParams;
-use crate::geometry::P2;
 use crate::fastmath::{self, unit_to_u8};
+use crate::geometry::P2;
 use crate::textures::{Bitmap, Column, Rgb, BACKDROP_HEIGHT};
 use crate::world::World;
 use cogmap_core::Pose2;
@@ -107,7 +107,14 @@ struct Optics {
 }
 
 /// Casts the ray of column `c` and collects what it sees (the wall, the backdrop, billboards).
-fn column_view<'w>(world: &'w World, o: P2, theta: f64, c: usize, op: Optics, hits: &mut Vec<(f64, usize, f64)>) -> ColumnView<'w> {
+fn column_view<'w>(
+    world: &'w World,
+    o: P2,
+    theta: f64,
+    c: usize,
+    op: Optics,
+    hits: &mut Vec<(f64, usize, f64)>,
+) -> ColumnView<'w> {
     let Optics { f, cx, cy, hc } = op;
     let dxn = (cx - (c as f64 + 0.5)) / f;
     let ang = theta + dxn.atan();

@@ -226,7 +226,12 @@ pub fn simulate(
     let duration = config.duration_s.min(traj.duration());
     let ticks = draw_ticks(config, duration);
     let (odometry, odo) = odometry_samples(config, &traj);
-    let camera = FrameRenderer { world: &world, traj: &traj, camera: Camera::from(&config.camera), quality: config.camera.jpeg_quality };
+    let camera = FrameRenderer {
+        world: &world,
+        traj: &traj,
+        camera: Camera::from(&config.camera),
+        quality: config.camera.jpeg_quality,
+    };
     let mut writer = Recording::create(config, out, &world)?;
     let total_frames = ticks.iter().filter(|t| t.t_cam.is_some()).count();
     let mut done = 0;
@@ -401,7 +406,8 @@ impl<'a> Recording<'a> {
                     cogmap_core::angle::wrap_pi(p.theta + self.sigma_yaw * tick.gt_noise[2]),
                 );
                 msgs.push((s, Msg::Image(image_msg(s, CAMERA_FRAME, data))));
-                let pose = geometry_msgs::PoseStamped { header: convert::header(s, ""), pose: convert::pose_msg(&noisy) };
+                let pose =
+                    geometry_msgs::PoseStamped { header: convert::header(s, ""), pose: convert::pose_msg(&noisy) };
                 msgs.push((s, Msg::Pose(pose)));
                 self.counts.frames += 1;
             }

@@ -37,8 +37,9 @@ pub(crate) fn round(x: f32) -> f32 {
 /// that a loop over a whole image vectorises.
 #[inline]
 pub(crate) fn unit_to_u8(v: f32) -> u8 {
-    // Clamping to [-1, 256] first changes no result (NaN → -1 → 0, as `NaN as u8` is 0).
-    let x = (v * 255.0).max(-1.0).min(256.0);
+    // Clamping to [-1, 256] first changes no result; NaN stays NaN, `NaN as i32` is 0 and both
+    // comparisons are false, so NaN → 0 as `NaN as u8`.
+    let x = (v * 255.0).clamp(-1.0, 256.0);
     let i = x as i32;
     let d = x - i as f32;
     (i + i32::from(d >= 0.5) - i32::from(d <= -0.5)).clamp(0, 255) as u8
@@ -73,35 +74,32 @@ mod tests {
             let x = f32::from_bits(b);
             assert!(same(floor(x), x.floor()), "floor({x:e}) = {} ≠ {}", floor(x), x.floor());
             assert!(same(round(x), x.round()), "round({x:e}) = {} ≠ {}", round(x), x.round());
+            assert_eq!(unit_to_u8(x), (x * 255.0).round().clamp(0.0, 255.0) as u8, "{x:e}");
+            let (i, t) = floor_frac(x);
+            assert!(i == x.floor() as isize && (t == x - x.floor() || x.is_nan() || x.is_infinite()), "{x:e}");
             n += 1;
         }
         n
     }
 
     #[test]
-    fn floor_and_round_match_std_on_a_sample_of_all_floats_and_every_pixel_level() {
+    fn fast_floor_round_and_to_u8_match_std_on_a_sample_of_all_floats() {
         // Every 251st bit pattern (17 million values of every sign, exponent, NaN and infinity)…
         let n = check_bits((0..=u32::MAX).step_by(251));
         assert!(n > 17_000_000, "{n}");
-        // …and every float between -2 and 260, where colours and texel coordinates live.
+        // …and every 31st float between -2 and 260, where colours and texel coordinates live.
         let dense = check_bits((0u32..=0x4382_0000).chain(0x8000_0000..=0xC000_0000).step_by(31));
         assert!(dense > 70_000_000, "{dense}");
         for (x, r) in [(0.5, 1.0), (-0.5, -1.0), (2.5, 3.0), (0.499_999_97, 0.0), (-0.0, -0.0)] {
             assert!(same(round(x), r), "{x}");
         }
         assert_eq!([unit_to_u8(f32::NAN), unit_to_u8(-1.0), unit_to_u8(0.5), unit_to_u8(7.0)], [0, 0, 128, 255]);
-        for b in (0..=u32::MAX).step_by(997).chain(0x3F00_0000..=0x3F80_0100) {
-            let v = f32::from_bits(b);
-            assert_eq!(unit_to_u8(v), (v * 255.0).round().clamp(0.0, 255.0) as u8, "{v:e}");
-            let (i, t) = floor_frac(v);
-            assert_eq!((i, t == v - v.floor() || (t.is_nan() && v.is_nan())), (v.floor() as isize, true), "{v:e}");
-        }
     }
 
-    /// All 2^32 floats (about 20 s in release): `cargo test --release -p cogmap-sim -- --ignored exhaustive`.
+    /// All 2^32 floats (about a minute in release): `cargo test --release -p cogmap-sim -- --ignored exhaustive`.
     #[test]
     #[ignore]
-    fn exhaustive_floor_and_round_match_std() {
+    fn exhaustive_fast_floor_round_and_to_u8_match_std() {
         assert_eq!(check_bits(0..=u32::MAX), 1usize << 32);
     }
 }

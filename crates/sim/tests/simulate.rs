@@ -34,6 +34,35 @@ fn one_thread_and_many_give_identical_bytes() {
     assert!(bags[0] == bags[1], "1 thread and 3 threads give different bags");
 }
 
+/// FNV-1a, 64 bit: a fixed hash of a file's bytes.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
+}
+
+/// The renderer's speed-ups (exact floor/round, table decoding, column-major textures) keep every byte: the
+/// hashes are those of the bags made by the renderer before them (commit bacc839, on which every README
+/// figure was measured; its 120 s and 960 s default bags have the same sha256 as this version's).
+#[test]
+fn bags_keep_the_bytes_of_the_renderer_the_figures_were_measured_with() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        (short(1, 8.0), (3_036_388, 0x3426_d63a_d7c4_3a1d), (7_069, 0x74f6_4c32_427d_9ec4)),
+        (
+            SimConfig { overhead_image: true, ..short(3, 8.0) },
+            (3_353_367, 0xc927_3ad3_3f98_9411),
+            (6_971, 0xd18e_86fa_b5cf_fbd4),
+        ),
+    ];
+    for (k, (cfg, bag, gt)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("h{k}.bag"));
+        simulate(cfg, &path, |_, _| {}).unwrap();
+        let b = std::fs::read(&path).unwrap();
+        let g = std::fs::read(cogmap_sim::ground_truth_path(&path)).unwrap();
+        assert_eq!((b.len(), fnv1a(&b)), *bag, "bag of case {k} (seed {})", cfg.seed);
+        assert_eq!((g.len(), fnv1a(&g)), *gt, "ground truth of case {k}");
+    }
+}
+
 #[test]
 fn same_seed_gives_identical_bytes() {
     let dir = tempfile::tempdir().unwrap();

@@ -96,7 +96,7 @@ mod tests {
         assert_eq!([unit_to_u8(f32::NAN), unit_to_u8(-1.0), unit_to_u8(0.5), unit_to_u8(7.0)], [0, 0, 128, 255]);
     }
 
-    /// All 2^32 floats (about a minute in release): `cargo test --release -p cogmap-sim -- --ignored exhaustive`.
+    /// All 2^32 floats (4–5 minutes in release on a loaded 2-core machine): `cargo test --release -p cogmap-sim -- --ignored exhaustive`.
     #[test]
     #[ignore]
     fn exhaustive_fast_floor_round_and_to_u8_match_std() {

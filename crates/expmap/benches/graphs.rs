@@ -9,6 +9,7 @@
 //! ATE against the ground truth and the rejected closures' precision / recall / F1 against the labels.
 //!
 //! Run: `cargo bench -p cogmap-expmap --bench graphs` (`COGMAP_BENCH_REPS` sets the repeats, default 5).
+use cogmap_expmap::consistency::{self, CheckParams};
 use cogmap_expmap::truth::{self, ClosureScore};
 use cogmap_expmap::{g2o, rejected_closures, Loss, PoseGraph, SolveReport, Solver, SolverParams};
 use std::io::BufReader;
@@ -69,22 +70,116 @@ fn synthetic(n: usize, wrong: bool, seed: u64) -> Case {
     Case { name, graph: g.graph, gt, labels }
 }
 
-fn run(case: &Case, params: &SolverParams, graduated: bool, reps: usize) -> (PoseGraph, SolveReport, [f64; 3]) {
+/// One robust setting of the table: a kernel, whether it is graduated, and the closure checks.
+struct Setting {
+    name: String,
+    params: SolverParams,
+    graduated: bool,
+    check: Option<CheckParams>,
+}
+
+/// The result of one setting on one case: the solved graph, the report, the rejections (per edge),
+/// the closures the arrival / pairwise tests rejected and the solve brought back, and the times.
+struct Outcome {
+    graph: PoseGraph,
+    report: SolveReport,
+    rejected: Vec<bool>,
+    checks: [usize; 4],
+    times: [f64; 3],
+}
+
+fn run(case: &Case, s: &Setting, reps: usize) -> Outcome {
     let mut times = Vec::new();
     let mut out = None;
     for _ in 0..reps.max(1) {
         let mut g = case.graph.clone();
-        let r = if graduated {
-            Solver::new().solve_graduated(&mut g, params, &mut |_| {})
+        let t = std::time::Instant::now();
+        let (r, rejected, checks) = if let Some(cp) = &s.check {
+            let (r, c) = Solver::new().solve_checked(&mut g, &s.params, cp, &mut |_| {});
+            (r, consistency::rejected(&g, &s.params, &c), c.counts())
+        } else if s.graduated {
+            let r = Solver::new().solve_graduated(&mut g, &s.params, &mut |_| {});
+            (r, rejected_closures(&g, &s.params), [0; 4])
         } else {
-            Solver::new().solve(&mut g, params)
+            let r = Solver::new().solve(&mut g, &s.params);
+            (r, rejected_closures(&g, &s.params), [0; 4])
         };
-        times.push(r.seconds);
-        out = Some((g, r));
+        times.push(t.elapsed().as_secs_f64());
+        out = Some((g, r, rejected, checks));
     }
     times.sort_by(f64::total_cmp);
-    let (g, r) = out.expect("reps ≥ 1");
-    (g, r, [times[0], times[times.len() / 2], times[times.len() - 1]])
+    let (graph, report, rejected, checks) = out.expect("reps ≥ 1");
+    Outcome { graph, report, rejected, checks, times: [times[0], times[times.len() / 2], times[times.len() - 1]] }
+}
+
+/// Least squares on the odometry and the closures labelled correct only, its ATE, and the χ² of every
+/// closure labelled wrong against that solution (the arrival test's readmission χ², 3 dof): how many
+/// a graph-only test at χ²(3) 0.999 could tell from the correct ones; then the joint χ² of the others
+/// (twice the cost increase when all are added to the correct-only least squares) and the best F1 of a
+/// method that accepts them.
+fn labelled_correct_only(case: &Case, base: &SolverParams) {
+    use std::collections::HashMap;
+    if case.labels.is_empty() {
+        return;
+    }
+    let label: HashMap<(u32, u32), bool> = case.labels.iter().map(|&(ij, c)| (ij, c)).collect();
+    let closure = case.graph.loop_closures();
+    let is_wrong = |k: usize| {
+        let e = &case.graph.edges[k];
+        let ij = (case.graph.id(e.from), case.graph.id(e.to));
+        closure[k] && label.get(&ij).or(label.get(&(ij.1, ij.0))).is_some_and(|&c| !c)
+    };
+    let wrong: Vec<usize> = (0..case.graph.edges.len()).filter(|&k| is_wrong(k)).collect();
+    let mut correct = case.graph.clone();
+    correct.edges = (0..case.graph.edges.len()).filter(|&k| !is_wrong(k)).map(|k| case.graph.edges[k]).collect();
+    let candidates: Vec<_> = wrong.iter().map(|&k| case.graph.edges[k]).collect();
+    let Some(chi2) = consistency::chi2_against_solution(&mut correct, base, &candidates) else { return };
+    let ate = truth::ate(&correct, &case.gt).map_or("—".into(), |(a, _)| format!("{a:.3} m"));
+    let below = chi2.iter().filter(|&&c| c <= consistency::CHI2_3_999).count();
+    println!(
+        "{}: correct closures only, least squares: ATE {ate}; {} closures labelled wrong, {below} of them with χ² ≤ {} against that solution",
+        case.name,
+        wrong.len(),
+        consistency::CHI2_3_999
+    );
+    // the wrong closures each consistent with the correct-only solution, added all together
+    let group: Vec<usize> =
+        wrong.iter().zip(&chi2).filter(|(_, &c)| c <= consistency::CHI2_3_999).map(|(&k, _)| k).collect();
+    let recall = (wrong.len() - group.len()) as f64 / wrong.len().max(1) as f64;
+    let f1_bound = 2.0 * recall / (1.0 + recall);
+    let plain = SolverParams { loss: Loss::Trivial, dcs_phi: 0.0, ..*base };
+    let cost = |g: &mut PoseGraph| Solver::new().solve(g, &plain).final_cost;
+    let c0 = cost(&mut correct.clone());
+    let mut with_group = correct.clone();
+    with_group.edges.extend(group.iter().map(|&k| case.graph.edges[k]));
+    let c1 = cost(&mut with_group);
+    let ate_group = truth::ate(&with_group, &case.gt).map_or("—".into(), |(a, _)| format!("{a:.3} m"));
+    println!(
+        "{}: those {} together: joint χ² {:.1} ({} dof); with them added: ATE {ate_group}; best F1 of a method that accepts them: {:.3}",
+        case.name,
+        group.len(),
+        2.0 * (c1 - c0),
+        3 * group.len(),
+        f1_bound
+    );
+}
+
+/// The settings of the table: `none`, `dcs`, `gnc` and `gnc` with the closure checks at the default
+/// thresholds; with `COGMAP_CHECK_SWEEP` set, `gnc` with the checks at every χ² quantile of the sweep.
+fn settings(base: SolverParams) -> Vec<Setting> {
+    let dcs = SolverParams { dcs_phi: DCS_PHI, ..base };
+    let plain = |name: &str, params, graduated| Setting { name: name.into(), params, graduated, check: None };
+    let mut out = vec![plain("none", base, false), plain("dcs", dcs, false), plain("gnc", dcs, true)];
+    let checked = |name: String, check| Setting { name, params: dcs, graduated: true, check: Some(check) };
+    if std::env::var_os("COGMAP_CHECK_SWEEP").is_some() {
+        // χ²(3) quantiles 0.95, 0.99, 0.999, 0.9999
+        for chi2 in [7.815, 11.345, 16.266, 21.108] {
+            out.push(checked(format!("gnc+check χ² {chi2}"), CheckParams { chi2, pair_chi2: chi2 }));
+        }
+    } else {
+        out.push(checked("gnc+check".into(), CheckParams::default()));
+    }
+    out
 }
 
 fn main() {
@@ -104,36 +199,39 @@ fn main() {
         chord_steps: false,
         ..SolverParams::default()
     };
-    let dcs = SolverParams { dcs_phi: DCS_PHI, ..base };
-    let kernels = [("none", base, false), ("dcs", dcs, false), ("gnc", dcs, true)];
-    println!("graphs from {}; times min / median / max of {reps} fresh solves", dir.display());
+    println!("graphs from {}; times min / median / max of {reps} fresh solves (checks included)", dir.display());
     println!(
-        "| graph | kernel | poses | edges | final cost | iterations | termination | time ms | ATE m | rejected | precision | recall | F1 |"
+        "| graph | setting | poses | edges | final cost | iterations | termination | time ms | ATE m | rejected (χ² / pairs / back / estimate) | precision | recall | F1 |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for case in &cases {
-        for (kname, params, graduated) in &kernels {
-            let (g, r, t) = run(case, params, *graduated, reps);
-            let ate = truth::ate(&g, &case.gt).map_or("—".into(), |(a, _)| format!("{a:.4}"));
-            let rejected = rejected_closures(&g, params);
-            let score = ClosureScore::new(&g, &rejected, &case.labels);
+    let only = std::env::var("COGMAP_GRAPH").ok();
+    for case in cases.iter().filter(|c| c.name.starts_with("bovisa")) {
+        labelled_correct_only(case, &base);
+    }
+    for case in cases.iter().filter(|c| only.as_ref().is_none_or(|o| c.name.contains(o.as_str()))) {
+        for s in settings(base) {
+            let o = run(case, &s, reps);
+            let ate = truth::ate(&o.graph, &case.gt).map_or("—".into(), |(a, _)| format!("{a:.4}"));
+            let score = ClosureScore::new(&o.graph, &o.rejected, &case.labels);
             let (p, rc, f1) = if case.labels.is_empty() {
                 ("—".into(), "—".into(), "—".into())
             } else {
                 (format!("{:.3}", score.precision()), format!("{:.3}", score.recall()), format!("{:.3}", score.f1()))
             };
+            let [c2, pairs, back, est] = o.checks;
             println!(
-                "| {} | {kname} | {} | {} | {:.6} | {} | {:?} | {:.1} / {:.1} / {:.1} | {ate} | {} | {p} | {rc} | {f1} |",
+                "| {} | {} | {} | {} | {:.6} | {} | {:?} | {:.1} / {:.1} / {:.1} | {ate} | {} ({c2} / {pairs} / {back} / {est}) | {p} | {rc} | {f1} |",
                 case.name,
-                g.poses.len(),
-                g.edges.len(),
-                r.final_cost,
-                r.iterations,
-                r.termination,
-                t[0] * 1e3,
-                t[1] * 1e3,
-                t[2] * 1e3,
-                r.rejected_closures,
+                s.name,
+                o.graph.poses.len(),
+                o.graph.edges.len(),
+                o.report.final_cost,
+                o.report.iterations,
+                o.report.termination,
+                o.times[0] * 1e3,
+                o.times[1] * 1e3,
+                o.times[2] * 1e3,
+                o.rejected.iter().filter(|&&r| r).count(),
             );
         }
     }

@@ -3,6 +3,7 @@
 //! CSV, print iterations, cost, termination, rejected loop closures and (with `--gt`) the ATE.
 use anyhow::{bail, Context};
 use cogmap_bag::BagReader;
+use cogmap_expmap::consistency::{self, CheckParams};
 use cogmap_expmap::{g2o, rejected_closures, relax, truth, Backend, Loss, Params, PoseGraph, Solver, SolverParams};
 use cogmap_msgs::{cogmap::TopologicalMap, convert};
 use std::io::{BufReader, BufWriter, Write};
@@ -45,6 +46,17 @@ pub struct Args {
     /// The robust kernel's parameter in whitened units (default: huber 1.0, dcs 5.0).
     #[arg(long)]
     pub robust_param: Option<f64>,
+    /// Consistency check of the loop closures before the robust solve: `chi2` (each closure against
+    /// the odometry), `pcm` (that, and pairwise consistency: the largest set of mutually consistent
+    /// closures) or `none`. A rejected closure stays in the graph and comes back when the solved
+    /// estimate agrees with it (leave-one-out χ² against the estimate, which also rejects closures
+    /// the tests let through); the solve after the checks is graduated. Default: `pcm` with
+    /// `--robust gnc` or `dcs`, `none` otherwise.
+    #[arg(long)]
+    pub check: Option<Check>,
+    /// χ² threshold (3 degrees of freedom) of `--check` (default 16.27, the 0.999 quantile).
+    #[arg(long)]
+    pub check_chi2: Option<f64>,
     /// Most LM iterations (default: `max_iterations` of `--params`, or 100 without it).
     #[arg(long)]
     pub max_iterations: Option<usize>,
@@ -70,6 +82,28 @@ pub enum Robust {
     Gnc,
     /// The experience-map parameters' own kernel.
     Params,
+}
+
+/// The closure checks of `cogmap optimize`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Check {
+    /// No check: the robust kernel alone.
+    None,
+    /// Each closure's χ² against the odometry.
+    Chi2,
+    /// That and pairwise consistency (PCM).
+    Pcm,
+}
+
+/// The thresholds of `--check` and `--check-chi2`; `None` for `--check none`.
+fn check_params(args: &Args) -> Option<CheckParams> {
+    let chi2 = args.check_chi2.unwrap_or(consistency::CHI2_3_999);
+    let default = if matches!(args.robust, Robust::Gnc | Robust::Dcs) { Check::Pcm } else { Check::None };
+    match args.check.unwrap_or(default) {
+        Check::None => None,
+        Check::Chi2 => Some(CheckParams { chi2, pair_chi2: 0.0 }),
+        Check::Pcm => Some(CheckParams { chi2, pair_chi2: chi2 }),
+    }
 }
 
 /// Default Huber δ of `--robust huber`, √χ² (whitened residual norm).
@@ -152,6 +186,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => Params::default(),
     };
     params.backend = args.backend;
+    if let Some(v) = args.check_chi2 {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("--check-chi2 {v} must be finite and > 0");
+        }
+    }
     if let Some(v) = args.robust_param {
         if !(v.is_finite() && v >= 0.0) {
             bail!("--robust-param {v} must be finite and ≥ 0");
@@ -179,6 +218,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         params.backend,
         args.robust
     );
+    let mut rejected = None;
     match params.backend {
         Backend::HuberLm => {
             let progress = graph.poses.len() >= 1000;
@@ -196,10 +236,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 }
             };
             let mut solver = Solver::new();
-            let r = if args.robust == Robust::Gnc {
-                solver.solve_graduated(&mut graph, &sp, &mut observer)
-            } else {
-                solver.solve_observed(&mut graph, &sp, &mut observer)
+            let (r, check) = match (check_params(&args), args.robust) {
+                (Some(cp), _) => {
+                    let (r, check) = solver.solve_checked(&mut graph, &sp, &cp, &mut observer);
+                    (r, Some(check))
+                }
+                (None, Robust::Gnc) => (solver.solve_graduated(&mut graph, &sp, &mut observer), None),
+                (None, _) => (solver.solve_observed(&mut graph, &sp, &mut observer), None),
             };
             println!(
                 "cost {:.6e} -> {:.6e} in {} iterations ({} accepted), termination {:?}, {} of {closures} loop closures rejected, {:.2} ms (symbolic {:.2} ms, factor {:.2} ms)",
@@ -213,6 +256,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 r.symbolic_seconds * 1e3,
                 r.factor_seconds * 1e3
             );
+            if let Some(c) = &check {
+                let [chi2, pairs, back, estimate] = c.counts();
+                println!(
+                    "closure checks: {chi2} rejected by the χ² test against odometry, {pairs} by pairwise consistency, {back} of them brought back by the estimate, {estimate} more rejected by the estimate"
+                );
+            }
+            rejected = Some(match &check {
+                Some(c) => consistency::rejected(&graph, &sp, c),
+                None => rejected_closures(&graph, &sp),
+            });
         }
         Backend::Relaxation => {
             let initial = graph.cost(sp.loss);
@@ -229,7 +282,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     if let Some(labels) = &labels {
-        let s = truth::ClosureScore::new(&graph, &rejected_closures(&graph, &sp), labels);
+        let rejected = rejected.unwrap_or_else(|| rejected_closures(&graph, &sp));
+        let s = truth::ClosureScore::new(&graph, &rejected, labels);
         println!(
             "rejected closures vs labels: {} labelled ({} wrong), precision {:.3}, recall {:.3}, F1 {:.3}",
             s.labelled,

@@ -214,3 +214,77 @@ impl LowRank {
         delta.iter().all(|v| v.is_finite())
     }
 }
+
+/// Closures whose `H⁻¹ Jᵀ` one batch of triangular solves of [`Solver::innovation_chi2`] computes.
+const INNOVATION_BATCH: usize = 16;
+
+impl Solver {
+    /// The χ² of each loop closure in `candidates` (`(edge, in the graph)`) against the last solve of
+    /// `graph` (the graph this solver last factored): with the residual `r` at the current poses,
+    /// `P = J H⁻¹ Jᵀ` (`H⁻¹` from the kept factorisation of `H + D/μ`; the damping of a converged
+    /// solve is negligible; `J` the closure's Jacobian: `UᵀZ` of the low-rank step) and `W = ρ'·Ω`
+    /// its IRLS weight in `H` (`0` for one not in the graph), the leave-one-out innovation
+    ///
+    /// ```text
+    /// r₋ = (I − P W)⁻¹ r,   S = Ω⁻¹ + (I − P W)⁻¹ P,   χ² = r₋ᵀ S⁻¹ r₋
+    /// ```
+    ///
+    /// (the linearised residual and covariance of the closure against the estimate without it; for a
+    /// closure not in the graph `S = J H⁻¹ Jᵀ + Ω⁻¹`). `None` when there is no such factorisation.
+    pub(crate) fn innovation_chi2(
+        &self,
+        graph: &PoseGraph,
+        params: &SolverParams,
+        candidates: &[(crate::Edge, bool)],
+    ) -> Option<Vec<f64>> {
+        let pat = self.pattern.as_ref().filter(|p| p.matches(graph))?;
+        self.factor?;
+        let w = &self.work;
+        let n = pat.col_ptr.len() - 1;
+        if w.l_values.len() != pat.symbolic.len_val() {
+            return None;
+        }
+        let kernel = Kernel::new(params);
+        let llt = LltRef::new(&pat.symbolic, &w.l_values);
+        let cols = 3 * INNOVATION_BATCH;
+        let mut mem = MemBuffer::try_new(pat.symbolic.solve_in_place_scratch::<f64>(cols, Par::Seq)).ok()?;
+        let mut z = vec![0.0; cols * n];
+        let mut out = Vec::with_capacity(candidates.len());
+        for batch in candidates.chunks(INNOVATION_BATCH) {
+            z.iter_mut().for_each(|v| *v = 0.0);
+            let mut lin = Vec::with_capacity(batch.len());
+            for (c, (e, _)) in batch.iter().enumerate() {
+                let (r, (ji, jj)) = e.linearize(&graph.poses[e.from], &graph.poses[e.to]);
+                let blocks = [(pat.var[e.from], ji), (pat.var[e.to], jj)];
+                for p in 0..3 {
+                    for &(v, j) in blocks.iter().filter(|b| b.0 != usize::MAX) {
+                        for a in 0..3 {
+                            z[(3 * c + p) * n + 3 * v + a] += j[p][a];
+                        }
+                    }
+                }
+                lin.push((r, blocks));
+            }
+            let m = 3 * batch.len();
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut z[..m * n], n, m),
+                Par::Seq,
+                MemStack::new(&mut mem),
+            );
+            for (c, ((e, included), (r, blocks))) in batch.iter().zip(&lin).enumerate() {
+                let mut pm = [[0.0; 3]; 3];
+                for (p, row) in pm.iter_mut().enumerate() {
+                    for (q, v) in row.iter_mut().enumerate() {
+                        for &(b, j) in blocks.iter().filter(|b| b.0 != usize::MAX) {
+                            *v += (0..3).map(|a| j[p][a] * z[(3 * c + q) * n + 3 * b + a]).sum::<f64>();
+                        }
+                    }
+                }
+                let weight = if *included { kernel.eval(e.squared_norm(r), true).1 } else { 0.0 };
+                out.push(crate::consistency::leave_one_out_chi2(&pm, &e.information, weight, r));
+            }
+        }
+        Some(out)
+    }
+}

@@ -26,10 +26,16 @@
 //!   closure's own `χ²` is the χ² (3 dof) of the loop the two closures form with the odometry between
 //!   them, given one of them; the pair is consistent when the larger of the two is at most
 //!   [`CheckParams::pair_chi2`]. The closures kept are the largest set of mutually consistent ones,
-//!   a maximum clique of the consistency graph found greedily ([`max_clique`]); the others are rejected.
+//!   a maximum clique of the consistency graph found greedily (`max_clique`: from each of the 64 — 16
+//!   beyond 256 closures — closures of highest degree, add the candidate with most neighbours among
+//!   the candidates); the others are rejected.
+//! - **Against the estimate**: after the solve without the rejected closures, every closure gets its
+//!   leave-one-out innovation χ² against the solution, `S = J H⁻¹ Jᵀ + Ω⁻¹` from the kept
+//!   factorisation ([`Solver::solve_checked`]); a rejected closure with `χ² ≤ chi2` comes back, an
+//!   accepted one above it is rejected, and the graph is solved again (at most [`ESTIMATE_ROUNDS`]).
 //!
-//! Rejected closures stay in the graph, marked ([`ClosureCheck`]); [`Solver::solve_checked`] brings a
-//! rejected closure back when the estimate solved without it agrees with it (`rᵀΩr ≤ chi2`).
+//! Rejected closures stay in the graph, marked ([`ClosureCheck`]). The experience map does not run
+//! these checks (its links' information is not a measured covariance; `huber_delta` and `dcs_phi` guard it).
 use crate::graph::{Edge, PoseGraph};
 use crate::params::SolverParams;
 use crate::solve::{rejected_closures, SolveReport, Solver};
@@ -328,7 +334,7 @@ fn quadratic(s: &[f64], r: &[f64], m: usize) -> f64 {
         for j in 0..=i {
             let sum = s[i * m + j] - (0..j).map(|k| l[i * m + k] * l[j * m + k]).sum::<f64>();
             if i == j {
-                if !(sum > 0.0) {
+                if sum.is_nan() || sum <= 0.0 {
                     return f64::INFINITY;
                 }
                 l[i * m + i] = sum.sqrt();
@@ -389,9 +395,11 @@ pub(crate) fn max_clique(adjacency: &[Vec<u64>]) -> Vec<usize> {
 
 impl Solver {
     /// The robust solve with the closure checks first: the closures [`check_closures`] rejects are
-    /// left out, the rest solved by [`solve_graduated`](Self::solve_graduated); then every rejected
-    /// closure the solution agrees with (`rᵀΩr ≤ check.chi2`, or `CHI2_3_999` without an arrival
-    /// test) is brought back and the graph solved again from there. Returns the summed report (its
+    /// left out, the rest solved by [`solve_graduated`](Self::solve_graduated); then every closure is
+    /// judged by its leave-one-out innovation χ² against the solution (threshold `check.chi2`, or
+    /// [`CHI2_3_999`] without an arrival test): a rejected one it agrees with comes back, an accepted
+    /// one it disagrees with is left out, and the graph is solved again from there, until nothing
+    /// changes or after [`ESTIMATE_ROUNDS`] re-solves. Returns the summed report (its
     /// `rejected_closures` counts the closures left out and those the kernel rejects) and the marks.
     pub fn solve_checked(
         &mut self,

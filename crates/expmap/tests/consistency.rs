@@ -1,5 +1,6 @@
 //! The closure checks in whitened units: the arrival χ² test, pairwise consistency against a group of
 //! mutually consistent wrong closures, readmission by the estimate, and byte-identical results under load.
+mod common;
 use cogmap_core::{angle, Pose2};
 use cogmap_expmap::consistency::{self, check_closures, CheckParams};
 use cogmap_expmap::{g2o, Edge, PoseGraph, Solver, SolverParams};
@@ -147,24 +148,7 @@ fn the_checked_solve_is_byte_identical_on_an_idle_and_a_loaded_machine() {
         (out, r.iterations, marks)
     };
     let idle = solve_to_bytes();
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let busy: Vec<_> = (0..4)
-        .map(|_| {
-            let stop = stop.clone();
-            std::thread::spawn(move || {
-                let mut x = 0u64;
-                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                    x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
-                }
-                x
-            })
-        })
-        .collect();
-    let loaded = solve_to_bytes();
-    stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    for b in busy {
-        b.join().expect("busy thread");
-    }
+    let loaded = common::with_busy_threads(solve_to_bytes);
     assert!(idle.1 > 1, "the solve iterates");
     assert_eq!((idle.1, &idle.2), (loaded.1, &loaded.2));
     assert!(idle.0 == loaded.0, "the g2o output differs between idle and loaded runs");

@@ -1,5 +1,6 @@
 //! Solver invariants on random pose graphs (seeded, many cases each), and byte-identical results on an
 //! idle and a loaded machine.
+mod common;
 use cogmap_core::{angle, Pose2};
 use cogmap_expmap::{g2o, Edge, Loss, PoseGraph, Solver, SolverParams};
 use rand::{Rng, SeedableRng};
@@ -120,24 +121,7 @@ fn the_same_input_gives_byte_identical_output_on_an_idle_and_a_loaded_machine() 
         (out, r.iterations, r.termination)
     };
     let idle = solve_to_bytes();
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let busy: Vec<_> = (0..4)
-        .map(|_| {
-            let stop = stop.clone();
-            std::thread::spawn(move || {
-                let mut x = 0u64;
-                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                    x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
-                }
-                x
-            })
-        })
-        .collect();
-    let loaded = solve_to_bytes();
-    stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    for b in busy {
-        b.join().expect("busy thread");
-    }
+    let loaded = common::with_busy_threads(solve_to_bytes);
     assert!(idle.1 > 1, "the solve iterates: {:?}", (idle.1, idle.2));
     assert_eq!((idle.1, idle.2), (loaded.1, loaded.2));
     assert!(idle.0 == loaded.0, "the g2o output differs between idle and loaded runs");

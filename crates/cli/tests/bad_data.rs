@@ -156,6 +156,8 @@ fn optimize_refuses_a_non_positive_definite_information_matrix_and_bad_params() 
     std::fs::write(&params, r#"{"max_solve_seconds": -1}"#).unwrap();
     let err = fails(&["optimize", s(&good), "--params", s(&params)]);
     assert!(err.contains("p.json: expmap parameter max_solve_seconds = -1 must be finite and > 0"), "{err}");
+    let err = fails(&["optimize", s(&good), "--check-chi2", "0"]);
+    assert!(err.contains("--check-chi2 0 must be finite and > 0"), "{err}");
     let yaml = dir.path().join("p.yaml");
     std::fs::write(&yaml, "expmap:\n  huber_delta: -1\n").unwrap();
     let err = fails(&["run", s(&fixture().1), "--config", s(&yaml), "--out", s(&dir.path().join("o"))]);

@@ -1,6 +1,7 @@
 //! `cogmap optimize`: optimise a pose graph from a g2o file or the last `TopologicalMap` in a bag with
-//! either experience-map back end and a robust kernel in whitened (χ²) units, write it as g2o and/or
-//! CSV, print iterations, cost, termination, rejected loop closures and (with `--gt`) the ATE.
+//! either experience-map back end, the loop-closure consistency checks and a robust kernel in whitened
+//! (χ²) units, write it as g2o and/or CSV, print iterations, cost, termination, rejected loop closures
+//! (by which check) and (with `--gt`) the ATE.
 use anyhow::{bail, Context};
 use cogmap_bag::BagReader;
 use cogmap_expmap::consistency::{self, CheckParams};

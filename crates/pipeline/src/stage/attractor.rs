@@ -1,8 +1,8 @@
 //! [`AttractorStage`]: the attractor network fed in header-stamp order.
-use super::queue::StampQueue;
+use super::queue::{StampMerge, StampQueue, Turn};
 use super::StageCounts;
 use cogmap_attractor::{Attractor, Params};
-use cogmap_core::{ActionKind, MapCorrection, OdomStep, Odometry, Stamp, TopologicalAction, ViewTemplate};
+use cogmap_core::{ActionKind, MapCorrection, Odometry, Stamp, TopologicalAction, ViewTemplate};
 
 /// The attractor network behind the stamp-ordering rules (`docs/ARCHITECTURE.md`) (see the [module
 /// docs](crate::stage)): the attractor node and the offline pipeline both drive it.
@@ -25,13 +25,10 @@ use cogmap_core::{ActionKind, MapCorrection, OdomStep, Odometry, Stamp, Topologi
 #[derive(Debug, serde::Serialize, serde::Deserialize)]
 pub struct AttractorStage {
     attractor: Attractor,
-    odometry: StampQueue<Odometry>,
-    templates: StampQueue<ViewTemplate>,
+    /// Odometry and templates in stamp order; held by the correction gate: the stamp of the
+    /// CREATE_EDGE whose correction the stage waits for.
+    merge: StampMerge<ViewTemplate, Stamp>,
     corrections: StampQueue<MapCorrection>,
-    newest_odometry: Option<Stamp>,
-    last_odometry: Option<Stamp>,
-    last_template: Option<Stamp>,
-    gate: Option<Stamp>,
     counts: StageCounts,
     /// Every action emitted, in order: what [`AttractorStage::actions_after`] sends again.
     emitted: Vec<TopologicalAction>,
@@ -46,13 +43,8 @@ impl AttractorStage {
     pub fn new(params: Params) -> Self {
         AttractorStage {
             attractor: Attractor::new(params),
-            odometry: StampQueue::default(),
-            templates: StampQueue::default(),
+            merge: StampMerge::new(None),
             corrections: StampQueue::default(),
-            newest_odometry: None,
-            last_odometry: None,
-            last_template: None,
-            gate: None,
             counts: StageCounts::default(),
             emitted: Vec::new(),
         }
@@ -60,15 +52,12 @@ impl AttractorStage {
 
     /// Buffers one odometry sample.
     pub fn push_odometry(&mut self, o: Odometry) {
-        self.counts.odometry.received += 1;
-        self.newest_odometry = self.newest_odometry.max(Some(o.stamp));
-        self.odometry.push(o.stamp, o);
+        self.merge.push_odometry(o, &mut self.counts.odometry);
     }
 
     /// Buffers one view template.
     pub fn push_template(&mut self, vt: ViewTemplate) {
-        self.counts.templates.received += 1;
-        self.templates.push(vt.stamp, vt);
+        self.merge.push_event(vt.stamp, vt, &mut self.counts.templates);
     }
 
     /// Buffers one correction of the experience map.
@@ -93,11 +82,11 @@ impl AttractorStage {
     /// [`StageCounts::corrections_missed`] (see the [module docs](crate::stage)).
     pub fn flush(&mut self) -> Vec<TopologicalAction> {
         let mut out = Vec::new();
-        let gate_at_entry = self.gate;
+        let gate_at_entry = self.waiting_for_correction();
         loop {
-            if let Some(g) = self.gate {
+            if let Some(g) = self.waiting_for_correction() {
                 if Some(g) == gate_at_entry && !self.corrections.contains(g) {
-                    self.gate = None;
+                    self.merge.release();
                     self.counts.corrections_missed += 1;
                 }
             }
@@ -110,7 +99,7 @@ impl AttractorStage {
 
     /// The stamp of the CREATE_EDGE whose correction the stage is waiting for.
     pub fn waiting_for_correction(&self) -> Option<Stamp> {
-        self.gate
+        self.merge.held().copied()
     }
 
     /// The actions emitted after `stamp` (all of them for `None`), oldest first: what a map that
@@ -132,16 +121,17 @@ impl AttractorStage {
 
     /// Inputs still buffered (odometry, templates, corrections).
     pub fn pending(&self) -> (usize, usize, usize) {
-        (self.odometry.len(), self.templates.len(), self.corrections.len())
+        let (odometry, templates) = self.merge.pending();
+        (odometry, templates, self.corrections.len())
     }
 
     /// One input; `false` when nothing may be processed now.
     fn step(&mut self, force: bool, out: &mut Vec<TopologicalAction>) -> bool {
-        if let Some(g) = self.gate {
+        if let Some(g) = self.waiting_for_correction() {
             return match self.corrections.take(g) {
                 Some(c) => {
                     self.apply(&c);
-                    self.gate = None;
+                    self.merge.release();
                     true
                 }
                 None => false,
@@ -153,38 +143,22 @@ impl AttractorStage {
             self.apply(&c);
             return true;
         }
-        let (o, t_next) = (self.odometry.front_stamp(), self.templates.front_stamp());
-        let odometry_first = match (o, t_next) {
-            (Some(o), Some(t)) => o <= t,
-            (Some(o), None) if force || self.last_template >= Some(o) => true,
-            (None, Some(t)) if force || self.newest_odometry >= Some(t) => false,
-            _ => return false,
-        };
-        if odometry_first {
-            if let Some((s, odo)) = self.odometry.pop() {
-                self.counts.odometry.processed += 1;
-                if self.last_template >= Some(s) {
-                    self.counts.odometry.late += 1;
-                }
-                if let OdomStep::Rejected(_) = self.attractor.on_odometry(&odo) {
-                    self.counts.odometry.rejected += 1;
-                }
-                self.last_odometry = self.last_odometry.max(Some(s));
+        match self.merge.turn(force) {
+            Turn::Wait => return false,
+            Turn::Odometry => {
+                self.merge.integrate_odometry(&mut self.counts.odometry, |o| self.attractor.on_odometry(o))
             }
-        } else if let Some((s, vt)) = self.templates.pop() {
-            self.counts.templates.processed += 1;
-            if self.last_odometry > Some(s) {
-                self.counts.templates.late += 1;
-            }
-            self.last_template = self.last_template.max(Some(s));
-            if let Some(a) = self.attractor.on_view_template(&vt) {
-                self.counts.actions.received += 1;
-                self.counts.actions.processed += 1;
-                if a.kind == ActionKind::CreateEdge {
-                    self.gate = Some(a.stamp);
+            Turn::Event => {
+                let Some((_, vt)) = self.merge.pop_event(&mut self.counts.templates) else { return false };
+                if let Some(a) = self.attractor.on_view_template(&vt) {
+                    self.counts.actions.received += 1;
+                    self.counts.actions.processed += 1;
+                    if a.kind == ActionKind::CreateEdge {
+                        self.merge.hold(a.stamp);
+                    }
+                    self.emitted.push(a);
+                    out.push(a);
                 }
-                self.emitted.push(a);
-                out.push(a);
             }
         }
         true

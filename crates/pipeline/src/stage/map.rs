@@ -1,7 +1,7 @@
 //! [`MapStage`]: the experience map fed in header-stamp order.
-use super::queue::StampQueue;
+use super::queue::{StampMerge, Turn};
 use super::StageCounts;
-use cogmap_core::{ActionKind, MapCorrection, OdomStep, Odometry, Stamp, TopologicalAction};
+use cogmap_core::{ActionKind, MapCorrection, Odometry, Stamp, TopologicalAction};
 use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 
 /// The experience map behind the stamp-ordering rule (`docs/ARCHITECTURE.md`): an action at `t` is applied after
@@ -28,14 +28,10 @@ use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 #[derive(Debug)]
 pub struct MapStage {
     map: ExperienceMap,
-    odometry: StampQueue<Odometry>,
-    actions: StampQueue<TopologicalAction>,
-    newest_odometry: Option<Stamp>,
-    last_odometry: Option<Stamp>,
-    last_action: Option<Stamp>,
+    /// Odometry and actions in stamp order, held while a restarted map waits for the replay.
+    merge: StampMerge<TopologicalAction, Hold>,
     errors: Vec<MapError>,
     counts: StageCounts,
-    hold: Option<Hold>,
     /// An action that named an experience the map does not have yet (see [`MapStage::take_sync_request`]).
     /// The action at a gap and how many syncs it has asked for.
     gap_at: Option<(Stamp, u32)>,
@@ -64,14 +60,9 @@ impl MapStage {
     /// A stage around an existing map (e.g. one loaded with [`ExperienceMap::load`]).
     pub fn with_map(map: ExperienceMap) -> Self {
         MapStage {
-            odometry: StampQueue::default(),
-            actions: StampQueue::default(),
-            newest_odometry: None,
-            last_odometry: None,
-            last_action: map.last_action(),
+            merge: StampMerge::new(map.last_action()),
             errors: Vec::new(),
             counts: StageCounts::default(),
-            hold: None,
             gap_at: None,
             sync_requested: false,
             resync_on_gaps: false,
@@ -81,9 +72,7 @@ impl MapStage {
 
     /// Buffers one odometry sample.
     pub fn push_odometry(&mut self, o: Odometry) {
-        self.counts.odometry.received += 1;
-        self.newest_odometry = self.newest_odometry.max(Some(o.stamp));
-        self.odometry.push(o.stamp, o);
+        self.merge.push_odometry(o, &mut self.counts.odometry);
     }
 
     /// Buffers one action of the attractor. An action the map already has (its stamp is not later
@@ -92,13 +81,13 @@ impl MapStage {
     /// [`StageCounts::duplicates`]; a replay of the last applied action when that was a CREATE_EDGE
     /// (an attractor restarted while waiting for its correction) returns that correction again.
     pub fn push_action(&mut self, a: TopologicalAction) -> Option<MapCorrection> {
-        if Some(a.stamp) <= self.last_action || self.actions.contains(a.stamp) {
+        let last_action = self.merge.last_event();
+        if Some(a.stamp) <= last_action || self.merge.has_event(a.stamp) {
             self.counts.duplicates += 1;
-            let last = Some(a.stamp) == self.last_action && a.kind == ActionKind::CreateEdge;
+            let last = Some(a.stamp) == last_action && a.kind == ActionKind::CreateEdge;
             return last.then(|| self.map.correction(a.stamp));
         }
-        self.counts.actions.received += 1;
-        self.actions.push(a.stamp, a);
+        self.merge.push_event(a.stamp, a, &mut self.counts.actions);
         self.check_hold();
         None
     }
@@ -107,7 +96,7 @@ impl MapStage {
     /// [`MapStage::release`]: a restarted map waits for the attractor to send again the actions
     /// it missed, which are older than the live ones, so that it applies them in stamp order.
     pub fn hold(&mut self) {
-        self.hold = Some(Hold::Answer);
+        self.merge.hold(Hold::Answer);
     }
 
     /// The attractor's answer: it sent again the `count` actions it emitted after the map's last
@@ -115,20 +104,23 @@ impl MapStage {
     /// none). The hold ends once all of them are in, whatever order they arrive in (live actions
     /// may come before the replayed ones, and the answer before either).
     pub fn release_after(&mut self, last: Option<Stamp>, count: usize) {
-        if self.hold.is_some() {
-            self.hold = last.filter(|_| count > 0).map(|last| Hold::Actions { last, count });
+        if self.holding() {
+            self.merge.release();
+            if let Some(last) = last.filter(|_| count > 0) {
+                self.merge.hold(Hold::Actions { last, count });
+            }
             self.check_hold();
         }
     }
 
     /// Ends the hold whatever came (the attractor did not answer).
     pub fn release(&mut self) {
-        self.hold = None;
+        self.merge.release();
     }
 
     /// `true` while [`MapStage::hold`] is in force.
     pub fn holding(&self) -> bool {
-        self.hold.is_some()
+        self.merge.held().is_some()
     }
 
     /// Turns on holding at a gap (off by default: the offline pipeline never loses actions). See
@@ -159,9 +151,9 @@ impl MapStage {
     }
 
     fn check_hold(&mut self) {
-        if let Some(Hold::Actions { last, count }) = self.hold {
-            if self.actions.count_in(self.last_action, last) >= count {
-                self.hold = None;
+        if let Some(&Hold::Actions { last, count }) = self.merge.held() {
+            if self.merge.events_up_to(last) >= count {
+                self.merge.release();
             }
         }
     }
@@ -199,7 +191,7 @@ impl MapStage {
 
     /// Odometry samples buffered until the next action (or flush).
     pub fn pending_odometry(&self) -> usize {
-        self.odometry.len()
+        self.merge.pending().0
     }
 
     /// What the stage received, processed, rejected.
@@ -208,53 +200,31 @@ impl MapStage {
     }
 
     fn step(&mut self, force: bool, out: &mut Vec<MapCorrection>) -> bool {
-        if self.hold.is_some() {
-            return false;
-        }
-        let (o, t_next) = (self.odometry.front_stamp(), self.actions.front_stamp());
-        let odometry_first = match (o, t_next) {
-            (Some(o), Some(t)) => o <= t,
-            (Some(o), None) if force || self.last_action >= Some(o) => true,
-            (None, Some(t)) if force || self.newest_odometry >= Some(t) => false,
-            _ => return false,
-        };
-        if odometry_first {
-            if let Some((s, odo)) = self.odometry.pop() {
-                self.counts.odometry.processed += 1;
-                if self.last_action >= Some(s) {
-                    self.counts.odometry.late += 1;
+        match self.merge.turn(force) {
+            Turn::Wait => return false,
+            Turn::Odometry => self.merge.integrate_odometry(&mut self.counts.odometry, |o| self.map.on_odometry(o)),
+            Turn::Event => {
+                if let Some((s, a)) = self.merge.front_event() {
+                    let tries = self.gap_at.filter(|g| g.0 == s).map_or(0, |g| g.1);
+                    if self.resync_on_gaps && tries < GAP_SYNCS && self.has_gap(a) {
+                        self.gap_at = Some((s, tries + 1));
+                        self.sync_requested = true;
+                        self.merge.hold(Hold::Answer);
+                        return false;
+                    }
                 }
-                if let OdomStep::Rejected(_) = self.map.on_odometry(&odo) {
-                    self.counts.odometry.rejected += 1;
-                }
-                self.last_odometry = self.last_odometry.max(Some(s));
-            }
-        } else {
-            if let Some((s, a)) = self.actions.front() {
-                let tries = self.gap_at.filter(|g| g.0 == s).map_or(0, |g| g.1);
-                if self.resync_on_gaps && tries < GAP_SYNCS && self.has_gap(a) {
-                    self.gap_at = Some((s, tries + 1));
-                    self.sync_requested = true;
-                    self.hold = Some(Hold::Answer);
-                    return false;
-                }
-            }
-            let Some((s, action)) = self.actions.pop() else { return false };
-            self.counts.actions.processed += 1;
-            if self.last_odometry > Some(s) {
-                self.counts.actions.late += 1;
-            }
-            self.last_action = self.last_action.max(Some(s));
-            match self.map.on_action(&action) {
-                Ok(Some(c)) => {
-                    self.counts.corrections.received += 1;
-                    self.counts.corrections.processed += 1;
-                    out.push(c);
-                }
-                Ok(None) => {}
-                Err(e) => {
-                    self.counts.actions.rejected += 1;
-                    self.errors.push(e);
+                let Some((_, action)) = self.merge.pop_event(&mut self.counts.actions) else { return false };
+                match self.map.on_action(&action) {
+                    Ok(Some(c)) => {
+                        self.counts.corrections.received += 1;
+                        self.counts.corrections.processed += 1;
+                        out.push(c);
+                    }
+                    Ok(None) => {}
+                    Err(e) => {
+                        self.counts.actions.rejected += 1;
+                        self.errors.push(e);
+                    }
                 }
             }
         }

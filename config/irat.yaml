@@ -57,6 +57,32 @@ view:
   # tests/template_decode.rs) (default: auto).
   decode_scale: auto
 
+odometry:
+  # How the attractor network and the experience map both read the odometry.
+  # The experience map's heading at the first odometry sample (OpenRatSLAM exp_initial_em_deg): the experience map's
+  # accumulator starts facing it, and the grid integrates along θ̂ + θ_0 with θ_0 = exp_initial_em_deg −
+  # initial_hd_phase, i.e. along the experience-map heading. Unit: degrees (default: 140.0, the iRat value;
+  # OpenRatSLAM's code default is 90).
+  exp_initial_em_deg: 140.0
+  # Longest odometry interval integrated as one step; longer gaps are skipped (OdometryRejection::Gap). Unit: s
+  # (default: 2.0).
+  max_odometry_gap_s: 2.0
+  # Largest plausible forward speed |v|; faster odometry is rejected as corrupt (OdometryRejection::TooFast) and
+  # counted. Unit: m/s (default: 5.0, over ten times the iRat's top speed).
+  max_speed_mps: 5.0
+  # Largest plausible yaw rate |ω|; faster odometry is rejected as corrupt and counted. Unit: rad/s (default: 20.0).
+  max_yaw_rate_rad_s: 20.0
+  # A loop closure keeps the robot where odometry puts it instead of moving it onto the matched experience (default:
+  # true; OpenRatSLAM: false). OpenRatSLAM restarts the odometry *at* the matched experience, which asserts that the
+  # robot stands exactly there; it stands wherever the view first matched, so that error enters both the closure link
+  # and the next link. With this on, the experience map's closure link runs from the experience the odometry counts
+  # from (the last one created, where the robot was exactly) to the matched one, and the odometry goes on counting
+  # from there; the attractor sets the network onto the phases of path integration alone since it was last set onto an
+  # experience (where the map puts the robot) instead of onto the matched experience's, and follows that experience
+  # through map corrections. It takes precedence over the attractor's recalibrate_on_closure; the experience map's
+  # closure_weight_xy then does not apply (its closure_offset_along_m and closure_sigma_* do).
+  closure_keeps_odometry: true
+
 attractor:
   # Bayesian attractor network.
   # Total neural activity energy E of global inhibition (Eq. (2) of Zeng et al.): after every step w_inte + w_cali =
@@ -118,10 +144,6 @@ attractor:
   # Grid phases (φx, φy) at start: the grid cell at (0, 0) fires at the map origin, as in the paper's Fig. 5. Unit:
   # rad (default: [0.0, 0.0]).
   initial_grid_phase_rad: [0.0,0.0]
-  # The experience map's initial heading (OpenRatSLAM exp_initial_em_deg). The grid integrates along θ̂ + θ_0 with
-  # θ_0 = exp_initial_em_deg − initial_hd_phase, i.e. along the experience-map heading. Unit: degrees (default:
-  # 140.0, iRat).
-  exp_initial_em_deg: 140.0
   # Experience threshold on the phase distance δ (OpenRatSLAM exp_delta_pc_threshold), in cells: a new experience
   # when δ to the current one exceeds it, a loop closure when an experience of the view is within it (default: 2.0).
   exp_delta_pc_threshold: 2.0
@@ -147,32 +169,14 @@ attractor:
   # recall pulls the network only part of the way, so without this the two drift apart by the remainder at every
   # closure (default: true).
   recalibrate_on_closure: true
-  # On a loop closure (CREATE_EDGE) set the network onto the phases of path integration alone since it was last set
-  # onto an experience, i.e. where the experience map puts the robot when it keeps counting odometry through a closure
-  # (its closure_keeps_odometry, which must have the same value); the network then follows that experience through map
-  # corrections. The recall's pull towards the matched view (Eq. (5)) still decides familiarity and the closure, but
-  # the robot is not asserted to stand on the matched experience. Takes precedence over recalibrate_on_closure
-  # (default: true; OpenRatSLAM: false).
-  closure_keeps_odometry: true
   # Shift the network's current state with the current experience when a MapCorrection moves it, so that the network
   # stays coherent with the robot's pose in the corrected map (see Attractor::apply_correction) (default: true).
   recalibrate_on_correction: true
-  # Longest odometry interval integrated as one step; longer gaps are skipped (OdometryRejection::Gap). Unit: s
-  # (default: 2.0).
-  max_odometry_gap_s: 2.0
-  # Largest plausible forward speed |v|; faster odometry is rejected as corrupt (OdometryRejection::TooFast) and
-  # counted. Unit: m/s (default: 5.0, over ten times the iRat's top speed).
-  max_speed_mps: 5.0
-  # Largest plausible yaw rate |ω|; faster odometry is rejected as corrupt and counted. Unit: rad/s (default: 20.0).
-  max_yaw_rate_rad_s: 20.0
 
 expmap:
   # Experience map.
   # Which back end corrects the map (default: huber_lm).
   backend: huber_lm
-  # Heading of the odometry accumulator before the first experience, degrees; OpenRatSLAM's exp_initial_em_deg
-  # (default: 140, the iRat value; OpenRatSLAM's code default is 90).
-  exp_initial_em_deg: 140.0
   # Relaxation passes over every link per action, OpenRatSLAM's exp_loops (default: 20).
   exp_loops: 20
   # Fraction of a link's error each relaxation step removes at either end, OpenRatSLAM's exp_correction (default:
@@ -209,15 +213,6 @@ expmap:
   # (every link alike), 0.162 m at 0.1, 0.152 m at 0.03 and 0.148 m at 0.01 (Sim(2) ATE best at 0.03: 0.058 m). The
   # relaxation back end does not weigh links.
   closure_weight_xy: 0.03
-  # A loop closure keeps the robot where odometry puts it instead of moving it onto the matched experience (default:
-  # true; OpenRatSLAM: false). OpenRatSLAM links the current experience to the matched one with the accumulated
-  # odometry and restarts the odometry *at* the matched experience, which asserts that the robot stands exactly there;
-  # it stands wherever the view first matched, so that error enters both the closure link and the next link from the
-  # matched experience, at odometry weight. With this on, the closure link runs from the experience the odometry
-  # counts from (the last experience created, where the robot was exactly) to the matched one, with the expected
-  # offset closure_offset_along_m and the anisotropic information Params::closure_information; the odometry goes on
-  # counting from that experience, and moves with it when the map is optimised. closure_weight_xy then does not apply.
-  closure_keeps_odometry: true
   # Mean position of the robot along its path relative to the matched experience at a loop closure, metres (negative:
   # short of it), with closure_keeps_odometry. Measured by cogmap evaluate (closure offsets against ground truth,
   # zero-offset model) on the five synthetic bags; see the README, "Loop closures that keep the robot where odometry
@@ -251,11 +246,3 @@ expmap:
   parameter_tolerance: 1.0e-8
   # Initial LM trust-region radius, Ceres' initial_trust_region_radius (default: 1e4).
   initial_trust_region_radius: 10000.0
-  # Longest odometry interval integrated as one step, seconds; longer gaps are skipped (default: 2.0).
-  max_odometry_gap_s: 2.0
-  # Largest plausible forward speed |v|, m/s; faster odometry is rejected as corrupt (must equal
-  # attractor.max_speed_mps) (default: 5.0).
-  max_speed_mps: 5.0
-  # Largest plausible yaw rate |ω|, rad/s; faster odometry is rejected as corrupt (must equal
-  # attractor.max_yaw_rate_rad_s) (default: 20.0).
-  max_yaw_rate_rad_s: 20.0

@@ -17,14 +17,14 @@ fn odometry(k: usize) -> Odometry {
 
 fn main() {
     let t0 = Instant::now();
-    let mut a = Attractor::new(Params::default());
+    let mut a = Attractor::new(Params::default(), cogmap_core::OdometryParams::default());
     for k in 0..SAMPLES {
         black_box(a.on_odometry(&odometry(k)));
     }
     let odo_only = t0.elapsed();
 
     let t0 = Instant::now();
-    let mut a = Attractor::new(Params::default());
+    let mut a = Attractor::new(Params::default(), cogmap_core::OdometryParams::default());
     let mut actions = 0usize;
     for k in 0..SAMPLES {
         a.on_odometry(&odometry(k));

@@ -4,7 +4,8 @@ use crate::module::{ClosureCheck, ModulePhases};
 use crate::{CorrectionReport, Experience, GridModule, Network, Params, ParamsError, Phases, TemplateLink};
 use cogmap_core::angle::{signed_delta, wrap_2pi};
 use cogmap_core::{
-    ActionKind, MapCorrection, OdomStep, Odometry, OdometryClock, OdometryRejection, TopologicalAction, ViewTemplate,
+    ActionKind, MapCorrection, OdomStep, Odometry, OdometryClock, OdometryParams, OdometryRejection, TopologicalAction,
+    ViewTemplate,
 };
 use std::collections::BTreeMap;
 
@@ -18,6 +19,7 @@ use std::collections::BTreeMap;
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Attractor {
     params: Params,
+    odometry: OdometryParams,
     v_scale: f64,
     theta_0: f64,
     hd_cell_rad: f64,
@@ -46,23 +48,25 @@ pub struct Attractor {
 }
 
 impl Attractor {
-    /// A network at the initial phases of `params`.
+    /// A network at the initial phases of `params`, reading odometry as `odometry` says.
     ///
     /// # Panics
-    /// If `params` fails [`Params::validate`]; use [`Attractor::try_new`] for parameters from outside.
-    pub fn new(params: Params) -> Attractor {
-        match Attractor::try_new(params) {
+    /// If `params` fails [`Params::validate`] or `odometry` [`OdometryParams::validate`]; use
+    /// [`Attractor::try_new`] for parameters from outside.
+    pub fn new(params: Params, odometry: OdometryParams) -> Attractor {
+        match Attractor::try_new(params, odometry) {
             Ok(a) => a,
             Err(e) => panic!("{e}"),
         }
     }
 
-    /// A network at the initial phases of `params`.
+    /// A network at the initial phases of `params`, reading odometry as `odometry` says.
     ///
     /// # Errors
     /// [`ParamsError`] naming the first invalid parameter.
-    pub fn try_new(params: Params) -> Result<Attractor, ParamsError> {
+    pub fn try_new(params: Params, odometry: OdometryParams) -> Result<Attractor, ParamsError> {
         params.validate()?;
+        odometry.validate().map_err(|e| ParamsError::OutOfRange { key: e.key, value: e.value, expected: e.bound })?;
         let net = |phase| Network::new(phase, params.energy, params.weight_floor);
         let modules = params
             .module_specs()
@@ -79,10 +83,9 @@ impl Attractor {
             .collect();
         Ok(Attractor {
             v_scale: params.v_scale(),
-            theta_0: params.theta_0(),
+            theta_0: params.theta_0(&odometry),
             hd_cell_rad: params.hd_cell_size_deg.to_radians(),
-            clock: OdometryClock::new(params.max_odometry_gap_s)
-                .with_limits(params.max_speed_mps, params.max_yaw_rate_rad_s),
+            clock: odometry.clock(),
             hd: net(params.initial_hd_phase_rad),
             modules,
             experiences: Vec::new(),
@@ -99,12 +102,18 @@ impl Attractor {
             },
             module_dead_reckoned: vec![params.initial_grid_phase_rad.map(wrap_2pi); params.grid_modules.len()],
             params,
+            odometry,
         })
     }
 
     /// The parameters in use.
     pub fn params(&self) -> &Params {
         &self.params
+    }
+
+    /// How it reads odometry.
+    pub fn odometry_params(&self) -> &OdometryParams {
+        &self.odometry
     }
 
     /// One odometry sample: global and mutual inhibition, path integration and phase estimation (Eqs. (2), (3), (4), (6)), on the HD ring and on both grid axes:
@@ -119,7 +128,7 @@ impl Attractor {
     /// Δφ = v_scale·R(θ_rot)·v·Δt·(cos(θ̂ + θ_0), sin(θ̂ + θ_0))
     /// ```
     /// `Δt` comes from the stamps ([`OdometryClock`]). Rejected samples (the first, stamps not
-    /// increasing, NaN/Inf twist, gaps above [`Params::max_odometry_gap_s`], or a motion so large that
+    /// increasing, NaN/Inf twist, gaps above [`OdometryParams::max_odometry_gap_s`], or a motion so large that
     /// a phase step would not be finite) change nothing and are returned for logging.
     pub fn on_odometry(&mut self, odo: &Odometry) -> OdomStep {
         let step = self.clock.step(odo);
@@ -261,7 +270,7 @@ impl Attractor {
             Some((delta, id)) if self.params.closed_loop && delta < threshold => {
                 self.check_closure(vt, current, id);
                 self.current_exp = Some(id);
-                if self.params.closure_keeps_odometry {
+                if self.odometry.closure_keeps_odometry {
                     self.set_dead_reckoned();
                 } else {
                     self.followed_exp = Some(id);
@@ -344,12 +353,12 @@ impl Attractor {
         d_grid.hypot(d_hd)
     }
 
-    /// A new experience at `now`; with [`Params::closure_keeps_odometry`] at the dead-reckoned phases
+    /// A new experience at `now`; with [`OdometryParams::closure_keeps_odometry`] at the dead-reckoned phases
     /// instead (the network is set there), where the experience map puts it: its created phases then
     /// differ from its created pose's by the same offset as those of the experience it follows, so
     /// recalls' pulls do not accumulate along the chain of experiences.
     fn create_experience(&mut self, vt: &ViewTemplate, now: Phases, rel: f64) -> TopologicalAction {
-        let (now, extra) = if self.params.closure_keeps_odometry && self.followed_exp.is_some() {
+        let (now, extra) = if self.odometry.closure_keeps_odometry && self.followed_exp.is_some() {
             self.set_dead_reckoned();
             (self.dead_reckoned, self.module_dead_reckoned.clone())
         } else {
@@ -529,7 +538,7 @@ mod tests {
     #[test]
     fn pure_path_integration_on_ring_and_torus_across_the_wrap() {
         let params = Params { theta_rot_rad: 0.3, initial_grid_phase_rad: [6.0, 0.5], ..Params::default() };
-        let mut a = Attractor::new(params);
+        let mut a = Attractor::new(params, OdometryParams::default());
         // 1 s turning at π/2 rad/s (20 Hz), then 1.3 m straight at 0.13 m/s for 10 s
         let mut t = 0.0;
         a.on_odometry(&odo(t, 0.0, 0.0));
@@ -557,7 +566,7 @@ mod tests {
             assert!((net.integrator.w + net.calibration.w - 100.0).abs() < 0.5);
         }
         // the ring wraps too: 7 s at 1 rad/s is 7 rad ≡ 7 − 2π
-        let mut a = Attractor::new(Params::default());
+        let mut a = Attractor::new(Params::default(), OdometryParams::default());
         a.on_odometry(&odo(0.0, 0.0, 0.0));
         for i in 1..=140 {
             a.on_odometry(&odo(i as f64 * 0.05, 0.0, 1.0));
@@ -567,7 +576,7 @@ mod tests {
 
     #[test]
     fn bad_odometry_never_makes_a_nan_phase() {
-        let mut a = Attractor::new(Params::default());
+        let mut a = Attractor::new(Params::default(), OdometryParams::default());
         assert_eq!(a.on_odometry(&odo(1.0, 0.1, 0.1)), OdomStep::First);
         a.on_odometry(&odo(1.05, 0.1, 0.1));
         let before = a.phases();
@@ -590,7 +599,7 @@ mod tests {
         assert!((p.hd - before.hd - 0.01).abs() < 1e-9); // Δt = 9.10 − 9.00 s (the gap advanced the clock)
                                                          // finite inputs whose phase step overflows (an absurd grid spacing) are rejected too
                                                          // (at a speed within max_speed_mps: faster odometry is TooFast before any phase step)
-        let mut a = Attractor::new(Params { grid_spacing_m: 1e-307, ..Params::default() });
+        let mut a = Attractor::new(Params { grid_spacing_m: 1e-307, ..Params::default() }, OdometryParams::default());
         a.on_odometry(&odo(0.0, 0.0, 0.0));
         let r = a.on_odometry(&odo(1.0, 4.0, 0.0)); // 4 m/s · 1 s · 2π/1e-307 overflows
         assert_eq!(r, OdomStep::Rejected(OdometryRejection::NonFinite));
@@ -599,8 +608,8 @@ mod tests {
 
     /// Views 0..=11 along a straight line, `spacing_m` apart, at 0.2 m/s (20 Hz odometry); returns the
     /// attractor and view 0's linked phases.
-    fn walk(params: Params, spacing_m: f64) -> (Attractor, Phases) {
-        let mut a = Attractor::new(params);
+    fn walk(params: Params, odometry: OdometryParams, spacing_m: f64) -> (Attractor, Phases) {
+        let mut a = Attractor::new(params, odometry);
         let mut t = 0.0;
         a.on_odometry(&odo(t, 0.0, 0.0));
         let steps = (spacing_m / 0.2 / 0.05).round() as usize;
@@ -616,14 +625,14 @@ mod tests {
     }
 
     fn walk_and_return() -> (Attractor, Phases) {
-        walk(Params::default(), 0.1)
+        walk(Params::default(), OdometryParams::default(), 0.1)
     }
 
     #[test]
     fn injection_pulls_calibration_by_the_weighted_amount() {
         // Eq. (5) alone: per-network decisions, no absorption
         let params = Params { familiarity_joint: false, familiar_absorbs_calibration: false, ..Params::default() };
-        let (mut a, start) = walk(params, 0.1);
+        let (mut a, start) = walk(params, OdometryParams::default(), 0.1);
         assert_eq!(a.template_count(), 12);
         let before = *a.grid()[0];
         // id 0 < 12 − 10 injects with decay 1: w = inject_weight·(30 − e^1.2)/30
@@ -648,9 +657,10 @@ mod tests {
     fn familiar_recall_moves_the_integrator_and_is_absorbed() {
         // views 0.5 m apart = one grid spacing along the map's x axis (initial heading 0): back at view
         // 0's grid phase, then 12 mm further
-        let params = Params { exp_initial_em_deg: 0.0, recalibrate_on_closure: false, ..Params::openratslam() };
-        let (mut a, start) = walk(params.clone(), 0.5);
-        let (mut snapping, _) = walk(Params { recalibrate_on_closure: true, ..params }, 0.5);
+        let params = Params { recalibrate_on_closure: false, ..Params::default() };
+        let east = OdometryParams { exp_initial_em_deg: 0.0, ..OdometryParams::openratslam() };
+        let (mut a, start) = walk(params.clone(), east.clone(), 0.5);
+        let (mut snapping, _) = walk(Params { recalibrate_on_closure: true, ..params }, east, 0.5);
         let t = 12.0 * 0.5 / 0.2;
         a.on_odometry(&odo(t + 0.06, 0.2, 0.0));
         let before = a.grid().map(|n| *n);
@@ -691,9 +701,10 @@ mod tests {
         // three modules: the first (0.5 m), a copy of it (0.5 m) and 1.0 m; views 0.5 m apart along x,
         // back at view 0 after 6.012 m: a loop closure that keeps odometry (the default)
         let spec = |spacing_m| crate::ModuleSpec { spacing_m, theta_rot_rad: 0.0 };
-        let params = Params { exp_initial_em_deg: 0.0, grid_modules: vec![spec(0.5), spec(1.0)], ..Params::default() };
-        assert!(params.closure_keeps_odometry);
-        let (mut a, _) = walk(params, 0.5);
+        let params = Params { grid_modules: vec![spec(0.5), spec(1.0)], ..Params::default() };
+        let east = OdometryParams { exp_initial_em_deg: 0.0, ..OdometryParams::default() };
+        assert!(east.closure_keeps_odometry);
+        let (mut a, _) = walk(params, east, 0.5);
         let t = 12.0 * 0.5 / 0.2;
         a.on_odometry(&odo(t + 0.06, 0.2, 0.0));
         let act = a.on_view_template(&vt(t + 0.06, 0));
@@ -802,7 +813,7 @@ mod tests {
 
     #[test]
     fn activity_images_have_the_documented_sizes() {
-        let a = Attractor::new(Params::default());
+        let a = Attractor::new(Params::default(), OdometryParams::default());
         assert_eq!(a.hd_activity(36).len(), 72);
         assert_eq!(a.grid_activity(24).len(), 576);
         assert_eq!(a.hd_activity(36)[0], 255); // integrator at phase 0 = cell 0
@@ -810,7 +821,7 @@ mod tests {
 
     #[test]
     fn try_new_rejects_invalid_params() {
-        let e = Attractor::try_new(Params { pc_cell_x_size: -1.0, ..Params::default() });
+        let e = Attractor::try_new(Params { pc_cell_x_size: -1.0, ..Params::default() }, OdometryParams::default());
         assert!(matches!(e, Err(ParamsError::OutOfRange { key: "pc_cell_x_size", .. })));
     }
 }

@@ -30,9 +30,9 @@
 //!
 //! ```
 //! use cogmap_attractor::{Attractor, Params};
-//! use cogmap_core::{ActionKind, CorrectionEntry, MapCorrection, Odometry, Pose2, Stamp, ViewTemplate};
+//! use cogmap_core::{ActionKind, CorrectionEntry, MapCorrection, Odometry, OdometryParams, Pose2, Stamp, ViewTemplate};
 //!
-//! let mut a = Attractor::new(Params::default());
+//! let mut a = Attractor::new(Params::default(), OdometryParams::default());
 //! let t = |s: f64| Stamp::from_secs_f64(s);
 //! // 1 s straight at 0.1 m/s, 20 Hz: the grid phase moves 0.1 m · 2π/0.5 m along the map heading 140°
 //! for k in 0..=20 {

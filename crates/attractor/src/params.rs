@@ -97,10 +97,6 @@ pub struct Params {
     /// Grid phases `(φx, φy)` at start: the grid cell at `(0, 0)` fires at the map origin, as in the
     /// paper's Fig. 5. Unit: rad (default: `[0.0, 0.0]`).
     pub initial_grid_phase_rad: [f64; 2],
-    /// The experience map's initial heading (OpenRatSLAM `exp_initial_em_deg`). The grid integrates along
-    /// `θ̂ + θ_0` with `θ_0 = exp_initial_em_deg − initial_hd_phase`, i.e. along the experience-map heading.
-    /// Unit: degrees (default: `140.0`, iRat).
-    pub exp_initial_em_deg: f64,
     /// Experience threshold on the phase distance `δ` (OpenRatSLAM `exp_delta_pc_threshold`), in cells:
     /// a new experience when `δ` to the current one exceeds it, a loop closure when an experience of the
     /// view is within it (default: `2.0`).
@@ -130,31 +126,12 @@ pub struct Params {
     /// the map move together; a recall pulls the network only part of the way, so without this the
     /// two drift apart by the remainder at every closure (default: `true`).
     pub recalibrate_on_closure: bool,
-    /// On a loop closure (CREATE_EDGE) set the network onto the phases of path integration alone since
-    /// it was last set onto an experience, i.e. where the experience map puts the robot when it keeps
-    /// counting odometry through a closure (its `closure_keeps_odometry`, which must have the same
-    /// value); the network then follows that experience through map corrections. The recall's pull
-    /// towards the matched view (Eq. (5)) still decides familiarity and the closure, but the robot is
-    /// not asserted to stand on the matched experience. Takes precedence over
-    /// [`recalibrate_on_closure`](Self::recalibrate_on_closure) (default: `true`; OpenRatSLAM:
-    /// `false`).
-    pub closure_keeps_odometry: bool,
     /// Shift the network's current state with the current experience when a [`MapCorrection`] moves it,
     /// so that the network stays coherent with the robot's pose in the corrected map (see
     /// [`crate::Attractor::apply_correction`]) (default: `true`).
     ///
     /// [`MapCorrection`]: cogmap_core::MapCorrection
     pub recalibrate_on_correction: bool,
-    /// Longest odometry interval integrated as one step; longer gaps are skipped
-    /// ([`cogmap_core::OdometryRejection::Gap`]). Unit: s (default: `2.0`).
-    pub max_odometry_gap_s: f64,
-    /// Largest plausible forward speed `|v|`; faster odometry is rejected as corrupt
-    /// ([`cogmap_core::OdometryRejection::TooFast`]) and counted. Unit: m/s (default: `5.0`, over ten times the
-    /// iRat's top speed).
-    pub max_speed_mps: f64,
-    /// Largest plausible yaw rate `|ω|`; faster odometry is rejected as corrupt and counted. Unit: rad/s
-    /// (default: `20.0`).
-    pub max_yaw_rate_rad_s: f64,
 }
 
 impl Default for Params {
@@ -174,7 +151,6 @@ impl Default for Params {
             grid_modules: Vec::new(),
             initial_hd_phase_rad: 0.0,
             initial_grid_phase_rad: [0.0, 0.0],
-            exp_initial_em_deg: 140.0,
             exp_delta_pc_threshold: 2.0,
             pc_cell_x_size: 0.015,
             hd_cell_size_deg: 10.0,
@@ -183,11 +159,7 @@ impl Default for Params {
             vt_inject_min_age: 10,
             closed_loop: true,
             recalibrate_on_closure: true,
-            closure_keeps_odometry: true,
             recalibrate_on_correction: true,
-            max_odometry_gap_s: 2.0,
-            max_speed_mps: cogmap_core::OdometryClock::MAX_SPEED_MPS,
-            max_yaw_rate_rad_s: cogmap_core::OdometryClock::MAX_YAW_RATE_RAD_S,
         }
     }
 }
@@ -209,20 +181,15 @@ pub enum ParamsError {
 }
 
 impl Params {
-    /// OpenRatSLAM's behaviour on a loop closure: the network is set onto the matched experience
-    /// ([`closure_keeps_odometry`](Self::closure_keeps_odometry) off); everything else as `Default`.
-    pub fn openratslam() -> Params {
-        Params { closure_keeps_odometry: false, ..Params::default() }
-    }
-
     /// The velocity gain `v_scale = 2π/λ` (rad of grid phase per metre).
     pub fn v_scale(&self) -> f64 {
         TAU / self.grid_spacing_m
     }
 
-    /// The offset `θ_0 = exp_initial_em_deg − initial_hd_phase` (rad) between HD phase and map heading.
-    pub fn theta_0(&self) -> f64 {
-        self.exp_initial_em_deg.to_radians() - self.initial_hd_phase_rad
+    /// The offset `θ_0 = exp_initial_em_deg − initial_hd_phase` (rad) between HD phase and map heading,
+    /// with `exp_initial_em_deg` from the odometry section.
+    pub fn theta_0(&self, odometry: &cogmap_core::OdometryParams) -> f64 {
+        odometry.exp_initial_em_deg.to_radians() - self.initial_hd_phase_rad
     }
 
     /// Every grid module: the first from `grid_spacing_m`/`theta_rot_rad`, then [`Params::grid_modules`].
@@ -239,7 +206,7 @@ impl Params {
         let positive = "finite and > 0";
         let non_negative = "finite and >= 0";
         let finite = "finite";
-        let checks: [(&'static str, f64, &'static str, bool); 21] = [
+        let checks: [(&'static str, f64, &'static str, bool); 17] = [
             ("energy", self.energy, positive, self.energy > 0.0),
             ("delta_inte", self.delta_inte, "in [0, 1)", (0.0..1.0).contains(&self.delta_inte)),
             ("delta_cali", self.delta_cali, "in [0, 1)", (0.0..1.0).contains(&self.delta_cali)),
@@ -256,15 +223,11 @@ impl Params {
             ("initial_hd_phase_rad", self.initial_hd_phase_rad, finite, true),
             ("initial_grid_phase_rad[0]", self.initial_grid_phase_rad[0], finite, true),
             ("initial_grid_phase_rad[1]", self.initial_grid_phase_rad[1], finite, true),
-            ("exp_initial_em_deg", self.exp_initial_em_deg, finite, true),
             ("exp_delta_pc_threshold", self.exp_delta_pc_threshold, positive, self.exp_delta_pc_threshold > 0.0),
             ("pc_cell_x_size", self.pc_cell_x_size, positive, self.pc_cell_x_size > 0.0),
             ("hd_cell_size_deg", self.hd_cell_size_deg, positive, self.hd_cell_size_deg > 0.0),
             ("vt_active_decay", self.vt_active_decay, non_negative, self.vt_active_decay >= 0.0),
             ("pc_vt_restore", self.pc_vt_restore, non_negative, self.pc_vt_restore >= 0.0),
-            ("max_odometry_gap_s", self.max_odometry_gap_s, positive, self.max_odometry_gap_s > 0.0),
-            ("max_speed_mps", self.max_speed_mps, positive, self.max_speed_mps > 0.0),
-            ("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, positive, self.max_yaw_rate_rad_s > 0.0),
             ("v_scale (from grid_spacing_m)", self.v_scale(), positive, self.v_scale() > 0.0),
         ];
         for (key, value, expected, ok) in checks {
@@ -301,7 +264,7 @@ mod tests {
         let p = Params::default();
         assert_eq!(p.validate(), Ok(()));
         assert!((p.v_scale() - 4.0 * std::f64::consts::PI).abs() < 1e-12);
-        assert!((p.theta_0() - 140f64.to_radians()).abs() < 1e-12);
+        assert!((p.theta_0(&cogmap_core::OdometryParams::default()) - 140f64.to_radians()).abs() < 1e-12);
     }
 
     #[test]

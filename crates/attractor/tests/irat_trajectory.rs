@@ -47,7 +47,7 @@ fn run(params: Params, raw: &[(f64, Pose2)], false_per_mille: u64) -> Outcome {
 fn run_seeded(params: Params, raw: &[(f64, Pose2)], false_per_mille: u64, seed: u64) -> Outcome {
     // the map frame: start at (0, 0) with the experience map's initial heading
     let (t0, p0) = raw[0];
-    let rot = params.exp_initial_em_deg.to_radians() - p0.theta;
+    let rot = cogmap_core::OdometryParams::default().exp_initial_em_deg.to_radians() - p0.theta;
     let (s, c) = rot.sin_cos();
     let truth: Vec<(f64, Pose2)> = raw
         .iter()
@@ -56,8 +56,9 @@ fn run_seeded(params: Params, raw: &[(f64, Pose2)], false_per_mille: u64, seed: 
             (t - t0, Pose2::new(c * dx - s * dy, s * dx + c * dy, wrap_pi(p.theta + rot)))
         })
         .collect();
-    let mut a = Attractor::new(params.clone());
-    let mut map = MiniMap::new(Pose2::new(0.0, 0.0, params.exp_initial_em_deg.to_radians()), 0.0);
+    let mut a = Attractor::new(params.clone(), cogmap_core::OdometryParams::openratslam());
+    let mut map =
+        MiniMap::new(Pose2::new(0.0, 0.0, cogmap_core::OdometryParams::default().exp_initial_em_deg.to_radians()), 0.0);
     let mut ids: HashMap<(i64, i64, i64), u32> = HashMap::new();
     let mut true_at_exp = Vec::new();
     let (mut edges, mut wrong) = (0, 0);
@@ -131,7 +132,7 @@ fn real_irat_path_closes_loops_and_becomes_coherent() {
     for false_per_mille in [0, 20] {
         // OpenRatSLAM's closure (the network set onto the matched experience): this test has no experience map
         // whose corrections would follow the robot (closure_keeps_odometry needs one).
-        let o = run(Params::openratslam(), &raw, false_per_mille);
+        let o = run(Params::default(), &raw, false_per_mille);
         println!(
             "iRat path, {false_per_mille}‰ false recalls: {} views, {} experiences, {} CREATE_EDGE ({} false); \
              grid {:.3?} → {:.3?} rad, HD {:.3} → {:.3} rad",

@@ -6,7 +6,7 @@
 mod common;
 
 // The scripted map snaps the robot onto the matched experience at a closure, as OpenRatSLAM does: the
-// attractor runs with its OpenRatSLAM closure behaviour (`Params::openratslam()`).
+// attractor runs with OpenRatSLAM's closure behaviour (`OdometryParams::openratslam()`).
 use cogmap_attractor::{Attractor, Experience, Params};
 use cogmap_core::angle::wrap_pi;
 use cogmap_core::{ActionKind, Odometry, Pose2, Stamp, TopologicalAction, ViewTemplate};
@@ -55,7 +55,7 @@ impl Default for Scenario {
 fn run_with(params: Params, correct: bool, sc: &Scenario) -> Run {
     let ((kv, kw, bw), gauge_m) = (sc.odom_error, sc.gauge_m);
     let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
-    let mut a = Attractor::new(params);
+    let mut a = Attractor::new(params, cogmap_core::OdometryParams::openratslam());
     let start = Pose2::new(0.0, 0.0, 140f64.to_radians()); // the map's initial heading
     let mut truth = start;
     let mut map = MiniMap::new(start, gauge_m);
@@ -119,7 +119,7 @@ fn run_with(params: Params, correct: bool, sc: &Scenario) -> Run {
 }
 
 fn grid_coherence(run: &Run, corrected: bool) -> [f64; 2] {
-    let k = Params::openratslam().v_scale();
+    let k = Params::default().v_scale();
     let phases = |e: &Experience| if corrected { e.corrected } else { e.created };
     [0, 1].map(|axis| {
         let coord = |p: &Pose2| if axis == 0 { p.x } else { p.y };
@@ -134,8 +134,8 @@ fn hd_coherence(run: &Run, corrected: bool) -> f64 {
 
 #[test]
 fn drifting_loop_closes_on_revisits_and_is_deterministic() {
-    let first = run(Params::openratslam(), true);
-    let second = run(Params::openratslam(), true);
+    let first = run(Params::default(), true);
+    let second = run(Params::default(), true);
     assert_eq!(first.actions, second.actions);
     let n_exp = first.experiences.len();
     let edges: usize = first.edges_per_lap.iter().sum();
@@ -153,7 +153,7 @@ fn drifting_loop_closes_on_revisits_and_is_deterministic() {
 
 #[test]
 fn corrected_phases_are_globally_coherent() {
-    let r = run(Params::openratslam(), true);
+    let r = run(Params::default(), true);
     let (g_anchored, g_global) = (grid_coherence(&r, false), grid_coherence(&r, true));
     let (h_anchored, h_global) = (hd_coherence(&r, false), hd_coherence(&r, true));
     println!("grid coherence anchored {g_anchored:?} → global {g_global:?}; HD {h_anchored:.3} → {h_global:.3} rad");
@@ -166,7 +166,7 @@ fn corrected_phases_are_globally_coherent() {
 
 #[test]
 fn no_closed_loop_never_closes_a_loop() {
-    let r = run(Params { closed_loop: false, ..Params::openratslam() }, true);
+    let r = run(Params { closed_loop: false, ..Params::default() }, true);
     assert!(r.actions.iter().all(|a| a.kind == ActionKind::CreateNode));
     assert_eq!(r.edges_per_lap, [0; LAPS]);
     // pure path integration: the phases are exactly the odometric ones, coherent with the odometry,
@@ -181,7 +181,7 @@ fn sweep_odometry_error() {
     for err in [(1.02, 0.99, -0.002), (1.03, 0.97, -0.003), (1.05, 0.95, -0.005), (1.08, 0.92, -0.01)] {
         for (recal, gauge) in [(true, 0.0), (true, 0.05), (false, 0.05)] {
             let sc = Scenario { odom_error: err, gauge_m: gauge, ..Scenario::default() };
-            let r = run_with(Params { recalibrate_on_correction: recal, ..Params::openratslam() }, true, &sc);
+            let r = run_with(Params { recalibrate_on_correction: recal, ..Params::default() }, true, &sc);
             println!(
                 "err {err:?} gauge {gauge} recalibrate {recal}: {} exps, edges {:?}, wrong {}, grid {:?} -> {:?}, hd {:.3} -> {:.3}",
                 r.experiences.len(),
@@ -200,8 +200,8 @@ fn sweep_odometry_error() {
 fn recalibrating_the_network_on_correction_keeps_coherence_when_the_map_moves() {
     // every optimisation also shifts the whole map by up to 5 cm (a moving gauge)
     let sc = Scenario { gauge_m: 0.05, ..Scenario::default() };
-    let on = run_with(Params::openratslam(), true, &sc);
-    let off = run_with(Params { recalibrate_on_correction: false, ..Params::openratslam() }, true, &sc);
+    let on = run_with(Params::default(), true, &sc);
+    let off = run_with(Params { recalibrate_on_correction: false, ..Params::default() }, true, &sc);
     let (g_on, g_off) = (grid_coherence(&on, true), grid_coherence(&off, true));
     println!(
         "moving map: recalibrate {g_on:?} ({} exps), not {g_off:?} ({} exps)",
@@ -216,7 +216,7 @@ fn recalibrating_the_network_on_correction_keeps_coherence_when_the_map_moves() 
 #[test]
 #[ignore = "a parameter sweep for the report: cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture"]
 fn sweep_parameters() {
-    let d = Params::openratslam();
+    let d = Params::default();
     let variants: Vec<(&str, Params)> = vec![
         ("default", d.clone()),
         ("inject_weight 100", Params { inject_weight: 100.0, ..d.clone() }),
@@ -263,7 +263,7 @@ fn sweep_injection_threshold_and_decision() {
                             familiarity_threshold_rad: thr,
                             familiarity_joint: joint,
                             familiar_absorbs_calibration: absorb,
-                            ..Params::openratslam()
+                            ..Params::default()
                         };
                         let r = run_with(p, true, &sc);
                         println!(
@@ -287,7 +287,7 @@ fn sweep_injection_threshold_and_decision() {
 #[test]
 fn false_recalls_make_no_false_loop_closure() {
     let sc = Scenario { odom_error: (1.05, 0.95, -0.005), gauge_m: 0.05, false_recalls_per_mille: 50 };
-    let r = run_with(Params::openratslam(), true, &sc);
+    let r = run_with(Params::default(), true, &sc);
     let (g, h) = (grid_coherence(&r, true), hd_coherence(&r, true));
     println!(
         "5 % false recalls: {} exps, edges {:?}, wrong {}, grid {g:.3?}, hd {h:.3}",
@@ -303,7 +303,7 @@ fn false_recalls_make_no_false_loop_closure() {
         inject_weight: 400.0,
         familiar_absorbs_calibration: false,
         familiarity_joint: false,
-        ..Params::openratslam()
+        ..Params::default()
     };
     assert!(run_with(literal, true, &sc).wrong_closures >= 10);
 }
@@ -312,9 +312,9 @@ fn false_recalls_make_no_false_loop_closure() {
 fn integrator_keeps_its_weight() {
     //! Regression: with Eqs. (2)–(3) as written, two fresh recalls 0.1 s apart push w_cali/w_inte past
     //! √(Δ_cali/Δ_inte) = 10 and the integrator stays pinned at the weight floor for the rest of the run.
-    let r = run(Params::openratslam(), true);
+    let r = run(Params::default(), true);
     assert!(r.min_w_inte.iter().all(|&w| w > 10.0), "{:?}", r.min_w_inte);
-    let literal = run(Params { familiar_absorbs_calibration: false, ..Params::openratslam() }, true);
+    let literal = run(Params { familiar_absorbs_calibration: false, ..Params::default() }, true);
     assert!(literal.min_w_inte.iter().all(|&w| w <= 1e-3 + 1e-12), "{:?}", literal.min_w_inte);
 }
 
@@ -324,7 +324,7 @@ fn defaults_report() {
     for err in [(1.02, 0.99, -0.002), (1.05, 0.95, -0.005), (1.08, 0.92, -0.01)] {
         for f in [0, 20, 50] {
             let sc = Scenario { odom_error: err, gauge_m: 0.05, false_recalls_per_mille: f };
-            let r = run_with(Params::openratslam(), true, &sc);
+            let r = run_with(Params::default(), true, &sc);
             println!(
                 "defaults, odometry {err:?}, {f:2}‰ false: {} exps, edges {:?}, wrong {}, grid {:.3?} -> {:.3?}, hd {:.3} -> {:.3}",
                 r.experiences.len(),

@@ -28,6 +28,6 @@ mod odometry;
 mod stamp;
 mod types;
 
-pub use odometry::{OdomStep, Odometry, OdometryClock, OdometryRejection};
+pub use odometry::{InvalidOdometryParam, OdomStep, Odometry, OdometryClock, OdometryParams, OdometryRejection};
 pub use stamp::Stamp;
 pub use types::{ActionKind, CorrectionEntry, MapCorrection, Pose2, TopologicalAction, ViewTemplate};

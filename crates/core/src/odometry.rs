@@ -152,6 +152,104 @@ impl OdometryClock {
     }
 }
 
+/// How the attractor network and the experience map read the one odometry stream they both integrate:
+/// from the same initial heading, with the same limits on what counts as motion, and the same loop-closure
+/// model. One section of `config/irat.yaml` (`odometry`), given to both, so they cannot disagree.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct OdometryParams {
+    /// The experience map's heading at the first odometry sample (OpenRatSLAM `exp_initial_em_deg`): the
+    /// experience map's accumulator starts facing it, and the grid integrates along `θ̂ + θ_0` with
+    /// `θ_0 = exp_initial_em_deg − initial_hd_phase`, i.e. along the experience-map heading. Unit: degrees
+    /// (default: `140.0`, the iRat value; OpenRatSLAM's code default is 90).
+    pub exp_initial_em_deg: f64,
+    /// Longest odometry interval integrated as one step; longer gaps are skipped
+    /// ([`OdometryRejection::Gap`]). Unit: s (default: `2.0`).
+    pub max_odometry_gap_s: f64,
+    /// Largest plausible forward speed `|v|`; faster odometry is rejected as corrupt
+    /// ([`OdometryRejection::TooFast`]) and counted. Unit: m/s (default: `5.0`, over ten times the iRat's
+    /// top speed).
+    pub max_speed_mps: f64,
+    /// Largest plausible yaw rate `|ω|`; faster odometry is rejected as corrupt and counted. Unit: rad/s
+    /// (default: `20.0`).
+    pub max_yaw_rate_rad_s: f64,
+    /// A loop closure keeps the robot where odometry puts it instead of moving it onto the matched
+    /// experience (default: `true`; OpenRatSLAM: `false`). OpenRatSLAM restarts the odometry *at* the
+    /// matched experience, which asserts that the robot stands exactly there; it stands wherever the view
+    /// first matched, so that error enters both the closure link and the next link. With this on, the
+    /// experience map's closure link runs from the experience the odometry counts from (the last one
+    /// created, where the robot was exactly) to the matched one, and the odometry goes on counting from
+    /// there; the attractor sets the network onto the phases of path integration alone since it was last
+    /// set onto an experience (where the map puts the robot) instead of onto the matched experience's,
+    /// and follows that experience through map corrections. It takes precedence over the attractor's
+    /// `recalibrate_on_closure`; the experience map's `closure_weight_xy` then does not apply (its
+    /// `closure_offset_along_m` and `closure_sigma_*` do).
+    pub closure_keeps_odometry: bool,
+}
+
+impl Default for OdometryParams {
+    fn default() -> Self {
+        OdometryParams {
+            exp_initial_em_deg: 140.0,
+            max_odometry_gap_s: 2.0,
+            max_speed_mps: OdometryClock::MAX_SPEED_MPS,
+            max_yaw_rate_rad_s: OdometryClock::MAX_YAW_RATE_RAD_S,
+            closure_keeps_odometry: true,
+        }
+    }
+}
+
+/// An [`OdometryParams`] value out of range: `(key, value, bound)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InvalidOdometryParam {
+    /// The key, as in the YAML.
+    pub key: &'static str,
+    /// The rejected value.
+    pub value: f64,
+    /// What the value must be.
+    pub bound: &'static str,
+}
+
+impl std::fmt::Display for InvalidOdometryParam {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "odometry parameter `{}` = {} must be {}", self.key, self.value, self.bound)
+    }
+}
+
+impl std::error::Error for InvalidOdometryParam {}
+
+impl OdometryParams {
+    /// OpenRatSLAM's loop closure: the robot is moved onto the matched experience
+    /// ([`closure_keeps_odometry`](Self::closure_keeps_odometry) off); everything else as `Default`.
+    pub fn openratslam() -> OdometryParams {
+        OdometryParams { closure_keeps_odometry: false, ..OdometryParams::default() }
+    }
+
+    /// The clock that applies these limits.
+    pub fn clock(&self) -> OdometryClock {
+        OdometryClock::new(self.max_odometry_gap_s).with_limits(self.max_speed_mps, self.max_yaw_rate_rad_s)
+    }
+
+    /// Checks every value.
+    ///
+    /// # Errors
+    /// The first key out of range, with its bound.
+    pub fn validate(&self) -> Result<(), InvalidOdometryParam> {
+        let positive = "finite and > 0";
+        for (key, value, ok, bound) in [
+            ("exp_initial_em_deg", self.exp_initial_em_deg, true, "finite"),
+            ("max_odometry_gap_s", self.max_odometry_gap_s, self.max_odometry_gap_s > 0.0, positive),
+            ("max_speed_mps", self.max_speed_mps, self.max_speed_mps > 0.0, positive),
+            ("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, self.max_yaw_rate_rad_s > 0.0, positive),
+        ] {
+            if !(ok && value.is_finite()) {
+                return Err(InvalidOdometryParam { key, value, bound });
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -175,5 +273,18 @@ mod tests {
         c.step(&o(0.0, 0.0));
         let spin = Odometry::new(Stamp::from_secs_f64(0.1), 0.0, -0.6);
         assert!(matches!(c.step(&spin), OdomStep::Rejected(OdometryRejection::TooFast { .. })));
+    }
+
+    #[test]
+    fn odometry_params_validate_naming_the_key_and_build_their_clock() {
+        assert_eq!(OdometryParams::default().validate(), Ok(()));
+        let e = OdometryParams { max_speed_mps: 0.0, ..OdometryParams::default() }.validate().unwrap_err();
+        assert_eq!(e.to_string(), "odometry parameter `max_speed_mps` = 0 must be finite and > 0");
+        let e = OdometryParams { exp_initial_em_deg: f64::NAN, ..OdometryParams::default() }.validate().unwrap_err();
+        assert_eq!(e.key, "exp_initial_em_deg");
+        let c =
+            OdometryParams { max_odometry_gap_s: 0.5, max_yaw_rate_rad_s: 1.5, ..OdometryParams::default() }.clock();
+        assert_eq!((c.max_gap_s, c.max_speed_mps, c.max_yaw_rate_rad_s), (0.5, 5.0, 1.5));
+        assert!(!OdometryParams::openratslam().closure_keeps_odometry);
     }
 }

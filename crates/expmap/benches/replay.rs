@@ -102,7 +102,11 @@ fn replay(links: &[Link], actions: &[Action], params: &Params, persistent: bool)
         match kind.as_str() {
             "CREATE_NODE" => {
                 if poses.is_empty() {
-                    poses.push(Pose2::new(0.0, 0.0, params.exp_initial_em_deg.to_radians()));
+                    poses.push(Pose2::new(
+                        0.0,
+                        0.0,
+                        cogmap_core::OdometryParams::default().exp_initial_em_deg.to_radians(),
+                    ));
                 } else if let Some(e) = take(false) {
                     let p = poses[e.from];
                     let (s, c) = p.theta.sin_cos();

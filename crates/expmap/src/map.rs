@@ -5,7 +5,7 @@ use crate::graph::{relax_in_order, Edge, PoseGraph};
 use crate::params::{Backend, Params};
 use crate::solve::{SolveReport, Solver, Termination};
 use cogmap_core::{
-    angle, ActionKind, CorrectionEntry, MapCorrection, OdomStep, Odometry, OdometryClock, Pose2, Stamp,
+    angle, ActionKind, CorrectionEntry, MapCorrection, OdomStep, Odometry, OdometryClock, OdometryParams, Pose2, Stamp,
     TopologicalAction,
 };
 use serde::{Deserialize, Serialize};
@@ -46,7 +46,7 @@ pub struct Link {
     /// rows and columns along the displacement, across it, heading — or all zeros (the default, and what
     /// older map files load as) for "not set": then the map weighs it by
     /// [`Params::link_information`]. [`Link::information_in_from_frame`] turns it into the residual's
-    /// frame. A loop closure made with [`Params::closure_keeps_odometry`] carries the place-recognition
+    /// frame. A loop closure made with [`OdometryParams::closure_keeps_odometry`] carries the place-recognition
     /// uncertainty of [`Params::closure_information`] here.
     #[serde(default)]
     pub information: [[f64; 3]; 3],
@@ -94,12 +94,13 @@ pub struct Accumulator {
 #[derive(Debug)]
 pub struct ExperienceMap {
     params: Params,
+    odometry: OdometryParams,
     pub(crate) experiences: Vec<Experience>,
     pub(crate) links: Vec<Link>,
     /// Outgoing links of each experience (indices into `links`), OpenRatSLAM's `links_from`.
     links_from: Vec<Vec<usize>>,
     pub(crate) current: Option<u32>,
-    /// With [`Params::closure_keeps_odometry`]: the experience the accumulators count from when it is
+    /// With [`OdometryParams::closure_keeps_odometry`]: the experience the accumulators count from when it is
     /// not the current one (after a loop closure, the last experience the robot was placed at by
     /// odometry). `None`: the current experience.
     pub(crate) anchor: Option<u32>,
@@ -124,14 +125,19 @@ fn kind_name(kind: ActionKind) -> &'static str {
 }
 
 impl ExperienceMap {
-    /// An empty map; the odometry accumulator starts at `(0, 0)` facing `exp_initial_em_deg`.
-    pub fn new(params: Params) -> ExperienceMap {
-        let accum =
-            Accumulator { x: 0.0, y: 0.0, facing: angle::wrap_pi(params.exp_initial_em_deg.to_radians()), time_s: 0.0 };
-        let clock =
-            OdometryClock::new(params.max_odometry_gap_s).with_limits(params.max_speed_mps, params.max_yaw_rate_rad_s);
+    /// An empty map that reads odometry as `odometry` says; the odometry accumulator starts at `(0, 0)`
+    /// facing [`OdometryParams::exp_initial_em_deg`].
+    pub fn new(params: Params, odometry: OdometryParams) -> ExperienceMap {
+        let accum = Accumulator {
+            x: 0.0,
+            y: 0.0,
+            facing: angle::wrap_pi(odometry.exp_initial_em_deg.to_radians()),
+            time_s: 0.0,
+        };
+        let clock = odometry.clock();
         ExperienceMap {
             params,
+            odometry,
             experiences: Vec::new(),
             links: Vec::new(),
             links_from: Vec::new(),
@@ -150,6 +156,7 @@ impl ExperienceMap {
     /// Rebuilds a map from saved state (checked by the caller).
     pub(crate) fn from_parts(
         params: Params,
+        odometry: OdometryParams,
         experiences: Vec<Experience>,
         links: Vec<Link>,
         current: Option<u32>,
@@ -161,9 +168,9 @@ impl ExperienceMap {
         for (k, l) in links.iter().enumerate() {
             links_from[l.from as usize].push(k);
         }
-        clock.max_gap_s = params.max_odometry_gap_s;
-        clock.max_speed_mps = params.max_speed_mps;
-        clock.max_yaw_rate_rad_s = params.max_yaw_rate_rad_s;
+        clock.max_gap_s = odometry.max_odometry_gap_s;
+        clock.max_speed_mps = odometry.max_speed_mps;
+        clock.max_yaw_rate_rad_s = odometry.max_yaw_rate_rad_s;
         ExperienceMap {
             experiences,
             links,
@@ -172,13 +179,18 @@ impl ExperienceMap {
             accum,
             clock,
             last_action,
-            ..ExperienceMap::new(params)
+            ..ExperienceMap::new(params, odometry)
         }
     }
 
     /// The parameters.
     pub fn params(&self) -> &Params {
         &self.params
+    }
+
+    /// How it reads odometry.
+    pub fn odometry_params(&self) -> &OdometryParams {
+        &self.odometry
     }
 
     /// Integrates one odometry sample into the accumulators (OpenRatSLAM `on_odo`), `Δt` from the stamps:
@@ -261,7 +273,7 @@ impl ExperienceMap {
                 if self.current != Some(action.src_id) {
                     self.warnings.push(MapWarning::SourceNotCurrent { src_id: action.src_id, current: self.current });
                 }
-                if self.params.closure_keeps_odometry {
+                if self.odometry.closure_keeps_odometry {
                     if let Some(base) = self.odometry_base() {
                         self.create_closure_from(base, action.dest_id, action.relative_rad);
                         self.anchor = Some(base).filter(|_| base != action.dest_id);
@@ -285,7 +297,7 @@ impl ExperienceMap {
     }
 
     /// The experience the accumulators count from: the anchor after a loop closure made with
-    /// [`Params::closure_keeps_odometry`], else the current experience.
+    /// [`OdometryParams::closure_keeps_odometry`], else the current experience.
     fn odometry_base(&self) -> Option<u32> {
         self.anchor.or(self.current)
     }
@@ -296,7 +308,7 @@ impl ExperienceMap {
         from(a, b) || from(b, a)
     }
 
-    /// The loop closure of [`Params::closure_keeps_odometry`]: the robot's pose relative to `base` (exact
+    /// The loop closure of [`OdometryParams::closure_keeps_odometry`]: the robot's pose relative to `base` (exact
     /// odometry since the robot was placed there) composed with the expected pose of the matched
     /// experience `to` relative to the robot, `(−closure_offset_along_m, 0, relative_rad)`: the robot is
     /// `closure_offset_along_m` along its path from `to` when the view matches. Its information is
@@ -373,7 +385,7 @@ impl ExperienceMap {
         }
     }
 
-    /// Stores optimised poses. With [`Params::closure_keeps_odometry`] the robot moves rigidly with the
+    /// Stores optimised poses. With [`OdometryParams::closure_keeps_odometry`] the robot moves rigidly with the
     /// experience its accumulators count from (OpenRatSLAM leaves them in the world frame).
     fn store_poses(&mut self, poses: &[Pose2]) {
         let base = self.odometry_base().map(|b| b as usize).filter(|&b| b < poses.len());
@@ -381,7 +393,7 @@ impl ExperienceMap {
         for (e, p) in self.experiences.iter_mut().zip(poses) {
             e.pose = *p;
         }
-        if let (Some(b), Some((old, robot)), true) = (base, robot, self.params.closure_keeps_odometry) {
+        if let (Some(b), Some((old, robot)), true) = (base, robot, self.odometry.closure_keeps_odometry) {
             let new = poses[b].compose(&old.between(&robot));
             self.accum.x = new.x - poses[b].x;
             self.accum.y = new.y - poses[b].y;
@@ -560,14 +572,19 @@ mod tests {
         }
     }
 
+    /// Odometry read from an initial heading of 0 (east).
+    fn east() -> OdometryParams {
+        OdometryParams { exp_initial_em_deg: 0.0, ..OdometryParams::default() }
+    }
+
     /// Experience 0 at the origin facing 140°; 0.2 m straight, a 90° left turn on the spot, 0.1 m
     /// straight; experience 1.
     fn two_experiences() -> (ExperienceMap, f64) {
-        two_experiences_with(Params::default())
+        two_experiences_with(OdometryParams::default())
     }
 
-    fn two_experiences_with(params: Params) -> (ExperienceMap, f64) {
-        let mut map = ExperienceMap::new(params);
+    fn two_experiences_with(odometry: OdometryParams) -> (ExperienceMap, f64) {
+        let mut map = ExperienceMap::new(Params::default(), odometry);
         let mut t = 0.0;
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), 0.0, 0.0));
         assert_eq!(map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap(), None);
@@ -625,7 +642,7 @@ mod tests {
 
     #[test]
     fn combined_turn_and_move_turns_first() {
-        let mut map = ExperienceMap::new(Params { exp_initial_em_deg: 0.0, ..Params::default() });
+        let mut map = ExperienceMap::new(Params::default(), east());
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(1.0), 0.0, 0.0));
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(1.5), 0.4, 1.0));
         let a = map.accumulator();
@@ -638,7 +655,7 @@ mod tests {
 
     #[test]
     fn loop_closure_link_carries_relative_rad_and_resets_to_the_target() {
-        let (mut map, mut t) = two_experiences_with(Params { closure_keeps_odometry: false, ..Params::default() });
+        let (mut map, mut t) = two_experiences_with(OdometryParams::openratslam());
         drive(&mut map, &mut t, 10, 0.1, 0.0);
         map.on_action(&act(ActionKind::CreateNode, 1, 2, 0.0)).unwrap();
         drive(&mut map, &mut t, 5, 0.1, 0.2);
@@ -669,7 +686,6 @@ mod tests {
     fn closure_keeping_odometry_links_from_the_anchor_with_the_measured_offset() {
         // experiences 0, 1, 2 a metre apart facing +x, then 0.5 m more: a (made-up) closure to 0
         let params = Params {
-            exp_initial_em_deg: 0.0,
             backend: Backend::Relaxation,
             exp_loops: 0,
             closure_offset_along_m: -0.005,
@@ -680,7 +696,7 @@ mod tests {
             link_sigma_theta_rad: 0.01,
             ..Params::default()
         };
-        let mut map = ExperienceMap::new(params.clone());
+        let mut map = ExperienceMap::new(params.clone(), east());
         let mut t = 0.0;
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), 0.0, 0.0));
         map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
@@ -724,7 +740,7 @@ mod tests {
             "{from_frame:?}"
         );
         // OpenRatSLAM's closures still put the robot on the matched experience
-        let mut orig = ExperienceMap::new(Params { closure_keeps_odometry: false, ..params });
+        let mut orig = ExperienceMap::new(params, OdometryParams { closure_keeps_odometry: false, ..east() });
         orig.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));
         orig.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
         let mut t = 0.0;
@@ -764,7 +780,12 @@ mod tests {
         let e = map.on_action(&act(ActionKind::CreateEdge, 2, 9, 0.0)).unwrap_err();
         assert_eq!(e.to_string(), "TopologicalAction CREATE_EDGE: dest_id = 9 names no experience (the map has 3)");
         assert_eq!(before, (map.experiences().to_vec(), map.links().to_vec(), map.current_experience()));
-        let empty = ExperienceMap::new(Params::default()).on_action(&act(ActionKind::SetNode, 0, 0, 0.0));
+        let empty = ExperienceMap::new(Params::default(), OdometryParams::default()).on_action(&act(
+            ActionKind::SetNode,
+            0,
+            0,
+            0.0,
+        ));
         assert!(matches!(empty, Err(MapError::EmptyMap { .. })));
     }
 
@@ -772,7 +793,7 @@ mod tests {
     fn relaxation_backend_runs_after_every_action() {
         // the relaxation weighs every link alike, so its cost only falls when the cost does too
         let params = Params { closure_weight_xy: 1.0, ..Params::openratslam() };
-        let mut map = ExperienceMap::new(params);
+        let mut map = ExperienceMap::new(params, OdometryParams::openratslam());
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(0.0), 0.0, 0.0));
         map.on_action(&act(ActionKind::CreateNode, 0, 0, 0.0)).unwrap();
         let r = map.last_solve().copied().expect("relaxed after CREATE_NODE");

@@ -119,9 +119,6 @@ impl Default for SolverParams {
 pub struct Params {
     /// Which back end corrects the map (default: `huber_lm`).
     pub backend: Backend,
-    /// Heading of the odometry accumulator before the first experience, degrees; OpenRatSLAM's
-    /// `exp_initial_em_deg` (default: `140`, the iRat value; OpenRatSLAM's code default is 90).
-    pub exp_initial_em_deg: f64,
     /// Relaxation passes over every link per action, OpenRatSLAM's `exp_loops` (default: `20`).
     pub exp_loops: usize,
     /// Fraction of a link's error each relaxation step removes at either end, OpenRatSLAM's
@@ -162,19 +159,8 @@ pub struct Params {
     /// 0.152 m at `0.03` and 0.148 m at `0.01` (Sim(2) ATE best at `0.03`: 0.058 m). The relaxation back
     /// end does not weigh links.
     pub closure_weight_xy: f64,
-    /// A loop closure keeps the robot where odometry puts it instead of moving it onto the matched
-    /// experience (default: `true`; OpenRatSLAM: `false`). OpenRatSLAM links the current experience to
-    /// the matched one with the accumulated odometry and restarts the odometry *at* the matched
-    /// experience, which asserts that the robot stands exactly there; it stands wherever the view first
-    /// matched, so that error enters both the closure link and the next link from the matched
-    /// experience, at odometry weight. With this on, the closure link runs from the experience the
-    /// odometry counts from (the last experience created, where the robot was exactly) to the matched
-    /// one, with the expected offset [`closure_offset_along_m`](Self::closure_offset_along_m) and the
-    /// anisotropic information [`Params::closure_information`]; the odometry goes on counting from that
-    /// experience, and moves with it when the map is optimised. `closure_weight_xy` then does not apply.
-    pub closure_keeps_odometry: bool,
     /// Mean position of the robot along its path relative to the matched experience at a loop closure,
-    /// metres (negative: short of it), with [`closure_keeps_odometry`](Self::closure_keeps_odometry).
+    /// metres (negative: short of it), with [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry).
     /// Measured by `cogmap evaluate` (closure offsets against ground truth, zero-offset model) on the five
     /// synthetic bags; see the README, "Loop closures that keep the robot where odometry puts it"
     /// (default: `-0.004`).
@@ -207,21 +193,12 @@ pub struct Params {
     pub parameter_tolerance: f64,
     /// Initial LM trust-region radius, Ceres' `initial_trust_region_radius` (default: `1e4`).
     pub initial_trust_region_radius: f64,
-    /// Longest odometry interval integrated as one step, seconds; longer gaps are skipped (default: `2.0`).
-    pub max_odometry_gap_s: f64,
-    /// Largest plausible forward speed `|v|`, m/s; faster odometry is rejected as corrupt (must equal
-    /// `attractor.max_speed_mps`) (default: `5.0`).
-    pub max_speed_mps: f64,
-    /// Largest plausible yaw rate `|ω|`, rad/s; faster odometry is rejected as corrupt (must equal
-    /// `attractor.max_yaw_rate_rad_s`) (default: `20.0`).
-    pub max_yaw_rate_rad_s: f64,
 }
 
 impl Default for Params {
     fn default() -> Self {
         Params {
             backend: Backend::HuberLm,
-            exp_initial_em_deg: 140.0,
             exp_loops: 20,
             exp_correction: 0.5,
             huber_delta: 0.05,
@@ -229,7 +206,6 @@ impl Default for Params {
             weight_xy: 1.0,
             weight_theta: 10.0,
             closure_weight_xy: 0.03,
-            closure_keeps_odometry: true,
             closure_offset_along_m: -0.004,
             closure_sigma_along_m: 0.017,
             closure_sigma_across_m: 0.017,
@@ -242,9 +218,6 @@ impl Default for Params {
             gradient_tolerance: 1e-10,
             parameter_tolerance: 1e-8,
             initial_trust_region_radius: 1e4,
-            max_odometry_gap_s: 2.0,
-            max_speed_mps: cogmap_core::OdometryClock::MAX_SPEED_MPS,
-            max_yaw_rate_rad_s: cogmap_core::OdometryClock::MAX_YAW_RATE_RAD_S,
         }
     }
 }
@@ -264,7 +237,6 @@ impl Params {
         };
         let positive = "finite and > 0";
         let non_negative = "finite and ≥ 0 (0 = off)";
-        check("exp_initial_em_deg", self.exp_initial_em_deg, true, "finite")?;
         check(
             "exp_correction",
             self.exp_correction,
@@ -287,9 +259,6 @@ impl Params {
             self.initial_trust_region_radius > 0.0,
             positive,
         )?;
-        check("max_odometry_gap_s", self.max_odometry_gap_s, self.max_odometry_gap_s > 0.0, positive)?;
-        check("max_speed_mps", self.max_speed_mps, self.max_speed_mps > 0.0, positive)?;
-        check("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, self.max_yaw_rate_rad_s > 0.0, positive)?;
         for (key, value) in [
             ("closure_sigma_along_m", self.closure_sigma_along_m),
             ("closure_sigma_across_m", self.closure_sigma_across_m),
@@ -308,13 +277,13 @@ impl Params {
         Ok(())
     }
 
-    /// OpenRatSLAM's experience map: its graph relaxation, and loop closures that put the robot on the
-    /// matched experience ([`closure_keeps_odometry`](Self::closure_keeps_odometry) off).
+    /// OpenRatSLAM's experience map: its graph relaxation (with
+    /// [`OdometryParams::openratslam`](cogmap_core::OdometryParams::openratslam), its loop closures too).
     pub fn openratslam() -> Params {
-        Params { backend: Backend::Relaxation, closure_keeps_odometry: false, ..Params::default() }
+        Params { backend: Backend::Relaxation, ..Params::default() }
     }
 
-    /// The information of a loop closure with [`closure_keeps_odometry`](Self::closure_keeps_odometry),
+    /// The information of a loop closure with [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry),
     /// in the robot's frame (along its path, across it, heading): each axis weighs
     /// `weight·(σ_link/σ_closure)²`, an odometry link's weight scaled by how much less exact place
     /// recognition is than odometry,
@@ -365,7 +334,7 @@ mod tests {
     fn unknown_key_is_rejected_and_missing_keys_default() {
         let p: Params = serde_json::from_str(r#"{"exp_loops": 10}"#).unwrap();
         assert_eq!(p.exp_loops, 10);
-        assert_eq!(p.exp_initial_em_deg, 140.0);
+        assert_eq!(p.exp_correction, 0.5);
         let e = serde_json::from_str::<Params>(r#"{"exp_loop": 10}"#).unwrap_err().to_string();
         assert!(e.contains("exp_loop"), "{e}");
     }
@@ -383,10 +352,6 @@ mod tests {
         assert!(e.contains("huber_delta") && e.contains("-0.5") && e.contains("≥ 0"), "{e}");
         let e = Params { max_solve_seconds: -1.0, ..Params::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("max_solve_seconds") && e.contains("> 0"), "{e}");
-        let e = Params { max_speed_mps: 0.0, ..Params::default() }.validate().unwrap_err().to_string();
-        assert!(e.contains("max_speed_mps") && e.contains("> 0"), "{e}");
-        let e = Params { max_yaw_rate_rad_s: f64::INFINITY, ..Params::default() }.validate().unwrap_err().to_string();
-        assert!(e.contains("max_yaw_rate_rad_s"), "{e}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use crate::error::MapError;
 use crate::map::{Accumulator, Experience, ExperienceMap, Link};
 use crate::params::Params;
-use cogmap_core::{OdometryClock, Stamp};
+use cogmap_core::{OdometryClock, OdometryParams, Stamp};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -105,7 +105,8 @@ impl ExperienceMap {
         })
     }
 
-    /// Loads a map saved by [`save`](Self::save), with `params` (parameters are not stored in the file).
+    /// Loads a map saved by [`save`](Self::save), with `params` and `odometry` (parameters are not stored in
+    /// the file).
     ///
     /// # Errors
     /// [`MapError::Io`] if the file cannot be read, [`MapError::Foreign`] if it is not a cogmap map file,
@@ -113,7 +114,7 @@ impl ExperienceMap {
     /// malformed, fails its checksum, or holds values out of range (non-finite, beyond
     /// [`MAX_METRES`] or [`MAX_SECONDS`], ids not consecutive, a link to a missing experience,
     /// stamps going back). Every message names the file and what is wrong; the file is never modified.
-    pub fn load(path: &Path, params: Params) -> Result<ExperienceMap, MapError> {
+    pub fn load(path: &Path, params: Params, odometry: OdometryParams) -> Result<ExperienceMap, MapError> {
         let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
         let first = bytes.iter().find(|b| !b.is_ascii_whitespace());
         match first {
@@ -150,8 +151,16 @@ impl ExperienceMap {
         }
         check(&file.body).map_err(|reason| corrupt(path, reason))?;
         let b = file.body;
-        let mut map =
-            ExperienceMap::from_parts(params, b.experiences, b.links, b.current, b.accumulator, b.clock, b.last_action);
+        let mut map = ExperienceMap::from_parts(
+            params,
+            odometry,
+            b.experiences,
+            b.links,
+            b.current,
+            b.accumulator,
+            b.clock,
+            b.last_action,
+        );
         map.anchor = b.anchor;
         Ok(map)
     }
@@ -160,10 +169,10 @@ impl ExperienceMap {
     ///
     /// # Errors
     /// As [`load`](Self::load); a node should stop rather than overwrite a file it could not read.
-    pub fn load_or_new(path: &Path, params: Params) -> Result<ExperienceMap, MapError> {
+    pub fn load_or_new(path: &Path, params: Params, odometry: OdometryParams) -> Result<ExperienceMap, MapError> {
         match path.try_exists() {
-            Ok(true) => ExperienceMap::load(path, params),
-            Ok(false) => Ok(ExperienceMap::new(params)),
+            Ok(true) => ExperienceMap::load(path, params, odometry),
+            Ok(false) => Ok(ExperienceMap::new(params, odometry)),
             Err(e) => Err(io(path, e)),
         }
     }
@@ -233,7 +242,7 @@ mod tests {
     use cogmap_core::{ActionKind, Odometry, TopologicalAction};
 
     fn map() -> ExperienceMap {
-        let mut m = ExperienceMap::new(Params::default());
+        let mut m = ExperienceMap::new(Params::default(), OdometryParams::default());
         for k in 0..4u32 {
             m.on_odometry(&Odometry::new(Stamp(i64::from(k) * 100_000_000), 0.2, 0.1));
             let a = TopologicalAction {
@@ -264,7 +273,7 @@ mod tests {
 
     fn refused(path: &Path, expect: &str) {
         let before = std::fs::read(path).unwrap();
-        let msg = ExperienceMap::load(path, Params::default()).unwrap_err().to_string();
+        let msg = ExperienceMap::load(path, Params::default(), OdometryParams::default()).unwrap_err().to_string();
         assert!(msg.contains(&path.display().to_string()) && msg.contains(expect), "{msg}");
         assert_eq!(std::fs::read(path).unwrap(), before, "the file is untouched");
     }
@@ -274,7 +283,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
         let ok = resealed(d, |_| {});
-        assert_eq!(ExperienceMap::load(&ok, Params::default()).unwrap(), map(), "resealing alone changes nothing");
+        assert_eq!(
+            ExperienceMap::load(&ok, Params::default(), OdometryParams::default()).unwrap(),
+            map(),
+            "resealing alone changes nothing"
+        );
         refused(&resealed(d, |b| b["experiences"][2]["pose"]["x"] = 1e308.into()), "experience 2: pose (1e308");
         refused(&resealed(d, |b| b["experiences"][1]["created"]["theta"] = 7.0.into()), "experience 1: created");
         refused(&resealed(d, |b| b["experiences"][3]["id"] = 5.into()), "experiences[3] has id 5, expected 3");

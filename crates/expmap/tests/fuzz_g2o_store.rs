@@ -25,7 +25,7 @@ fn corpus() -> &'static [Vec<u8>] {
 fn saved_map() -> &'static [u8] {
     static MAP: OnceLock<Vec<u8>> = OnceLock::new();
     MAP.get_or_init(|| {
-        let mut map = ExperienceMap::new(Params::default());
+        let mut map = ExperienceMap::new(Params::default(), cogmap_core::OdometryParams::default());
         let mut t = 10.0;
         map.on_odometry(&Odometry::new(Stamp::from_secs_f64(t), 0.0, 0.0));
         let act = |map: &mut ExperienceMap, kind, src_id, dest_id| {
@@ -93,7 +93,7 @@ proptest! {
         let path = dir.path().join("map.json");
         let bytes = mutate::apply(saved_map(), &edits);
         std::fs::write(&path, &bytes).unwrap();
-        if let Ok(mut map) = ExperienceMap::load(&path, Params::default()) {
+        if let Ok(mut map) = ExperienceMap::load(&path, Params::default(), cogmap_core::OdometryParams::default()) {
             // a loaded map keeps working
             map.on_odometry(&Odometry::new(Stamp::from_secs_f64(1e3), 0.1, 0.0));
             let _ = map.on_action(&TopologicalAction {

@@ -7,7 +7,7 @@ use std::path::Path;
 
 /// A map with a loop closure, some odometry pending in the accumulators, and a solved correction.
 fn driven_map() -> ExperienceMap {
-    let mut map = ExperienceMap::new(Params::default());
+    let mut map = ExperienceMap::new(Params::default(), cogmap_core::OdometryParams::default());
     let mut t = 10.0;
     let act = |map: &mut ExperienceMap, kind, src_id, dest_id, relative_rad| {
         map.on_action(&TopologicalAction { stamp: Stamp(src_id as i64), kind, src_id, dest_id, relative_rad })
@@ -37,7 +37,7 @@ fn save_then_load_gives_the_identical_map() {
     let map = driven_map();
     assert!(map.experiences().iter().any(|e| e.pose != e.created), "the closure moved something");
     map.save(&path).unwrap();
-    let loaded = ExperienceMap::load(&path, Params::default()).unwrap();
+    let loaded = ExperienceMap::load(&path, Params::default(), cogmap_core::OdometryParams::default()).unwrap();
     assert_eq!(loaded, map);
     assert_eq!(loaded.robot_pose(), map.robot_pose());
     assert_eq!(loaded.correction(Stamp(5)), map.correction(Stamp(5)));
@@ -54,12 +54,12 @@ fn save_then_load_gives_the_identical_map() {
 
 fn assert_rejected_untouched(path: &Path, expect: &str) {
     let before = std::fs::read(path).unwrap();
-    let err = ExperienceMap::load(path, Params::default()).unwrap_err();
+    let err = ExperienceMap::load(path, Params::default(), cogmap_core::OdometryParams::default()).unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains(&path.display().to_string()), "names the file: {msg}");
     assert!(msg.contains(expect), "{msg}");
     assert_eq!(std::fs::read(path).unwrap(), before, "file untouched");
-    let again = ExperienceMap::load_or_new(path, Params::default());
+    let again = ExperienceMap::load_or_new(path, Params::default(), cogmap_core::OdometryParams::default());
     assert!(again.is_err(), "load_or_new does not silently start over");
 }
 
@@ -71,7 +71,10 @@ fn a_truncated_map_file_is_rejected_with_a_clear_error() {
     let bytes = std::fs::read(&path).unwrap();
     std::fs::write(&path, &bytes[..bytes.len() * 2 / 3]).unwrap();
     assert_rejected_untouched(&path, "corrupt experience map file: truncated");
-    assert!(matches!(ExperienceMap::load(&path, Params::default()), Err(MapError::Corrupt { .. })));
+    assert!(matches!(
+        ExperienceMap::load(&path, Params::default(), cogmap_core::OdometryParams::default()),
+        Err(MapError::Corrupt { .. })
+    ));
     std::fs::write(&path, b"").unwrap();
     assert_rejected_untouched(&path, "the file is empty");
 }
@@ -112,9 +115,16 @@ fn one_flipped_digit_fails_the_checksum() {
 #[test]
 fn load_or_new_starts_empty_without_a_file() {
     let dir = tempfile::tempdir().unwrap();
-    let map = ExperienceMap::load_or_new(&dir.path().join("none.json"), Params::default()).unwrap();
+    let map = ExperienceMap::load_or_new(
+        &dir.path().join("none.json"),
+        Params::default(),
+        cogmap_core::OdometryParams::default(),
+    )
+    .unwrap();
     assert!(map.experiences().is_empty() && map.current_experience().is_none());
-    let err = ExperienceMap::load(&dir.path().join("none.json"), Params::default()).unwrap_err();
+    let err =
+        ExperienceMap::load(&dir.path().join("none.json"), Params::default(), cogmap_core::OdometryParams::default())
+            .unwrap_err();
     assert!(err.to_string().contains("none.json"), "{err}");
 }
 
@@ -132,7 +142,7 @@ fn the_closure_anchor_and_the_link_information_are_saved_under_the_checksum() {
     map.save(&path).unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(text.contains("\"anchor\":7"), "odometry counts from experience 7, the anchor, and the file says so");
-    let loaded = ExperienceMap::load(&path, Params::default()).unwrap();
+    let loaded = ExperienceMap::load(&path, Params::default(), cogmap_core::OdometryParams::default()).unwrap();
     assert_eq!(loaded, map, "anchor and information restored");
     assert_eq!(loaded.robot_pose(), map.robot_pose());
     // one digit of the closure's information matrix changed

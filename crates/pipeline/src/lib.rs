@@ -44,7 +44,7 @@ mod pipeline;
 mod record;
 pub mod stage;
 
-pub use params::{ConfigError, SlamParams};
+pub use params::{moved_key, ConfigError, SlamParams, MOVED_KEYS};
 pub use pipeline::{Pipeline, PipelineError, RunCounts, RunResult, Summary, Timings};
 pub use record::{
     ClosureCheck, Experience, GroundTruthSample, Link, ModulePhases, NeuralFrame, PhaseRecord, PhaseSet, RunRecord,

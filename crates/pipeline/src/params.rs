@@ -7,16 +7,21 @@ use std::path::{Path, PathBuf};
 ///
 /// ```yaml
 /// view:      { vt_match_threshold: 0.03, ... }   # cogmap_view::Params (local view cells)
+/// odometry:  { max_speed_mps: 5.0, ... }         # cogmap_core::OdometryParams (read by attractor and map)
 /// attractor: { grid_spacing_m: 0.5, ... }        # cogmap_attractor::Params (HD ring, grid torus)
 /// expmap:    { backend: huber_lm, ... }          # cogmap_expmap::Params (experience map)
 /// ```
 ///
-/// A missing section or key takes its default (the iRat values); an unknown key is an error.
+/// A missing section or key takes its default (the iRat values); an unknown key is an error, and a key
+/// of an earlier version that moved ([`MOVED_KEYS`]) is an error that says where it went.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SlamParams {
     /// Local view cells (default: [`cogmap_view::Params::default`]).
     pub view: cogmap_view::Params,
+    /// How the attractor network and the experience map both read the odometry (default:
+    /// [`cogmap_core::OdometryParams::default`]).
+    pub odometry: cogmap_core::OdometryParams,
     /// Bayesian attractor network (default: [`cogmap_attractor::Params::default`]).
     pub attractor: cogmap_attractor::Params,
     /// Experience map (default: [`cogmap_expmap::Params::default`]).
@@ -46,7 +51,7 @@ pub enum ConfigError {
         /// serde's message, with line and column.
         message: String,
     },
-    /// A value is out of range, or two sections disagree.
+    /// A value is out of range, or a key of an earlier version that moved (the reason says where).
     #[error("{}: key `{key}`: {reason}", path.display())]
     Invalid {
         /// The file.
@@ -56,6 +61,30 @@ pub enum ConfigError {
         /// What is wrong.
         reason: String,
     },
+}
+
+/// Keys of earlier versions that moved: `(old dotted key, new dotted key)`. The attractor and the
+/// experience map each had their own copy of these, checked to agree; they now read the one `odometry`
+/// section.
+pub const MOVED_KEYS: [(&str, &str); 10] = [
+    ("attractor.exp_initial_em_deg", "odometry.exp_initial_em_deg"),
+    ("attractor.max_odometry_gap_s", "odometry.max_odometry_gap_s"),
+    ("attractor.max_speed_mps", "odometry.max_speed_mps"),
+    ("attractor.max_yaw_rate_rad_s", "odometry.max_yaw_rate_rad_s"),
+    ("attractor.closure_keeps_odometry", "odometry.closure_keeps_odometry"),
+    ("expmap.exp_initial_em_deg", "odometry.exp_initial_em_deg"),
+    ("expmap.max_odometry_gap_s", "odometry.max_odometry_gap_s"),
+    ("expmap.max_speed_mps", "odometry.max_speed_mps"),
+    ("expmap.max_yaw_rate_rad_s", "odometry.max_yaw_rate_rad_s"),
+    ("expmap.closure_keeps_odometry", "odometry.closure_keeps_odometry"),
+];
+
+/// Where the old dotted key `key` (e.g. `attractor.max_speed_mps`) moved, with the message to give:
+/// `None` for a key that never moved.
+pub fn moved_key(key: &str) -> Option<String> {
+    MOVED_KEYS.iter().find(|(old, _)| *old == key).map(|(_, new)| {
+        format!("this key moved to `{new}`: one `odometry` section that the attractor and the experience map both read")
+    })
 }
 
 impl SlamParams {
@@ -75,10 +104,12 @@ impl SlamParams {
     /// As [`SlamParams::from_yaml_file`], without `Io`.
     pub fn from_yaml_str(text: &str, origin: &Path) -> Result<SlamParams, ConfigError> {
         let de = serde_yaml_ng::Deserializer::from_str(text);
-        let params: SlamParams = serde_path_to_error::deserialize(de).map_err(|e| ConfigError::Parse {
-            path: origin.into(),
-            key: e.path().to_string(),
-            message: e.inner().to_string(),
+        let params: SlamParams = serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            match moved_key(&key) {
+                Some(reason) => ConfigError::Invalid { path: origin.into(), key, reason },
+                None => ConfigError::Parse { path: origin.into(), key, message: e.inner().to_string() },
+            }
         })?;
         params.validate().map_err(|(key, reason)| ConfigError::Invalid { path: origin.into(), key, reason })?;
         Ok(params)
@@ -96,9 +127,7 @@ impl SlamParams {
         serde_yaml_ng::to_string(self).unwrap_or_default()
     }
 
-    /// Checks every section's values and that the keys the attractor and the experience map share agree
-    /// (`exp_initial_em_deg`, `max_odometry_gap_s`, `max_speed_mps`, `max_yaw_rate_rad_s`: both integrate the
-    /// same odometry from the same initial heading, or the grid would not follow the map).
+    /// Checks every section's values.
     ///
     /// # Errors
     /// `(dotted key, reason)` of the first problem.
@@ -107,6 +136,9 @@ impl SlamParams {
             cogmap_view::ViewError::InvalidParam { key, reason } => (format!("view.{key}"), reason),
             other => ("view".to_string(), other.to_string()),
         })?;
+        self.odometry
+            .validate()
+            .map_err(|e| (format!("odometry.{}", e.key), format!("{} must be {}", e.value, e.bound)))?;
         self.attractor.validate().map_err(|e| match e {
             cogmap_attractor::ParamsError::OutOfRange { key, value, expected } => {
                 (format!("attractor.{key}"), format!("{value} must be {expected}"))
@@ -119,42 +151,7 @@ impl SlamParams {
             }
             other => ("expmap".to_string(), other.to_string()),
         })?;
-        let (a, m) = (&self.attractor, &self.expmap);
-        if a.exp_initial_em_deg != m.exp_initial_em_deg {
-            return Err((
-                "expmap.exp_initial_em_deg".into(),
-                format!(
-                    "{} differs from attractor.exp_initial_em_deg = {}",
-                    m.exp_initial_em_deg, a.exp_initial_em_deg
-                ),
-            ));
-        }
-        if a.closure_keeps_odometry != m.closure_keeps_odometry {
-            return Err((
-                "expmap.closure_keeps_odometry".into(),
-                format!(
-                    "{} differs from attractor.closure_keeps_odometry = {}",
-                    m.closure_keeps_odometry, a.closure_keeps_odometry
-                ),
-            ));
-        }
-        if a.max_odometry_gap_s != m.max_odometry_gap_s {
-            return Err((
-                "expmap.max_odometry_gap_s".into(),
-                format!(
-                    "{} differs from attractor.max_odometry_gap_s = {}",
-                    m.max_odometry_gap_s, a.max_odometry_gap_s
-                ),
-            ));
-        }
-        for (key, ours, theirs) in [
-            ("max_speed_mps", m.max_speed_mps, a.max_speed_mps),
-            ("max_yaw_rate_rad_s", m.max_yaw_rate_rad_s, a.max_yaw_rate_rad_s),
-        ] {
-            if ours != theirs {
-                return Err((format!("expmap.{key}"), format!("{ours} differs from attractor.{key} = {theirs}")));
-            }
-        }
+        let m = &self.expmap;
         for (key, v) in [
             ("expmap.exp_correction", m.exp_correction),
             ("expmap.weight_xy", m.weight_xy),
@@ -166,7 +163,6 @@ impl SlamParams {
             ("expmap.link_sigma_xy_m", m.link_sigma_xy_m),
             ("expmap.link_sigma_theta_rad", m.link_sigma_theta_rad),
             ("expmap.max_solve_seconds", m.max_solve_seconds),
-            ("expmap.max_odometry_gap_s", m.max_odometry_gap_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err((key.into(), format!("{v} must be finite and > 0")));
@@ -203,8 +199,8 @@ mod tests {
         assert_eq!(p.view, cogmap_view::Params::default());
         let e = SlamParams::from_yaml_str("attractor:\n  grid_spacing_m: -1\n", Path::new("x")).unwrap_err();
         assert!(e.to_string().contains("attractor.grid_spacing_m"), "{e}");
-        let e = SlamParams::from_yaml_str("expmap:\n  exp_initial_em_deg: 90\n", Path::new("x")).unwrap_err();
-        assert!(e.to_string().contains("expmap.exp_initial_em_deg"), "{e}");
+        let e = SlamParams::from_yaml_str("odometry:\n  max_odometry_gap_s: 0\n", Path::new("x")).unwrap_err();
+        assert_eq!(e.to_string(), "x: key `odometry.max_odometry_gap_s`: 0 must be finite and > 0");
         let e = SlamParams::from_yaml_str("view:\n  vt_step_match: 0\n", Path::new("x")).unwrap_err();
         assert!(e.to_string().contains("view.vt_step_match"), "{e}");
     }
@@ -215,15 +211,32 @@ mod tests {
         assert_eq!(e.to_string(), "r.yaml: key `expmap.huber_delta`: -0.05 must be finite and ≥ 0 (0 = off)");
         let e = SlamParams::from_yaml_str("expmap:\n  max_solve_seconds: -1\n", Path::new("r.yaml")).unwrap_err();
         assert_eq!(e.to_string(), "r.yaml: key `expmap.max_solve_seconds`: -1 must be finite and > 0");
-        let e = SlamParams::from_yaml_str("expmap:\n  max_speed_mps: 1.0\n", Path::new("r.yaml")).unwrap_err();
-        assert!(e.to_string().contains("expmap.max_speed_mps") && e.to_string().contains("attractor"), "{e}");
-        let both = "attractor:\n  max_speed_mps: 1.0\nexpmap:\n  max_speed_mps: 1.0\n";
-        assert_eq!(SlamParams::from_yaml_str(both, Path::new("r.yaml")).unwrap().expmap.max_speed_mps, 1.0);
-        let e =
-            SlamParams::from_yaml_str("attractor:\n  max_speed_mps: 0\nexpmap:\n  max_speed_mps: 0\n", Path::new("r"))
-                .unwrap_err();
-        assert!(e.to_string().contains("attractor.max_speed_mps"), "{e}");
+        let one = "odometry:\n  max_speed_mps: 1.0\n";
+        assert_eq!(SlamParams::from_yaml_str(one, Path::new("r.yaml")).unwrap().odometry.max_speed_mps, 1.0);
+        let e = SlamParams::from_yaml_str("odometry:\n  max_speed_mps: 0\n", Path::new("r")).unwrap_err();
+        assert!(e.to_string().contains("odometry.max_speed_mps"), "{e}");
         assert!(SlamParams::from_yaml_str("expmap:\n  huber_delta: 0\n", Path::new("r")).is_ok(), "0 = least squares");
+    }
+
+    /// A configuration of an earlier version, with the odometry keys in the attractor and expmap sections,
+    /// fails naming the key and where it moved, never silently.
+    #[test]
+    fn an_old_odometry_key_fails_saying_where_it_moved() {
+        for (old, new) in MOVED_KEYS {
+            let (section, key) = old.split_once('.').unwrap();
+            let value = if key == "closure_keeps_odometry" { "false" } else { "1.0" };
+            let e = SlamParams::from_yaml_str(&format!("{section}:\n  {key}: {value}\n"), Path::new("old.yaml"))
+                .unwrap_err()
+                .to_string();
+            assert_eq!(
+                e,
+                format!(
+                    "old.yaml: key `{old}`: this key moved to `{new}`: one `odometry` section that the attractor \
+                     and the experience map both read"
+                )
+            );
+        }
+        assert_eq!(moved_key("attractor.grid_spacing_m"), None);
     }
 
     #[test]

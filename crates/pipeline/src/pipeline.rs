@@ -153,8 +153,8 @@ impl Pipeline {
         })?;
         Ok(Pipeline {
             view: ViewStage::new(params.view.clone())?,
-            attractor: AttractorStage::new(params.attractor.clone()),
-            map: MapStage::new(params.expmap.clone()),
+            attractor: AttractorStage::new(params.attractor.clone(), params.odometry.clone()),
+            map: MapStage::new(params.expmap.clone(), params.odometry.clone()),
             params,
             actions: Vec::new(),
             ground_truth: Vec::new(),

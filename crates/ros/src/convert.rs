@@ -173,7 +173,7 @@ mod tests {
 
     /// A square of four experiences, 1 m sides, closed by a loop-closure link 3 → 0.
     fn square() -> ExperienceMap {
-        let mut m = ExperienceMap::new(cogmap_expmap::Params::default());
+        let mut m = ExperienceMap::new(cogmap_expmap::Params::default(), cogmap_core::OdometryParams::default());
         let mut t = 0.0;
         let odo = |m: &mut ExperienceMap, t: &mut f64, v: f64, w: f64, secs: f64| {
             let n = (secs / 0.05).round() as usize;

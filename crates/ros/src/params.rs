@@ -1,6 +1,6 @@
 //! Node parameters from the parameter server into the crates' serde `Params`.
 //!
-//! A component's parameters are one section of `config/irat.yaml` (`view`, `attractor`, `expmap`),
+//! A component's parameters are one section of `config/irat.yaml` (`view`, `odometry`, `attractor`, `expmap`),
 //! loaded into the node's private namespace by `<rosparam>` in the launch file and read with
 //! [`section`]: a missing section gives `Params::default()` (the iRat values), an unknown or
 //! mistyped key is an error that names it. XML-RPC values pass through `serde_json::Value`, so an
@@ -110,17 +110,48 @@ pub fn section<T: DeserializeOwned + Default>(key: &str) -> Result<T, ParamError
     }
 }
 
-/// The pipeline's parameters from the node's `~view`, `~attractor` and `~expmap` sections (the
-/// launch files load all of `config/irat.yaml` into every node), checked together as the offline
+/// The pipeline's parameters from the node's `~view`, `~odometry`, `~attractor` and `~expmap` sections
+/// (the launch files load all of `config/irat.yaml` into every node), checked together as the offline
 /// pipeline checks them, so every node sees the same, consistent values.
 ///
 /// # Errors
-/// A [`ParamError`] naming the section and field, or [`ParamError::Invalid`] with the dotted key
-/// that [`SlamParams::validate`] rejected.
+/// A [`ParamError`] naming the section and field, [`ParamError::Invalid`] with the dotted key that
+/// [`SlamParams::validate`] rejected, or naming a key of an earlier version and where it moved
+/// ([`cogmap_pipeline::MOVED_KEYS`]).
 pub fn slam_params() -> Result<SlamParams, ParamError> {
-    let p = SlamParams { view: section("~view")?, attractor: section("~attractor")?, expmap: section("~expmap")? };
+    let p = SlamParams {
+        view: section("~view")?,
+        odometry: section("~odometry")?,
+        attractor: slam_section("attractor")?,
+        expmap: slam_section("expmap")?,
+    };
     p.validate().map_err(|(key, message)| ParamError::Invalid { key: format!("~{key}"), message })?;
     Ok(p)
+}
+
+/// The section `~<name>` of [`SlamParams`], refusing the keys that moved out of it with a message that
+/// says where they went.
+fn slam_section<T: DeserializeOwned + Default>(name: &str) -> Result<T, ParamError> {
+    let key = format!("~{name}");
+    match raw(&key)? {
+        None => Ok(T::default()),
+        Some(v) => section_from(name, &v),
+    }
+}
+
+/// [`from_xmlrpc`] for the section `name` of [`SlamParams`]; a key that moved out of it is an error
+/// naming it and where it went.
+pub fn section_from<T: DeserializeOwned>(name: &str, v: &xml_rpc::Value) -> Result<T, ParamError> {
+    if let xml_rpc::Value::Struct(m) = v {
+        let mut keys: Vec<&String> = m.keys().collect();
+        keys.sort();
+        for k in keys {
+            if let Some(message) = cogmap_pipeline::moved_key(&format!("{name}.{k}")) {
+                return Err(ParamError::Invalid { key: format!("~{name}/{k}"), message });
+            }
+        }
+    }
+    from_xmlrpc(&format!("~{name}"), v)
 }
 
 #[cfg(test)]
@@ -171,6 +202,19 @@ mod tests {
         let json = serde_json::to_value(&p.attractor).unwrap();
         let back: cogmap_attractor::Params = serde_json::from_value(json).unwrap();
         assert_eq!(back, p.attractor);
+    }
+
+    #[test]
+    fn an_old_odometry_key_says_where_it_moved() {
+        let v = X::Struct(HashMap::from([("max_speed_mps".to_string(), X::Double(1.0))]));
+        let e = section_from::<cogmap_expmap::Params>("expmap", &v).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "parameter `~expmap/max_speed_mps`: this key moved to `odometry.max_speed_mps`: one `odometry` section \
+             that the attractor and the experience map both read"
+        );
+        let v = X::Struct(HashMap::from([("grid_spacing_m".to_string(), X::Double(1.0))]));
+        assert_eq!(section_from::<cogmap_attractor::Params>("attractor", &v).unwrap().grid_spacing_m, 1.0);
     }
 
     #[test]

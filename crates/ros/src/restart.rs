@@ -32,6 +32,7 @@
 //! images are not replayed, so the map's links across the downtime span it as one step, and no
 //! template is made for the images the local view missed.
 use cogmap_attractor::Params;
+use cogmap_core::OdometryParams;
 use cogmap_pipeline::{AttractorStage, ViewStage};
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
@@ -132,8 +133,8 @@ impl AttractorState {
     ///
     /// # Errors
     /// [`StateError::Corrupt`] for a file that does not parse, is another format or version, or was
-    /// saved with other attractor parameters than `params`.
-    pub fn load(&self, params: &Params) -> Result<Option<AttractorStage>, StateError> {
+    /// saved with other attractor or odometry parameters than `params` and `odometry`.
+    pub fn load(&self, params: &Params, odometry: &OdometryParams) -> Result<Option<AttractorStage>, StateError> {
         let bytes = match std::fs::read(&self.path) {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -154,6 +155,9 @@ impl AttractorState {
             serde_json::from_slice(&bytes).map_err(|e| corrupt(&self.path, e.to_string()))?;
         if file.stage.attractor().params() != params {
             return Err(corrupt(&self.path, "saved with other ~attractor parameters than this node's"));
+        }
+        if file.stage.attractor().odometry_params() != odometry {
+            return Err(corrupt(&self.path, "saved with other ~odometry parameters than this node's"));
         }
         Ok(Some(file.stage))
     }
@@ -344,8 +348,8 @@ mod tests {
         let state = AttractorState::new(companion(&dir.path().join("map.json"), ".attractor"));
         assert!(state.path().ends_with("map.json.attractor"));
         let params = Params::default();
-        assert!(state.load(&params).unwrap().is_none(), "no file: start afresh");
-        let mut stage = AttractorStage::new(params.clone());
+        assert!(state.load(&params, &OdometryParams::default()).unwrap().is_none(), "no file: start afresh");
+        let mut stage = AttractorStage::new(params.clone(), OdometryParams::default());
         for k in 0..6 {
             let t = Stamp::from_secs_f64(0.1 * f64::from(k));
             stage.push_odometry(Odometry::new(t, 0.2, 0.1));
@@ -354,15 +358,22 @@ mod tests {
         let actions = stage.poll();
         assert!(!actions.is_empty());
         state.save(&stage, true).unwrap();
-        let back = state.load(&params).unwrap().unwrap();
+        let back = state.load(&params, &OdometryParams::default()).unwrap().unwrap();
         assert_eq!(back.actions_after(None), &actions[..]);
         assert_eq!(back.attractor().experiences(), stage.attractor().experiences());
         assert_eq!(back.attractor().phases(), stage.attractor().phases());
-        let other = Params { energy: params.energy * 2.0, ..params };
-        let e = state.load(&other).unwrap_err().to_string();
+        let other = Params { energy: params.energy * 2.0, ..params.clone() };
+        let e = state.load(&other, &OdometryParams::default()).unwrap_err().to_string();
         assert!(e.contains("map.json.attractor") && e.contains("other ~attractor parameters"), "{e}");
+        let east = OdometryParams { exp_initial_em_deg: 0.0, ..OdometryParams::default() };
+        let e = state.load(&params, &east).unwrap_err().to_string();
+        assert!(e.contains("other ~odometry parameters"), "{e}");
         std::fs::write(state.path(), b"{\"format\":\"x\",\"version\":1,\"stage\":0}").unwrap();
-        assert!(state.load(&Params::default()).unwrap_err().to_string().contains("this build reads"));
+        assert!(state
+            .load(&Params::default(), &OdometryParams::default())
+            .unwrap_err()
+            .to_string()
+            .contains("this build reads"));
     }
 
     /// Three laps of a circle, the same template at each place every lap: the attractor closes loops
@@ -400,12 +411,17 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let state = AttractorState::new(dir.path().join("map.json.attractor"));
         let params = Params::default();
-        assert!(params.closure_keeps_odometry, "the default keeps odometry through a closure");
+        assert!(OdometryParams::default().closure_keeps_odometry, "the default keeps odometry through a closure");
         let map_params = cogmap_expmap::Params::default();
-        let (mut a, mut map_a) =
-            (AttractorStage::new(params.clone()), cogmap_pipeline::MapStage::new(map_params.clone()));
+        let (mut a, mut map_a) = (
+            AttractorStage::new(params.clone(), OdometryParams::default()),
+            cogmap_pipeline::MapStage::new(map_params.clone(), OdometryParams::default()),
+        );
         let whole = drive(&mut a, &mut map_a, 0..120);
-        let (mut b, mut map_b) = (AttractorStage::new(params.clone()), cogmap_pipeline::MapStage::new(map_params));
+        let (mut b, mut map_b) = (
+            AttractorStage::new(params.clone(), OdometryParams::default()),
+            cogmap_pipeline::MapStage::new(map_params, OdometryParams::default()),
+        );
         let mut split = drive(&mut b, &mut map_b, 0..70);
         assert!(
             split.iter().any(|a| a.kind == ActionKind::CreateEdge),
@@ -414,7 +430,7 @@ mod tests {
         );
         state.save(&b, true).unwrap();
         drop(b);
-        let mut b = state.load(&params).unwrap().unwrap();
+        let mut b = state.load(&params, &OdometryParams::default()).unwrap().unwrap();
         split.extend(drive(&mut b, &mut map_b, 70..120));
         assert_eq!(split, whole, "the same actions as without the restart");
         assert_eq!(serde_json::to_value(&b).unwrap(), serde_json::to_value(&a).unwrap(), "the same state, every field");

@@ -2,7 +2,7 @@
 use super::queue::{StampMerge, StampQueue, Turn};
 use super::StageCounts;
 use cogmap_attractor::{Attractor, Params};
-use cogmap_core::{ActionKind, MapCorrection, Odometry, Stamp, TopologicalAction, ViewTemplate};
+use cogmap_core::{ActionKind, MapCorrection, Odometry, OdometryParams, Stamp, TopologicalAction, ViewTemplate};
 
 /// The attractor network behind the stamp-ordering rules (`docs/ARCHITECTURE.md`) (see the [module
 /// docs](crate::stage)): the attractor node and the offline pipeline both drive it.
@@ -10,7 +10,7 @@ use cogmap_core::{ActionKind, MapCorrection, Odometry, Stamp, TopologicalAction,
 /// ```
 /// use cogmap_core::{Odometry, Stamp, ViewTemplate};
 /// use cogmap_pipeline::AttractorStage;
-/// let mut stage = AttractorStage::new(cogmap_attractor::Params::default());
+/// let mut stage = AttractorStage::new(cogmap_attractor::Params::default(), cogmap_core::OdometryParams::default());
 /// stage.push_template(ViewTemplate { stamp: Stamp(100), id: 0, relative_rad: 0.0 });
 /// assert!(stage.poll().is_empty(), "the template waits for the odometry after it");
 /// stage.push_odometry(Odometry::new(Stamp(50), 0.1, 0.0));
@@ -35,14 +35,14 @@ pub struct AttractorStage {
 }
 
 impl AttractorStage {
-    /// A stage around `Attractor::new(params)`.
+    /// A stage around `Attractor::new(params, odometry)`.
     ///
     /// # Panics
-    /// If `params` fails [`Params::validate`] (check it first, as
+    /// If `params` fails [`Params::validate`] or `odometry` its `validate` (check them first, as
     /// [`SlamParams::validate`](crate::SlamParams::validate) does).
-    pub fn new(params: Params) -> Self {
+    pub fn new(params: Params, odometry: OdometryParams) -> Self {
         AttractorStage {
-            attractor: Attractor::new(params),
+            attractor: Attractor::new(params, odometry),
             merge: StampMerge::new(None),
             corrections: StampQueue::default(),
             counts: StageCounts::default(),

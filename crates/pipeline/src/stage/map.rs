@@ -1,7 +1,7 @@
 //! [`MapStage`]: the experience map fed in header-stamp order.
 use super::queue::{StampMerge, Turn};
 use super::StageCounts;
-use cogmap_core::{ActionKind, MapCorrection, Odometry, Stamp, TopologicalAction};
+use cogmap_core::{ActionKind, MapCorrection, Odometry, OdometryParams, Stamp, TopologicalAction};
 use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 
 /// The experience map behind the stamp-ordering rule (`docs/ARCHITECTURE.md`): an action at `t` is applied after
@@ -13,7 +13,7 @@ use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
 /// ```
 /// use cogmap_core::{ActionKind, Odometry, Stamp, TopologicalAction};
 /// use cogmap_pipeline::MapStage;
-/// let mut stage = MapStage::new(cogmap_expmap::Params::default());
+/// let mut stage = MapStage::new(cogmap_expmap::Params::default(), cogmap_core::OdometryParams::default());
 /// let node = |t, id| TopologicalAction { stamp: Stamp(t), kind: ActionKind::CreateNode, src_id: 0, dest_id: id, relative_rad: 0.0 };
 /// stage.push_odometry(Odometry::new(Stamp(0), 0.0, 0.0));
 /// stage.push_action(node(10, 0));
@@ -52,9 +52,9 @@ enum Hold {
 }
 
 impl MapStage {
-    /// A stage around an empty `ExperienceMap::new(params)`.
-    pub fn new(params: Params) -> Self {
-        Self::with_map(ExperienceMap::new(params))
+    /// A stage around an empty `ExperienceMap::new(params, odometry)`.
+    pub fn new(params: Params, odometry: OdometryParams) -> Self {
+        Self::with_map(ExperienceMap::new(params, odometry))
     }
 
     /// A stage around an existing map (e.g. one loaded with [`ExperienceMap::load`]).

@@ -129,7 +129,7 @@ mod tests {
     /// A stationary robot that sees templates 0..=11 (one experience each, all at the same phases) and
     /// then template 0 again at 1.3 s: a CREATE_EDGE back to experience 0.
     fn stage_at_loop_closure() -> (AttractorStage, Vec<cogmap_core::TopologicalAction>) {
-        let mut st = AttractorStage::new(cogmap_attractor::Params::default());
+        let mut st = AttractorStage::new(cogmap_attractor::Params::default(), cogmap_core::OdometryParams::default());
         let mut actions = Vec::new();
         for k in 0..=12u32 {
             let t = 0.1 * f64::from(k) + 0.05;
@@ -143,7 +143,7 @@ mod tests {
 
     #[test]
     fn a_template_waits_for_the_odometry_after_it() {
-        let mut st = AttractorStage::new(cogmap_attractor::Params::default());
+        let mut st = AttractorStage::new(cogmap_attractor::Params::default(), cogmap_core::OdometryParams::default());
         st.push_template(vt(1.0, 0));
         st.push_odometry(odo(0.5));
         assert!(st.poll().is_empty());
@@ -187,7 +187,7 @@ mod tests {
 
     #[test]
     fn flush_stops_at_a_new_gate_and_drops_an_old_one() {
-        let mut st = AttractorStage::new(cogmap_attractor::Params::default());
+        let mut st = AttractorStage::new(cogmap_attractor::Params::default(), cogmap_core::OdometryParams::default());
         for k in 0..=12u32 {
             let t = 0.1 * f64::from(k) + 0.05;
             st.push_odometry(odo(t - 0.05));
@@ -214,7 +214,7 @@ mod tests {
         let odometry: Vec<Odometry> = (0..=20).map(|k| Odometry::new(s(0.1 * f64::from(k)), 0.1, 0.0)).collect();
         let mut links = Vec::new();
         for actions_first in [true, false] {
-            let mut st = MapStage::new(cogmap_expmap::Params::default());
+            let mut st = MapStage::new(cogmap_expmap::Params::default(), cogmap_core::OdometryParams::default());
             if actions_first {
                 st.push_action(node(0.5, 0));
                 st.push_action(node(1.5, 1));
@@ -245,8 +245,8 @@ mod tests {
     fn a_restarted_map_holds_for_the_replay_and_drops_what_it_has() {
         let moving = |k: i32| Odometry::new(s(0.1 * f64::from(k)), 0.1, 0.0);
         let all = [node(0.2, 0), node(0.5, 1), node(0.8, 2), node(1.1, 3)];
-        let mut uninterrupted = MapStage::new(cogmap_expmap::Params::default());
-        let mut first = MapStage::new(cogmap_expmap::Params::default());
+        let mut uninterrupted = MapStage::new(cogmap_expmap::Params::default(), cogmap_core::OdometryParams::default());
+        let mut first = MapStage::new(cogmap_expmap::Params::default(), cogmap_core::OdometryParams::default());
         for k in 0..=12 {
             uninterrupted.push_odometry(moving(k));
         }
@@ -266,7 +266,12 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let file = dir.join("map.json");
         first.map().save(&file).unwrap();
-        let loaded = cogmap_expmap::ExperienceMap::load(&file, cogmap_expmap::Params::default()).unwrap();
+        let loaded = cogmap_expmap::ExperienceMap::load(
+            &file,
+            cogmap_expmap::Params::default(),
+            cogmap_core::OdometryParams::default(),
+        )
+        .unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
         let mut restarted = MapStage::with_map(loaded);
         restarted.hold();
@@ -287,7 +292,7 @@ mod tests {
         assert_eq!(restarted.take_warnings(), Vec::new(), "ids in lockstep");
         assert_eq!(restarted.map(), uninterrupted.map(), "nothing was lost while it was down: the same map");
         // An attractor that has emitted nothing releases at once.
-        let mut fresh = MapStage::new(cogmap_expmap::Params::default());
+        let mut fresh = MapStage::new(cogmap_expmap::Params::default(), cogmap_core::OdometryParams::default());
         fresh.hold();
         fresh.release_after(None, 0);
         assert!(!fresh.holding());
@@ -297,7 +302,7 @@ mod tests {
     #[test]
     fn a_replayed_last_create_edge_is_answered_with_its_correction() {
         let (st, actions) = stage_at_loop_closure();
-        let mut map = MapStage::new(cogmap_expmap::Params::default());
+        let mut map = MapStage::new(cogmap_expmap::Params::default(), cogmap_core::OdometryParams::default());
         for k in 0..=13 {
             map.push_odometry(odo(0.1 * f64::from(k)));
         }

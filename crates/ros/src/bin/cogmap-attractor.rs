@@ -103,7 +103,7 @@ impl Out {
 fn run() -> anyhow::Result<()> {
     node::init("attractor");
     let topics = cogmap_ros::topics::from_param()?;
-    let attractor = params::slam_params()?.attractor;
+    let slam = params::slam_params()?;
     let idle_flush = Duration::from_secs_f64(params::get_or("~idle_flush", 2.0)?);
     let activity_period: f64 = params::get_or("~activity_period", 0.2)?;
     let map_file: String = params::get_or("~map_file", String::new())?;
@@ -111,7 +111,7 @@ fn run() -> anyhow::Result<()> {
         .then(|| restart::AttractorState::new(restart::companion(std::path::Path::new(&map_file), ".attractor")));
     let save_period = Duration::from_secs_f64(params::get_or("~save_period", 1.0)?);
     let loaded = match &state {
-        Some(s) => s.load(&attractor)?,
+        Some(s) => s.load(&slam.attractor, &slam.odometry)?,
         None => None,
     };
     if let (Some(st), Some(s)) = (&loaded, &state) {
@@ -122,7 +122,7 @@ fn run() -> anyhow::Result<()> {
             s.path().display()
         );
     }
-    let mut stage = loaded.unwrap_or_else(|| AttractorStage::new(attractor));
+    let mut stage = loaded.unwrap_or_else(|| AttractorStage::new(slam.attractor, slam.odometry));
     let mut out = Out {
         sync: node::publisher(&topics.attractor_sync())?,
         state,

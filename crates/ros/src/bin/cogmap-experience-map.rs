@@ -71,7 +71,8 @@ fn latched<T: cogmap_msgs::RosMessage>(topic: &str) -> anyhow::Result<node::Publ
 fn run() -> anyhow::Result<()> {
     node::init("experience_map");
     let topics = cogmap_ros::topics::from_param()?;
-    let params = params::slam_params()?.expmap;
+    let slam = params::slam_params()?;
+    let (params, odometry) = (slam.expmap, slam.odometry);
     let map_file: String = params::get_or("~map_file", String::new())?;
     let map_file = (!map_file.is_empty()).then(|| PathBuf::from(map_file));
     let idle_flush = Duration::from_secs_f64(params::get_or("~idle_flush", 5.0)?);
@@ -79,8 +80,10 @@ fn run() -> anyhow::Result<()> {
     let save_period = Duration::from_secs_f64(params::get_or("~save_period", 1.0)?);
     let sync_wait = Duration::from_secs_f64(params::get_or("~sync_wait", 2.0)?);
     let map = match &map_file {
-        Some(f) => ExperienceMap::load_or_new(f, params).with_context(|| format!("~map_file {}", f.display()))?,
-        None => ExperienceMap::new(params),
+        Some(f) => {
+            ExperienceMap::load_or_new(f, params, odometry).with_context(|| format!("~map_file {}", f.display()))?
+        }
+        None => ExperienceMap::new(params, odometry),
     };
     let loaded = map.experiences().len();
     let mut stage = MapStage::with_map(map);

@@ -246,7 +246,11 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     // not received here, although the map got it in the replay).
     let mut created: BTreeMap<u32, Stamp> = BTreeMap::new();
     if !map_file.is_empty() {
-        match cogmap_expmap::ExperienceMap::load(std::path::Path::new(&map_file), slam.expmap.clone()) {
+        match cogmap_expmap::ExperienceMap::load(
+            std::path::Path::new(&map_file),
+            slam.expmap.clone(),
+            slam.odometry.clone(),
+        ) {
             Ok(m) => created.extend(m.experiences().iter().map(|e| (e.id, e.stamp))),
             Err(e) => eprintln!("test_faults: creation stamps from the actions only: {e}"),
         }

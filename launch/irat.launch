@@ -3,7 +3,7 @@
        roslaunch cogmap irat.launch bag:=$PWD/bags/irat_aus_28112011.bag rviz:=true
        roslaunch cogmap irat.launch bag:=... rate:=0      (as fast as the pipeline keeps up)
      Every node loads config/irat.yaml into its private namespace and reads its own section
-     (~view, ~attractor, ~expmap). The replayer publishes /clock, so use_sim_time is on. -->
+     (~view, ~odometry, ~attractor, ~expmap). The replayer publishes /clock, so use_sim_time is on. -->
 <launch>
   <arg name="bag" doc="path of the bag to play (required)"/>
   <arg name="rate" default="1" doc="1 = real time, 10 = ten times, 0 = as fast as the pipeline keeps up"/>
@@ -11,7 +11,7 @@
   <arg name="duration" default="0" doc="seconds to play (0 = to the end)"/>
   <arg name="rviz" default="false" doc="true starts rviz with config/cogmap.rviz"/>
   <arg name="topic_root" default="irat_red" doc="topic root of the robot's topics"/>
-  <arg name="config" default="$(find cogmap)/config/irat.yaml" doc="parameter file (sections view, attractor, expmap)"/>
+  <arg name="config" default="$(find cogmap)/config/irat.yaml" doc="parameter file (sections view, odometry, attractor, expmap)"/>
   <arg name="map_file" default="" doc="experience map file: loaded at start if it exists, saved while it changes and at shutdown (the attractor and local view keep MAP.attractor, MAP.templates beside it)"/>
   <arg name="respawn" default="false" doc="true: roslaunch restarts a pipeline node that dies"/>
   <arg name="idle_flush" default="2.0" doc="seconds without input after which the attractor flushes"/>

@@ -5,7 +5,7 @@
      matters for rviz and tf. Use a large queue when playing: `rosbag play` never waits for them. -->
 <launch>
   <arg name="topic_root" default="irat_red" doc="topic root of the robot's topics"/>
-  <arg name="config" default="$(find cogmap)/config/irat.yaml" doc="parameter file (sections view, attractor, expmap)"/>
+  <arg name="config" default="$(find cogmap)/config/irat.yaml" doc="parameter file (sections view, odometry, attractor, expmap)"/>
   <arg name="map_file" default="" doc="experience map file: loaded at start if it exists, saved while it changes and at shutdown; the attractor and local view keep their state beside it (MAP.attractor, MAP.templates), so a node killed and restarted continues"/>
   <arg name="respawn" default="false" doc="true: roslaunch restarts a pipeline node that dies (with map_file set it continues where it was)"/>
   <arg name="idle_flush" default="2.0" doc="seconds without input after which the attractor flushes"/>

@@ -7,6 +7,7 @@
 //!
 //! - [`topics`]: every topic name (relative to `~topic_root`, default `irat_red`) and queue size;
 //! - [`params`]: `~` parameters into the crates' serde `Params`, errors naming the key;
+//! - [`node_params`]: each node's own parameters (periods, files, the replayer's slice), one struct per node;
 //! - [`convert`]: algorithm-crate values (view images, activity, stored phases) into messages;
 //! - [`node`]: start-up that waits for the master, subscriptions that only forward into one
 //!   channel, wait loops that stop on shutdown;
@@ -23,6 +24,7 @@
 //! ```
 pub mod convert;
 pub mod node;
+pub mod node_params;
 pub mod params;
 pub mod replay;
 pub mod restart;

@@ -13,6 +13,7 @@
 use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, nav_msgs, sensor_msgs, std_msgs};
 use cogmap_pipeline::AttractorStage;
+use cogmap_ros::node_params::AttractorNode;
 use cogmap_ros::{convert as ros_convert, node, params, restart, topics::Topics};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -104,12 +105,10 @@ fn run() -> anyhow::Result<()> {
     node::init("attractor");
     let topics = cogmap_ros::topics::from_param()?;
     let slam = params::slam_params()?;
-    let idle_flush = Duration::from_secs_f64(params::get_or("~idle_flush", 2.0)?);
-    let activity_period: f64 = params::get_or("~activity_period", 0.2)?;
-    let map_file: String = params::get_or("~map_file", String::new())?;
-    let state = (!map_file.is_empty())
-        .then(|| restart::AttractorState::new(restart::companion(std::path::Path::new(&map_file), ".attractor")));
-    let save_period = Duration::from_secs_f64(params::get_or("~save_period", 1.0)?);
+    let node_params = AttractorNode::read()?;
+    let (idle_flush, save_period) = (node_params.idle_flush(), node_params.save_period());
+    let activity_period = node_params.activity_period_s;
+    let state = node_params.map_file().map(|f| restart::AttractorState::new(restart::companion(&f, ".attractor")));
     let loaded = match &state {
         Some(s) => s.load(&slam.attractor, &slam.odometry)?,
         None => None,

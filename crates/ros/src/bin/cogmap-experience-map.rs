@@ -17,8 +17,8 @@ use cogmap_core::{MapCorrection, Stamp};
 use cogmap_expmap::ExperienceMap;
 use cogmap_msgs::{cogmap, convert, geometry_msgs, nav_msgs, std_msgs, tf2_msgs, visualization_msgs};
 use cogmap_pipeline::MapStage;
+use cogmap_ros::node_params::MapNode;
 use cogmap_ros::{convert as ros_convert, node, params, topics, topics::Topics};
-use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -73,12 +73,11 @@ fn run() -> anyhow::Result<()> {
     let topics = cogmap_ros::topics::from_param()?;
     let slam = params::slam_params()?;
     let (params, odometry) = (slam.expmap, slam.odometry);
-    let map_file: String = params::get_or("~map_file", String::new())?;
-    let map_file = (!map_file.is_empty()).then(|| PathBuf::from(map_file));
-    let idle_flush = Duration::from_secs_f64(params::get_or("~idle_flush", 5.0)?);
-    let period = Duration::from_secs_f64(params::get_or("~publish_period", 0.5)?);
-    let save_period = Duration::from_secs_f64(params::get_or("~save_period", 1.0)?);
-    let sync_wait = Duration::from_secs_f64(params::get_or("~sync_wait", 2.0)?);
+    let node_params = MapNode::read()?;
+    let map_file = node_params.map_file();
+    let secs = Duration::from_secs_f64;
+    let (idle_flush, period) = (secs(node_params.idle_flush_s), secs(node_params.publish_period_s));
+    let (save_period, sync_wait) = (secs(node_params.save_period_s), secs(node_params.sync_wait_s));
     let map = match &map_file {
         Some(f) => {
             ExperienceMap::load_or_new(f, params, odometry).with_context(|| format!("~map_file {}", f.display()))?

@@ -10,6 +10,7 @@
 use cogmap_core::Stamp;
 use cogmap_msgs::{convert, sensor_msgs};
 use cogmap_pipeline::ViewStage;
+use cogmap_ros::node_params::LocalViewNode;
 use cogmap_ros::{convert as ros_convert, node, params, restart, topics::Topics};
 use std::sync::mpsc;
 use std::time::Duration;
@@ -23,14 +24,13 @@ fn run() -> anyhow::Result<()> {
     node::init("local_view");
     let topics = cogmap_ros::topics::from_param()?;
     let view = params::slam_params()?.view;
-    let raw: bool = params::get_or::<String>("~image_transport", "compressed".into())? == "raw";
-    let image_every: u64 = params::get_or("~image_every", 10)?;
+    let node_params = LocalViewNode::read()?;
+    let (raw, image_every) = (node_params.raw(), node_params.image_every);
     let mut stage = ViewStage::new(view)?;
-    let map_file: String = params::get_or("~map_file", String::new())?;
-    let mut journal = match map_file.is_empty() {
-        true => None,
-        false => {
-            let path = restart::companion(std::path::Path::new(&map_file), ".templates");
+    let mut journal = match node_params.map_file() {
+        None => None,
+        Some(map_file) => {
+            let path = restart::companion(&map_file, ".templates");
             let (j, n) = restart::TemplateJournal::open(path, &mut stage)?;
             rosrust::ros_info!("restored {n} templates from {}", j.path().display());
             Some(j)

@@ -13,8 +13,9 @@ use anyhow::{bail, Context};
 use cogmap_bag::BagReader;
 use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
+use cogmap_ros::node_params::ReplayerNode;
 use cogmap_ros::replay::{header_stamp, progress_line, Pace, Slice};
-use cogmap_ros::{node, params, topics};
+use cogmap_ros::{node, topics};
 use rosrust::{RawMessage, RawMessageDescription};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::mpsc;
@@ -25,14 +26,10 @@ const IMAGE_TYPES: [&str; 2] = ["sensor_msgs/CompressedImage", "sensor_msgs/Imag
 fn run() -> anyhow::Result<()> {
     node::init("replayer");
     let topics = cogmap_ros::topics::from_param()?;
-    let path: String = params::get_or("~bag", String::new())?;
-    if path.is_empty() {
-        bail!("parameter ~bag is not set (e.g. `rosrun cogmap replayer _bag:=/path/to.bag`)");
-    }
-    let pace = Pace::new(params::get_or("~rate", 1.0)?);
-    let (start, duration): (f64, f64) = (params::get_or("~start", 0.0)?, params::get_or("~duration", 0.0)?);
-    let repeat: bool = params::get_or("~loop", false)?;
-    let window: usize = params::get_or::<usize>("~window", 8)?.max(1);
+    let p = ReplayerNode::read()?;
+    let path = p.bag.clone();
+    let pace = Pace::new(p.rate);
+    let (start, duration, repeat, window) = (p.start_s, p.duration_s, p.repeat, p.window);
     let bag = BagReader::open(&path).with_context(|| format!("cannot open bag {path}"))?;
     let info = bag.info();
     if info.messages == 0 {
@@ -65,7 +62,7 @@ fn run() -> anyhow::Result<()> {
     // Wait for the pipeline, so that the first messages are not lost.
     let default_wait = BTreeMap::from([(image_topics[0].clone(), 1), (format!("/{}", topics.odom()), 2)]);
     let wait: BTreeMap<String, usize> = default_wait;
-    let wait_timeout: f64 = params::get_or("~wait_timeout", 30.0)?;
+    let wait_timeout = p.wait_timeout_s;
     let timeout = if wait_timeout > 0.0 { Duration::from_secs_f64(wait_timeout) } else { Duration::MAX };
     rosrust::ros_info!(
         "{path}: {:.1} s, {} messages; waiting for subscribers {wait:?}",

@@ -155,8 +155,7 @@ impl ExperienceMap {
 
     /// Rebuilds a map from saved state (checked by the caller).
     pub(crate) fn from_parts(
-        params: Params,
-        odometry: OdometryParams,
+        (params, odometry): (Params, OdometryParams),
         experiences: Vec<Experience>,
         links: Vec<Link>,
         current: Option<u32>,

@@ -152,8 +152,7 @@ impl ExperienceMap {
         check(&file.body).map_err(|reason| corrupt(path, reason))?;
         let b = file.body;
         let mut map = ExperienceMap::from_parts(
-            params,
-            odometry,
+            (params, odometry),
             b.experiences,
             b.links,
             b.current,

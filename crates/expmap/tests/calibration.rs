@@ -1,5 +1,5 @@
 //! The odometry's yaw-rate bias is found from loop closures and taken out of the map.
-use cogmap_core::{angle, ActionKind, Odometry, Stamp, TopologicalAction};
+use cogmap_core::{angle, ActionKind, Odometry, OdometryParams, Stamp, TopologicalAction};
 use cogmap_expmap::{ExperienceMap, Params};
 use std::f64::consts::TAU;
 
@@ -8,7 +8,7 @@ use std::f64::consts::TAU;
 /// Returns the map and the largest heading error of an experience against the truth, radians.
 fn laps(params: Params, bias: f64) -> (ExperienceMap, f64) {
     let (v, omega) = (0.2, TAU / 20.0);
-    let mut map = ExperienceMap::new(params);
+    let mut map = ExperienceMap::new(params, OdometryParams::default());
     let start = map.robot_pose().theta;
     let mut t = 0.0;
     let stamp = |t: f64| Stamp::from_secs_f64(100.0 + t);

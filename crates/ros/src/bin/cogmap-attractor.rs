@@ -13,6 +13,7 @@
 use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, nav_msgs, sensor_msgs, std_msgs};
 use cogmap_pipeline::AttractorStage;
+use cogmap_ros::node_params::AttractorNode;
 use cogmap_ros::{convert as ros_convert, node, params, restart, topics::Topics};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -103,15 +104,13 @@ impl Out {
 fn run() -> anyhow::Result<()> {
     node::init("attractor");
     let topics = cogmap_ros::topics::from_param()?;
-    let attractor = params::slam_params()?.attractor;
-    let idle_flush = Duration::from_secs_f64(params::get_or("~idle_flush", 2.0)?);
-    let activity_period: f64 = params::get_or("~activity_period", 0.2)?;
-    let map_file: String = params::get_or("~map_file", String::new())?;
-    let state = (!map_file.is_empty())
-        .then(|| restart::AttractorState::new(restart::companion(std::path::Path::new(&map_file), ".attractor")));
-    let save_period = Duration::from_secs_f64(params::get_or("~save_period", 1.0)?);
+    let slam = params::slam_params()?;
+    let node_params = AttractorNode::read()?;
+    let (idle_flush, save_period) = (node_params.idle_flush(), node_params.save_period());
+    let activity_period = node_params.activity_period_s;
+    let state = node_params.map_file().map(|f| restart::AttractorState::new(restart::companion(&f, ".attractor")));
     let loaded = match &state {
-        Some(s) => s.load(&attractor)?,
+        Some(s) => s.load(&slam.attractor, &slam.odometry)?,
         None => None,
     };
     if let (Some(st), Some(s)) = (&loaded, &state) {
@@ -122,7 +121,7 @@ fn run() -> anyhow::Result<()> {
             s.path().display()
         );
     }
-    let mut stage = loaded.unwrap_or_else(|| AttractorStage::new(attractor));
+    let mut stage = loaded.unwrap_or_else(|| AttractorStage::new(slam.attractor, slam.odometry));
     let mut out = Out {
         sync: node::publisher(&topics.attractor_sync())?,
         state,

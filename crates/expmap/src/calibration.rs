@@ -39,8 +39,7 @@ pub fn yaw_rate_bias(links: &[Link], experiences: &[Experience]) -> Option<f64> 
 /// `link` as a pose-graph constraint with the yaw-rate bias `bias` (rad/s) taken out of it.
 pub fn calibrated_delta(link: &Link, bias: f64) -> Pose2 {
     let turn = bias * link.delta_time_s;
-    let (s, c) = (link.heading_rad + 0.5 * turn).sin_cos();
-    Pose2::new(link.d * c, link.d * s, link.facing_rad + turn)
+    Link { heading_rad: link.heading_rad + 0.5 * turn, facing_rad: link.facing_rad + turn, ..*link }.delta()
 }
 
 #[cfg(test)]

@@ -283,7 +283,7 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
             modules,
         })
     })?;
-    let ground_truth = ground_truth_rows(&dir.join("ground_truth.csv"), GROUND_TRUTH, false)?;
+    let ground_truth = read_csv(&dir.join("ground_truth.csv"), GROUND_TRUTH, false, ground_truth_row)?;
     let summary_path = dir.join("summary.json");
     let neural = match std::fs::read_to_string(&summary_path) {
         Ok(text) => {
@@ -393,6 +393,16 @@ fn read_csv<T>(
         Err(e) if !required && e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(source) => return Err(RecordError::Io { path: path.into(), source }),
     };
+    parse_csv(path, &text, header, row)
+}
+
+/// The rows of `text` (read from `path`, which errors name) under the header `header`, with their line numbers.
+fn parse_csv<T>(
+    path: &Path,
+    text: &str,
+    header: &str,
+    row: impl Fn(&Fields<'_>) -> Result<T, String>,
+) -> Result<Vec<(usize, T)>, RecordError> {
     let err = |line, message| RecordError::Parse { path: path.into(), line, message };
     let mut lines = text.lines().enumerate();
     match lines.next() {
@@ -449,14 +459,8 @@ fn check_rows(
 /// The header of the simulator's exact ground truth beside a bag (`<bag>.gt.csv`).
 const EXACT_GROUND_TRUTH: &str = "time,x,y,yaw";
 
-fn ground_truth_rows(
-    path: &Path,
-    header: &str,
-    required: bool,
-) -> Result<Vec<(usize, GroundTruthSample)>, RecordError> {
-    read_csv(path, header, required, |f| {
-        Ok(GroundTruthSample { stamp: f.stamp(0)?, pose: Pose2::new(f.f64(1)?, f.f64(2)?, f.f64(3)?) })
-    })
+fn ground_truth_row(f: &Fields<'_>) -> Result<GroundTruthSample, String> {
+    Ok(GroundTruthSample { stamp: f.stamp(0)?, pose: Pose2::new(f.f64(1)?, f.f64(2)?, f.f64(3)?) })
 }
 
 /// Ground truth from a file: the simulator's exact one (`<bag>.gt.csv`, header `time,x,y,yaw`) or a run
@@ -477,7 +481,7 @@ pub fn read_ground_truth(path: &Path) -> Result<Vec<GroundTruthSample>, RecordEr
             return Err(RecordError::Parse { path: path.into(), line: 1, message });
         }
     };
-    Ok(values(ground_truth_rows(path, header, true)?))
+    Ok(values(parse_csv(path, &text, header, ground_truth_row)?))
 }
 
 fn values<T>(rows: Vec<(usize, T)>) -> Vec<T> {

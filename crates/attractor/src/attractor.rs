@@ -45,6 +45,9 @@ pub struct Attractor {
     /// The dead-reckoned phases of modules `1..`, `[module − 1]`: each module follows the same
     /// closure model as the first.
     module_dead_reckoned: Vec<[f64; 2]>,
+    /// The robot's displacement from `followed_exp` by the same path integration, in map metres (not
+    /// wrapped): what turns with that experience when a correction rotates it.
+    followed_displacement_m: [f64; 2],
 }
 
 impl Attractor {
@@ -101,6 +104,7 @@ impl Attractor {
                 grid: params.initial_grid_phase_rad.map(wrap_2pi),
             },
             module_dead_reckoned: vec![params.initial_grid_phase_rad.map(wrap_2pi); params.grid_modules.len()],
+            followed_displacement_m: [0.0; 2],
             params,
             odometry,
         })
@@ -150,6 +154,9 @@ impl Attractor {
         }
         let dr_heading = wrap_2pi(self.dead_reckoned.hd + d_hd) + self.theta_0;
         let dr_grid = self.modules[0].step_of(v * dt, dr_heading);
+        let (s, c) = dr_heading.sin_cos();
+        self.followed_displacement_m[0] += v * dt * c;
+        self.followed_displacement_m[1] += v * dt * s;
         self.dead_reckoned = self.dead_reckoned.shifted(&Phases { hd: d_hd, grid: dr_grid });
         for (dr, m) in self.module_dead_reckoned.iter_mut().zip(&self.modules[1..]) {
             let d = m.step_of(v * dt, dr_heading);
@@ -322,6 +329,7 @@ impl Attractor {
         self.set_phases(Phases { hd: wrap_2pi(target.hd + rel), ..target }, &extra);
         self.dead_reckoned = self.phases();
         self.module_dead_reckoned = self.modules[1..].iter().map(GridModule::phase).collect();
+        self.followed_displacement_m = [0.0; 2];
     }
 
     /// Sets every network onto its dead-reckoned phases (every module onto its own).
@@ -375,6 +383,7 @@ impl Attractor {
         self.followed_exp = Some(id);
         self.dead_reckoned = now;
         self.module_dead_reckoned = extra;
+        self.followed_displacement_m = [0.0; 2];
         TopologicalAction { stamp: vt.stamp, kind: ActionKind::CreateNode, src_id: src, dest_id: id, relative_rad: rel }
     }
 
@@ -389,11 +398,17 @@ impl Attractor {
     /// counted.
     ///
     /// The network's current state: with [`Params::recalibrate_on_correction`] (default) both cells of
-    /// every network shift by the change of the current experience's corrected phases. The experience
-    /// map carries the robot along with its current experience when it optimises, so this keeps the
-    /// network where the map says the robot is, and experiences created before the next recall get
-    /// phases coherent with their (corrected) map positions. The shift is the change since the last
-    /// correction, so it is idempotent too.
+    /// every network shift by the change of the followed experience's corrected phases. The experience
+    /// map carries the robot along with that experience when it optimises, so this keeps the network
+    /// where the map says the robot is, and experiences created before the next recall get phases
+    /// coherent with their (corrected) map positions. With [`OdometryParams::closure_keeps_odometry`] the
+    /// map moves the robot as a rigid body with the experience its odometry counts from: when that
+    /// experience turns by `Δθ`, the robot's displacement `Δp` from it (path integration since the network
+    /// was set there) turns too, and the grid shifts by `v_scale·R(θ_rot)·(R(Δθ)·Δp − Δp)` more than the
+    /// experience's own `Δφ`. Without that term the phase-to-map offset of every new experience walks
+    /// away from its predecessor's by the turn of each correction, and the stored phases lose their
+    /// coherence with the map along the run. The shift is the change since the last correction, so it
+    /// is idempotent too.
     pub fn apply_correction(&mut self, c: &MapCorrection) -> CorrectionReport {
         let mut report = CorrectionReport::default();
         let followed = self.followed_exp.and_then(|id| self.experiences.get(id as usize));
@@ -432,7 +447,11 @@ impl Attractor {
         }
         let after = self.followed_exp.and_then(|id| self.experiences.get(id as usize)).map(|e| e.corrected);
         if let (Some(before), Some(after), true) = (before, after, self.params.recalibrate_on_correction) {
-            let shift = before.delta_to(&after);
+            let mut shift = before.delta_to(&after);
+            // With closure_keeps_odometry the map moves the robot rigidly with the followed experience.
+            let turned = if self.odometry.closure_keeps_odometry { self.turn_displacement(shift.hd) } else { [0.0; 2] };
+            let turn = self.modules[0].phase_of(turned[0], turned[1]);
+            shift.grid = [shift.grid[0] + turn[0], shift.grid[1] + turn[1]];
             self.hd.shift(shift.hd);
             self.modules[0].shift(shift.grid);
             self.dead_reckoned = self.dead_reckoned.shifted(&shift);
@@ -440,12 +459,24 @@ impl Attractor {
             let after_extra = self.followed_module_phases();
             let moves = self.modules[1..].iter_mut().zip(&mut self.module_dead_reckoned).zip(before_extra);
             for (((m, dr), b), a) in moves.zip(after_extra) {
-                let d = [signed_delta(b[0], a[0]), signed_delta(b[1], a[1])];
+                let turn = m.phase_of(turned[0], turned[1]);
+                let d = [signed_delta(b[0], a[0]) + turn[0], signed_delta(b[1], a[1]) + turn[1]];
                 m.shift(d);
                 *dr = m.lattice.wrap([dr[0] + d[0], dr[1] + d[1]]);
             }
         }
         report
+    }
+
+    /// Turns the robot's displacement from the followed experience by `dtheta` (the experience's heading
+    /// change in a correction) and returns the change `R(dtheta)·Δp − Δp` (m): the experience map carries
+    /// the robot with that experience as a rigid body, so the robot moves by the experience's own shift
+    /// plus this.
+    fn turn_displacement(&mut self, dtheta: f64) -> [f64; 2] {
+        let [x, y] = self.followed_displacement_m;
+        let (s, c) = dtheta.sin_cos();
+        self.followed_displacement_m = [c * x - s * y, s * x + c * y];
+        [self.followed_displacement_m[0] - x, self.followed_displacement_m[1] - y]
     }
 
     /// The corrected phases of modules `1..` of the followed experience (empty if none).
@@ -786,10 +817,22 @@ mod tests {
             let d = e.created.delta_to(&e.corrected);
             assert!((d.hd + 0.2).abs() < 1e-9 && (d.grid[0] - 0.4 * PI).abs() < 1e-9 && d.grid[1].abs() < 1e-9);
         }
-        // the network follows its current experience
+        // the network follows its current experience as a rigid body, as the experience map moves the
+        // robot with it: the robot's phase displacement from it (0.1 m of travel) turns by −0.2 rad
         let moved = before.delta_to(&a.phases());
-        assert!((moved.hd + 0.2).abs() < 1e-9 && (moved.grid[0] - 0.4 * PI).abs() < 1e-9, "{moved:?}");
-        assert_eq!(r1.network_shift, moved);
+        assert!((moved.hd + 0.2).abs() < 1e-9, "{moved:?}");
+        let reported = r1.network_shift.delta_to(&moved);
+        assert!(reported.hd.abs() < 1e-12 && reported.grid.iter().all(|g| g.abs() < 1e-12), "{r1:?}");
+        let lattice = a.modules()[0].lattice;
+        let followed = once[current as usize];
+        let d0 = lattice.metric_delta(followed.created.grid, before.grid);
+        let d1 = lattice.metric_delta(followed.corrected.grid, a.phases().grid);
+        assert!((d0[0].hypot(d0[1]) - 0.1 * TAU / 0.5).abs() < 1e-6, "{d0:?}");
+        let (sin, cos) = (-0.2f64).sin_cos();
+        let turned = [cos * d0[0] - sin * d0[1], sin * d0[0] + cos * d0[1]];
+        assert!((d1[0] - turned[0]).abs() < 1e-9 && (d1[1] - turned[1]).abs() < 1e-9, "{d1:?} vs {turned:?}");
+        // so the network moved by the experience's shift (0.4π along φx) plus the turn of d0
+        assert!((moved.grid[0] - 0.4 * PI - (turned[0] - d0[0])).abs() < 1e-9, "{moved:?}");
         // the view linked to an experience injects its corrected phases
         let link = a.template(0).cloned().unwrap_or_else(|| unreachable!());
         let e0 = once[link.experience_id.unwrap_or(0) as usize];

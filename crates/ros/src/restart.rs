@@ -102,7 +102,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8], durable: bool) -> Result<(), Stat
 /// The `format` of an attractor state file.
 pub const ATTRACTOR_FORMAT: &str = "cogmap-attractor-state";
 /// Its version.
-pub const ATTRACTOR_VERSION: u32 = 2;
+pub const ATTRACTOR_VERSION: u32 = 3;
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

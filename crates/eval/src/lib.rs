@@ -236,7 +236,7 @@ fn module_evaluations(record: &RunRecord, options: &EvalOptions) -> Vec<ModuleEv
                 modules::gridness_report(
                     record,
                     k,
-                    frame.lattice,
+                    &frame,
                     options.gridness_cells,
                     options.cell_sigma_rad,
                     &options.rate_map,
@@ -388,15 +388,18 @@ impl fmt::Display for Evaluation {
             let coh = m
                 .coherence
                 .map_or("-".into(), |c| format!("{:.3} -> {:.3} rad", c.created.grid_rad, c.corrected.grid_rad));
-            let (gc, gg) = m.gridness.as_ref().map_or((None, None), |g| (g.median_created, g.median_corrected));
+            let g = m.gridness.as_ref();
+            let (gc, gg, gm) =
+                g.map_or((None, None, None), |g| (g.median_created, g.median_corrected, g.median_coherent));
             writeln!(
                 f,
-                "module {k} ({:?}, {:.2} m, θ_rot {:.2}): grid coherence vs map {coh}; median gridness {} -> {} (created -> corrected)",
+                "module {k} ({:?}, {:.2} m, θ_rot {:.2}): grid coherence vs map {coh}; median gridness {} -> {} (created -> corrected; {} for phases that follow the map exactly)",
                 m.frame.lattice,
                 m.frame.grid_spacing_m,
                 m.frame.theta_rot_rad,
                 show(gc),
-                show(gg)
+                show(gg),
+                show(gm)
             )?;
         }
         if let Some(d) = &self.decoding {

@@ -20,7 +20,7 @@ use super::gridness::{autocorrelogram, gridness, median, RateMap, RateMapOptions
 use super::{CoherencePair, GroundTruth};
 use cogmap_attractor::Lattice;
 use cogmap_core::Pose2;
-use cogmap_pipeline::{NeuralFrame, PhaseSet, RunRecord};
+use cogmap_pipeline::{NeuralFrame, PhaseRecord, PhaseSet, RunRecord};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::f64::consts::TAU;
@@ -54,6 +54,11 @@ pub struct GridnessReport {
     pub median_created: Option<f64>,
     /// Median over the cells, corrected phases.
     pub median_corrected: Option<f64>,
+    /// Median over the same cells with phases that follow the optimised map exactly
+    /// (`v_scale·R(θ_rot)·p`, the lattice's phase coordinates): the score a perfectly coherent code
+    /// reaches on this run's coverage of the map, the ceiling `median_corrected` is to be read against
+    /// (a sparse road network scores well below a rat's open-field coverage even then).
+    pub median_coherent: Option<f64>,
 }
 
 /// One grid module's evaluation.
@@ -139,11 +144,12 @@ pub fn cell_gridness(samples: &[([f64; 2], f64)], lattice: Lattice, opt: &RateMa
 pub fn gridness_report(
     run: &RunRecord,
     module: usize,
-    lattice: Lattice,
+    frame: &NeuralFrame,
     n: usize,
     sigma: f64,
     opt: &RateMapOptions,
 ) -> GridnessReport {
+    let lattice = frame.lattice;
     let cells: Vec<CellGridness> = cell_phases(n)
         .into_iter()
         .map(|ab| {
@@ -151,8 +157,32 @@ pub fn gridness_report(
             CellGridness { phase: ab, created: g(PhaseSet::Created), corrected: g(PhaseSet::Corrected) }
         })
         .collect();
+    let coherent: Vec<f64> = cell_phases(n)
+        .into_iter()
+        .filter_map(|ab| cell_gridness(&coherent_samples(run, frame, ab, sigma), lattice, opt))
+        .collect();
     let med = |f: &dyn Fn(&CellGridness) -> Option<f64>| median(&cells.iter().filter_map(f).collect::<Vec<_>>());
-    GridnessReport { lattice, median_created: med(&|c| c.created), median_corrected: med(&|c| c.corrected), cells }
+    GridnessReport {
+        lattice,
+        median_created: med(&|c| c.created),
+        median_corrected: med(&|c| c.corrected),
+        median_coherent: median(&coherent),
+        cells,
+    }
+}
+
+/// `(map position, rate)` of a cell preferring `ab` at every experience with phases, the phase taken
+/// from its map position instead (`frame.phase_of(p)`): a perfectly coherent code on the same coverage.
+pub fn coherent_samples(run: &RunRecord, frame: &NeuralFrame, ab: [f64; 2], sigma: f64) -> Vec<([f64; 2], f64)> {
+    let has_phases: std::collections::HashSet<u32> = run.phases.iter().map(|p| p.id).collect();
+    run.experiences
+        .iter()
+        .filter(|e| has_phases.contains(&e.id))
+        .map(|e| {
+            let phi = frame.lattice.wrap(frame.phase_of(e.pose.x, e.pose.y));
+            ([e.pose.x, e.pose.y], grid_rate(phi, ab, sigma, frame.lattice))
+        })
+        .collect()
 }
 
 /// Coherence of module `module`'s grid phases against the optimised map.
@@ -361,6 +391,45 @@ mod tests {
             assert!(single_wrong > 200, "{lattice:?}: {single_wrong}");
         }
         assert!(decode(&[], &[], &[], [0.0; 2], [1.0; 2]).is_none());
+    }
+
+    #[test]
+    fn the_coverage_ceiling_is_the_score_of_a_code_that_follows_the_map() {
+        // an open field (a 1.6 m square every 2 cm) and a single road (a line): corrected phases follow
+        // the map exactly, created phases are scrambled
+        let f = frame(0.5, 0.0, Lattice::Hexagonal);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let field: Vec<[f64; 2]> = (0..80 * 80).map(|k| [0.02 * (k % 80) as f64, 0.02 * (k / 80) as f64]).collect();
+        let road: Vec<[f64; 2]> = (0..400).map(|k| [0.004 * k as f64, 0.3]).collect();
+        let opt = RateMapOptions::default();
+        let mut ceilings = Vec::new();
+        for positions in [field, road] {
+            let mut run = RunRecord { neural: Some(f), ..RunRecord::default() };
+            for (id, p) in positions.iter().enumerate() {
+                let pose = Pose2::new(p[0], p[1], 0.0);
+                let id = id as u32;
+                let stamp = cogmap_core::Stamp::default();
+                run.experiences.push(cogmap_pipeline::Experience { id, pose, created: pose, stamp });
+                let grid_created = [rng.gen_range(0.0..TAU), rng.gen_range(0.0..TAU)];
+                let grid_corrected = f.lattice.wrap(f.phase_of(p[0], p[1]));
+                let hd = 0.0;
+                let modules = Vec::new();
+                run.phases.push(PhaseRecord {
+                    id,
+                    hd_created: hd,
+                    grid_created,
+                    hd_corrected: hd,
+                    grid_corrected,
+                    modules,
+                });
+            }
+            let g = gridness_report(&run, 0, &f, 3, 1.0, &opt);
+            assert_eq!(g.median_coherent, g.median_corrected, "the corrected phases are the coherent ones");
+            ceilings.push(g.median_coherent.unwrap_or(f64::NAN));
+            assert!(g.median_created.is_none_or(|c| c < 0.3), "{g:?}");
+        }
+        assert!(ceilings[0] > 1.0, "an open field lets a coherent code score a hexagon: {ceilings:?}");
+        assert!(!(ceilings[1] > 0.5), "a single road does not: {ceilings:?}");
     }
 
     #[test]

@@ -20,7 +20,7 @@ use super::gridness::{autocorrelogram, gridness, median, RateMap, RateMapOptions
 use super::{CoherencePair, GroundTruth};
 use cogmap_attractor::Lattice;
 use cogmap_core::Pose2;
-use cogmap_pipeline::{NeuralFrame, PhaseRecord, PhaseSet, RunRecord};
+use cogmap_pipeline::{NeuralFrame, PhaseSet, RunRecord};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::f64::consts::TAU;
@@ -352,6 +352,7 @@ pub fn closure_check_report(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cogmap_pipeline::PhaseRecord;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -429,7 +430,7 @@ mod tests {
             assert!(g.median_created.is_none_or(|c| c < 0.3), "{g:?}");
         }
         assert!(ceilings[0] > 1.0, "an open field lets a coherent code score a hexagon: {ceilings:?}");
-        assert!(!(ceilings[1] > 0.5), "a single road does not: {ceilings:?}");
+        assert!(ceilings[1].is_nan() || ceilings[1] < 0.5, "a single road does not: {ceilings:?}");
     }
 
     #[test]

@@ -396,12 +396,23 @@ mod tests {
 
     #[test]
     fn the_coverage_ceiling_is_the_score_of_a_code_that_follows_the_map() {
-        // an open field (a 1.6 m square every 2 cm) and a single road (a line): corrected phases follow
+        // an open field (a 1.6 m square every 2 cm) and a road around it: corrected phases follow
         // the map exactly, created phases are scrambled
         let f = frame(0.5, 0.0, Lattice::Hexagonal);
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let field: Vec<[f64; 2]> = (0..80 * 80).map(|k| [0.02 * (k % 80) as f64, 0.02 * (k / 80) as f64]).collect();
-        let road: Vec<[f64; 2]> = (0..400).map(|k| [0.004 * k as f64, 0.3]).collect();
+        // a road: the perimeter of a 1.6 × 1.2 m rectangle, a point every 4 mm
+        let road: Vec<[f64; 2]> = (0..1400)
+            .map(|k| {
+                let d = 0.004 * k as f64;
+                match d {
+                    d if d < 1.6 => [d, 0.0],
+                    d if d < 2.8 => [1.6, d - 1.6],
+                    d if d < 4.4 => [4.4 - d, 1.2],
+                    d => [0.0, 5.6 - d],
+                }
+            })
+            .collect();
         let opt = RateMapOptions::default();
         let mut ceilings = Vec::new();
         for positions in [field, road] {
@@ -430,7 +441,7 @@ mod tests {
             assert!(g.median_created.is_none_or(|c| c < 0.3), "{g:?}");
         }
         assert!(ceilings[0] > 1.0, "an open field lets a coherent code score a hexagon: {ceilings:?}");
-        assert!(ceilings[1].is_nan() || ceilings[1] < 0.5, "a single road does not: {ceilings:?}");
+        assert!(ceilings[1] < 0.5, "a road around a field does not: {ceilings:?}");
     }
 
     #[test]

@@ -141,6 +141,11 @@ pub struct CoherenceReport {
     pub map: CoherencePair,
     /// Against ground truth at creation, rigidly aligned into the map frame ("world coherence").
     pub world: Option<CoherencePair>,
+    /// Against ground truth at creation aligned by a similarity (the map's scale fitted): the world
+    /// coherence of a code whose only error is the odometry's distance scale, which loop closures
+    /// cannot observe (they say "the same place", never "this far").
+    #[serde(default)]
+    pub world_scaled: Option<CoherencePair>,
 }
 
 /// All metrics of one run.
@@ -212,7 +217,7 @@ pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
             odometry_links: link_errors(&record.links, &record.experiences, &gt, |l| !l.loop_closure),
             ..loop_closures(record, &gt, options.loop_closure_tolerance_m)
         },
-        coherence: coherence_report(record, &matched, ate_opt.map(|a| a.se2.transform)),
+        coherence: coherence_report(record, &matched, ate_opt.map(|a| [a.se2.transform, a.sim2.transform])),
         modules: module_evaluations(record, options),
         decoding: ate_opt.and_then(|a| modules::decoding(record, &matched, &a.se2.transform.inverse())),
         closure_check: modules::closure_check_report(
@@ -277,7 +282,7 @@ fn loop_closures(record: &RunRecord, gt: &GroundTruth, tolerance_m: f64) -> Loop
 fn coherence_report(
     record: &RunRecord,
     matched: &[(Experience, Pose2)],
-    se2: Option<Similarity2>,
+    alignments: Option<[Similarity2; 2]>,
 ) -> Option<CoherenceReport> {
     let frame = record.neural?;
     let phases: HashMap<u32, _> = record.phases.iter().map(|p| (p.id, p)).collect();
@@ -298,12 +303,16 @@ fn coherence_report(
     };
     let map_poses: Vec<(u32, Pose2)> = record.experiences.iter().map(|e| (e.id, e.pose)).collect();
     let map = pair(&map_poses)?;
-    let world = se2.and_then(|t| {
+    let world = |t: Similarity2| {
         let into_map = t.inverse();
         let world_poses: Vec<(u32, Pose2)> = matched.iter().map(|(e, g)| (e.id, into_map.apply_pose(*g))).collect();
         pair(&world_poses)
-    });
-    Some(CoherenceReport { map, world })
+    };
+    Some(CoherenceReport {
+        map,
+        world: alignments.and_then(|[se2, _]| world(se2)),
+        world_scaled: alignments.and_then(|[_, sim2]| world(sim2)),
+    })
 }
 
 impl fmt::Display for Evaluation {
@@ -379,6 +388,9 @@ impl fmt::Display for Evaluation {
                 pair(f, "map", &r.map)?;
                 if let Some(w) = &r.world {
                     pair(f, "world", w)?;
+                }
+                if let Some(w) = &r.world_scaled {
+                    pair(f, "world with the map's scale fitted (Sim(2))", w)?;
                 }
             }
             None => writeln!(f, "coherence: no phases recorded")?,

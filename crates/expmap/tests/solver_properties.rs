@@ -65,7 +65,10 @@ fn max_pose_error(a: &[Pose2], b: &[Pose2]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn walk() -> impl Strategy<Value = (usize, Vec<(f64, f64)>, Vec<(usize, usize)>, Vec<f64>, Vec<(f64, f64, f64)>)> {
+/// A random graph: poses, steps `(d, turn)`, extra edges, per-edge weights, start perturbations.
+type Walk = (usize, Vec<(f64, f64)>, Vec<(usize, usize)>, Vec<f64>, Vec<(f64, f64, f64)>);
+
+fn walk() -> impl Strategy<Value = Walk> {
     (
         5usize..60,
         prop::collection::vec((0.1f64..0.5, -1.0f64..1.0), 1..20),

@@ -155,4 +155,13 @@ proptest! {
         let e = max_pose_error(&g.poses, &optimum.poses);
         prop_assert!(e < 1e-6, "moved {e} from its own optimum: {r:?}");
     }
+
+    #[test]
+    fn chord_steps_reach_the_same_optimum((n, steps, loops, weights, noise) in walk()) {
+        let truth = graph(n, &steps, &loops, &weights);
+        let mut g = perturbed(&truth, &noise, 0.05);
+        let r = solve(&mut g, &SolverParams { chord_steps: true, ..least_squares() });
+        let e = max_pose_error(&g.poses, &truth.poses);
+        prop_assert!(r.final_cost < 1e-12 && e < 1e-6, "{e} from the true poses: {r:?}");
+    }
 }

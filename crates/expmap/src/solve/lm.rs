@@ -38,6 +38,9 @@ impl Solver {
         // `stale`: `h`, `diag` and the factorisation are of earlier poses, `g` of the current ones (a
         // chord step comes next)
         let mut stale = false;
+        // the cost reduction of the last accepted step: chord steps go on only while they converge
+        // faster than linearly at rate ½ (each at least half the one before), else re-linearise
+        let mut last_reduction = f64::INFINITY;
         loop {
             if let Some(end) = stop_before(w.g.as_slice(), params, report, start) {
                 report.termination = end;
@@ -79,7 +82,9 @@ impl Solver {
             });
             if accept {
                 std::mem::swap(&mut graph.poses, &mut w.candidate);
-                stale = params.chord_steps;
+                let reduction = cost - new_cost;
+                stale = params.chord_steps && !(chord && reduction < 0.5 * last_reduction);
+                last_reduction = reduction;
                 cost = w.relinearize(pat, graph, kernel, stale);
                 report.accepted += 1;
                 report.final_cost = cost;

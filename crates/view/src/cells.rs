@@ -49,6 +49,9 @@ pub struct LocalViewCells {
     /// Non-panoramic only: for each template, offset and row, the sums of the template over the
     /// [`Segments`] of the compared columns (the lower bound's template side).
     segment_sums: Vec<u32>,
+    /// Non-panoramic only: for each template and row, the smallest and the largest of its compared-row sums
+    /// over the offsets (the first, offset-free lower bound).
+    row_ranges: Vec<u32>,
     segments: Segments,
     /// The latest view's template (empty before the first image).
     current: Vec<u16>,
@@ -71,6 +74,7 @@ impl LocalViewCells {
             templates: Vec::new(),
             means: Vec::new(),
             segment_sums: Vec::new(),
+            row_ranges: Vec::new(),
             segments,
             current: Vec::new(),
             last: None,
@@ -233,9 +237,11 @@ impl LocalViewCells {
     fn store(&mut self, view: &[u16], mean: f64) -> u32 {
         if !self.params.vt_panoramic {
             let x = self.params.template_x_size as usize;
+            let start = self.segment_sums.len();
             for &o in &self.segments.offsets {
                 self.segments.sums(view, x, o, &mut self.segment_sums);
             }
+            self.segments.ranges(&self.segment_sums[start..], &mut self.row_ranges);
         }
         self.templates.extend_from_slice(view);
         self.means.push(mean);
@@ -274,8 +280,10 @@ impl LocalViewCells {
     /// exact shortcuts find it faster, none of which can drop the winner:
     /// - the template that matched the previous view is tried first, so the best-so-far is small early;
     /// - (non-panoramic) a candidate is skipped when a lower bound of its `cdiff` already exceeds the best so
-    ///   far: first `Σ_r |Σ_c view − Σ_c T|` over whole rows, then the same over column segments of about 8
-    ///   (`|Σ a − Σ b| ≤ Σ |a − b|`, the "successive elimination" of block matching);
+    ///   far: first `Σ_r dist(Σ_c view, [min_o Σ_c T, max_o Σ_c T])` over whole rows for all offsets at once
+    ///   (one contiguous read per template), then per offset `Σ_r |Σ_c view − Σ_c T|` over whole rows, then
+    ///   the same over column segments of about 8 (`|Σ a − Σ b| ≤ Σ |a − b|`, the "successive elimination"
+    ///   of block matching);
     /// - the sum over rows stops as soon as it exceeds the best so far (OpenRatSLAM's early exit).
     ///
     /// With [`Params::vt_keep_match`], the previous view's template is compared alone first, and if it still
@@ -325,6 +333,10 @@ impl LocalViewCells {
             let mut view_sums = Vec::with_capacity(seg.per_offset);
             seg.sums(view, x, s, &mut view_sums);
             for index in order.filter(|&i| (mean - self.means[i]).abs() <= prefilter) {
+                let ranges = &self.row_ranges[index * 2 * y..(index + 1) * 2 * y];
+                if range_bound(&view_sums[..y], ranges) > best.sad {
+                    continue;
+                }
                 let t = &self.templates[index * n..(index + 1) * n];
                 let bounds = &self.segment_sums[index * seg.per_template..(index + 1) * seg.per_template];
                 for (&o, tb) in seg.offsets.iter().zip(bounds.chunks_exact(seg.per_offset)) {
@@ -419,6 +431,17 @@ impl Segments {
         }
     }
 
+    /// Appends, for one template's [`Segments::sums`] over all offsets (`per_template` values), the smallest
+    /// and the largest whole-row sum of each row over the offsets: `lo_0, hi_0, lo_1, hi_1, …`.
+    fn ranges(&self, template_sums: &[u32], out: &mut Vec<u32>) {
+        let y = self.per_offset / self.bounds.len();
+        for r in 0..y {
+            let row = template_sums.chunks_exact(self.per_offset).map(|o| o[r]);
+            out.push(row.clone().min().unwrap_or(0));
+            out.push(row.max().unwrap_or(0));
+        }
+    }
+
     /// Appends, for the compared window starting at column `start` of `t` (`x` wide), the sum of each row,
     /// then the sums over the segments of every row.
     fn sums(&self, t: &[u16], x: usize, start: usize, out: &mut Vec<u32>) {
@@ -453,6 +476,14 @@ fn sad(a: &[u16], b: &[u16]) -> u32 {
     }
     let tail: u32 = ca.remainder().iter().zip(cb.remainder()).map(|(&p, &q)| u32::from(p.abs_diff(q))).sum();
     lanes.iter().sum::<u32>() + tail
+}
+
+/// `Σ_r dist(a_r, [lo_r, hi_r])` for the view's row sums `a` and a template's [`Segments::ranges`]: a lower
+/// bound of the rows bound `Σ_r |a_r − b_r|` of every offset (each `b_r` lies in its range), so of every
+/// offset's `cdiff`.
+#[inline]
+fn range_bound(a: &[u32], ranges: &[u32]) -> u64 {
+    a.iter().zip(ranges.chunks_exact(2)).map(|(&v, lh)| u64::from(lh[0].saturating_sub(v) + v.saturating_sub(lh[1]))).sum()
 }
 
 /// `Σ |a − b|` of two equally long bound vectors (sums of at most 65537·65535 each per row, so the total of a

@@ -20,6 +20,12 @@
 //! [`Outcome::Unsupported`], for the full decoder to take. Corrupt data (a bad marker segment, a code not in its
 //! Huffman table, a coefficient run past 63, entropy data that ends or hits a marker before the crop's last
 //! MCU, a wrong restart marker) is an error, never silently padded.
+//!
+//! Speed: a short Huffman code and the magnitude bits after it are one table lookup ([`Huffman::fast`]), the
+//! bit buffer is refilled eight bytes at a time where they hold no `FF`, blocks outside the crop are only
+//! entropy-decoded, and each coefficient of a block inside is multiply-added into independent per-cell sums,
+//! several crop columns at a time ([`accumulate`]), in the same floating-point order as the plain
+//! `Σ_k F_k·a_u·b_v`, so that the sums are bit for bit those of the straightforward loop.
 use std::f64::consts::PI;
 
 /// Why a JPEG could not be decoded (its message names what is wrong and where).
@@ -61,25 +67,29 @@ const ZIGZAG: [u8; 64] = [
     47, 55, 62, 63,
 ];
 
-/// Bits looked up at once when decoding a Huffman code.
-const FAST_BITS: u32 = 9;
+/// Bits looked up at once when decoding a Huffman code (and, if they fit, the magnitude bits after it).
+const FAST_BITS: u32 = 10;
 
 /// One Huffman table (JPEG Annex C): a `FAST_BITS` lookup for short codes, canonical limits for the rest.
 #[derive(Debug, Clone)]
 struct Huffman {
-    /// `(length << 8) | symbol` for every `FAST_BITS` prefix that starts with a code of ≤ `FAST_BITS` bits;
-    /// 0 otherwise.
-    fast: Vec<u16>,
+    /// For every `FAST_BITS` prefix that starts with a code of ≤ `FAST_BITS` bits, packed: bits 0–4 the code's
+    /// length, 5–9 the code's length plus its magnitude bits if they fit in the prefix too (else 0), 10–17 the
+    /// symbol, 18–31 the signed value `EXTEND`ed from the magnitude bits (if they fit). 0: a longer code.
+    fast: Vec<u32>,
     /// Largest code of each length (index 1..=16), -1 if none.
     max_code: [i32; 18],
     /// `index of the first symbol of length l − first code of length l`.
     offset: [i32; 17],
     symbols: Vec<u8>,
+    /// A DC table (the symbol is the magnitude's bit count) rather than AC (the count is the symbol's low
+    /// nibble).
+    dc: bool,
 }
 
 impl Huffman {
-    fn new(counts: &[u8; 16], symbols: &[u8]) -> Result<Self> {
-        let mut fast = vec![0u16; 1 << FAST_BITS];
+    fn new(counts: &[u8; 16], symbols: &[u8], dc: bool) -> Result<Self> {
+        let mut fast = vec![0u32; 1 << FAST_BITS];
         let (mut max_code, mut offset) = ([-1i32; 18], [0i32; 17]);
         let (mut code, mut k) = (0u32, 0usize);
         for len in 1..=16u32 {
@@ -90,10 +100,7 @@ impl Huffman {
                     return bad(format!("Huffman table has more codes of {len} bits than fit"));
                 }
                 if len <= FAST_BITS {
-                    let shift = FAST_BITS - len;
-                    for p in (code << shift)..((code + 1) << shift) {
-                        fast[p as usize] = ((len as u16) << 8) | u16::from(symbols[k]);
-                    }
+                    fast_entries(&mut fast, code, len, symbols[k], dc);
                 }
                 code += 1;
                 k += 1;
@@ -104,7 +111,33 @@ impl Huffman {
             code <<= 1;
         }
         max_code[17] = i32::MAX; // sentinel: no code is longer than 16 bits
-        Ok(Huffman { fast, max_code, offset, symbols: symbols.to_vec() })
+        Ok(Huffman { fast, max_code, offset, symbols: symbols.to_vec(), dc })
+    }
+
+    /// The magnitude's bit count of `symbol`.
+    #[inline]
+    fn size(&self, symbol: u8) -> u32 {
+        if self.dc {
+            u32::from(symbol)
+        } else {
+            u32::from(symbol & 15)
+        }
+    }
+}
+
+/// Fills the [`Huffman::fast`] entries of the `len`-bit `code` for `symbol`: one per `FAST_BITS` prefix,
+/// with the magnitude decoded where its bits fit in the prefix (and it is valid: ≤ 11 bits DC, ≤ 10 AC).
+fn fast_entries(fast: &mut [u32], code: u32, len: u32, symbol: u8, dc: bool) {
+    let size = if dc { u32::from(symbol) } else { u32::from(symbol & 15) };
+    let shift = FAST_BITS - len;
+    for p in (code << shift)..((code + 1) << shift) {
+        let mut e = len | (u32::from(symbol) << 10);
+        if size <= shift {
+            let bits = (p >> (shift - size)) & ((1 << size) - 1);
+            e |= (len + size) << 5;
+            e |= (extend(bits, size) as u32) << 18;
+        }
+        fast[p as usize] = e;
     }
 }
 
@@ -114,23 +147,50 @@ struct Bits<'a> {
     data: &'a [u8],
     pos: usize,
     buf: u64,
-    /// Bits in `buf` (from the top).
+    /// Bits in `buf` (from the top); below them `buf` is zero.
     n: u32,
-    /// Of those, bits from the data (the rest, at the bottom, are padding).
-    real: u32,
+    /// Padding bits appended since the marker (or the end of data) was reached: they sit at the bottom of
+    /// `buf`, so some were consumed exactly when `n < pad`.
+    pad: u32,
     /// A marker (or the end of data) was reached at `pos`.
     at_marker: bool,
-    /// Some padding bit was consumed.
-    overrun: bool,
+}
+
+/// Whether a big-endian 8-byte word holds an `FF` byte (a marker or a stuffed `FF 00`).
+#[inline]
+fn has_ff(word: u64) -> bool {
+    let inv = !word;
+    inv.wrapping_sub(0x0101_0101_0101_0101) & !inv & 0x8080_8080_8080_8080 != 0
 }
 
 impl<'a> Bits<'a> {
     fn new(data: &'a [u8], pos: usize) -> Self {
-        Bits { data, pos, buf: 0, n: 0, real: 0, at_marker: false, overrun: false }
+        Bits { data, pos, buf: 0, n: 0, pad: 0, at_marker: false }
     }
 
+    /// Tops `buf` up to at least 56 bits: whole bytes in one go where the next eight hold no `FF`, else byte
+    /// by byte with unstuffing, and zero padding once a marker is reached.
     #[inline]
-    fn fill(&mut self) {
+    fn refill(&mut self) {
+        if !self.at_marker {
+            if let Some(chunk) = self.data.get(self.pos..self.pos + 8) {
+                let mut word = [0u8; 8];
+                word.copy_from_slice(chunk);
+                let word = u64::from_be_bytes(word);
+                if !has_ff(word) {
+                    let k = (63 - self.n) / 8;
+                    self.buf |= (word >> (64 - 8 * k)) << (64 - self.n - 8 * k);
+                    self.pos += k as usize;
+                    self.n += 8 * k;
+                    return;
+                }
+            }
+        }
+        self.refill_bytes();
+    }
+
+    #[cold]
+    fn refill_bytes(&mut self) {
         while self.n <= 56 {
             let mut byte = 0u8;
             if !self.at_marker {
@@ -139,7 +199,6 @@ impl<'a> Bits<'a> {
                         if self.data.get(self.pos + 1) == Some(&0x00) {
                             byte = 0xFF;
                             self.pos += 2;
-                            self.real += 8;
                         } else {
                             self.at_marker = true;
                         }
@@ -147,10 +206,12 @@ impl<'a> Bits<'a> {
                     Some(&b) => {
                         byte = b;
                         self.pos += 1;
-                        self.real += 8;
                     }
                     None => self.at_marker = true,
                 }
+            }
+            if self.at_marker {
+                self.pad += 8;
             }
             self.buf |= u64::from(byte) << (56 - self.n);
             self.n += 8;
@@ -161,38 +222,45 @@ impl<'a> Bits<'a> {
     fn consume(&mut self, k: u32) {
         self.buf <<= k;
         self.n -= k;
-        if k > self.real {
-            self.overrun = true;
-            self.real = 0;
-        } else {
-            self.real -= k;
-        }
     }
 
-    /// `k ≤ 16` bits as an unsigned value.
-    #[inline]
-    fn take(&mut self, k: u32) -> u32 {
-        if k == 0 {
-            return 0;
-        }
-        if self.n < k {
-            self.fill();
-        }
-        let v = (self.buf >> (64 - k)) as u32;
-        self.consume(k);
-        v
+    /// Some padding bit (past the data) was consumed.
+    fn overrun(&self) -> bool {
+        self.n < self.pad
     }
 
-    #[inline]
-    fn decode(&mut self, h: &Huffman) -> Result<u8> {
-        if self.n < 16 {
-            self.fill();
+    /// The next Huffman symbol of `h` and the value `EXTEND`ed from its magnitude bits (0 and the bits left
+    /// unread if the magnitude is longer than `max_size`, which the caller reports).
+    #[inline(always)]
+    fn symbol_value(&mut self, h: &Huffman, max_size: u32) -> Result<(u8, i32)> {
+        if self.n < 32 {
+            self.refill();
         }
         let e = h.fast[(self.buf >> (64 - FAST_BITS)) as usize];
-        if e != 0 {
-            self.consume(u32::from(e >> 8));
-            return Ok(e as u8);
+        let total = (e >> 5) & 31;
+        if total != 0 {
+            self.consume(total);
+            return Ok(((e >> 10) as u8, (e as i32) >> 18));
         }
+        let symbol = if e != 0 {
+            self.consume(e & 31);
+            (e >> 10) as u8
+        } else {
+            self.long_code(h)?
+        };
+        let size = h.size(symbol);
+        if size == 0 || size > max_size {
+            return Ok((symbol, 0));
+        }
+        // ≥ 32 bits were there and the code took ≤ 16, so the ≤ 11 magnitude bits are too
+        let v = (self.buf >> (64 - size)) as u32;
+        self.consume(size);
+        Ok((symbol, extend(v, size)))
+    }
+
+    /// A code longer than `FAST_BITS` (≥ 16 bits are in `buf`).
+    #[cold]
+    fn long_code(&mut self, h: &Huffman) -> Result<u8> {
         let mut len = FAST_BITS + 1;
         let mut code = (self.buf >> (64 - len)) as i32;
         while code > h.max_code[len as usize] {
@@ -213,7 +281,7 @@ impl<'a> Bits<'a> {
     /// A restart: the interval's last byte is done (fewer than 8 real bits may remain: its padding), and the
     /// next bytes must be (fill bytes and) marker `RSTn`.
     fn restart(&mut self, n: u8) -> Result<()> {
-        if self.real >= 8 {
+        if self.n.saturating_sub(self.pad) >= 8 {
             return bad(format!("entropy data: extra data before restart marker RST{n}"));
         }
         if !self.at_marker && self.data.get(self.pos) != Some(&0xFF) {
@@ -226,9 +294,55 @@ impl<'a> Bits<'a> {
             return bad(format!("entropy data: expected restart marker RST{n} at byte {}", self.pos));
         }
         self.pos += 2;
-        (self.buf, self.n, self.real, self.at_marker) = (0, 0, 0, false);
+        (self.buf, self.n, self.pad, self.at_marker) = (0, 0, 0, false);
         Ok(())
     }
+}
+
+/// One block's coefficients as decoded: `(zigzag index, quantised value)`, the DC (absolute, after
+/// prediction) first, then the nonzero AC coefficients in zigzag order.
+struct Block {
+    coefs: [(u8, i32); 64],
+    len: usize,
+}
+
+/// Entropy-decodes one block (JPEG F.2.2): the DC difference updates `pred`.
+#[inline]
+fn decode_block(bits: &mut Bits<'_>, dc: &Huffman, ac: &Huffman, pred: &mut i32, out: &mut Block) -> Result<()> {
+    let (t, diff) = bits.symbol_value(dc, 11)?;
+    if t > 11 {
+        return bad(format!("entropy data: DC difference of {t} bits"));
+    }
+    *pred += diff;
+    out.coefs[0] = (0, *pred);
+    let mut len = 1;
+    let mut k = 1usize;
+    while k < 64 {
+        let (rs, value) = bits.symbol_value(ac, 10)?;
+        let (r, s) = (usize::from(rs >> 4), rs & 15);
+        if s == 0 {
+            if r == 15 {
+                k += 16;
+                if k > 64 {
+                    return bad("entropy data: zero run past coefficient 63");
+                }
+                continue;
+            }
+            break;
+        }
+        k += r;
+        if k > 63 || s > 10 {
+            return bad(format!("entropy data: coefficient {k} of {s} bits"));
+        }
+        out.coefs[len] = (k as u8, value);
+        len += 1;
+        k += 1;
+    }
+    out.len = len;
+    if bits.overrun() {
+        return bad(format!("entropy data ends (or meets a marker) at byte {} before the crop's last MCU row", bits.pos));
+    }
+    Ok(())
 }
 
 /// A frame component.
@@ -281,11 +395,87 @@ fn axis_weights(blocks: usize, ratio: u32, min: u32, block: u32, cells: usize) -
         .collect()
 }
 
+/// Crop columns handled together in [`accumulate`].
+const LANES: usize = 4;
+
+/// Up to [`LANES`] consecutive crop columns `cell, cell + 1, …` that one block column overlaps, with their
+/// weights transposed, `w[u][lane] = a_u` of column `cell + lane` (0 past `len`).
+#[derive(Debug, Clone)]
+struct Columns {
+    cell: usize,
+    len: usize,
+    w: [[f64; LANES]; 8],
+}
+
+/// The x weights of one block column in groups of [`LANES`] columns.
+fn column_groups(cells: &[(usize, [f64; 8])]) -> Vec<Columns> {
+    cells
+        .chunks(LANES)
+        .map(|group| {
+            let mut w = [[0.0; LANES]; 8];
+            for (lane, (_, a)) in group.iter().enumerate() {
+                for (u, wu) in w.iter_mut().enumerate() {
+                    wu[lane] = a[u];
+                }
+            }
+            Columns { cell: group[0].0, len: group.len(), w }
+        })
+        .collect()
+}
+
+/// Adds one block's share to the component's cell sums: for each cell `(cx, cy)` the block overlaps,
+/// `Σ_k (F_k·a_u(cx))·b_v(cy)` over its coefficients in decoding order, [`LANES`] columns at a time in
+/// independent sums (no dependency chain from one product to the next within a lane group).
+fn accumulate(
+    block: &Block,
+    quant: &[f64; 64],
+    xs: &[Columns],
+    ys: &[(usize, [f64; 8])],
+    nx: usize,
+    acc: &mut Vec<[f64; LANES]>,
+    sums: &mut [f64],
+) {
+    acc.clear();
+    acc.resize(xs.len() * ys.len(), [0.0; LANES]);
+    for &(k, value) in &block.coefs[..block.len] {
+        let f = f64::from(value) * quant[usize::from(k)];
+        let nat = usize::from(ZIGZAG[usize::from(k)]);
+        let (u, v) = (nat & 7, (nat >> 3) & 7);
+        for (row, (_, b)) in acc.chunks_exact_mut(xs.len()).zip(ys) {
+            let bv = b[v];
+            for (a, cols) in row.iter_mut().zip(xs) {
+                for (a, w) in a.iter_mut().zip(cols.w[u]) {
+                    *a += f * w * bv;
+                }
+            }
+        }
+    }
+    for (j, &(cy, _)) in ys.iter().enumerate() {
+        for (g, cols) in xs.iter().enumerate() {
+            let row = &mut sums[cy * nx + cols.cell..cy * nx + cols.cell + cols.len];
+            for (s, a) in row.iter_mut().zip(acc[j * xs.len() + g]) {
+                *s += a;
+            }
+        }
+    }
+}
+
 fn u16_at(data: &[u8], pos: usize) -> Result<u16> {
     match data.get(pos..pos + 2) {
         Some(b) => Ok(u16::from_be_bytes([b[0], b[1]])),
         None => bad(format!("JPEG ends inside a marker segment (byte {pos})")),
     }
+}
+
+/// The tables and frame header read before the scan.
+#[derive(Default)]
+struct Headers {
+    quant: [Option<[f64; 64]>; 4],
+    dc: [Option<Huffman>; 4],
+    ac: [Option<Huffman>; 4],
+    frame: Option<(u32, u32, Vec<Component>)>,
+    restart_interval: u32,
+    adobe_transform: Option<u8>,
 }
 
 /// `Σ (R + G + B)` over each block of `cells(width, height)` for the JPEG `data` (see the module docs).
@@ -301,156 +491,182 @@ pub(crate) fn block_sums(
         return bad("no JPEG start-of-image marker");
     }
     let mut pos = 2;
-    let mut quant: [Option<[f64; 64]>; 4] = [None; 4];
-    let mut dc: [Option<Huffman>; 4] = [None, None, None, None];
-    let mut ac: [Option<Huffman>; 4] = [None, None, None, None];
-    let mut frame: Option<(u32, u32, Vec<Component>)> = None;
-    let mut restart_interval = 0u32;
-    let mut adobe_transform: Option<u8> = None;
+    let mut headers = Headers::default();
     loop {
-        // a marker: FF (fill FFs) code
-        if data.get(pos) != Some(&0xFF) {
-            return bad(format!("expected a marker at byte {pos}"));
-        }
-        while data.get(pos) == Some(&0xFF) {
-            pos += 1;
-        }
-        let Some(&code) = data.get(pos) else { return bad("JPEG ends before its first scan") };
-        pos += 1;
-        if matches!(code, 0xD0..=0xD9 | 0x01) {
-            return bad(format!("unexpected marker FF{code:02X} before the first scan"));
-        }
-        let len = usize::from(u16_at(data, pos)?);
-        if len < 2 || pos + len > data.len() {
-            return bad(format!("marker FF{code:02X} segment of length {len} does not fit the data"));
-        }
-        let seg = &data[pos + 2..pos + len];
-        pos += len;
-        match code {
-            0xC0 | 0xC1 => {
-                if frame.is_some() {
-                    return bad("two frame headers");
-                }
-                if seg.len() < 6 {
-                    return bad("short frame header");
-                }
-                if seg[0] != 8 {
-                    return Ok(Outcome::Unsupported("sample precision other than 8 bits"));
-                }
-                let height = u32::from(u16::from_be_bytes([seg[1], seg[2]]));
-                let width = u32::from(u16::from_be_bytes([seg[3], seg[4]]));
-                let n = usize::from(seg[5]);
-                if seg.len() != 6 + 3 * n {
-                    return bad(format!("frame header of {n} components has length {}", seg.len()));
-                }
-                if height == 0 {
-                    return Ok(Outcome::Unsupported("height given by a DNL marker"));
-                }
-                if width == 0 {
-                    return bad("frame width 0");
-                }
-                if n != 1 && n != 3 {
-                    return Ok(Outcome::Unsupported("neither 1 nor 3 components"));
-                }
-                let mut comps = Vec::with_capacity(n);
-                for c in seg[6..].chunks_exact(3) {
-                    let (h, v, q) = (u32::from(c[1] >> 4), u32::from(c[1] & 15), usize::from(c[2]));
-                    if !(1..=4).contains(&h) || !(1..=4).contains(&v) || q > 3 {
-                        return bad(format!("component {} has sampling {h}×{v}, table {q}", c[0]));
-                    }
-                    comps.push(Component { id: c[0], h, v, quant: q, dc: 0, ac: 0 });
-                }
-                frame = Some((width, height, comps));
-            }
+        let (code, seg, next) = next_segment(data, pos)?;
+        pos = next;
+        let outcome = match code {
+            0xC0 | 0xC1 => frame_header(seg, &mut headers)?,
             0xC2 | 0xC3 | 0xC5..=0xC7 | 0xC9..=0xCB | 0xCD..=0xCF => {
-                return Ok(Outcome::Unsupported("progressive, lossless or arithmetic-coded JPEG"));
+                Some(Outcome::Unsupported("progressive, lossless or arithmetic-coded JPEG"))
             }
-            0xC4 => {
-                let mut s = seg;
-                while !s.is_empty() {
-                    if s.len() < 17 {
-                        return bad("short Huffman table segment");
-                    }
-                    let (class, id) = (s[0] >> 4, usize::from(s[0] & 15));
-                    if class > 1 || id > 3 {
-                        return bad(format!("Huffman table class {class} id {id}"));
-                    }
-                    let counts: [u8; 16] = s[1..17].try_into().map_err(|_| JpegError("Huffman counts".into()))?;
-                    let total: usize = counts.iter().map(|&c| usize::from(c)).sum();
-                    if total > 256 || s.len() < 17 + total {
-                        return bad(format!("Huffman table with {total} symbols does not fit its segment"));
-                    }
-                    let table = Huffman::new(&counts, &s[17..17 + total])?;
-                    if class == 0 {
-                        dc[id] = Some(table);
-                    } else {
-                        ac[id] = Some(table);
-                    }
-                    s = &s[17 + total..];
-                }
-            }
-            0xDB => {
-                let mut s = seg;
-                while !s.is_empty() {
-                    let (precision, id) = (s[0] >> 4, usize::from(s[0] & 15));
-                    let size = if precision == 0 { 64 } else { 128 };
-                    if precision > 1 || id > 3 || s.len() < 1 + size {
-                        return bad(format!("quantisation table precision {precision} id {id} does not fit"));
-                    }
-                    let mut q = [0.0; 64];
-                    for (k, v) in q.iter_mut().enumerate() {
-                        *v = if precision == 0 {
-                            f64::from(s[1 + k])
-                        } else {
-                            f64::from(u16::from_be_bytes([s[1 + 2 * k], s[2 + 2 * k]]))
-                        };
-                    }
-                    quant[id] = Some(q);
-                    s = &s[1 + size..];
-                }
-            }
+            0xC4 => huffman_tables(seg, &mut headers)?,
+            0xDB => quantisation_tables(seg, &mut headers)?,
             0xDD => {
                 if seg.len() != 2 {
                     return bad("restart interval segment is not 2 bytes");
                 }
-                restart_interval = u32::from(u16::from_be_bytes([seg[0], seg[1]]));
+                headers.restart_interval = u32::from(u16::from_be_bytes([seg[0], seg[1]]));
+                None
             }
-            0xEE if seg.len() >= 12 && seg.starts_with(b"Adobe") => adobe_transform = Some(seg[11]),
-            0xDA => {
-                let Some((width, height, mut comps)) = frame.take() else {
-                    return bad("scan before the frame header");
-                };
-                if comps.len() == 3 && adobe_transform == Some(0) {
-                    return Ok(Outcome::Unsupported("Adobe RGB (untransformed) colour"));
-                }
-                let n = usize::from(*seg.first().unwrap_or(&0));
-                if seg.len() != 4 + 2 * n || n == 0 {
-                    return bad("scan header length");
-                }
-                if n != comps.len() {
-                    return Ok(Outcome::Unsupported("several scans (non-interleaved)"));
-                }
-                for (k, c) in seg[1..1 + 2 * n].chunks_exact(2).enumerate() {
-                    let comp = &mut comps[k];
-                    if comp.id != c[0] {
-                        return bad(format!("scan component {} is not frame component {}", c[0], comp.id));
-                    }
-                    (comp.dc, comp.ac) = (usize::from(c[1] >> 4), usize::from(c[1] & 15));
-                    if comp.dc > 3 || comp.ac > 3 {
-                        return bad("scan Huffman table id above 3");
-                    }
-                }
-                let tail = &seg[1 + 2 * n..];
-                if tail != [0, 63, 0] {
-                    return bad(format!("baseline scan with spectral selection / approximation {tail:?}"));
-                }
-                let cells = cells(width, height).map_err(JpegError)?;
-                let frame = Frame { width, height, comps: &comps, restart_interval };
-                return scan(data, pos, &frame, &quant, &dc, &ac, cells, cache);
+            0xEE if seg.len() >= 12 && seg.starts_with(b"Adobe") => {
+                headers.adobe_transform = Some(seg[11]);
+                None
             }
-            _ => {} // APPn, COM and the rest: skipped
+            0xDA => return start_of_scan(data, pos, seg, headers, cells, cache),
+            _ => None, // APPn, COM and the rest: skipped
+        };
+        if let Some(outcome) = outcome {
+            return Ok(outcome);
         }
     }
+}
+
+/// The marker segment at `pos` (`FF`, fill `FF`s, its code, length): `(code, body, position after it)`.
+fn next_segment(data: &[u8], mut pos: usize) -> Result<(u8, &[u8], usize)> {
+    if data.get(pos) != Some(&0xFF) {
+        return bad(format!("expected a marker at byte {pos}"));
+    }
+    while data.get(pos) == Some(&0xFF) {
+        pos += 1;
+    }
+    let Some(&code) = data.get(pos) else { return bad("JPEG ends before its first scan") };
+    pos += 1;
+    if matches!(code, 0xD0..=0xD9 | 0x01) {
+        return bad(format!("unexpected marker FF{code:02X} before the first scan"));
+    }
+    let len = usize::from(u16_at(data, pos)?);
+    if len < 2 || pos + len > data.len() {
+        return bad(format!("marker FF{code:02X} segment of length {len} does not fit the data"));
+    }
+    Ok((code, &data[pos + 2..pos + len], pos + len))
+}
+
+/// A baseline or extended frame header (`SOF0`, `SOF1`); `Some` if this decoder does not take the frame.
+fn frame_header(seg: &[u8], headers: &mut Headers) -> Result<Option<Outcome>> {
+    if headers.frame.is_some() {
+        return bad("two frame headers");
+    }
+    if seg.len() < 6 {
+        return bad("short frame header");
+    }
+    if seg[0] != 8 {
+        return Ok(Some(Outcome::Unsupported("sample precision other than 8 bits")));
+    }
+    let height = u32::from(u16::from_be_bytes([seg[1], seg[2]]));
+    let width = u32::from(u16::from_be_bytes([seg[3], seg[4]]));
+    let n = usize::from(seg[5]);
+    if seg.len() != 6 + 3 * n {
+        return bad(format!("frame header of {n} components has length {}", seg.len()));
+    }
+    if height == 0 {
+        return Ok(Some(Outcome::Unsupported("height given by a DNL marker")));
+    }
+    if width == 0 {
+        return bad("frame width 0");
+    }
+    if n != 1 && n != 3 {
+        return Ok(Some(Outcome::Unsupported("neither 1 nor 3 components")));
+    }
+    let mut comps = Vec::with_capacity(n);
+    for c in seg[6..].chunks_exact(3) {
+        let (h, v, q) = (u32::from(c[1] >> 4), u32::from(c[1] & 15), usize::from(c[2]));
+        if !(1..=4).contains(&h) || !(1..=4).contains(&v) || q > 3 {
+            return bad(format!("component {} has sampling {h}×{v}, table {q}", c[0]));
+        }
+        comps.push(Component { id: c[0], h, v, quant: q, dc: 0, ac: 0 });
+    }
+    headers.frame = Some((width, height, comps));
+    Ok(None)
+}
+
+/// A `DHT` segment (one or more tables).
+fn huffman_tables(mut s: &[u8], headers: &mut Headers) -> Result<Option<Outcome>> {
+    while !s.is_empty() {
+        if s.len() < 17 {
+            return bad("short Huffman table segment");
+        }
+        let (class, id) = (s[0] >> 4, usize::from(s[0] & 15));
+        if class > 1 || id > 3 {
+            return bad(format!("Huffman table class {class} id {id}"));
+        }
+        let counts: [u8; 16] = s[1..17].try_into().map_err(|_| JpegError("Huffman counts".into()))?;
+        let total: usize = counts.iter().map(|&c| usize::from(c)).sum();
+        if total > 256 || s.len() < 17 + total {
+            return bad(format!("Huffman table with {total} symbols does not fit its segment"));
+        }
+        let table = Huffman::new(&counts, &s[17..17 + total], class == 0)?;
+        if class == 0 {
+            headers.dc[id] = Some(table);
+        } else {
+            headers.ac[id] = Some(table);
+        }
+        s = &s[17 + total..];
+    }
+    Ok(None)
+}
+
+/// A `DQT` segment (one or more tables, kept in zigzag order).
+fn quantisation_tables(mut s: &[u8], headers: &mut Headers) -> Result<Option<Outcome>> {
+    while !s.is_empty() {
+        let (precision, id) = (s[0] >> 4, usize::from(s[0] & 15));
+        let size = if precision == 0 { 64 } else { 128 };
+        if precision > 1 || id > 3 || s.len() < 1 + size {
+            return bad(format!("quantisation table precision {precision} id {id} does not fit"));
+        }
+        let mut q = [0.0; 64];
+        for (k, v) in q.iter_mut().enumerate() {
+            *v = if precision == 0 {
+                f64::from(s[1 + k])
+            } else {
+                f64::from(u16::from_be_bytes([s[1 + 2 * k], s[2 + 2 * k]]))
+            };
+        }
+        headers.quant[id] = Some(q);
+        s = &s[1 + size..];
+    }
+    Ok(None)
+}
+
+/// The scan header (`SOS`) at the end of the headers: checks it against the frame and decodes the scan.
+fn start_of_scan(
+    data: &[u8],
+    pos: usize,
+    seg: &[u8],
+    mut headers: Headers,
+    cells: impl FnOnce(u32, u32) -> std::result::Result<Cells, String>,
+    cache: &mut Option<Plan>,
+) -> Result<Outcome> {
+    let Some((width, height, mut comps)) = headers.frame.take() else {
+        return bad("scan before the frame header");
+    };
+    if comps.len() == 3 && headers.adobe_transform == Some(0) {
+        return Ok(Outcome::Unsupported("Adobe RGB (untransformed) colour"));
+    }
+    let n = usize::from(*seg.first().unwrap_or(&0));
+    if seg.len() != 4 + 2 * n || n == 0 {
+        return bad("scan header length");
+    }
+    if n != comps.len() {
+        return Ok(Outcome::Unsupported("several scans (non-interleaved)"));
+    }
+    for (k, c) in seg[1..1 + 2 * n].chunks_exact(2).enumerate() {
+        let comp = &mut comps[k];
+        if comp.id != c[0] {
+            return bad(format!("scan component {} is not frame component {}", c[0], comp.id));
+        }
+        (comp.dc, comp.ac) = (usize::from(c[1] >> 4), usize::from(c[1] & 15));
+        if comp.dc > 3 || comp.ac > 3 {
+            return bad("scan Huffman table id above 3");
+        }
+    }
+    let tail = &seg[1 + 2 * n..];
+    if tail != [0, 63, 0] {
+        return bad(format!("baseline scan with spectral selection / approximation {tail:?}"));
+    }
+    let cells = cells(width, height).map_err(JpegError)?;
+    let frame = Frame { width, height, comps: &comps, restart_interval: headers.restart_interval };
+    scan(data, pos, &frame, &headers, cells, cache)
 }
 
 /// The frame header's facts a scan needs.
@@ -461,73 +677,155 @@ struct Frame<'a> {
     restart_interval: u32,
 }
 
+impl Frame<'_> {
+    /// A single-component scan is not interleaved: its MCU is one block.
+    fn single(&self) -> bool {
+        self.comps.len() == 1
+    }
+
+    fn max_sampling(&self) -> (u32, u32) {
+        let hmax = self.comps.iter().map(|c| c.h).max().unwrap_or(1);
+        let vmax = self.comps.iter().map(|c| c.v).max().unwrap_or(1);
+        (hmax, vmax)
+    }
+
+    /// `(MCU columns, MCU rows)`.
+    fn mcus(&self) -> (usize, usize) {
+        let (hmax, vmax) = self.max_sampling();
+        let (mcu_w, mcu_h) = if self.single() { (8, 8) } else { (8 * hmax, 8 * vmax) };
+        (self.width.div_ceil(mcu_w) as usize, self.height.div_ceil(mcu_h) as usize)
+    }
+
+    /// Blocks of component `c` in one MCU, `(across, down)`.
+    fn blocks_per_mcu(&self, c: &Component) -> (usize, usize) {
+        if self.single() {
+            (1, 1)
+        } else {
+            (c.h as usize, c.v as usize)
+        }
+    }
+}
+
+/// Image size, sampling factors and crop: what a [`Plan`] is for.
+type PlanKey = (u32, u32, Vec<(u32, u32)>, Cells);
+
 /// The per-axis weights of every component for one image size, sampling and crop: computed once and kept
 /// by the caller for the next frame of the same kind.
 #[derive(Debug, Clone)]
 pub(crate) struct Plan {
-    key: (u32, u32, Vec<(u32, u32)>, Cells),
-    axes: Vec<(AxisWeights, AxisWeights)>,
+    key: PlanKey,
+    /// Per component: per block column its column groups, per block row its crop rows and weights `b_v`.
+    axes: Vec<(Vec<Vec<Columns>>, AxisWeights)>,
 }
 
-/// Decodes the scan at `pos` up to the crop's last MCU row and accumulates the block sums.
-#[allow(clippy::too_many_arguments)]
-fn scan(
-    data: &[u8],
-    pos: usize,
-    frame: &Frame<'_>,
-    quant: &[Option<[f64; 64]>; 4],
-    dc: &[Option<Huffman>; 4],
-    ac: &[Option<Huffman>; 4],
-    cells: Cells,
-    cache: &mut Option<Plan>,
-) -> Result<Outcome> {
-    let (width, height, comps, restart_interval) = (frame.width, frame.height, frame.comps, frame.restart_interval);
-    let hmax = comps.iter().map(|c| c.h).max().unwrap_or(1);
-    let vmax = comps.iter().map(|c| c.v).max().unwrap_or(1);
-    let single = comps.len() == 1;
-    // A single-component scan is not interleaved: its MCU is one block.
-    let (mcu_w, mcu_h) = if single { (8, 8) } else { (8 * hmax, 8 * vmax) };
-    let (mcus_x, mcus_y) = (width.div_ceil(mcu_w) as usize, height.div_ceil(mcu_h) as usize);
-    let key = (width, height, comps.iter().map(|c| (c.h, c.v)).collect::<Vec<_>>(), cells);
-    if cache.as_ref().is_none_or(|p| p.key != key) {
-        let axes = comps
+impl Plan {
+    /// The plan for `frame` and `cells`, from `cache` if it holds it.
+    fn get<'c>(frame: &Frame<'_>, cells: Cells, cache: &'c mut Option<Plan>) -> &'c Plan {
+        let key = (frame.width, frame.height, frame.comps.iter().map(|c| (c.h, c.v)).collect::<Vec<_>>(), cells);
+        if cache.as_ref().is_some_and(|p| p.key != key) {
+            *cache = None;
+        }
+        cache.get_or_insert_with(|| Plan::new(frame, cells, key))
+    }
+
+    fn new(frame: &Frame<'_>, cells: Cells, key: PlanKey) -> Plan {
+        let (hmax, vmax) = frame.max_sampling();
+        let (mcus_x, mcus_y) = frame.mcus();
+        let axes = frame
+            .comps
             .iter()
             .map(|c| {
-                let (bh, bv) = if single { (1, 1) } else { (c.h as usize, c.v as usize) };
+                let (bh, bv) = frame.blocks_per_mcu(c);
                 let ratio = |max: u32, f: u32| if max.is_multiple_of(f) { max / f } else { 1 };
+                let xs = axis_weights(mcus_x * bh, ratio(hmax, c.h), cells.x0, cells.bx, cells.nx);
                 (
-                    axis_weights(mcus_x * bh, ratio(hmax, c.h), cells.x0, cells.bx, cells.nx),
+                    xs.iter().map(|w| column_groups(w)).collect(),
                     axis_weights(mcus_y * bv, ratio(vmax, c.v), cells.y0, cells.by, cells.ny),
                 )
             })
             .collect();
-        *cache = Some(Plan { key, axes });
+        Plan { key, axes }
     }
-    let axes = &cache.as_ref().ok_or_else(|| JpegError("no decode plan".into()))?.axes;
-    let mut plans = Vec::with_capacity(comps.len());
-    for (c, (xs, ys)) in comps.iter().zip(axes) {
+}
+
+/// One component's share of the scan: its tables, blocks per MCU and weights.
+struct ScanComponent<'a> {
+    quant: [f64; 64],
+    dc: &'a Huffman,
+    ac: &'a Huffman,
+    bh: usize,
+    bv: usize,
+    xs: &'a [Vec<Columns>],
+    ys: &'a AxisWeights,
+}
+
+/// The scan's components with their tables; `Err(reason)` inside for a sampling this decoder does not take.
+fn scan_components<'a>(
+    frame: &Frame<'_>,
+    headers: &'a Headers,
+    plan: &'a Plan,
+) -> Result<std::result::Result<Vec<ScanComponent<'a>>, &'static str>> {
+    let (hmax, vmax) = frame.max_sampling();
+    let mut out = Vec::with_capacity(frame.comps.len());
+    for (c, (xs, ys)) in frame.comps.iter().zip(&plan.axes) {
         if !hmax.is_multiple_of(c.h) || !vmax.is_multiple_of(c.v) {
-            return Ok(Outcome::Unsupported("sampling factors that do not divide the largest"));
+            return Ok(Err("sampling factors that do not divide the largest"));
         }
-        let q = quant[c.quant].ok_or_else(|| JpegError(format!("component {}: no quantisation table", c.id)))?;
-        let dct = dc[c.dc].as_ref().ok_or_else(|| JpegError(format!("component {}: no DC Huffman table", c.id)))?;
-        let act = ac[c.ac].as_ref().ok_or_else(|| JpegError(format!("component {}: no AC Huffman table", c.id)))?;
-        let (bh, bv) = if single { (1, 1) } else { (c.h as usize, c.v as usize) };
-        plans.push((q, dct, act, bh, bv, xs, ys));
+        let missing = |what: &str| JpegError(format!("component {}: no {what}", c.id));
+        let quant = headers.quant[c.quant].ok_or_else(|| missing("quantisation table"))?;
+        let dc = headers.dc[c.dc].as_ref().ok_or_else(|| missing("DC Huffman table"))?;
+        let ac = headers.ac[c.ac].as_ref().ok_or_else(|| missing("AC Huffman table"))?;
+        let (bh, bv) = frame.blocks_per_mcu(c);
+        out.push(ScanComponent { quant, dc, ac, bh, bv, xs, ys });
     }
+    Ok(Ok(out))
+}
+
+/// Decodes the scan at `pos` up to the crop's last MCU row and accumulates the block sums.
+fn scan(
+    data: &[u8],
+    pos: usize,
+    frame: &Frame<'_>,
+    headers: &Headers,
+    cells: Cells,
+    cache: &mut Option<Plan>,
+) -> Result<Outcome> {
+    let plan = Plan::get(frame, cells, cache);
+    let comps = match scan_components(frame, headers, plan)? {
+        Ok(comps) => comps,
+        Err(reason) => return Ok(Outcome::Unsupported(reason)),
+    };
     // the last MCU row any component needs
-    let last_row = plans
-        .iter()
-        .map(|(_, _, _, _, bv, _, ys)| ys.iter().rposition(|w| !w.is_empty()).map_or(0, |r| r / bv))
-        .max()
-        .unwrap_or(0);
-    let n_cells = cells.nx * cells.ny;
-    let mut sums = vec![vec![0.0f64; n_cells]; comps.len()];
+    let last_row = comps.iter().map(|c| c.ys.iter().rposition(|w| !w.is_empty()).map_or(0, |r| r / c.bv)).max();
+    let (mcus_x, mcus_y) = frame.mcus();
+    let rows = last_row.unwrap_or(0).min(mcus_y - 1) + 1;
+    let mut sums = vec![vec![0.0f64; cells.nx * cells.ny]; comps.len()];
+    decode_mcus(&mut Bits::new(data, pos), &comps, (mcus_x, rows), frame.restart_interval, cells.nx, &mut sums)?;
+    let area = f64::from(cells.bx) * f64::from(cells.by);
+    let out = if frame.single() {
+        sums[0].iter().map(|&y| 3.0 * (y + 128.0 * area)).collect()
+    } else {
+        let (cb, cr) = (1.772 - 0.344136, 1.402 - 0.714136);
+        (0..cells.nx * cells.ny).map(|i| 3.0 * (sums[0][i] + 128.0 * area) + cb * sums[1][i] + cr * sums[2][i]).collect()
+    };
+    Ok(Outcome::Sums { width: frame.width, height: frame.height, sums: out })
+}
+
+/// The MCU loop over `mcus = (columns, rows)`: entropy-decodes every block, restart intervals included, and
+/// adds the blocks that overlap the crop into `sums` (per component, row-major cells `nx` wide).
+fn decode_mcus(
+    bits: &mut Bits<'_>,
+    comps: &[ScanComponent<'_>],
+    (mcus_x, mcus_y): (usize, usize),
+    restart_interval: u32,
+    nx: usize,
+    sums: &mut [Vec<f64>],
+) -> Result<()> {
     let mut pred = vec![0i32; comps.len()];
-    let mut bits = Bits::new(data, pos);
-    let mut coef: Vec<(usize, usize, f64)> = Vec::with_capacity(64);
+    let mut block = Block { coefs: [(0, 0); 64], len: 0 };
+    let mut acc = Vec::new();
     let (mut to_restart, mut next_rst) = (restart_interval, 0u8);
-    for my in 0..=last_row.min(mcus_y - 1) {
+    for my in 0..mcus_y {
         for mx in 0..mcus_x {
             if restart_interval > 0 {
                 if to_restart == 0 {
@@ -538,67 +836,21 @@ fn scan(
                 }
                 to_restart -= 1;
             }
-            for (ci, (q, dct, act, bh, bv, xs, ys)) in plans.iter().enumerate() {
-                for by in 0..*bv {
-                    for bx in 0..*bh {
-                        // DC
-                        let t = u32::from(bits.decode(dct)?);
-                        if t > 11 {
-                            return bad(format!("entropy data: DC difference of {t} bits"));
-                        }
-                        pred[ci] += extend(bits.take(t), t);
-                        coef.clear();
-                        coef.push((0, 0, f64::from(pred[ci]) * q[0]));
-                        // AC
-                        let mut k = 1usize;
-                        while k < 64 {
-                            let rs = bits.decode(act)?;
-                            let (r, s) = (usize::from(rs >> 4), u32::from(rs & 15));
-                            if s == 0 {
-                                if r == 15 {
-                                    k += 16;
-                                    if k > 64 {
-                                        return bad("entropy data: zero run past coefficient 63");
-                                    }
-                                    continue;
-                                }
-                                break;
-                            }
-                            k += r;
-                            if k > 63 || s > 10 {
-                                return bad(format!("entropy data: coefficient {k} of {s} bits"));
-                            }
-                            let nat = usize::from(ZIGZAG[k]);
-                            coef.push((nat & 7, nat >> 3, f64::from(extend(bits.take(s), s)) * q[k]));
-                            k += 1;
-                        }
-                        if bits.overrun {
-                            return bad(format!(
-                                "entropy data ends (or meets a marker) at byte {} before the crop's last MCU row",
-                                bits.pos
-                            ));
-                        }
-                        let (row, col) = (my * bv + by, mx * bh + bx);
-                        let (wy, wx) = (&ys[row], &xs[col]);
-                        for (cy, ay) in wy {
-                            for (cx, ax) in wx {
-                                let s: f64 = coef.iter().map(|&(u, v, f)| f * ax[u] * ay[v]).sum();
-                                sums[ci][cy * cells.nx + cx] += s;
-                            }
+            for ((c, pred), sums) in comps.iter().zip(&mut pred).zip(sums.iter_mut()) {
+                for by in 0..c.bv {
+                    let ys = &c.ys[my * c.bv + by];
+                    for bx in 0..c.bh {
+                        decode_block(bits, c.dc, c.ac, pred, &mut block)?;
+                        let xs = &c.xs[mx * c.bh + bx];
+                        if !xs.is_empty() && !ys.is_empty() {
+                            accumulate(&block, &c.quant, xs, ys, nx, &mut acc, sums);
                         }
                     }
                 }
             }
         }
     }
-    let area = f64::from(cells.bx) * f64::from(cells.by);
-    let out = if single {
-        sums[0].iter().map(|&y| 3.0 * (y + 128.0 * area)).collect()
-    } else {
-        let (cb, cr) = (1.772 - 0.344136, 1.402 - 0.714136);
-        (0..n_cells).map(|i| 3.0 * (sums[0][i] + 128.0 * area) + cb * sums[1][i] + cr * sums[2][i]).collect()
-    };
-    Ok(Outcome::Sums { width, height, sums: out })
+    Ok(())
 }
 
 /// JPEG `EXTEND`: a `t`-bit magnitude category value as a signed difference.

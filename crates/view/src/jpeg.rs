@@ -76,7 +76,7 @@ struct Huffman {
     /// For every `FAST_BITS` prefix that starts with a code of ≤ `FAST_BITS` bits, packed: bits 0–4 the code's
     /// length, 5–9 the code's length plus its magnitude bits if they fit in the prefix too (else 0), 10–17 the
     /// symbol, 18–31 the signed value `EXTEND`ed from the magnitude bits (if they fit). 0: a longer code.
-    fast: Vec<u32>,
+    fast: Box<[u32; 1 << FAST_BITS]>,
     /// Largest code of each length (index 1..=16), -1 if none.
     max_code: [i32; 18],
     /// `index of the first symbol of length l − first code of length l`.
@@ -89,7 +89,7 @@ struct Huffman {
 
 impl Huffman {
     fn new(counts: &[u8; 16], symbols: &[u8], dc: bool) -> Result<Self> {
-        let mut fast = vec![0u32; 1 << FAST_BITS];
+        let mut fast = Box::new([0u32; 1 << FAST_BITS]);
         let (mut max_code, mut offset) = ([-1i32; 18], [0i32; 17]);
         let (mut code, mut k) = (0u32, 0usize);
         for len in 1..=16u32 {
@@ -100,7 +100,7 @@ impl Huffman {
                     return bad(format!("Huffman table has more codes of {len} bits than fit"));
                 }
                 if len <= FAST_BITS {
-                    fast_entries(&mut fast, code, len, symbols[k], dc);
+                    fast_entries(&mut fast[..], code, len, symbols[k], dc);
                 }
                 code += 1;
                 k += 1;
@@ -143,12 +143,20 @@ fn fast_entries(fast: &mut [u32], code: u32, len: u32, symbol: u8, dc: bool) {
 
 /// The entropy-coded bits of a scan: byte stuffing (`FF 00`) removed, stopping at a marker. Bits past the
 /// real data read as zeros but are counted, so that using them is detected as truncation.
+///
+/// The bit buffer (`buf`, `n`) is apart from the byte [`Source`], which alone the out-of-line slow paths see,
+/// so that the buffer can stay in registers through the MCU loop.
 struct Bits<'a> {
-    data: &'a [u8],
-    pos: usize,
     buf: u64,
     /// Bits in `buf` (from the top); below them `buf` is zero.
     n: u32,
+    src: Source<'a>,
+}
+
+/// Where [`Bits`] reads its bytes.
+struct Source<'a> {
+    data: &'a [u8],
+    pos: usize,
     /// Padding bits appended since the marker (or the end of data) was reached: they sit at the bottom of
     /// `buf`, so some were consumed exactly when `n < pad`.
     pad: u32,
@@ -165,33 +173,89 @@ fn has_ff(word: u64) -> bool {
 
 impl<'a> Bits<'a> {
     fn new(data: &'a [u8], pos: usize) -> Self {
-        Bits { data, pos, buf: 0, n: 0, pad: 0, at_marker: false }
+        Bits { buf: 0, n: 0, src: Source { data, pos, pad: 0, at_marker: false } }
     }
 
     /// Tops `buf` up to at least 56 bits: whole bytes in one go where the next eight hold no `FF`, else byte
     /// by byte with unstuffing, and zero padding once a marker is reached.
-    #[inline]
+    #[inline(always)]
     fn refill(&mut self) {
-        if !self.at_marker {
-            if let Some(chunk) = self.data.get(self.pos..self.pos + 8) {
+        let src = &mut self.src;
+        if !src.at_marker {
+            if let Some(chunk) = src.data.get(src.pos..src.pos + 8) {
                 let mut word = [0u8; 8];
                 word.copy_from_slice(chunk);
                 let word = u64::from_be_bytes(word);
                 if !has_ff(word) {
                     let k = (63 - self.n) / 8;
                     self.buf |= (word >> (64 - 8 * k)) << (64 - self.n - 8 * k);
-                    self.pos += k as usize;
+                    src.pos += k as usize;
                     self.n += 8 * k;
                     return;
                 }
             }
         }
-        self.refill_bytes();
+        (self.buf, self.n) = src.bytes(self.buf, self.n);
     }
 
+    #[inline(always)]
+    fn consume(&mut self, k: u32) {
+        self.buf <<= k;
+        self.n -= k;
+    }
+
+    /// Some padding bit (past the data) was consumed.
+    #[inline(always)]
+    fn overrun(&self) -> bool {
+        self.n < self.src.pad
+    }
+
+    /// The next Huffman symbol of `h` and the value `EXTEND`ed from its magnitude bits (0 and the bits left
+    /// unread if the magnitude is longer than `max_size`, which the caller reports).
+    #[inline(always)]
+    fn symbol_value(&mut self, h: &Huffman, max_size: u32) -> Result<(u8, i32)> {
+        if self.n < 32 {
+            self.refill();
+        }
+        let e = h.fast[(self.buf >> (64 - FAST_BITS)) as usize];
+        let total = (e >> 5) & 31;
+        if total != 0 {
+            self.consume(total);
+            return Ok(((e >> 10) as u8, (e as i32) >> 18));
+        }
+        let symbol = if e != 0 {
+            self.consume(e & 31);
+            (e >> 10) as u8
+        } else {
+            let (symbol, len) = long_code(h, self.buf, self.src.pos)?;
+            self.consume(len);
+            symbol
+        };
+        let size = h.size(symbol);
+        if size == 0 || size > max_size {
+            return Ok((symbol, 0));
+        }
+        // ≥ 32 bits were there and the code took ≤ 16, so the ≤ 11 magnitude bits are too
+        let v = (self.buf >> (64 - size)) as u32;
+        self.consume(size);
+        Ok((symbol, extend(v, size)))
+    }
+
+    /// A restart: the interval's last byte is done (fewer than 8 real bits may remain: its padding), and the
+    /// next bytes must be (fill bytes and) marker `RSTn`.
+    fn restart(&mut self, n: u8) -> Result<()> {
+        self.src.restart(n, self.n.saturating_sub(self.src.pad))?;
+        (self.buf, self.n) = (0, 0);
+        Ok(())
+    }
+}
+
+impl Source<'_> {
+    /// [`Bits::refill`] byte by byte: `(buf, n)` topped up to more than 56 bits.
     #[cold]
-    fn refill_bytes(&mut self) {
-        while self.n <= 56 {
+    #[inline(never)]
+    fn bytes(&mut self, mut buf: u64, mut n: u32) -> (u64, u32) {
+        while n <= 56 {
             let mut byte = 0u8;
             if !self.at_marker {
                 match self.data.get(self.pos) {
@@ -213,75 +277,16 @@ impl<'a> Bits<'a> {
             if self.at_marker {
                 self.pad += 8;
             }
-            self.buf |= u64::from(byte) << (56 - self.n);
-            self.n += 8;
+            buf |= u64::from(byte) << (56 - n);
+            n += 8;
         }
+        (buf, n)
     }
 
-    #[inline]
-    fn consume(&mut self, k: u32) {
-        self.buf <<= k;
-        self.n -= k;
-    }
-
-    /// Some padding bit (past the data) was consumed.
-    fn overrun(&self) -> bool {
-        self.n < self.pad
-    }
-
-    /// The next Huffman symbol of `h` and the value `EXTEND`ed from its magnitude bits (0 and the bits left
-    /// unread if the magnitude is longer than `max_size`, which the caller reports).
-    #[inline(always)]
-    fn symbol_value(&mut self, h: &Huffman, max_size: u32) -> Result<(u8, i32)> {
-        if self.n < 32 {
-            self.refill();
-        }
-        let e = h.fast[(self.buf >> (64 - FAST_BITS)) as usize];
-        let total = (e >> 5) & 31;
-        if total != 0 {
-            self.consume(total);
-            return Ok(((e >> 10) as u8, (e as i32) >> 18));
-        }
-        let symbol = if e != 0 {
-            self.consume(e & 31);
-            (e >> 10) as u8
-        } else {
-            self.long_code(h)?
-        };
-        let size = h.size(symbol);
-        if size == 0 || size > max_size {
-            return Ok((symbol, 0));
-        }
-        // ≥ 32 bits were there and the code took ≤ 16, so the ≤ 11 magnitude bits are too
-        let v = (self.buf >> (64 - size)) as u32;
-        self.consume(size);
-        Ok((symbol, extend(v, size)))
-    }
-
-    /// A code longer than `FAST_BITS` (≥ 16 bits are in `buf`).
-    #[cold]
-    fn long_code(&mut self, h: &Huffman) -> Result<u8> {
-        let mut len = FAST_BITS + 1;
-        let mut code = (self.buf >> (64 - len)) as i32;
-        while code > h.max_code[len as usize] {
-            len += 1;
-            if len > 16 {
-                return bad(format!("entropy data: a code matches no Huffman table entry (byte {})", self.pos));
-            }
-            code = (self.buf >> (64 - len)) as i32;
-        }
-        self.consume(len);
-        let k = code + h.offset[len as usize];
-        match h.symbols.get(k as usize) {
-            Some(&s) => Ok(s),
-            None => bad("entropy data: Huffman code past the table's symbols"),
-        }
-    }
-
-    /// A restart: the interval's last byte is done (fewer than 8 real bits may remain: its padding), and the
-    /// next bytes must be (fill bytes and) marker `RSTn`.
-    fn restart(&mut self, n: u8) -> Result<()> {
-        if self.n.saturating_sub(self.pad) >= 8 {
+    /// [`Bits::restart`] with `real` data bits left in the buffer.
+    #[inline(never)]
+    fn restart(&mut self, n: u8, real: u32) -> Result<()> {
+        if real >= 8 {
             return bad(format!("entropy data: extra data before restart marker RST{n}"));
         }
         if !self.at_marker && self.data.get(self.pos) != Some(&0xFF) {
@@ -294,8 +299,29 @@ impl<'a> Bits<'a> {
             return bad(format!("entropy data: expected restart marker RST{n} at byte {}", self.pos));
         }
         self.pos += 2;
-        (self.buf, self.n, self.pad, self.at_marker) = (0, 0, 0, false);
+        (self.pad, self.at_marker) = (0, false);
         Ok(())
+    }
+}
+
+/// A code longer than `FAST_BITS` at the top of `buf` (which holds ≥ 16 bits): `(symbol, code length)`;
+/// `pos` is for the error message.
+#[cold]
+#[inline(never)]
+fn long_code(h: &Huffman, buf: u64, pos: usize) -> Result<(u8, u32)> {
+    let mut len = FAST_BITS + 1;
+    let mut code = (buf >> (64 - len)) as i32;
+    while code > h.max_code[len as usize] {
+        len += 1;
+        if len > 16 {
+            return bad(format!("entropy data: a code matches no Huffman table entry (byte {pos})"));
+        }
+        code = (buf >> (64 - len)) as i32;
+    }
+    let k = code + h.offset[len as usize];
+    match h.symbols.get(k as usize) {
+        Some(&s) => Ok((s, len)),
+        None => bad("entropy data: Huffman code past the table's symbols"),
     }
 }
 
@@ -307,7 +333,7 @@ struct Block {
 }
 
 /// Entropy-decodes one block (JPEG F.2.2): the DC difference updates `pred`.
-#[inline]
+#[inline(always)]
 fn decode_block(bits: &mut Bits<'_>, dc: &Huffman, ac: &Huffman, pred: &mut i32, out: &mut Block) -> Result<()> {
     let (t, diff) = bits.symbol_value(dc, 11)?;
     if t > 11 {
@@ -340,7 +366,7 @@ fn decode_block(bits: &mut Bits<'_>, dc: &Huffman, ac: &Huffman, pred: &mut i32,
     }
     out.len = len;
     if bits.overrun() {
-        return bad(format!("entropy data ends (or meets a marker) at byte {} before the crop's last MCU row", bits.pos));
+        return bad(format!("entropy data ends (or meets a marker) at byte {} before the crop's last MCU row", bits.src.pos));
     }
     Ok(())
 }
@@ -432,28 +458,30 @@ fn accumulate(
     xs: &[Columns],
     ys: &[(usize, [f64; 8])],
     nx: usize,
-    acc: &mut Vec<[f64; LANES]>,
+    acc: &mut [[f64; LANES]],
     sums: &mut [f64],
 ) {
-    acc.clear();
-    acc.resize(xs.len() * ys.len(), [0.0; LANES]);
+    let acc = &mut acc[..xs.len() * ys.len()];
+    acc.fill([0.0; LANES]);
     for &(k, value) in &block.coefs[..block.len] {
         let f = f64::from(value) * quant[usize::from(k)];
         let nat = usize::from(ZIGZAG[usize::from(k)]);
         let (u, v) = (nat & 7, (nat >> 3) & 7);
-        for (row, (_, b)) in acc.chunks_exact_mut(xs.len()).zip(ys) {
+        let mut pairs = acc.iter_mut();
+        for (_, b) in ys {
             let bv = b[v];
-            for (a, cols) in row.iter_mut().zip(xs) {
+            for (cols, a) in xs.iter().zip(&mut pairs) {
                 for (a, w) in a.iter_mut().zip(cols.w[u]) {
                     *a += f * w * bv;
                 }
             }
         }
     }
-    for (j, &(cy, _)) in ys.iter().enumerate() {
-        for (g, cols) in xs.iter().enumerate() {
-            let row = &mut sums[cy * nx + cols.cell..cy * nx + cols.cell + cols.len];
-            for (s, a) in row.iter_mut().zip(acc[j * xs.len() + g]) {
+    let mut pairs = acc.iter();
+    for &(cy, _) in ys {
+        for (cols, a) in xs.iter().zip(&mut pairs) {
+            let start = cy * nx + cols.cell;
+            for (s, a) in sums[start..start + cols.len].iter_mut().zip(a) {
                 *s += a;
             }
         }
@@ -800,7 +828,7 @@ fn scan(
     let (mcus_x, mcus_y) = frame.mcus();
     let rows = last_row.unwrap_or(0).min(mcus_y - 1) + 1;
     let mut sums = vec![vec![0.0f64; cells.nx * cells.ny]; comps.len()];
-    decode_mcus(&mut Bits::new(data, pos), &comps, (mcus_x, rows), frame.restart_interval, cells.nx, &mut sums)?;
+    decode_mcus(Bits::new(data, pos), &comps, (mcus_x, rows), frame.restart_interval, cells.nx, &mut sums)?;
     let area = f64::from(cells.bx) * f64::from(cells.by);
     let out = if frame.single() {
         sums[0].iter().map(|&y| 3.0 * (y + 128.0 * area)).collect()
@@ -814,7 +842,7 @@ fn scan(
 /// The MCU loop over `mcus = (columns, rows)`: entropy-decodes every block, restart intervals included, and
 /// adds the blocks that overlap the crop into `sums` (per component, row-major cells `nx` wide).
 fn decode_mcus(
-    bits: &mut Bits<'_>,
+    mut bits: Bits<'_>,
     comps: &[ScanComponent<'_>],
     (mcus_x, mcus_y): (usize, usize),
     restart_interval: u32,
@@ -823,7 +851,9 @@ fn decode_mcus(
 ) -> Result<()> {
     let mut pred = vec![0i32; comps.len()];
     let mut block = Block { coefs: [(0, 0); 64], len: 0 };
-    let mut acc = Vec::new();
+    let most = comps.iter().flat_map(|c| c.xs.iter()).map(Vec::len).max().unwrap_or(0)
+        * comps.iter().flat_map(|c| c.ys.iter()).map(Vec::len).max().unwrap_or(0);
+    let mut acc = vec![[0.0; LANES]; most];
     let (mut to_restart, mut next_rst) = (restart_interval, 0u8);
     for my in 0..mcus_y {
         for mx in 0..mcus_x {
@@ -840,7 +870,7 @@ fn decode_mcus(
                 for by in 0..c.bv {
                     let ys = &c.ys[my * c.bv + by];
                     for bx in 0..c.bh {
-                        decode_block(bits, c.dc, c.ac, pred, &mut block)?;
+                        decode_block(&mut bits, c.dc, c.ac, pred, &mut block)?;
                         let xs = &c.xs[mx * c.bh + bx];
                         if !xs.is_empty() && !ys.is_empty() {
                             accumulate(&block, &c.quant, xs, ys, nx, &mut acc, sums);

@@ -144,13 +144,12 @@ fn fast_entries(fast: &mut [u32], code: u32, len: u32, symbol: u8, dc: bool) {
 /// The entropy-coded bits of a scan: byte stuffing (`FF 00`) removed, stopping at a marker. Bits past the
 /// real data read as zeros but are counted, so that using them is detected as truncation.
 ///
-/// The bit buffer (`buf`, `n`) is apart from the byte [`Source`], which alone the out-of-line slow paths see,
-/// so that the buffer can stay in registers through the MCU loop.
-struct Bits<'a> {
+/// The bit buffer is kept apart from its byte [`Source`], which alone the out-of-line slow paths see, so that
+/// the buffer can stay in registers through the MCU loop.
+struct Bits {
     buf: u64,
     /// Bits in `buf` (from the top); below them `buf` is zero.
     n: u32,
-    src: Source<'a>,
 }
 
 /// Where [`Bits`] reads its bytes.
@@ -171,16 +170,12 @@ fn has_ff(word: u64) -> bool {
     inv.wrapping_sub(0x0101_0101_0101_0101) & !inv & 0x8080_8080_8080_8080 != 0
 }
 
-impl<'a> Bits<'a> {
-    fn new(data: &'a [u8], pos: usize) -> Self {
-        Bits { buf: 0, n: 0, src: Source { data, pos, pad: 0, at_marker: false } }
-    }
+impl Bits {
 
     /// Tops `buf` up to at least 56 bits: whole bytes in one go where the next eight hold no `FF`, else byte
     /// by byte with unstuffing, and zero padding once a marker is reached.
     #[inline(always)]
-    fn refill(&mut self) {
-        let src = &mut self.src;
+    fn refill(&mut self, src: &mut Source<'_>) {
         if !src.at_marker {
             if let Some(chunk) = src.data.get(src.pos..src.pos + 8) {
                 let mut word = [0u8; 8];
@@ -206,16 +201,16 @@ impl<'a> Bits<'a> {
 
     /// Some padding bit (past the data) was consumed.
     #[inline(always)]
-    fn overrun(&self) -> bool {
-        self.n < self.src.pad
+    fn overrun(&self, src: &Source<'_>) -> bool {
+        self.n < src.pad
     }
 
     /// The next Huffman symbol of `h` and the value `EXTEND`ed from its magnitude bits (0 and the bits left
     /// unread if the magnitude is longer than `max_size`, which the caller reports).
     #[inline(always)]
-    fn symbol_value(&mut self, h: &Huffman, max_size: u32) -> Result<(u8, i32)> {
+    fn symbol_value(&mut self, src: &mut Source<'_>, h: &Huffman, max_size: u32) -> Result<(u8, i32)> {
         if self.n < 32 {
-            self.refill();
+            self.refill(src);
         }
         let e = h.fast[(self.buf >> (64 - FAST_BITS)) as usize];
         let total = (e >> 5) & 31;
@@ -227,7 +222,7 @@ impl<'a> Bits<'a> {
             self.consume(e & 31);
             (e >> 10) as u8
         } else {
-            let (symbol, len) = long_code(h, self.buf, self.src.pos)?;
+            let (symbol, len) = long_code(h, self.buf, src.pos)?;
             self.consume(len);
             symbol
         };
@@ -243,8 +238,9 @@ impl<'a> Bits<'a> {
 
     /// A restart: the interval's last byte is done (fewer than 8 real bits may remain: its padding), and the
     /// next bytes must be (fill bytes and) marker `RSTn`.
-    fn restart(&mut self, n: u8) -> Result<()> {
-        self.src.restart(n, self.n.saturating_sub(self.src.pad))?;
+    #[inline(always)]
+    fn restart(&mut self, src: &mut Source<'_>, n: u8) -> Result<()> {
+        src.restart(n, self.n.saturating_sub(src.pad))?;
         (self.buf, self.n) = (0, 0);
         Ok(())
     }
@@ -334,8 +330,14 @@ struct Block {
 
 /// Entropy-decodes one block (JPEG F.2.2): the DC difference updates `pred`.
 #[inline(always)]
-fn decode_block(bits: &mut Bits<'_>, dc: &Huffman, ac: &Huffman, pred: &mut i32, out: &mut Block) -> Result<()> {
-    let (t, diff) = bits.symbol_value(dc, 11)?;
+fn decode_block(
+    bits: &mut Bits,
+    src: &mut Source<'_>,
+    (dc, ac): (&Huffman, &Huffman),
+    pred: &mut i32,
+    out: &mut Block,
+) -> Result<()> {
+    let (t, diff) = bits.symbol_value(src, dc, 11)?;
     if t > 11 {
         return bad(format!("entropy data: DC difference of {t} bits"));
     }
@@ -344,7 +346,7 @@ fn decode_block(bits: &mut Bits<'_>, dc: &Huffman, ac: &Huffman, pred: &mut i32,
     let mut len = 1;
     let mut k = 1usize;
     while k < 64 {
-        let (rs, value) = bits.symbol_value(ac, 10)?;
+        let (rs, value) = bits.symbol_value(src, ac, 10)?;
         let (r, s) = (usize::from(rs >> 4), rs & 15);
         if s == 0 {
             if r == 15 {
@@ -365,8 +367,8 @@ fn decode_block(bits: &mut Bits<'_>, dc: &Huffman, ac: &Huffman, pred: &mut i32,
         k += 1;
     }
     out.len = len;
-    if bits.overrun() {
-        return bad(format!("entropy data ends (or meets a marker) at byte {} before the crop's last MCU row", bits.src.pos));
+    if bits.overrun(src) {
+        return bad(format!("entropy data ends (or meets a marker) at byte {} before the crop's last MCU row", src.pos));
     }
     Ok(())
 }
@@ -828,7 +830,8 @@ fn scan(
     let (mcus_x, mcus_y) = frame.mcus();
     let rows = last_row.unwrap_or(0).min(mcus_y - 1) + 1;
     let mut sums = vec![vec![0.0f64; cells.nx * cells.ny]; comps.len()];
-    decode_mcus(Bits::new(data, pos), &comps, (mcus_x, rows), frame.restart_interval, cells.nx, &mut sums)?;
+    let src = Source { data, pos, pad: 0, at_marker: false };
+    decode_mcus(src, &comps, (mcus_x, rows), frame.restart_interval, cells.nx, &mut sums)?;
     let area = f64::from(cells.bx) * f64::from(cells.by);
     let out = if frame.single() {
         sums[0].iter().map(|&y| 3.0 * (y + 128.0 * area)).collect()
@@ -842,13 +845,14 @@ fn scan(
 /// The MCU loop over `mcus = (columns, rows)`: entropy-decodes every block, restart intervals included, and
 /// adds the blocks that overlap the crop into `sums` (per component, row-major cells `nx` wide).
 fn decode_mcus(
-    mut bits: Bits<'_>,
+    mut src: Source<'_>,
     comps: &[ScanComponent<'_>],
     (mcus_x, mcus_y): (usize, usize),
     restart_interval: u32,
     nx: usize,
     sums: &mut [Vec<f64>],
 ) -> Result<()> {
+    let mut bits = Bits { buf: 0, n: 0 };
     let mut pred = vec![0i32; comps.len()];
     let mut block = Block { coefs: [(0, 0); 64], len: 0 };
     let most = comps.iter().flat_map(|c| c.xs.iter()).map(Vec::len).max().unwrap_or(0)
@@ -859,7 +863,7 @@ fn decode_mcus(
         for mx in 0..mcus_x {
             if restart_interval > 0 {
                 if to_restart == 0 {
-                    bits.restart(next_rst)?;
+                    bits.restart(&mut src, next_rst)?;
                     next_rst = (next_rst + 1) & 7;
                     to_restart = restart_interval;
                     pred.fill(0);
@@ -870,7 +874,7 @@ fn decode_mcus(
                 for by in 0..c.bv {
                     let ys = &c.ys[my * c.bv + by];
                     for bx in 0..c.bh {
-                        decode_block(&mut bits, c.dc, c.ac, pred, &mut block)?;
+                        decode_block(&mut bits, &mut src, (c.dc, c.ac), pred, &mut block)?;
                         let xs = &c.xs[mx * c.bh + bx];
                         if !xs.is_empty() && !ys.is_empty() {
                             accumulate(&block, &c.quant, xs, ys, nx, &mut acc, sums);

@@ -150,10 +150,7 @@ impl LocalViewCells {
     /// [`ViewError::PreparedMismatch`] if the view has another number of pixels than `X·Y`; the state is
     /// unchanged.
     pub fn observe_prepared(&mut self, view: &PreparedView) -> Result<ViewMatch, ViewError> {
-        if view.view.len() != self.template_len() {
-            return Err(ViewError::PreparedMismatch { found: view.view.len(), expected: self.template_len() });
-        }
-        let m = self.answer(self.compare(&view.view, view.mean));
+        let m = self.recognise_prepared(view)?;
         if m.is_new {
             self.store(&view.view, view.mean);
         }
@@ -193,8 +190,19 @@ impl LocalViewCells {
     /// # Errors
     /// As [`LocalViewCells::observe`].
     pub fn recognise(&self, image: &ScaledImage) -> Result<ViewMatch, ViewError> {
-        let v = self.preparer.scaled(image)?;
-        Ok(self.answer(self.compare(&v.view, v.mean)))
+        self.recognise_prepared(&self.preparer.scaled(image)?)
+    }
+
+    /// The answer [`LocalViewCells::observe_prepared`] would give, without storing anything (as
+    /// [`LocalViewCells::recognise`]).
+    ///
+    /// # Errors
+    /// As [`LocalViewCells::observe_prepared`].
+    pub fn recognise_prepared(&self, view: &PreparedView) -> Result<ViewMatch, ViewError> {
+        if view.view.len() != self.template_len() {
+            return Err(ViewError::PreparedMismatch { found: view.view.len(), expected: self.template_len() });
+        }
+        Ok(self.answer(self.compare(&view.view, view.mean)))
     }
 
     /// Stores the view of `image` as a new template without matching it, and returns its id; for restoring
@@ -483,7 +491,10 @@ fn sad(a: &[u16], b: &[u16]) -> u32 {
 /// offset's `cdiff`.
 #[inline]
 fn range_bound(a: &[u32], ranges: &[u32]) -> u64 {
-    a.iter().zip(ranges.chunks_exact(2)).map(|(&v, lh)| u64::from(lh[0].saturating_sub(v) + v.saturating_sub(lh[1]))).sum()
+    a.iter()
+        .zip(ranges.chunks_exact(2))
+        .map(|(&v, lh)| u64::from(lh[0].saturating_sub(v) + v.saturating_sub(lh[1])))
+        .sum()
 }
 
 /// `Σ |a − b|` of two equally long bound vectors (sums of at most 65537·65535 each per row, so the total of a

@@ -171,7 +171,6 @@ fn has_ff(word: u64) -> bool {
 }
 
 impl Bits {
-
     /// Tops `buf` up to at least 56 bits: whole bytes in one go where the next eight hold no `FF`, else byte
     /// by byte with unstuffing, and zero padding once a marker is reached.
     #[inline(always)]
@@ -368,7 +367,10 @@ fn decode_block(
     }
     out.len = len;
     if bits.overrun(src) {
-        return bad(format!("entropy data ends (or meets a marker) at byte {} before the crop's last MCU row", src.pos));
+        return bad(format!(
+            "entropy data ends (or meets a marker) at byte {} before the crop's last MCU row",
+            src.pos
+        ));
     }
     Ok(())
 }
@@ -837,7 +839,9 @@ fn scan(
         sums[0].iter().map(|&y| 3.0 * (y + 128.0 * area)).collect()
     } else {
         let (cb, cr) = (1.772 - 0.344136, 1.402 - 0.714136);
-        (0..cells.nx * cells.ny).map(|i| 3.0 * (sums[0][i] + 128.0 * area) + cb * sums[1][i] + cr * sums[2][i]).collect()
+        (0..cells.nx * cells.ny)
+            .map(|i| 3.0 * (sums[0][i] + 128.0 * area) + cb * sums[1][i] + cr * sums[2][i])
+            .collect()
     };
     Ok(Outcome::Sums { width: frame.width, height: frame.height, sums: out })
 }

@@ -465,6 +465,19 @@ fn accumulate(
     acc: &mut [[f64; LANES]],
     sums: &mut [f64],
 ) {
+    if block.len == 1 {
+        // the DC alone (most chroma blocks): each cell's sum is its one product, added directly
+        let f = f64::from(block.coefs[0].1) * quant[0];
+        for &(cy, b) in ys {
+            for cols in xs {
+                let start = cy * nx + cols.cell;
+                for (s, w) in sums[start..start + cols.len].iter_mut().zip(cols.w[0]) {
+                    *s += f * w * b[0];
+                }
+            }
+        }
+        return;
+    }
     let acc = &mut acc[..xs.len() * ys.len()];
     acc.fill([0.0; LANES]);
     for &(k, value) in &block.coefs[..block.len] {

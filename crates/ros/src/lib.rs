@@ -14,6 +14,8 @@
 //! - [`replay`]: the replayer's slice, pacing and progress line;
 //! - [`restart`]: what each node saves so that it survives a kill -9 and how a restarted node
 //!   re-synchronises with the others;
+//! - [`schedule`]: the timing decisions of the attractor's and the experience map's loops (idle flush,
+//!   saves, publications, the re-synchronisation hold), as state machines fed with events and the time;
 //! - [`rostest`]: the JUnit writer behind every Rust rostest node (`--gtest_output=xml:PATH`).
 //!
 //! Binaries are named `cogmap-<node>`; roslaunch runs them through the launchers `nodes/<type>`.
@@ -29,5 +31,6 @@ pub mod params;
 pub mod replay;
 pub mod restart;
 pub mod rostest;
+pub mod schedule;
 pub mod smoke;
 pub mod topics;

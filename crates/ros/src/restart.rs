@@ -28,6 +28,9 @@
 //!    CREATE_EDGE that was its last action is answered with its correction again, so an attractor
 //!    restarted while waiting for a correction gets it.
 //!
+//! When each step is taken (the map's hold and how long it waits, the attractor's re-sending of an
+//! unanswered CREATE_EDGE, the periodic saves) is decided by the loops of [`crate::schedule`].
+//!
 //! What a restart cannot recover is the input that arrived while the node was down: odometry and
 //! images are not replayed, so the map's links across the downtime span it as one step, and no
 //! template is made for the images the local view missed.

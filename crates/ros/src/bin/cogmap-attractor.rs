@@ -14,6 +14,7 @@ use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, nav_msgs, sensor_msgs, std_msgs};
 use cogmap_pipeline::AttractorStage;
 use cogmap_ros::node_params::AttractorNode;
+use cogmap_ros::schedule::{AttractorLoop, Step};
 use cogmap_ros::{convert as ros_convert, node, params, restart, topics::Topics};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -104,24 +105,9 @@ impl Out {
 fn run() -> anyhow::Result<()> {
     node::init("attractor");
     let topics = cogmap_ros::topics::from_param()?;
-    let slam = params::slam_params()?;
     let node_params = AttractorNode::read()?;
-    let (idle_flush, save_period) = (node_params.idle_flush(), node_params.save_period());
-    let activity_period = node_params.activity_period_s;
     let state = node_params.map_file().map(|f| restart::AttractorState::new(restart::companion(&f, ".attractor")));
-    let loaded = match &state {
-        Some(s) => s.load(&slam.attractor, &slam.odometry)?,
-        None => None,
-    };
-    if let (Some(st), Some(s)) = (&loaded, &state) {
-        rosrust::ros_info!(
-            "loaded {} experiences, {} actions from {}",
-            st.attractor().experiences().len(),
-            st.actions_after(None).len(),
-            s.path().display()
-        );
-    }
-    let mut stage = loaded.unwrap_or_else(|| AttractorStage::new(slam.attractor, slam.odometry));
+    let mut stage = load(state.as_ref())?;
     let mut out = Out {
         sync: node::publisher(&topics.attractor_sync())?,
         state,
@@ -141,73 +127,10 @@ fn run() -> anyhow::Result<()> {
         node::forward(&topics.map_sync(), &tx, In::MapSync)?,
     ];
     drop(tx);
-    // Idle flushing: after `idle_flush` without input everything buffered is processed; while the
-    // input stays quiet, each correction that arrives (for an edge the flush emitted) is applied and
-    // flushed at once, as the offline pipeline drains its stages at the end.
-    let (mut last_input, mut last_activity) = (Instant::now(), Instant::now());
-    let (mut pending, mut draining) = (false, false);
-    let (mut last_save, mut unsaved) = (Instant::now(), false);
-    let mut gate_since: Option<(Stamp, Instant)> = None;
+    let mut timing = AttractorLoop::new(&node_params, Instant::now());
     while rosrust::is_ok() {
-        match rx.recv_timeout(Duration::from_millis(20)) {
-            Ok(In::MapSync(h)) => out.resync(&stage, &h),
-            Ok(m) => {
-                let correction = matches!(m, In::Correction(_));
-                handle(&mut stage, m);
-                unsaved = true;
-                if correction && draining {
-                    let a = stage.flush();
-                    out.emit(&stage, a)?;
-                } else {
-                    (pending, draining) = (true, false);
-                    last_input = Instant::now();
-                    let a = stage.poll();
-                    out.emit(&stage, a)?;
-                }
-                if correction {
-                    out.phases(&stage);
-                }
-            }
-            Err(mpsc::RecvTimeoutError::Timeout) => {}
-            Err(mpsc::RecvTimeoutError::Disconnected) => break,
-        }
-        if pending && last_input.elapsed() >= idle_flush {
-            if let Some(t) = stage.waiting_for_correction() {
-                rosrust::ros_warn!(
-                    "no MapCorrection for the CREATE_EDGE at {t} after {idle_flush:?}; going on without it"
-                );
-            }
-            let a = stage.flush();
-            out.emit(&stage, a)?;
-            out.phases(&stage);
-            (pending, draining) = (false, true);
-        }
-        // Waiting for a correction while the input goes on: the CREATE_EDGE (or its correction) may
-        // have been lost across a restart; send it again (the map answers a repeat with the correction).
-        match (stage.waiting_for_correction(), gate_since) {
-            (None, _) => gate_since = None,
-            (Some(t), Some((g, since))) if g == t => {
-                if since.elapsed() >= idle_flush {
-                    if let Some(a) = stage.actions_after(None).last().filter(|a| a.stamp == t).copied() {
-                        rosrust::ros_warn!(
-                            "no MapCorrection for the CREATE_EDGE at {t} after {idle_flush:?}: sending it again"
-                        );
-                        out.actions(&[a]);
-                    }
-                    gate_since = Some((t, Instant::now()));
-                }
-            }
-            (Some(t), _) => gate_since = Some((t, Instant::now())),
-        }
-        if unsaved && last_save.elapsed() >= save_period {
-            if let Some(s) = &out.state {
-                s.save(&stage, false)?;
-            }
-            (last_save, unsaved) = (Instant::now(), false);
-        }
-        if activity_period > 0.0 && last_activity.elapsed().as_secs_f64() >= activity_period {
-            out.activity(&stage);
-            last_activity = Instant::now();
+        if !step(&mut stage, &mut out, &mut timing, &rx, node_params.idle_flush())? {
+            break;
         }
     }
     while let Ok(m) = rx.try_recv() {
@@ -225,6 +148,82 @@ fn run() -> anyhow::Result<()> {
     rosrust::ros_info!("received {}; published {} actions", received.join(", "), out.published);
     rosrust::ros_info!("stage: {}", stage.counts());
     Ok(())
+}
+
+/// The stage saved in `state`, or a new one when there is no state file (yet).
+fn load(state: Option<&restart::AttractorState>) -> anyhow::Result<AttractorStage> {
+    let slam = params::slam_params()?;
+    let loaded = match state {
+        Some(s) => s.load(&slam.attractor, &slam.odometry)?,
+        None => None,
+    };
+    if let (Some(st), Some(s)) = (&loaded, state) {
+        rosrust::ros_info!(
+            "loaded {} experiences, {} actions from {}",
+            st.attractor().experiences().len(),
+            st.actions_after(None).len(),
+            s.path().display()
+        );
+    }
+    Ok(loaded.unwrap_or_else(|| AttractorStage::new(slam.attractor, slam.odometry)))
+}
+
+/// One turn of the loop: receive, idle flush, re-send an unanswered edge, save, draw the activity.
+/// `false` when every input is gone. The decisions are `timing`'s (`cogmap_ros::schedule`).
+fn step(
+    stage: &mut AttractorStage,
+    out: &mut Out,
+    timing: &mut AttractorLoop,
+    rx: &mpsc::Receiver<In>,
+    idle_flush: Duration,
+) -> anyhow::Result<bool> {
+    match rx.recv_timeout(Duration::from_millis(20)) {
+        Ok(In::MapSync(h)) => out.resync(stage, &h),
+        Ok(m) => {
+            let correction = matches!(m, In::Correction(_));
+            handle(stage, m);
+            let a = match timing.input(Instant::now(), correction) {
+                Step::Flush => stage.flush(),
+                Step::Poll => stage.poll(),
+            };
+            out.emit(stage, a)?;
+            if correction {
+                out.phases(stage);
+            }
+        }
+        Err(mpsc::RecvTimeoutError::Timeout) => {}
+        Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(false),
+    }
+    if timing.flush(Instant::now()) {
+        if let Some(t) = stage.waiting_for_correction() {
+            rosrust::ros_warn!("no MapCorrection for the CREATE_EDGE at {t} after {idle_flush:?}; going on without it");
+        }
+        let a = stage.flush();
+        out.emit(stage, a)?;
+        out.phases(stage);
+    }
+    // Waiting for a correction while the input goes on: the CREATE_EDGE (or its correction) may
+    // have been lost across a restart; send it again (the map answers a repeat with the correction).
+    let waiting = stage.waiting_for_correction();
+    if timing.resend(Instant::now(), waiting) {
+        if let Some(a) = stage.actions_after(None).last().filter(|a| Some(a.stamp) == waiting).copied() {
+            rosrust::ros_warn!(
+                "no MapCorrection for the CREATE_EDGE at {} after {idle_flush:?}: sending it again",
+                a.stamp
+            );
+            out.actions(&[a]);
+        }
+    }
+    if timing.save().due(Instant::now()) {
+        if let Some(s) = &out.state {
+            s.save(stage, false)?;
+        }
+        timing.save().done(Instant::now());
+    }
+    if timing.activity(Instant::now()) {
+        out.activity(stage);
+    }
+    Ok(true)
 }
 
 fn handle(stage: &mut AttractorStage, m: In) {

@@ -18,6 +18,7 @@ use cogmap_expmap::ExperienceMap;
 use cogmap_msgs::{cogmap, convert, geometry_msgs, nav_msgs, std_msgs, tf2_msgs, visualization_msgs};
 use cogmap_pipeline::MapStage;
 use cogmap_ros::node_params::MapNode;
+use cogmap_ros::schedule::{MapLoop, Release};
 use cogmap_ros::{convert as ros_convert, node, params, topics, topics::Topics};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -45,6 +46,21 @@ struct Out {
 }
 
 impl Out {
+    fn new(topics: &Topics, stage: &MapStage) -> anyhow::Result<Self> {
+        Ok(Out {
+            correction: node::publisher(&topics.correction())?,
+            map: latched(&topics.map())?,
+            markers: latched(&topics.map_marker())?,
+            pose: node::publisher(&topics.robot_pose())?,
+            path: node::publisher(&topics.path())?,
+            tf: node::publisher(topics::TF)?,
+            topics: topics.clone(),
+            visited: stage.map().current_experience().into_iter().collect(),
+            last: stage.map().experiences().last().map_or(Stamp::default(), |e| e.stamp),
+            corrections: 0,
+            dropped: 0,
+        })
+    }
     fn corrections(&mut self, cs: Vec<MapCorrection>) {
         for c in cs {
             if node::send(&self.correction, &self.topics.correction(), convert::correction_msg(&c)) {
@@ -71,168 +87,197 @@ fn latched<T: cogmap_msgs::RosMessage>(topic: &str) -> anyhow::Result<node::Publ
 fn run() -> anyhow::Result<()> {
     node::init("experience_map");
     let topics = cogmap_ros::topics::from_param()?;
-    let slam = params::slam_params()?;
-    let (params, odometry) = (slam.expmap, slam.odometry);
     let node_params = MapNode::read()?;
     let map_file = node_params.map_file();
-    let secs = Duration::from_secs_f64;
-    let (idle_flush, period) = (secs(node_params.idle_flush_s), secs(node_params.publish_period_s));
-    let (save_period, sync_wait) = (secs(node_params.save_period_s), secs(node_params.sync_wait_s));
-    let map = match &map_file {
-        Some(f) => {
-            ExperienceMap::load_or_new(f, params, odometry).with_context(|| format!("~map_file {}", f.display()))?
-        }
-        None => ExperienceMap::new(params, odometry),
-    };
-    let loaded = map.experiences().len();
-    let mut stage = MapStage::with_map(map);
+    let mut stage = MapStage::with_map(load(map_file.as_deref())?);
     stage.hold(); // until the attractor has sent again what this map missed (cogmap_ros::restart)
-    let mut out = Out {
-        correction: node::publisher(&topics.correction())?,
-        map: latched(&topics.map())?,
-        markers: latched(&topics.map_marker())?,
-        pose: node::publisher(&topics.robot_pose())?,
-        path: node::publisher(&topics.path())?,
-        tf: node::publisher(topics::TF)?,
-        topics: topics.clone(),
-        visited: stage.map().current_experience().into_iter().collect(),
-        last: stage.map().experiences().last().map_or(Stamp::default(), |e| e.stamp),
-        corrections: 0,
-        dropped: 0,
-    };
-    if loaded > 0 {
-        rosrust::ros_info!(
-            "loaded {loaded} experiences from {}",
-            map_file.as_ref().map_or("".into(), |f| f.display().to_string())
-        );
-        out.map(stage.map());
-    }
+    stage.resync_on_gaps(true);
+    let out = Out::new(&topics, &stage)?;
     let (tx, rx) = mpsc::channel();
     let inputs = [node::forward(&topics.odom(), &tx, In::Odom)?, node::forward(&topics.action(), &tx, In::Action)?];
     let answers = node::forward(&topics.attractor_sync(), &tx, In::Sync)?;
     drop(tx);
-    let sync = latched::<std_msgs::Header>(&topics.map_sync())?;
-    let sync_msg = |stage: &MapStage| {
-        let m = stage.map();
+    let mut node = Node {
+        sync: latched(&topics.map_sync())?,
+        timing: MapLoop::new(&node_params, Instant::now()),
+        stage,
+        out,
+        map_file,
+        inputs,
+        answers,
+    };
+    if !node.stage.map().experiences().is_empty() {
+        let file = node.map_file.as_ref().map_or("".into(), |f| f.display().to_string());
+        rosrust::ros_info!("loaded {} experiences from {file}", node.stage.map().experiences().len());
+        node.out.map(node.stage.map());
+    }
+    while rosrust::is_ok() {
+        if !node.step(&rx)? {
+            break;
+        }
+    }
+    while let Ok(m) = rx.try_recv() {
+        node.handle(m); // what arrived before shutdown
+    }
+    node.finish()
+}
+
+/// The map in `map_file` (a new one when there is none or it does not exist yet).
+fn load(map_file: Option<&std::path::Path>) -> anyhow::Result<ExperienceMap> {
+    let slam = params::slam_params()?;
+    let (params, odometry) = (slam.expmap, slam.odometry);
+    Ok(match map_file {
+        Some(f) => {
+            ExperienceMap::load_or_new(f, params, odometry).with_context(|| format!("~map_file {}", f.display()))?
+        }
+        None => ExperienceMap::new(params, odometry),
+    })
+}
+
+/// The running node: its stage, outputs and inputs, and the loop's timing decisions.
+struct Node {
+    stage: MapStage,
+    out: Out,
+    map_file: Option<std::path::PathBuf>,
+    inputs: [node::Input; 2],
+    answers: node::Input,
+    sync: node::Publisher<std_msgs::Header>,
+    timing: MapLoop,
+}
+
+impl Node {
+    /// This map's sync message: its experience count and the stamp of its last applied action.
+    fn sync_msg(&self) -> std_msgs::Header {
+        let m = self.stage.map();
         std_msgs::Header {
             seq: m.experiences().len() as u32,
             stamp: convert::stamp_to_ros(m.last_action().unwrap_or_default()),
             frame_id: String::new(),
         }
-    };
-    stage.resync_on_gaps(true);
-    let started = Instant::now();
-    // When the current hold began: at the start (waiting for the attractor's replay), or at a gap.
-    let mut hold_since = started;
-    let mut sync_sent = false;
-    let handle = |stage: &mut MapStage, out: &mut Out, m: In| match m {
-        In::Odom(m) => stage.push_odometry(convert::odometry(&m)),
-        In::Action(m) => match convert::action(&m) {
-            Ok(a) => {
-                out.last = out.last.max(a.stamp);
-                out.visited.push(a.dest_id);
-                if let Some(c) = stage.push_action(a) {
-                    out.corrections(vec![c]); // a restarted attractor waits for it
-                }
-            }
-            Err(e) => {
-                out.dropped += 1;
-                rosrust::ros_warn!("action on {} not used: {e}", topics.action());
-            }
-        },
-        In::Sync(h) => {
-            if stage.holding() {
-                let last = convert::stamp_from_ros(h.stamp);
-                rosrust::ros_info!("the attractor sent {} actions again; its last is at {last}", h.seq);
-                stage.release_after((last != Stamp::default()).then_some(last), h.seq as usize);
-            }
-        }
-    };
-    let save = |stage: &MapStage| -> anyhow::Result<()> {
-        if let Some(f) = &map_file {
-            stage.map().save(f).with_context(|| format!("saving ~map_file {}", f.display()))?;
-        }
-        Ok(())
-    };
-    let (mut last_input, mut last_publish, mut pending, mut changed) = (Instant::now(), Instant::now(), false, false);
-    let (mut last_save, mut unsaved) = (Instant::now(), false);
-    while rosrust::is_ok() {
+    }
+
+    /// One turn of the loop: announce, release, receive, flush, re-sync, save, publish. `false` when
+    /// every input is gone.
+    fn step(&mut self, rx: &mpsc::Receiver<In>) -> anyhow::Result<bool> {
+        let topics = self.out.topics.clone();
         // Announce this map once the attractor's publishers are connected, so that its answer arrives.
-        if !sync_sent && inputs[1].publisher_count() > 0 && answers.publisher_count() > 0 {
-            node::send(&sync, &topics.map_sync(), sync_msg(&stage));
-            sync_sent = true;
+        if self.timing.announce(self.inputs[1].publisher_count() > 0 && self.answers.publisher_count() > 0) {
+            node::send(&self.sync, &topics.map_sync(), self.sync_msg());
         }
-        // No attractor that answers (none running, or a test node driving the map): go on.
-        if stage.holding() && answers.publisher_count() == 0 && started.elapsed() >= sync_wait {
-            rosrust::ros_info!("no publisher on {} after {sync_wait:?}: not waiting for a replay", answers.topic());
-            stage.release();
-            out.corrections(stage.poll()); // what was held is applied now
-            (changed, unsaved) = (true, true);
-        }
-        if stage.holding() && hold_since.elapsed() >= idle_flush + idle_flush {
-            rosrust::ros_warn!(
-                "no answer from the attractor on {} after {:?}; going on",
-                answers.topic(),
-                hold_since.elapsed()
-            );
-            stage.release();
-            out.corrections(stage.poll());
-            (changed, unsaved) = (true, true);
-        }
+        self.release_if_unanswered();
         match rx.recv_timeout(Duration::from_millis(20)) {
             Ok(m) => {
-                handle(&mut stage, &mut out, m);
-                out.corrections(stage.poll());
-                (last_input, pending, changed, unsaved) = (Instant::now(), true, true, true);
+                self.handle(m);
+                self.out.corrections(self.stage.poll());
+                self.timing.input(Instant::now());
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
-            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(false),
         }
-        if pending && last_input.elapsed() >= idle_flush {
-            out.corrections(stage.flush());
-            (pending, changed, unsaved) = (false, true, true);
+        if self.timing.flush(Instant::now()) {
+            self.out.corrections(self.stage.flush());
         }
-        if stage.take_sync_request() {
-            hold_since = Instant::now(); // the stage holds again until the attractor answers this request
-            let m = sync_msg(&stage);
+        if self.stage.take_sync_request() {
+            self.timing.hold_again(Instant::now()); // the stage holds again until the attractor answers
+            let m = self.sync_msg();
             rosrust::ros_warn!(
                 "actions after {} were lost on the way: asking the attractor for them again",
                 convert::stamp_from_ros(m.stamp)
             );
-            node::send(&sync, &topics.map_sync(), m);
+            node::send(&self.sync, &topics.map_sync(), m);
         }
-        if unsaved && last_save.elapsed() >= save_period {
-            save(&stage)?;
-            (last_save, unsaved) = (Instant::now(), false);
+        if self.timing.save().due(Instant::now()) {
+            self.save()?;
+            self.timing.save().done(Instant::now());
         }
-        if changed && last_publish.elapsed() >= period {
-            log_problems(&mut stage);
-            out.map(stage.map());
-            (last_publish, changed) = (Instant::now(), false);
+        if self.timing.publish().due(Instant::now()) {
+            log_problems(&mut self.stage);
+            self.out.map(self.stage.map());
+            self.timing.publish().done(Instant::now());
+        }
+        Ok(true)
+    }
+
+    /// Stops holding when no attractor answers (none running, or a test node driving the map).
+    fn release_if_unanswered(&mut self) {
+        let attractor_up = self.answers.publisher_count() > 0;
+        let Some(why) = self.timing.release(Instant::now(), self.stage.holding(), attractor_up) else { return };
+        match why {
+            Release::NoAttractor { sync_wait } => {
+                rosrust::ros_info!(
+                    "no publisher on {} after {sync_wait:?}: not waiting for a replay",
+                    self.answers.topic()
+                );
+            }
+            Release::NoAnswer { waited } => {
+                rosrust::ros_warn!(
+                    "no answer from the attractor on {} after {waited:?}; going on",
+                    self.answers.topic()
+                );
+            }
+        }
+        self.stage.release();
+        self.out.corrections(self.stage.poll()); // what was held is applied now
+        self.timing.changed();
+    }
+
+    fn handle(&mut self, m: In) {
+        let (stage, out) = (&mut self.stage, &mut self.out);
+        match m {
+            In::Odom(m) => stage.push_odometry(convert::odometry(&m)),
+            In::Action(m) => match convert::action(&m) {
+                Ok(a) => {
+                    out.last = out.last.max(a.stamp);
+                    out.visited.push(a.dest_id);
+                    if let Some(c) = stage.push_action(a) {
+                        out.corrections(vec![c]); // a restarted attractor waits for it
+                    }
+                }
+                Err(e) => {
+                    out.dropped += 1;
+                    rosrust::ros_warn!("action on {} not used: {e}", out.topics.action());
+                }
+            },
+            In::Sync(h) => {
+                if stage.holding() {
+                    let last = convert::stamp_from_ros(h.stamp);
+                    rosrust::ros_info!("the attractor sent {} actions again; its last is at {last}", h.seq);
+                    stage.release_after((last != Stamp::default()).then_some(last), h.seq as usize);
+                }
+            }
         }
     }
-    while let Ok(m) = rx.try_recv() {
-        handle(&mut stage, &mut out, m); // what arrived before shutdown
+
+    fn save(&self) -> anyhow::Result<()> {
+        if let Some(f) = &self.map_file {
+            self.stage.map().save(f).with_context(|| format!("saving ~map_file {}", f.display()))?;
+        }
+        Ok(())
     }
-    stage.release();
-    out.corrections(stage.flush());
-    log_problems(&mut stage);
-    out.map(stage.map());
-    let received: Vec<String> = inputs.iter().map(|i| format!("{} on {}", i.received(), i.topic())).collect();
-    let m = stage.map();
-    rosrust::ros_info!("received {}; dropped {} bad actions", received.join(", "), out.dropped);
-    rosrust::ros_info!("stage: {}", stage.counts());
-    rosrust::ros_info!(
-        "{} experiences, {} links, {} corrections published",
-        m.experiences().len(),
-        m.links().len(),
-        out.corrections
-    );
-    if let Some(f) = &map_file {
-        save(&stage)?;
-        rosrust::ros_info!("saved the map to {}", f.display());
+
+    /// At shutdown: apply everything held or buffered, publish, report and save.
+    fn finish(mut self) -> anyhow::Result<()> {
+        let stage = &mut self.stage;
+        stage.release();
+        self.out.corrections(stage.flush());
+        log_problems(stage);
+        self.out.map(stage.map());
+        let received: Vec<String> = self.inputs.iter().map(|i| format!("{} on {}", i.received(), i.topic())).collect();
+        rosrust::ros_info!("received {}; dropped {} bad actions", received.join(", "), self.out.dropped);
+        rosrust::ros_info!("stage: {}", stage.counts());
+        let m = stage.map();
+        rosrust::ros_info!(
+            "{} experiences, {} links, {} corrections published",
+            m.experiences().len(),
+            m.links().len(),
+            self.out.corrections
+        );
+        if let Some(f) = &self.map_file {
+            self.save()?;
+            rosrust::ros_info!("saved the map to {}", f.display());
+        }
+        Ok(())
     }
-    Ok(())
 }
 
 fn log_problems(stage: &mut MapStage) {

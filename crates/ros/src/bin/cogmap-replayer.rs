@@ -27,127 +27,177 @@ fn run() -> anyhow::Result<()> {
     node::init("replayer");
     let topics = cogmap_ros::topics::from_param()?;
     let p = ReplayerNode::read()?;
-    let path = p.bag.clone();
-    let pace = Pace::new(p.rate);
-    let (start, duration, repeat, window) = (p.start_s, p.duration_s, p.repeat, p.window);
-    let bag = BagReader::open(&path).with_context(|| format!("cannot open bag {path}"))?;
-    let info = bag.info();
-    if info.messages == 0 {
-        bail!("bag {path} holds no messages");
+    let mut player = Player::open(&p, &topics)?;
+    if !player.wait_for_pipeline(p.wait_timeout_s, &topics) {
+        return Ok(()); // shut down while waiting
     }
-    let image_topics: Vec<String> =
-        info.topics.iter().filter(|t| IMAGE_TYPES.contains(&t.msg_type.as_str())).map(|t| t.topic.clone()).collect();
-    if image_topics.is_empty() {
-        let all: Vec<String> = info.topics.iter().map(|t| format!("{} ({})", t.topic, t.msg_type)).collect();
-        bail!("bag {path} has no image topic (sensor_msgs/CompressedImage or Image), only {}", all.join(", "));
+    while player.play_once()? && p.repeat && rosrust::is_ok() {}
+    for (topic, n) in &player.counts {
+        rosrust::ros_info!("published {n:8} on {topic}");
     }
-    let mut pubs: HashMap<String, rosrust::Publisher<RawMessage>> = HashMap::new();
-    for c in bag.connections() {
-        if !pubs.contains_key(&c.topic) {
-            let desc = RawMessageDescription {
-                msg_definition: c.definition.clone(),
-                md5sum: c.md5sum.clone(),
-                msg_type: c.msg_type.clone(),
-            };
-            let p = rosrust::publish_with_description(&c.topic, topics::OUTPUT_QUEUE, desc)
-                .map_err(|e| anyhow::anyhow!("cannot advertise {}: {e}", c.topic))?;
-            pubs.insert(c.topic.clone(), p);
-        }
-    }
-    let clock = node::publisher::<Clock>(topics::CLOCK)?;
-    let (ack_tx, acks) = mpsc::channel();
-    let ack =
-        node::forward(&topics.template(), &ack_tx, |m: cogmap::ViewTemplate| convert::stamp_from_ros(m.header.stamp))?;
+    Ok(())
+}
 
-    // Wait for the pipeline, so that the first messages are not lost.
-    let default_wait = BTreeMap::from([(image_topics[0].clone(), 1), (format!("/{}", topics.odom()), 2)]);
-    let wait: BTreeMap<String, usize> = default_wait;
-    let wait_timeout = p.wait_timeout_s;
-    let timeout = if wait_timeout > 0.0 { Duration::from_secs_f64(wait_timeout) } else { Duration::MAX };
-    rosrust::ros_info!(
-        "{path}: {:.1} s, {} messages; waiting for subscribers {wait:?}",
-        info.duration_secs(),
-        info.messages
-    );
-    let connected = || wait.iter().all(|(t, &n)| pubs.get(t.as_str()).is_none_or(|p| p.subscriber_count() >= n));
-    match node::wait_until(timeout, connected) {
-        None => return Ok(()),
-        Some(false) => {
-            rosrust::ros_warn!("subscribers not all connected after {wait_timeout} s; playing anyway");
+/// The bag, a raw publisher per topic, `/clock`, and the templates that answer images in flight.
+struct Player {
+    path: String,
+    bag: BagReader,
+    image_topics: Vec<String>,
+    pubs: HashMap<String, rosrust::Publisher<RawMessage>>,
+    clock: node::Publisher<Clock>,
+    acks: mpsc::Receiver<Stamp>,
+    ack: node::Input,
+    pace: Pace,
+    window: usize,
+    slice: Slice,
+    counts: BTreeMap<String, u64>,
+}
+
+impl Player {
+    /// Opens `~bag` and advertises every topic of it, with the bag's type, MD5 and definition.
+    fn open(p: &ReplayerNode, topics: &topics::Topics) -> anyhow::Result<Self> {
+        let path = p.bag.clone();
+        let bag = BagReader::open(&path).with_context(|| format!("cannot open bag {path}"))?;
+        let info = bag.info();
+        if info.messages == 0 {
+            bail!("bag {path} holds no messages");
         }
-        Some(true) => {}
-    }
-    // Connected is not yet ready: give the pipeline's own links (attractor → experience map) time.
-    if node::wait_until(Duration::from_secs(1), || false).is_none() {
-        return Ok(());
+        let image_topics: Vec<String> = (info.topics.iter())
+            .filter(|t| IMAGE_TYPES.contains(&t.msg_type.as_str()))
+            .map(|t| t.topic.clone())
+            .collect();
+        if image_topics.is_empty() {
+            let all: Vec<String> = info.topics.iter().map(|t| format!("{} ({})", t.topic, t.msg_type)).collect();
+            bail!("bag {path} has no image topic (sensor_msgs/CompressedImage or Image), only {}", all.join(", "));
+        }
+        let mut pubs: HashMap<String, rosrust::Publisher<RawMessage>> = HashMap::new();
+        for c in bag.connections() {
+            if !pubs.contains_key(&c.topic) {
+                let desc = RawMessageDescription {
+                    msg_definition: c.definition.clone(),
+                    md5sum: c.md5sum.clone(),
+                    msg_type: c.msg_type.clone(),
+                };
+                let p = rosrust::publish_with_description(&c.topic, topics::OUTPUT_QUEUE, desc)
+                    .map_err(|e| anyhow::anyhow!("cannot advertise {}: {e}", c.topic))?;
+                pubs.insert(c.topic.clone(), p);
+            }
+        }
+        let (ack_tx, acks) = mpsc::channel();
+        let ack = node::forward(&topics.template(), &ack_tx, |m: cogmap::ViewTemplate| {
+            convert::stamp_from_ros(m.header.stamp)
+        })?;
+        let slice = Slice::new(info.start, info.end, p.start_s, p.duration_s);
+        Ok(Player {
+            clock: node::publisher::<Clock>(topics::CLOCK)?,
+            path,
+            bag,
+            image_topics,
+            pubs,
+            acks,
+            ack,
+            pace: Pace::new(p.rate),
+            window: p.window,
+            slice,
+            counts: BTreeMap::new(),
+        })
     }
 
-    let slice = Slice::new(info.start, info.end, start, duration);
-    let total_s = slice.until.unwrap_or(info.end).seconds_since(slice.from).max(0.0);
-    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-    'replay: loop {
+    /// Waits for the pipeline's subscribers (one on the image topic, two on odometry), so that the
+    /// first messages are not lost, at most `wait_timeout` s (0 = forever). `false` on shutdown.
+    fn wait_for_pipeline(&self, wait_timeout: f64, topics: &topics::Topics) -> bool {
+        let wait = BTreeMap::from([(self.image_topics[0].clone(), 1), (format!("/{}", topics.odom()), 2)]);
+        let timeout = if wait_timeout > 0.0 { Duration::from_secs_f64(wait_timeout) } else { Duration::MAX };
+        let info = self.bag.info();
+        rosrust::ros_info!(
+            "{}: {:.1} s, {} messages; waiting for subscribers {wait:?}",
+            self.path,
+            info.duration_secs(),
+            info.messages
+        );
+        let pubs = &self.pubs;
+        let connected = || wait.iter().all(|(t, &n)| pubs.get(t.as_str()).is_none_or(|p| p.subscriber_count() >= n));
+        match node::wait_until(timeout, connected) {
+            None => return false,
+            Some(false) => {
+                rosrust::ros_warn!("subscribers not all connected after {wait_timeout} s; playing anyway");
+            }
+            Some(true) => {}
+        }
+        // Connected is not yet ready: give the pipeline's own links (attractor → experience map) time.
+        node::wait_until(Duration::from_secs(1), || false).is_some()
+    }
+
+    /// Plays the slice once. `false` when the node shut down.
+    fn play_once(&mut self) -> anyhow::Result<bool> {
+        let info = self.bag.info();
+        let total_s = self.slice.until.unwrap_or(info.end).seconds_since(self.slice.from).max(0.0);
         let (wall0, mut first, mut last_clock) = (Instant::now(), None, None);
         let (mut in_flight, mut sent, mut last_log) = (VecDeque::new(), 0u64, Instant::now());
-        for m in bag.messages(&[]) {
-            let m = m.with_context(|| format!("reading {path}"))?;
-            if !slice.contains(m.time) {
-                if slice.until.is_some_and(|u| m.time >= u) {
+        for m in self.bag.messages(&[]) {
+            let m = m.with_context(|| format!("reading {}", self.path))?;
+            if !self.slice.contains(m.time) {
+                if self.slice.until.is_some_and(|u| m.time >= u) {
                     break;
                 }
                 continue;
             }
+            let image = self.image_topics.iter().any(|t| *t == *m.topic);
             let t0 = *first.get_or_insert(m.time);
-            if let Some(due) = pace.due(t0, m.time) {
-                let deadline = wall0 + due;
-                if node::wait_until(deadline.saturating_duration_since(Instant::now()), || Instant::now() >= deadline)
-                    .is_none()
-                {
-                    break 'replay;
-                }
-            } else if image_topics.iter().any(|t| *t == *m.topic) && ack.publisher_count() > 0 {
-                // Rate 0: bound the images in flight; a template answers every image up to its stamp.
-                match wait_for_room(&acks, &mut in_flight, window, Duration::from_secs(10)) {
-                    None => break 'replay,
-                    Some(false) => {
-                        rosrust::ros_warn!("no LocalView/Template for 10 s; is local_view running? continuing");
-                        in_flight.clear();
-                    }
-                    Some(true) => {}
-                }
-            }
-            if !rosrust::is_ok() {
-                break 'replay;
+            if !self.wait_until_due(wall0, t0, m.time, image, &mut in_flight) || !rosrust::is_ok() {
+                return Ok(false);
             }
             if last_clock.is_none_or(|c: Stamp| m.time.seconds_since(c) >= 0.01) {
-                node::send(&clock, topics::CLOCK, Clock { clock: convert::stamp_to_ros(m.time) });
+                node::send(&self.clock, topics::CLOCK, Clock { clock: convert::stamp_to_ros(m.time) });
                 last_clock = Some(m.time);
             }
-            if pace.rate() == 0.0 && image_topics.iter().any(|t| *t == *m.topic) {
+            if self.pace.rate() == 0.0 && image {
                 in_flight.push_back(header_stamp(&m.data).unwrap_or(m.time));
             }
-            if let Some(p) = pubs.get(&*m.topic) {
+            if let Some(p) = self.pubs.get(&*m.topic) {
                 if node::send_ros(p, &m.topic, RawMessage(m.data)) {
-                    *counts.entry(m.topic.to_string()).or_default() += 1;
+                    *self.counts.entry(m.topic.to_string()).or_default() += 1;
                     sent += 1;
                 }
             }
             if last_log.elapsed() >= Duration::from_secs(5) {
                 last_log = Instant::now();
-                rosrust::ros_info!(
-                    "{}",
-                    progress_line(m.time.seconds_since(slice.from), total_s, wall0.elapsed().as_secs_f64(), sent)
-                );
+                let played = m.time.seconds_since(self.slice.from);
+                rosrust::ros_info!("{}", progress_line(played, total_s, wall0.elapsed().as_secs_f64(), sent));
             }
         }
         rosrust::ros_info!("{}", progress_line(total_s, total_s, wall0.elapsed().as_secs_f64(), sent));
-        if !repeat || !rosrust::is_ok() {
-            break;
+        Ok(true)
+    }
+
+    /// Waits until the message of bag time `t` is due: its wall deadline at a rate, or at rate 0 (for
+    /// an `image`, while a local view answers) room among the images in flight. `false` on shutdown.
+    fn wait_until_due(
+        &self,
+        wall0: Instant,
+        first: Stamp,
+        t: Stamp,
+        image: bool,
+        in_flight: &mut VecDeque<Stamp>,
+    ) -> bool {
+        if let Some(due) = self.pace.due(first, t) {
+            let deadline = wall0 + due;
+            let left = deadline.saturating_duration_since(Instant::now());
+            return node::wait_until(left, || Instant::now() >= deadline).is_some();
         }
+        if image && self.ack.publisher_count() > 0 {
+            // Rate 0: bound the images in flight; a template answers every image up to its stamp.
+            match wait_for_room(&self.acks, in_flight, self.window, Duration::from_secs(10)) {
+                None => return false,
+                Some(false) => {
+                    rosrust::ros_warn!("no LocalView/Template for 10 s; is local_view running? continuing");
+                    in_flight.clear();
+                }
+                Some(true) => {}
+            }
+        }
+        true
     }
-    for (topic, n) in &counts {
-        rosrust::ros_info!("published {n:8} on {topic}");
-    }
-    Ok(())
 }
 
 /// Blocks until fewer than `window` images are in flight (`Some(true)`), `timeout` passes without

@@ -169,35 +169,19 @@ pub fn map_to_base(stamp: Stamp, pose: &Pose2) -> tf2_msgs::TFMessage {
 mod tests {
     use super::*;
     use cogmap_attractor::Phases;
-    use cogmap_core::{ActionKind, Odometry, TopologicalAction};
 
-    /// A square of four experiences, 1 m sides, closed by a loop-closure link 3 → 0.
+    /// A square of four experiences, 1 m sides, closed by a loop-closure link 3 → 0 (the drive of
+    /// [`crate::rostest::square_drive`], each action after the odometry up to its stamp).
     fn square() -> ExperienceMap {
         let mut m = ExperienceMap::new(cogmap_expmap::Params::default(), cogmap_core::OdometryParams::default());
-        let mut t = 0.0;
-        let odo = |m: &mut ExperienceMap, t: &mut f64, v: f64, w: f64, secs: f64| {
-            let n = (secs / 0.05).round() as usize;
-            for _ in 0..n {
-                *t += 0.05;
-                m.on_odometry(&Odometry::new(Stamp::from_secs_f64(*t), v, w));
+        let (odometry, actions) = crate::rostest::square_drive(0.0, 0.0);
+        let mut odometry = odometry.iter().peekable();
+        for a in &actions {
+            while let Some(o) = odometry.next_if(|o| o.stamp <= a.stamp) {
+                m.on_odometry(o);
             }
-        };
-        let act = |t: f64, kind, src_id, dest_id| TopologicalAction {
-            stamp: Stamp::from_secs_f64(t),
-            kind,
-            src_id,
-            dest_id,
-            relative_rad: 0.0,
-        };
-        m.on_odometry(&Odometry::new(Stamp(0), 0.0, 0.0));
-        m.on_action(&act(0.0, ActionKind::CreateNode, 0, 0)).unwrap();
-        for k in 1..4u32 {
-            odo(&mut m, &mut t, 0.2, 0.0, 5.0);
-            odo(&mut m, &mut t, 0.0, std::f64::consts::FRAC_PI_2, 1.0);
-            m.on_action(&act(t, ActionKind::CreateNode, k - 1, k)).unwrap();
+            m.on_action(a).unwrap();
         }
-        odo(&mut m, &mut t, 0.2, 0.0, 5.0);
-        m.on_action(&act(t, ActionKind::CreateEdge, 3, 0)).unwrap();
         m
     }
 

@@ -1,4 +1,7 @@
-//! The one JUnit helper every Rust rostest node uses.
+//! What every Rust rostest node shares: the JUnit report, the set-up of a node that checks a bag run
+//! against the offline pipeline ([`BagTest`]), the receive loops ([`Inbox`], [`receive_until`],
+//! [`receive_until_replay_ends`]) and the evaluation of a map received from the nodes ([`ros_record`],
+//! [`check_ate`]).
 //!
 //! rostest decides pass or fail **only** from the XML file a test node writes to the path it passes
 //! as `--gtest_output=xml:PATH`; the node's exit code is ignored, and a node that writes nothing
@@ -211,6 +214,212 @@ pub fn offline_run(
         ..cogmap_offline::RunOptions::default()
     };
     Ok(cogmap_offline::run_bag(bag, slam, &options, |_| {})?)
+}
+
+/// What a test node keeps of the messages it receives (on one channel, from [`crate::node::forward`]).
+pub trait Inbox {
+    /// The node's input enum.
+    type Msg;
+    /// Keeps what it needs of `m`.
+    fn take(&mut self, m: Self::Msg);
+}
+
+/// Takes every message that has arrived on `rx` into `seen`; returns how many.
+pub fn drain<S: Inbox>(rx: &std::sync::mpsc::Receiver<S::Msg>, seen: &mut S) -> usize {
+    let mut n = 0;
+    while let Ok(m) = rx.try_recv() {
+        seen.take(m);
+        n += 1;
+    }
+    n
+}
+
+/// Receives into `seen` until `until(seen)` holds (`Some(true)`), `timeout` passes (`Some(false)`) or
+/// the node shuts down (`None`).
+pub fn receive_until<S: Inbox>(
+    rx: &std::sync::mpsc::Receiver<S::Msg>,
+    seen: &mut S,
+    timeout: Duration,
+    mut until: impl FnMut(&S) -> bool,
+) -> Option<bool> {
+    crate::node::wait_until(timeout, || {
+        drain(rx, seen);
+        until(seen)
+    })
+}
+
+/// How a bag run ended for a test node ([`receive_until_replay_ends`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ReplayEnd {
+    /// `Some(true)`: the replayer left and the pipeline went quiet; `Some(false)`: not within the
+    /// timeout; `None`: the test node was shut down.
+    pub done: Option<bool>,
+    /// Whether the replayer's `/clock` publisher was ever seen.
+    pub replayer_seen: bool,
+    /// Wall time of the run.
+    pub wall: Duration,
+    /// The timeout.
+    pub timeout: Duration,
+}
+
+impl ReplayEnd {
+    /// Records case `name`: the replayer finished and the pipeline went quiet within the timeout.
+    pub fn check(&self, report: &mut TestReport, name: &str) {
+        report.check(name, self.done == Some(true), || {
+            format!(
+                "the replayer did not finish and go quiet within {:?} (replayer seen: {})",
+                self.timeout, self.replayer_seen
+            )
+        });
+    }
+}
+
+/// Receives into `seen` until the replayer has left (`clock`, a subscription to `/clock`, has had a
+/// publisher and has none any more) and nothing has arrived for `quiet`; at most `timeout`. `tick` runs
+/// at every poll (every 10 ms), after the messages are taken.
+pub fn receive_until_replay_ends<S: Inbox>(
+    rx: &std::sync::mpsc::Receiver<S::Msg>,
+    seen: &mut S,
+    clock: &crate::node::Input,
+    (timeout, quiet): (Duration, Duration),
+    mut tick: impl FnMut(),
+) -> ReplayEnd {
+    let started = Instant::now();
+    let (mut last_input, mut replayer_seen) = (Instant::now(), false);
+    let done = crate::node::wait_until(timeout, || {
+        if drain(rx, seen) > 0 {
+            last_input = Instant::now();
+        }
+        tick();
+        replayer_seen |= clock.publisher_count() > 0;
+        replayer_seen && clock.publisher_count() == 0 && last_input.elapsed() >= quiet
+    });
+    ReplayEnd { done, replayer_seen, wall: started.elapsed(), timeout }
+}
+
+/// The set-up of a test node that runs the nodes on a bag and compares them with the offline pipeline.
+#[derive(Debug, Clone)]
+pub struct BagTest {
+    /// The nodes' topics (`~topic_root`).
+    pub topics: crate::topics::Topics,
+    /// `~bag` (required).
+    pub bag: PathBuf,
+    /// The pipeline's parameters (`~view`, `~attractor`, `~expmap`, `~odometry`).
+    pub slam: cogmap_pipeline::SlamParams,
+}
+
+/// The offline reference running on its own thread ([`BagTest::offline`]).
+#[derive(Debug)]
+pub struct Offline(std::thread::JoinHandle<anyhow::Result<(cogmap_offline::BagRun, Duration)>>);
+
+impl Offline {
+    /// The reference run and its wall time.
+    ///
+    /// # Errors
+    /// The run's error, or that it panicked.
+    pub fn join(self) -> anyhow::Result<(cogmap_offline::BagRun, Duration)> {
+        self.0.join().map_err(|_| anyhow::anyhow!("the offline run panicked"))?
+    }
+}
+
+impl BagTest {
+    /// Connects to the master as node `name` and reads the topics, `~bag` and the pipeline's parameters.
+    ///
+    /// # Errors
+    /// A parameter that is missing (`~bag`) or cannot be read, naming it.
+    pub fn start(name: &str) -> anyhow::Result<Self> {
+        crate::node::init(name);
+        let topics = crate::topics::from_param()?;
+        let bag: String = crate::params::get_or("~bag", String::new())?;
+        anyhow::ensure!(!bag.is_empty(), "parameter ~bag is not set");
+        Ok(BagTest { topics, bag: PathBuf::from(bag), slam: crate::params::slam_params()? })
+    }
+
+    /// The offline pipeline on the bag ([`offline_run`]), started now on its own thread, in parallel
+    /// with the ROS run.
+    pub fn offline(&self) -> Offline {
+        let (bag, slam, topics) = (self.bag.clone(), self.slam.clone(), self.topics.clone());
+        Offline(std::thread::spawn(move || {
+            let t = Instant::now();
+            offline_run(&bag, slam, &topics).map(|r| (r, t.elapsed()))
+        }))
+    }
+}
+
+/// The map the nodes published, with the actions received and the reference's ground truth, as a
+/// [`cogmap_pipeline::RunRecord`] for evaluation: the same builder as `cogmap evaluate --bag`.
+///
+/// # Errors
+/// When the builder has no map.
+pub fn ros_record<'a>(
+    map: &cogmap_msgs::cogmap::TopologicalMap,
+    actions: impl IntoIterator<Item = &'a cogmap_core::TopologicalAction>,
+    ground_truth: &[cogmap_pipeline::GroundTruthSample],
+) -> anyhow::Result<(cogmap_pipeline::RunRecord, cogmap_offline::recorded::RecordedReport)> {
+    let mut rec = cogmap_offline::recorded::RecordedRun::default();
+    rec.push_map_msg(map);
+    actions.into_iter().for_each(|a| rec.push_action(*a));
+    ground_truth.iter().for_each(|g| rec.push_ground_truth(*g));
+    rec.finish().ok_or_else(|| anyhow::anyhow!("no map"))
+}
+
+/// Records case `ate_under_threshold`: the SE(2)-aligned ATE of the nodes' map `ros` under `max_ate`
+/// metres; logs it beside the offline run's.
+pub fn check_ate(
+    report: &mut TestReport,
+    ros: Option<&cogmap_pipeline::RunRecord>,
+    offline: &cogmap_pipeline::RunRecord,
+    max_ate: f64,
+) {
+    let options = cogmap_eval::EvalOptions::default();
+    let ate = ros.and_then(|r| cogmap_eval::evaluate(r, &options).ate);
+    if let (Some(a), Some(o)) = (&ate, &cogmap_eval::evaluate(offline, &options).ate) {
+        eprintln!(
+            "[{}] ATE (ROS map) SE(2) rmse {:.4} m, Sim(2) rmse {:.4} m (scale {:.3}) over {} experiences; \
+             offline SE(2) rmse {:.4} m; threshold {max_ate} m",
+            report.suite, a.se2.stats.rmse, a.sim2.stats.rmse, a.sim2.transform.scale, a.se2.stats.n, o.se2.stats.rmse
+        );
+    }
+    report.check("ate_under_threshold", ate.as_ref().is_some_and(|a| a.se2.stats.rmse < max_ate), || match &ate {
+        Some(a) => format!("SE(2)-aligned ATE rmse {:.4} m >= {max_ate} m", a.se2.stats.rmse),
+        None => "no ATE: no map or no ground truth".into(),
+    });
+}
+
+/// A drive round a 1 m square, the fixture of the experience-map tests: odometry at 20 Hz from `start_s`,
+/// per side 5 s at 0.2 m/s, then a 1 s turn of 90° plus `drift` rad (so that the loop does not close by
+/// itself); CREATE_NODE at the start and at the first three corners, CREATE_EDGE 3 → 0 at the fourth;
+/// then 0.5 s standing still.
+pub fn square_drive(start_s: f64, drift: f64) -> (Vec<cogmap_core::Odometry>, Vec<cogmap_core::TopologicalAction>) {
+    use cogmap_core::{ActionKind, Odometry, Stamp, TopologicalAction};
+    let (mut odometry, mut actions, mut t) = (Vec::new(), Vec::new(), start_s);
+    let sample = |t: f64, v: f64, w: f64| Odometry::new(Stamp::from_secs_f64(t), v, w);
+    let act = |t: f64, kind, src_id, dest_id| TopologicalAction {
+        stamp: Stamp::from_secs_f64(t),
+        kind,
+        src_id,
+        dest_id,
+        relative_rad: 0.0,
+    };
+    odometry.push(sample(t, 0.0, 0.0));
+    actions.push(act(t, ActionKind::CreateNode, 0, 0));
+    for k in 1..=4u32 {
+        for _ in 0..100 {
+            t += 0.05;
+            odometry.push(sample(t, 0.2, 0.0));
+        }
+        for _ in 0..20 {
+            t += 0.05;
+            odometry.push(sample(t, 0.0, std::f64::consts::FRAC_PI_2 + drift));
+        }
+        let kind = if k == 4 { ActionKind::CreateEdge } else { ActionKind::CreateNode };
+        actions.push(act(t, kind, k - 1, k % 4));
+    }
+    for _ in 0..10 {
+        t += 0.05;
+        odometry.push(sample(t, 0.0, 0.0));
+    }
+    (odometry, actions)
 }
 
 #[cfg(test)]

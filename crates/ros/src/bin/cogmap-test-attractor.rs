@@ -7,7 +7,7 @@ use cogmap_core::{angle::signed_delta, ActionKind, CorrectionEntry, MapCorrectio
 use cogmap_msgs::{cogmap, convert, nav_msgs};
 use cogmap_ros::{
     node,
-    rostest::{self, TestReport},
+    rostest::{self, Inbox, TestReport},
 };
 use std::sync::mpsc;
 use std::time::Duration;
@@ -15,6 +15,22 @@ use std::time::Duration;
 enum In {
     Action(cogmap::TopologicalAction),
     Phases(cogmap::ExperiencePhases),
+}
+
+#[derive(Default)]
+struct Seen {
+    actions: Vec<TopologicalAction>,
+    phases: Vec<cogmap::ExperiencePhases>,
+}
+
+impl Inbox for Seen {
+    type Msg = In;
+    fn take(&mut self, m: In) {
+        match m {
+            In::Action(a) => self.actions.extend(convert::action(&a).ok()),
+            In::Phases(p) => self.phases.push(p),
+        }
+    }
 }
 
 fn main() {
@@ -50,22 +66,11 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         let vt = cogmap_core::ViewTemplate { stamp: t(s), id, relative_rad: 0.0 };
         node::send(&templates, &topics.template(), convert::view_template_msg(&vt));
     }
-    let (mut actions, mut phases) = (Vec::<TopologicalAction>::new(), Vec::<cogmap::ExperiencePhases>::new());
-    let collect = |actions: &mut Vec<TopologicalAction>, phases: &mut Vec<cogmap::ExperiencePhases>| {
-        while let Ok(m) = rx.try_recv() {
-            match m {
-                In::Action(a) => actions.extend(convert::action(&a).ok()),
-                In::Phases(p) => phases.push(p),
-            }
-        }
-    };
-    node::wait_until(Duration::from_secs(10), || {
-        collect(&mut actions, &mut phases);
-        actions.len() >= 3
-    });
+    let mut seen = Seen::default();
+    rostest::receive_until(&rx, &mut seen, Duration::from_secs(10), |s| s.actions.len() >= 3);
     // View 2 must wait for the correction of the edge: give it time to (wrongly) come through.
     node::wait_until(Duration::from_secs(1), || false);
-    collect(&mut actions, &mut phases);
+    rostest::drain(&rx, &mut seen);
     let act =
         |s: f64, kind, src_id, dest_id| TopologicalAction { stamp: t(s), kind, src_id, dest_id, relative_rad: 0.0 };
     let want = vec![
@@ -73,8 +78,9 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         act(1.0, ActionKind::CreateNode, 0, 1),
         act(1.5, ActionKind::CreateEdge, 1, 0),
     ];
+    let actions = &seen.actions;
     report
-        .check("creates_nodes_and_closes_the_loop", actions == want, || format!("actions {actions:?}, want {want:?}"));
+        .check("creates_nodes_and_closes_the_loop", *actions == want, || format!("actions {actions:?}, want {want:?}"));
 
     let h = 0.3;
     let entry = |id, created: Pose2, optimised| CorrectionEntry { id, created, optimised };
@@ -86,10 +92,8 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         ],
     };
     node::send(&corrections, &topics.correction(), convert::correction_msg(&c));
-    node::wait_until(Duration::from_secs(10), || {
-        collect(&mut actions, &mut phases);
-        actions.len() >= 4 && !phases.is_empty()
-    });
+    rostest::receive_until(&rx, &mut seen, Duration::from_secs(10), |s| s.actions.len() >= 4 && !s.phases.is_empty());
+    let (actions, phases) = (&seen.actions, &seen.phases);
     let next = actions.get(3).copied();
     let want_next = act(2.0, ActionKind::CreateNode, 0, 2);
     report.check("resumes_after_the_correction", next == Some(want_next), || {

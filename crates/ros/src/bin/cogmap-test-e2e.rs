@@ -10,17 +10,15 @@
 //! Parameters: `~bag` (required), `~max_ate_m` (default 0.35), `~min_templates` (default 20),
 //! `~timeout` (s for the whole run, default 500), `~quiet`.
 use cogmap_core::{ActionKind, TopologicalAction};
-use cogmap_eval::EvalOptions;
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
-use cogmap_offline::recorded::RecordedRun;
-use cogmap_pipeline::{GroundTruthSample, RunRecord};
+use cogmap_pipeline::RunRecord;
 use cogmap_ros::{
     node, params,
-    rostest::{self, TestReport},
+    rostest::{self, BagTest, Inbox, TestReport},
     topics,
 };
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Positions, phases and angles must agree to this (radians or metres).
 const TOLERANCE: f64 = 1e-9;
@@ -44,7 +42,8 @@ struct Seen {
     phases: Option<cogmap::ExperiencePhases>,
 }
 
-impl Seen {
+impl Inbox for Seen {
+    type Msg = In;
     fn take(&mut self, m: In) {
         match m {
             In::Template => self.templates += 1,
@@ -67,11 +66,8 @@ fn main() {
 }
 
 fn run(report: &mut TestReport) -> anyhow::Result<()> {
-    node::init("test_e2e");
-    let topics = cogmap_ros::topics::from_param()?;
-    let bag: String = params::get_or("~bag", String::new())?;
-    anyhow::ensure!(!bag.is_empty(), "parameter ~bag is not set");
-    let slam = params::slam_params()?;
+    let test = BagTest::start("test_e2e")?;
+    let topics = &test.topics;
     let max_ate: f64 = params::get_or("~max_ate_m", 0.35)?;
     let min_templates: u64 = params::get_or("~min_templates", 20)?;
     let timeout = Duration::from_secs_f64(params::get_or("~timeout", 500.0)?);
@@ -88,47 +84,27 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let (clock_tx, clock_rx) = mpsc::channel::<()>();
     let clock = node::forward(topics::CLOCK, &clock_tx, |_: Clock| ())?;
     drop(tx);
+    let offline = test.offline(); // the reference, in parallel with the ROS run
 
-    // The reference, in parallel with the ROS run.
-    let offline = {
-        let (bag, slam, topics) = (bag.clone(), slam.clone(), topics.clone());
-        std::thread::spawn(move || {
-            let t = Instant::now();
-            rostest::offline_run(std::path::Path::new(&bag), slam, &topics).map(|r| (r, t.elapsed()))
-        })
-    };
-
-    let started = Instant::now();
     let mut seen = Seen::default();
-    let mut last_input = Instant::now();
-    let mut replayer_seen = false;
-    let done = node::wait_until(timeout, || {
-        while let Ok(m) = rx.try_recv() {
-            seen.take(m);
-            last_input = Instant::now();
-        }
+    let end = rostest::receive_until_replay_ends(&rx, &mut seen, &clock, (timeout, quiet), || {
         while clock_rx.try_recv().is_ok() {}
-        replayer_seen |= clock.publisher_count() > 0;
-        replayer_seen && clock.publisher_count() == 0 && last_input.elapsed() >= quiet
     });
-    let ros_wall = started.elapsed();
-    if done.is_none() {
+    if end.done.is_none() {
         return Ok(()); // shut down: write what we have
     }
-    report.check("pipeline_finishes", done == Some(true), || {
-        format!("the replayer did not finish and go quiet within {timeout:?} (replayer seen: {replayer_seen})")
-    });
+    end.check(report, "pipeline_finishes");
     eprintln!(
         "test_e2e: ROS run {:.1} s wall: {} templates, {} actions, {} maps, {} corrections",
-        ros_wall.as_secs_f64(),
+        end.wall.as_secs_f64(),
         seen.templates,
         seen.actions.len(),
         seen.maps,
         seen.corrections
     );
-    let (off, off_wall) = offline.join().map_err(|_| anyhow::anyhow!("the offline run panicked"))??;
+    let (off, off_wall) = offline.join()?;
     if let Some(e) = &off.read_error {
-        anyhow::bail!("the offline reference stopped at damage in {bag}: {e}");
+        anyhow::bail!("the offline reference stopped at damage in {}: {e}", test.bag.display());
     }
     eprintln!(
         "test_e2e: offline run {:.1} s wall ({} messages skipped{})",
@@ -136,9 +112,36 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         off.skipped,
         off.first_skipped.as_deref().map(|s| format!(", first: {s}")).unwrap_or_default()
     );
+    check_counts(report, &seen, &off.result.summary.counts, min_templates);
     let reference = &off.result.record;
-    let counts = &off.result.summary.counts;
+    report.check("actions_equal_offline", same_actions(&seen.actions, &reference.actions).is_ok(), || {
+        same_actions(&seen.actions, &reference.actions).err().unwrap_or_default()
+    });
+    let ros_record = seen.map.as_ref().map(|m| {
+        let r = rostest::ros_record(m, &seen.actions, &reference.ground_truth);
+        r.map(|(record, what)| {
+            eprintln!("test_e2e: ROS map: {what}");
+            record
+        })
+    });
+    let map_diff = match &ros_record {
+        None => Err("no ExperienceMap/Map received".to_string()),
+        Some(Err(e)) => Err(format!("{e:#}")),
+        Some(Ok(r)) => same_map(r, reference),
+    };
+    report.case("map_equals_offline", map_diff);
+    let phase_diff = match &seen.phases {
+        None => Err("no Attractor/Phases received".to_string()),
+        Some(p) => same_phases(p, reference),
+    };
+    report.case("phases_equal_offline", phase_diff);
+    rostest::check_ate(report, ros_record.as_ref().and_then(|r| r.as_ref().ok()), reference, max_ate);
+    Ok(())
+}
 
+/// The cases on what the nodes published: decodable actions, a template per image, experiences,
+/// loop closures and corrections.
+fn check_counts(report: &mut TestReport, seen: &Seen, counts: &cogmap_pipeline::RunCounts, min_templates: u64) {
     report.check("actions_decode", seen.bad_actions.is_empty(), || format!("{:?}", seen.bad_actions));
     report.check("templates_created", counts.templates >= min_templates && seen.templates > 0, || {
         format!(
@@ -154,40 +157,6 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     report.check("experiences_created", creates > 1, || format!("{creates} CREATE_NODE actions"));
     report.check("loop_closures", edges > 0, || "no CREATE_EDGE action".into());
     report.check("corrections_received", seen.corrections > 0, || "no MapCorrection".into());
-    report.check("actions_equal_offline", same_actions(&seen.actions, &reference.actions).is_ok(), || {
-        same_actions(&seen.actions, &reference.actions).err().unwrap_or_default()
-    });
-
-    let ros_record = seen.map.as_ref().map(|m| record_from_ros(m, &seen.actions, &reference.ground_truth));
-    let map_diff = match &ros_record {
-        None => Err("no ExperienceMap/Map received".to_string()),
-        Some(Err(e)) => Err(format!("{e:#}")),
-        Some(Ok(r)) => same_map(r, reference),
-    };
-    report.case("map_equals_offline", map_diff);
-    let phase_diff = match &seen.phases {
-        None => Err("no Attractor/Phases received".to_string()),
-        Some(p) => same_phases(p, reference),
-    };
-    report.case("phases_equal_offline", phase_diff);
-
-    let ate = ros_record
-        .as_ref()
-        .and_then(|r| r.as_ref().ok())
-        .and_then(|r| cogmap_eval::evaluate(r, &EvalOptions::default()).ate);
-    let offline_ate = cogmap_eval::evaluate(reference, &EvalOptions::default()).ate;
-    if let (Some(a), Some(o)) = (&ate, &offline_ate) {
-        eprintln!(
-            "test_e2e: ATE (ROS map) SE(2) rmse {:.4} m, Sim(2) rmse {:.4} m (scale {:.3}) over {} experiences; \
-             offline SE(2) rmse {:.4} m; threshold {max_ate} m",
-            a.se2.stats.rmse, a.sim2.stats.rmse, a.sim2.transform.scale, a.se2.stats.n, o.se2.stats.rmse
-        );
-    }
-    report.check("ate_under_threshold", ate.is_some_and(|a| a.se2.stats.rmse < max_ate), || match ate {
-        Some(a) => format!("SE(2)-aligned ATE rmse {:.4} m >= {max_ate} m", a.se2.stats.rmse),
-        None => "no ATE: no map or no ground truth".into(),
-    });
-    Ok(())
 }
 
 fn close(a: f64, b: f64) -> bool {
@@ -210,21 +179,6 @@ fn same_actions(ros: &[TopologicalAction], offline: &[TopologicalAction]) -> Res
         return Err(format!("ROS published {} actions, offline made {}", ros.len(), offline.len()));
     }
     Ok(())
-}
-
-/// The ROS map as a [`RunRecord`] for evaluation: the same builder as `cogmap evaluate --bag`.
-fn record_from_ros(
-    map: &cogmap::TopologicalMap,
-    actions: &[TopologicalAction],
-    ground_truth: &[GroundTruthSample],
-) -> anyhow::Result<RunRecord> {
-    let mut rec = RecordedRun::default();
-    rec.push_map_msg(map);
-    actions.iter().for_each(|a| rec.push_action(*a));
-    ground_truth.iter().for_each(|g| rec.push_ground_truth(*g));
-    let (record, report) = rec.finish().ok_or_else(|| anyhow::anyhow!("no map"))?;
-    eprintln!("test_e2e: ROS map: {report}");
-    Ok(record)
 }
 
 /// `Err` names the first difference between the ROS map and the offline map.

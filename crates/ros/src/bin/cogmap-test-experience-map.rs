@@ -3,11 +3,11 @@
 //! checks the Correction after the loop closure, the TopologicalMap and the MarkerArray; then kills
 //! the node (`rosnode kill`), lets roslaunch respawn it, and checks that the map it loads from
 //! `~map_file` has every experience and link, at the same poses.
-use cogmap_core::{ActionKind, Stamp, TopologicalAction};
+use cogmap_core::TopologicalAction;
 use cogmap_msgs::{cogmap, convert, nav_msgs, visualization_msgs};
 use cogmap_ros::{
     node,
-    rostest::{self, TestReport},
+    rostest::{self, Inbox, TestReport},
 };
 use std::sync::mpsc;
 use std::time::Duration;
@@ -22,42 +22,16 @@ fn main() {
     rostest::main("experience_map", run);
 }
 
-/// Odometry samples (20 Hz) and actions of the square: 5 s at 0.2 m/s per side, then a 1 s turn
-/// of 90° plus a drift of 0.05 rad, so the loop does not close by itself.
+/// Odometry messages (20 Hz) and actions of the square ([`rostest::square_drive`]), with a drift of 0.05 rad
+/// per turn, so the loop does not close by itself.
 fn square() -> (Vec<nav_msgs::Odometry>, Vec<TopologicalAction>) {
-    let (mut odom, mut actions, mut t) = (Vec::new(), Vec::new(), 1000.0);
-    let sample = |t: f64, v: f64, w: f64| {
-        let mut m =
-            nav_msgs::Odometry { header: convert::header(Stamp::from_secs_f64(t), "odom"), ..Default::default() };
-        (m.twist.twist.linear.x, m.twist.twist.angular.z) = (v, w);
+    let (odometry, actions) = rostest::square_drive(1000.0, 0.05);
+    let msg = |o: &cogmap_core::Odometry| {
+        let mut m = nav_msgs::Odometry { header: convert::header(o.stamp, "odom"), ..Default::default() };
+        (m.twist.twist.linear.x, m.twist.twist.angular.z) = (o.v, o.omega);
         m
     };
-    let act = |t: f64, kind, src_id, dest_id| TopologicalAction {
-        stamp: Stamp::from_secs_f64(t),
-        kind,
-        src_id,
-        dest_id,
-        relative_rad: 0.0,
-    };
-    odom.push(sample(t, 0.0, 0.0));
-    actions.push(act(t, ActionKind::CreateNode, 0, 0));
-    for k in 1..=4u32 {
-        for _ in 0..100 {
-            t += 0.05;
-            odom.push(sample(t, 0.2, 0.0));
-        }
-        for _ in 0..20 {
-            t += 0.05;
-            odom.push(sample(t, 0.0, std::f64::consts::FRAC_PI_2 + 0.05));
-        }
-        let kind = if k == 4 { ActionKind::CreateEdge } else { ActionKind::CreateNode };
-        actions.push(act(t, kind, k - 1, k % 4));
-    }
-    for _ in 0..10 {
-        t += 0.05;
-        odom.push(sample(t, 0.0, 0.0));
-    }
-    (odom, actions)
+    (odometry.iter().map(msg).collect(), actions)
 }
 
 #[derive(Default)]
@@ -67,18 +41,14 @@ struct Seen {
     corrections: Vec<cogmap_core::MapCorrection>,
 }
 
-impl Seen {
-    fn collect(&mut self, rx: &mpsc::Receiver<In>, until: impl Fn(&Seen) -> bool) {
-        node::wait_until(Duration::from_secs(20), || {
-            while let Ok(m) = rx.try_recv() {
-                match m {
-                    In::Map(m) => self.map = Some(m),
-                    In::Markers(m) => self.markers = Some(m),
-                    In::Correction(c) => self.corrections.push(convert::correction(&c)),
-                }
-            }
-            until(self)
-        });
+impl Inbox for Seen {
+    type Msg = In;
+    fn take(&mut self, m: In) {
+        match m {
+            In::Map(m) => self.map = Some(m),
+            In::Markers(m) => self.markers = Some(m),
+            In::Correction(c) => self.corrections.push(convert::correction(&c)),
+        }
     }
 }
 
@@ -106,7 +76,7 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let mut seen = Seen::default();
     let closure_drawn =
         |a: &visualization_msgs::MarkerArray| a.markers.iter().any(|m| m.ns == "loop_closures" && !m.points.is_empty());
-    seen.collect(&rx, |s| {
+    rostest::receive_until(&rx, &mut seen, Duration::from_secs(20), |s| {
         s.map.as_ref().is_some_and(|m| m.edge_count >= 4) && s.markers.as_ref().is_some_and(closure_drawn)
     });
     let Seen { map, markers, corrections } = std::mem::take(&mut seen);
@@ -137,7 +107,7 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     // The old node's last map must not count: wait until it is gone (it is respawned 3 s later).
     node::wait_until(Duration::from_secs(10), || map_in.publisher_count() == 0);
     while rx.try_recv().is_ok() {}
-    seen.collect(&rx, |s| s.map.is_some());
+    rostest::receive_until(&rx, &mut seen, Duration::from_secs(20), |s| s.map.is_some());
     let map = seen.map;
     let same = match (&before, &map) {
         (Some(a), Some(b)) => {

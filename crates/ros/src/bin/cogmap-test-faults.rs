@@ -18,10 +18,10 @@ use anyhow::Context;
 use cogmap_core::{ActionKind, Stamp, TopologicalAction};
 use cogmap_eval::{EvalOptions, GroundTruth};
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock, rosgraph_msgs::Log};
-use cogmap_offline::recorded::RecordedRun;
+use cogmap_pipeline::RunRecord;
 use cogmap_ros::{
     node, params,
-    rostest::{self, TestReport},
+    rostest::{self, BagTest, Inbox, TestReport},
     topics,
 };
 use std::collections::BTreeMap;
@@ -92,22 +92,117 @@ fn main() {
     rostest::main("faults", run);
 }
 
-fn run(report: &mut TestReport) -> anyhow::Result<()> {
-    node::init("test_faults");
-    let topics = cogmap_ros::topics::from_param()?;
-    let bag: String = params::get_or("~bag", String::new())?;
-    anyhow::ensure!(!bag.is_empty(), "parameter ~bag is not set");
-    let slam = params::slam_params()?;
-    let mut kills = parse_kills(&params::get_or::<String>("~kills", String::new())?)?;
-    let min_ratio: f64 = params::get_or("~min_experience_ratio", 0.95)?;
-    let max_link: f64 = params::get_or("~max_link_gt_m", 0.2)?;
-    let max_ate: f64 = params::get_or("~max_ate_m", 0.5)?;
-    let max_end_gap: f64 = params::get_or("~max_end_gap_s", 5.0)?;
-    let timeout = Duration::from_secs_f64(params::get_or("~timeout", 600.0)?);
-    let quiet = Duration::from_secs_f64(params::get_or("~quiet", 12.0)?);
-    let expect_up: String = params::get_or("~expect_up", String::new())?;
-    let map_file: String = params::get_or("~map_file", String::new())?;
+/// `~` parameters of the test (beyond [`BagTest`]'s).
+struct Limits {
+    min_ratio: f64,
+    max_link: f64,
+    max_ate: f64,
+    max_end_gap: f64,
+    timeout: Duration,
+    quiet: Duration,
+    expect_up: String,
+    map_file: String,
+}
 
+impl Limits {
+    fn read() -> anyhow::Result<Self> {
+        Ok(Limits {
+            min_ratio: params::get_or("~min_experience_ratio", 0.95)?,
+            max_link: params::get_or("~max_link_gt_m", 0.2)?,
+            max_ate: params::get_or("~max_ate_m", 0.5)?,
+            max_end_gap: params::get_or("~max_end_gap_s", 5.0)?,
+            timeout: Duration::from_secs_f64(params::get_or("~timeout", 600.0)?),
+            quiet: Duration::from_secs_f64(params::get_or("~quiet", 12.0)?),
+            expect_up: params::get_or("~expect_up", String::new())?,
+            map_file: params::get_or("~map_file", String::new())?,
+        })
+    }
+}
+
+/// What the test keeps of the nodes' output.
+#[derive(Default)]
+struct Seen {
+    /// Actions by stamp: a replay after a restart sends some again.
+    actions: BTreeMap<Stamp, TopologicalAction>,
+    sent: usize,
+    map: Option<cogmap::TopologicalMap>,
+    lockstep: Vec<String>,
+    errors: Vec<String>,
+}
+
+impl Inbox for Seen {
+    type Msg = In;
+    fn take(&mut self, m: In) {
+        match m {
+            In::Action(a) => {
+                self.sent += 1;
+                if let Ok(a) = convert::action(&a) {
+                    self.actions.entry(a.stamp).or_insert(a);
+                }
+            }
+            In::Map(m) => self.map = Some(m),
+            In::Log(l) => {
+                if l.msg.contains("out of lockstep") {
+                    self.lockstep.push(format!("{}: {}", l.name, l.msg));
+                }
+                if l.level >= Log::ERROR && l.name != "/test_faults" {
+                    self.errors.push(format!("{}: {}", l.name, l.msg));
+                }
+            }
+        }
+    }
+}
+
+/// The kills, done at their bag times: one group at a time, the next only when its nodes are back.
+struct Killer {
+    kills: Vec<Kill>,
+    first_clock: Option<Stamp>,
+    now_clock: Option<Stamp>,
+    last_poll: Instant,
+}
+
+impl Killer {
+    /// Notes the bag time `/clock` reached, and every 100 ms kills or checks who is back.
+    fn tick(&mut self, clock: &mpsc::Receiver<Stamp>) {
+        while let Ok(t) = clock.try_recv() {
+            self.first_clock = self.first_clock.or(Some(t));
+            self.now_clock = self.now_clock.max(Some(t));
+        }
+        if self.last_poll.elapsed() < Duration::from_millis(100) {
+            return;
+        }
+        self.last_poll = Instant::now();
+        let bag_s = match (self.first_clock, self.now_clock) {
+            (Some(a), Some(b)) => b.seconds_since(a),
+            _ => 0.0,
+        };
+        // The kill in progress: wait until its nodes are back.
+        if let Some(k) = self.kills.iter_mut().find(|k| k.when.is_some() && k.back.is_none()) {
+            let back = k.nodes.iter().zip(&k.killed).all(|(n, &old)| pid_of(n).is_some_and(|p| p != old));
+            if back {
+                k.back = k.when.map(|w| w.elapsed());
+                let after = k.back.unwrap_or_default().as_secs_f64();
+                eprintln!("test_faults: {:?} back after {after:.2} s", k.nodes);
+            }
+        } else if let Some(k) = self.kills.iter_mut().find(|k| k.when.is_none() && bag_s >= k.at_s) {
+            for n in &k.nodes {
+                let pid = pid_of(n).unwrap_or(-1);
+                if pid > 0 {
+                    let status = std::process::Command::new("kill").args(["-9", &pid.to_string()]).status();
+                    eprintln!("test_faults: kill -9 {n} (pid {pid}) at {bag_s:.1} s of bag time: {status:?}");
+                }
+                k.killed.push(pid);
+            }
+            k.when = Some(Instant::now());
+        }
+    }
+}
+
+fn run(report: &mut TestReport) -> anyhow::Result<()> {
+    let test = BagTest::start("test_faults")?;
+    let topics = &test.topics;
+    let kills = parse_kills(&params::get_or::<String>("~kills", String::new())?)?;
+    let limits = Limits::read()?;
     let (tx, rx) = mpsc::channel();
     let _inputs = [
         node::forward(&topics.action(), &tx, In::Action)?,
@@ -117,113 +212,63 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let (clock_tx, clock_rx) = mpsc::channel::<Stamp>();
     let clock = node::forward(topics::CLOCK, &clock_tx, |c: Clock| convert::stamp_from_ros(c.clock))?;
     drop(tx);
+    let offline = test.offline();
 
-    let offline = {
-        let (bag, slam, topics) = (bag.clone(), slam.clone(), topics.clone());
-        std::thread::spawn(move || rostest::offline_run(std::path::Path::new(&bag), slam, &topics))
-    };
-
-    // Actions by stamp: a replay after a restart sends some again.
-    let mut actions: BTreeMap<Stamp, TopologicalAction> = BTreeMap::new();
-    let (mut sent, mut map, mut lockstep, mut errors) =
-        (0usize, None::<cogmap::TopologicalMap>, Vec::new(), Vec::new());
-    let (mut first_clock, mut now_clock) = (None::<Stamp>, None::<Stamp>);
-    let mut last_input = Instant::now();
-    let mut replayer_seen = false;
-    let mut last_poll = Instant::now();
-    let done = node::wait_until(timeout, || {
-        while let Ok(m) = rx.try_recv() {
-            match m {
-                In::Action(a) => {
-                    sent += 1;
-                    if let Ok(a) = convert::action(&a) {
-                        actions.entry(a.stamp).or_insert(a);
-                    }
-                }
-                In::Map(m) => map = Some(m),
-                In::Log(l) => {
-                    if l.msg.contains("out of lockstep") {
-                        lockstep.push(format!("{}: {}", l.name, l.msg));
-                    }
-                    if l.level >= Log::ERROR && l.name != "/test_faults" {
-                        errors.push(format!("{}: {}", l.name, l.msg));
-                    }
-                }
-            }
-            last_input = Instant::now();
-        }
-        while let Ok(t) = clock_rx.try_recv() {
-            first_clock = first_clock.or(Some(t));
-            now_clock = now_clock.max(Some(t));
-        }
-        replayer_seen |= clock.publisher_count() > 0;
-        if last_poll.elapsed() >= Duration::from_millis(100) {
-            last_poll = Instant::now();
-            let bag_s = match (first_clock, now_clock) {
-                (Some(a), Some(b)) => b.seconds_since(a),
-                _ => 0.0,
-            };
-            // The kill in progress: wait until its nodes are back.
-            if let Some(k) = kills.iter_mut().find(|k| k.when.is_some() && k.back.is_none()) {
-                let back = k.nodes.iter().zip(&k.killed).all(|(n, &old)| pid_of(n).is_some_and(|p| p != old));
-                if back {
-                    k.back = k.when.map(|w| w.elapsed());
-                    eprintln!(
-                        "test_faults: {:?} back after {:.2} s",
-                        k.nodes,
-                        k.back.unwrap_or_default().as_secs_f64()
-                    );
-                }
-            } else if let Some(k) = kills.iter_mut().find(|k| k.when.is_none() && bag_s >= k.at_s) {
-                for n in &k.nodes {
-                    let pid = pid_of(n).unwrap_or(-1);
-                    if pid > 0 {
-                        let status = std::process::Command::new("kill").args(["-9", &pid.to_string()]).status();
-                        eprintln!("test_faults: kill -9 {n} (pid {pid}) at {bag_s:.1} s of bag time: {status:?}");
-                    }
-                    k.killed.push(pid);
-                }
-                k.when = Some(Instant::now());
-            }
-        }
-        replayer_seen && clock.publisher_count() == 0 && last_input.elapsed() >= quiet
+    let mut seen = Seen::default();
+    let mut killer = Killer { kills, first_clock: None, now_clock: None, last_poll: Instant::now() };
+    let end = rostest::receive_until_replay_ends(&rx, &mut seen, &clock, (limits.timeout, limits.quiet), || {
+        killer.tick(&clock_rx)
     });
-    if done.is_none() {
+    if end.done.is_none() {
         return Ok(());
     }
-    report.check("pipeline_goes_quiet", done == Some(true), || {
-        format!("the replayer did not finish and go quiet within {timeout:?} (replayer seen: {replayer_seen})")
-    });
-    for k in &kills {
+    end.check(report, "pipeline_goes_quiet");
+    for k in &killer.kills {
         let name = format!("killed_and_back_{}", k.nodes.join("+").replace('/', ""));
         report.check(&name, k.killed.iter().all(|&p| p > 0) && k.back.is_some(), || format!("{k:?}"));
     }
-    if !expect_up.is_empty() {
-        let up = pid_of(&expect_up);
+    if !limits.expect_up.is_empty() {
+        let up = pid_of(&limits.expect_up);
         report.check("empty_private_parameter_starts", up.is_some(), || {
-            format!("{expect_up}, started with `_map_file:=`, is not registered with the master")
+            format!("{}, started with `_map_file:=`, is not registered with the master", limits.expect_up)
         });
     }
-    let off = offline.join().map_err(|_| anyhow::anyhow!("the offline run panicked"))??;
+    let (off, _) = offline.join()?;
     let reference = &off.result.record;
+    eprintln!("test_faults: {} actions received ({} distinct stamps)", seen.sent, seen.actions.len());
+    check_run(report, &seen, reference, &limits);
+    let Some(map) = &seen.map else {
+        report.case("map_received", Err("no ExperienceMap/Map".into()));
+        return Ok(());
+    };
+    check_map(report, map, reference, &limits);
+    let created = creation_stamps(&seen, &test.slam, &limits.map_file);
+    check_links(report, map, &created, reference, limits.max_link);
+    let record = rostest::ros_record(map, seen.actions.values(), &reference.ground_truth).ok().map(|(r, _)| r);
+    rostest::check_ate(report, record.as_ref(), reference, limits.max_ate);
+    Ok(())
+}
 
-    eprintln!("test_faults: {} actions received ({} distinct stamps)", sent, actions.len());
-    let last_ros = actions.keys().next_back().copied();
+/// The pipeline finished (its last action near the offline run's), with no lockstep warning or error.
+fn check_run(report: &mut TestReport, seen: &Seen, reference: &RunRecord, limits: &Limits) {
+    let max_end_gap = limits.max_end_gap;
+    let last_ros = seen.actions.keys().next_back().copied();
     let last_off = reference.actions.last().map(|a| a.stamp);
     report.check(
         "pipeline_finishes",
         matches!((last_ros, last_off), (Some(r), Some(o)) if o.seconds_since(r) <= max_end_gap),
         || format!("last action ROS {last_ros:?}, offline {last_off:?} (more than {max_end_gap} s apart)"),
     );
+    let lockstep = &seen.lockstep;
     report.check("no_out_of_lockstep", lockstep.is_empty(), || {
         format!("{} warnings, first: {:?}", lockstep.len(), lockstep.first())
     });
+    let errors = &seen.errors;
     report.check("no_node_errors", errors.is_empty(), || format!("{} errors: {:?}", errors.len(), errors));
+}
 
-    let Some(map) = map else {
-        report.case("map_received", Err("no ExperienceMap/Map".into()));
-        return Ok(());
-    };
+/// The final map kept (almost) every experience of the offline run.
+fn check_map(report: &mut TestReport, map: &cogmap::TopologicalMap, reference: &RunRecord, limits: &Limits) {
     let n_off = reference.experiences.len();
     let n_ros = map.node.len();
     let ratio = n_ros as f64 / n_off.max(1) as f64;
@@ -232,32 +277,42 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         100.0 * ratio,
         map.edge.len()
     );
-    report.check("experiences_kept", ratio >= min_ratio, || {
+    report.check("experiences_kept", ratio >= limits.min_ratio, || {
         format!(
             "{n_ros} experiences, {:.1} % of the offline run's {n_off} (want >= {:.0} %)",
             100.0 * ratio,
-            100.0 * min_ratio
+            100.0 * limits.min_ratio
         )
     });
+}
 
-    // Creation stamp of each experience: as the map saved it in `~map_file` (saved within `~save_period`
-    // of its last change, long before the run goes quiet), else the first CREATE_NODE naming it that this
-    // node received (an action published while this node was reconnecting to a restarted attractor is
-    // not received here, although the map got it in the replay).
+/// Creation stamp of each experience: as the map saved it in `~map_file` (saved within `~save_period`
+/// of its last change, long before the run goes quiet), else the first CREATE_NODE naming it that this
+/// node received (an action published while this node was reconnecting to a restarted attractor is
+/// not received here, although the map got it in the replay).
+fn creation_stamps(seen: &Seen, slam: &cogmap_pipeline::SlamParams, map_file: &str) -> BTreeMap<u32, Stamp> {
     let mut created: BTreeMap<u32, Stamp> = BTreeMap::new();
     if !map_file.is_empty() {
-        match cogmap_expmap::ExperienceMap::load(
-            std::path::Path::new(&map_file),
-            slam.expmap.clone(),
-            slam.odometry.clone(),
-        ) {
+        let path = std::path::Path::new(map_file);
+        match cogmap_expmap::ExperienceMap::load(path, slam.expmap.clone(), slam.odometry.clone()) {
             Ok(m) => created.extend(m.experiences().iter().map(|e| (e.id, e.stamp))),
             Err(e) => eprintln!("test_faults: creation stamps from the actions only: {e}"),
         }
     }
-    for a in actions.values().filter(|a| a.kind == ActionKind::CreateNode) {
+    for a in seen.actions.values().filter(|a| a.kind == ActionKind::CreateNode) {
         created.entry(a.dest_id).or_insert(a.stamp);
     }
+    created
+}
+
+/// No link joins experiences more than `max_link` apart in ground truth (at their creation stamps).
+fn check_links(
+    report: &mut TestReport,
+    map: &cogmap::TopologicalMap,
+    created: &BTreeMap<u32, Stamp>,
+    reference: &RunRecord,
+    max_link: f64,
+) {
     let gt = GroundTruth::new(&reference.ground_truth, EvalOptions::default().max_ground_truth_gap_s);
     let at = |id: u32| created.get(&id).and_then(|&t| gt.at(t));
     let (mut worst, mut bad, mut unknown) = (0.0f64, Vec::new(), 0usize);
@@ -281,23 +336,4 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
             &bad[..bad.len().min(10)]
         )
     });
-
-    let mut rec = RecordedRun::default();
-    rec.push_map_msg(&map);
-    actions.values().for_each(|a| rec.push_action(*a));
-    reference.ground_truth.iter().for_each(|g| rec.push_ground_truth(*g));
-    let record = rec.finish().map(|(r, _)| r);
-    let ate = record.and_then(|r| cogmap_eval::evaluate(&r, &EvalOptions::default()).ate);
-    let off_ate = cogmap_eval::evaluate(reference, &EvalOptions::default()).ate;
-    if let (Some(a), Some(o)) = (&ate, &off_ate) {
-        eprintln!(
-            "test_faults: ATE SE(2) rmse {:.4} m (offline, uninterrupted: {:.4} m); threshold {max_ate} m",
-            a.se2.stats.rmse, o.se2.stats.rmse
-        );
-    }
-    report.check("ate_under_threshold", ate.is_some_and(|a| a.se2.stats.rmse < max_ate), || match ate {
-        Some(a) => format!("SE(2)-aligned ATE rmse {:.4} m >= {max_ate} m", a.se2.stats.rmse),
-        None => "no ATE".into(),
-    });
-    Ok(())
 }

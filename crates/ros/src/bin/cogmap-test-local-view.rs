@@ -5,7 +5,7 @@ use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, sensor_msgs};
 use cogmap_ros::{
     node,
-    rostest::{self, TestReport},
+    rostest::{self, Inbox, TestReport},
 };
 use std::sync::mpsc;
 use std::time::Duration;
@@ -35,6 +35,22 @@ enum In {
     Picture(sensor_msgs::Image),
 }
 
+#[derive(Default)]
+struct Seen {
+    templates: Vec<cogmap_core::ViewTemplate>,
+    pictures: Vec<sensor_msgs::Image>,
+}
+
+impl Inbox for Seen {
+    type Msg = In;
+    fn take(&mut self, m: In) {
+        match m {
+            In::Template(t) => self.templates.push(convert::view_template(&t)),
+            In::Picture(p) => self.pictures.push(p),
+        }
+    }
+}
+
 fn run(report: &mut TestReport) -> anyhow::Result<()> {
     node::init("test_local_view");
     let topics = cogmap_ros::topics::from_param()?;
@@ -57,16 +73,11 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
         };
         node::send(&images, &topics.camera_compressed(), msg);
     }
-    let (mut got, mut pictures) = (Vec::new(), Vec::new());
-    node::wait_until(Duration::from_secs(20), || {
-        while let Ok(m) = rx.try_recv() {
-            match m {
-                In::Template(t) => got.push(convert::view_template(&t)),
-                In::Picture(p) => pictures.push(p),
-            }
-        }
-        got.len() >= script.len() && !pictures.is_empty()
+    let mut seen = Seen::default();
+    rostest::receive_until(&rx, &mut seen, Duration::from_secs(20), |s| {
+        s.templates.len() >= script.len() && !s.pictures.is_empty()
     });
+    let Seen { templates: got, pictures } = seen;
     report.check("one_template_per_image", got.len() == script.len(), || {
         format!("{} templates for {} images", got.len(), script.len())
     });

@@ -5,7 +5,7 @@
 use cogmap_msgs::{cogmap, convert};
 use cogmap_ros::{
     node, params,
-    rostest::{self, TestReport},
+    rostest::{self, Inbox, TestReport},
     smoke,
 };
 use std::sync::mpsc;
@@ -14,6 +14,22 @@ use std::time::Duration;
 enum In {
     Template(cogmap::ViewTemplate),
     Action(cogmap::TopologicalAction),
+}
+
+#[derive(Default)]
+struct Seen {
+    template: Option<cogmap::ViewTemplate>,
+    action: Option<cogmap::TopologicalAction>,
+}
+
+impl Inbox for Seen {
+    type Msg = In;
+    fn take(&mut self, m: In) {
+        match m {
+            In::Template(m) => self.template = Some(m),
+            In::Action(m) => self.action = Some(m),
+        }
+    }
 }
 
 fn main() {
@@ -28,17 +44,11 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let (tx, rx) = mpsc::channel();
     let _t = node::forward(&topics.template(), &tx, In::Template)?;
     let _a = node::forward(&topics.action(), &tx, In::Action)?;
-    let (mut template, mut action) = (None, None);
-    node::wait_until(Duration::from_secs_f64(timeout), || {
-        while let Ok(m) = rx.try_recv() {
-            match m {
-                In::Template(m) => template = Some(m),
-                In::Action(m) => action = Some(m),
-            }
-        }
-        template.is_some() && action.is_some()
+    let mut seen = Seen::default();
+    rostest::receive_until(&rx, &mut seen, Duration::from_secs_f64(timeout), |s| {
+        s.template.is_some() && s.action.is_some()
     });
-    match template {
+    match seen.template {
         None => report
             .case("receives_view_template", Err(format!("no ViewTemplate on {} in {timeout} s", topics.template()))),
         Some(m) => {
@@ -47,7 +57,7 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
             report.check("receives_view_template", got == want, || format!("got {got:?}, want {want:?}"));
         }
     }
-    match action {
+    match seen.action {
         None => report.case(
             "receives_topological_action",
             Err(format!("no TopologicalAction on {} in {timeout} s", topics.action())),

@@ -406,65 +406,8 @@ impl BagReader {
         let op = fields.op().map_err(corrupt)?;
         let end = data_pos + data_len;
         let cut = end > self.size;
-        let avail = if cut { self.size - data_pos } else { data_len };
         match op {
-            format::OP_CHUNK => {
-                let name = fields.str("compression").map_err(corrupt)?;
-                let compression = Compression::from_name(name).ok_or_else(|| Damage {
-                    offset: pos,
-                    what: name.to_string(),
-                    kind: DamageKind::UnknownCompression,
-                })?;
-                let size = u64::from(fields.u32("size").map_err(corrupt)?);
-                let data = self.read_at(data_pos, avail).map_err(corrupt)?;
-                let (plain, complete) = match decompress(compression, &data, size) {
-                    Ok(p) => (p, Ok(())),
-                    Err(e) => (decompress_partial(compression, &data, size), Err(e)),
-                };
-                let mut msgs = Vec::new();
-                let mut counts: Vec<(u32, u32)> = Vec::new();
-                let parsed = parse_chunk(&plain, &mut self.conns, |conn, time, data| {
-                    match counts.iter_mut().find(|e| e.0 == conn) {
-                        Some(e) => e.1 += 1,
-                        None => counts.push((conn, 1)),
-                    }
-                    msgs.push(RawMsg { conn, time, data: data.to_vec() });
-                });
-                let start = msgs.iter().map(|m| m.time).min().unwrap_or(0);
-                let end_t = msgs.iter().map(|m| m.time).max().unwrap_or(0);
-                let whole = !cut && complete.is_ok() && parsed.is_ok();
-                let chunk = Chunk {
-                    pos,
-                    start,
-                    end: end_t,
-                    counts,
-                    compression,
-                    compressed_size: data_len,
-                    uncompressed_size: size,
-                    // A damaged chunk keeps what could be read of it; a whole one is re-read when merged.
-                    salvaged: if whole { None } else { Some(Arc::new(msgs)) },
-                };
-                if !whole {
-                    if !chunk.counts.is_empty() {
-                        self.chunks.push(chunk);
-                    }
-                    return Err(if cut {
-                        Damage {
-                            offset: pos,
-                            what: format!(
-                                "chunk of {data_len} bytes runs past the end of the file ({avail} bytes there)"
-                            ),
-                            kind: DamageKind::Truncated,
-                        }
-                    } else if let Err(what) = complete {
-                        Damage { offset: pos, what, kind: DamageKind::Decompress(compression) }
-                    } else {
-                        let (off, e) = parsed.err().unwrap_or((0, RecordError::Corrupt(String::new())));
-                        corrupt(format!("record at offset {off} inside the chunk: {}", record_error_text(&e)))
-                    });
-                }
-                self.chunks.push(chunk);
-            }
+            format::OP_CHUNK => self.scan_chunk(pos, &fields, data_pos, data_len, cut)?,
             format::OP_CONNECTION => {
                 if cut {
                     return Err(Damage {
@@ -488,6 +431,75 @@ impl BagReader {
             op => return Err(corrupt(format!("unexpected record op {op:#04x} in the chunk section"))),
         }
         Ok(end)
+    }
+
+    /// Scans the chunk record at `pos` (its data `data_len` bytes at `data_pos`, `cut` short by the end of
+    /// the file): decompresses it, counts its messages per connection and keeps it; a damaged chunk keeps
+    /// what could be read of it and is reported.
+    fn scan_chunk(
+        &mut self,
+        pos: u64,
+        fields: &Fields<'_>,
+        data_pos: u64,
+        data_len: u64,
+        cut: bool,
+    ) -> Result<(), Damage> {
+        let corrupt = |what: String| Damage { offset: pos, what, kind: DamageKind::Corrupt };
+        let avail = if cut { self.size - data_pos } else { data_len };
+        let name = fields.str("compression").map_err(corrupt)?;
+        let compression = Compression::from_name(name).ok_or_else(|| Damage {
+            offset: pos,
+            what: name.to_string(),
+            kind: DamageKind::UnknownCompression,
+        })?;
+        let size = u64::from(fields.u32("size").map_err(corrupt)?);
+        let data = self.read_at(data_pos, avail).map_err(corrupt)?;
+        let (plain, complete) = match decompress(compression, &data, size) {
+            Ok(p) => (p, Ok(())),
+            Err(e) => (decompress_partial(compression, &data, size), Err(e)),
+        };
+        let mut msgs = Vec::new();
+        let mut counts: Vec<(u32, u32)> = Vec::new();
+        let parsed = parse_chunk(&plain, &mut self.conns, |conn, time, data| {
+            match counts.iter_mut().find(|e| e.0 == conn) {
+                Some(e) => e.1 += 1,
+                None => counts.push((conn, 1)),
+            }
+            msgs.push(RawMsg { conn, time, data: data.to_vec() });
+        });
+        let start = msgs.iter().map(|m| m.time).min().unwrap_or(0);
+        let end_t = msgs.iter().map(|m| m.time).max().unwrap_or(0);
+        let whole = !cut && complete.is_ok() && parsed.is_ok();
+        let chunk = Chunk {
+            pos,
+            start,
+            end: end_t,
+            counts,
+            compression,
+            compressed_size: data_len,
+            uncompressed_size: size,
+            // A damaged chunk keeps what could be read of it; a whole one is re-read when merged.
+            salvaged: if whole { None } else { Some(Arc::new(msgs)) },
+        };
+        if !whole {
+            if !chunk.counts.is_empty() {
+                self.chunks.push(chunk);
+            }
+            return Err(if cut {
+                Damage {
+                    offset: pos,
+                    what: format!("chunk of {data_len} bytes runs past the end of the file ({avail} bytes there)"),
+                    kind: DamageKind::Truncated,
+                }
+            } else if let Err(what) = complete {
+                Damage { offset: pos, what, kind: DamageKind::Decompress(compression) }
+            } else {
+                let (off, e) = parsed.err().unwrap_or((0, RecordError::Corrupt(String::new())));
+                corrupt(format!("record at offset {off} inside the chunk: {}", record_error_text(&e)))
+            });
+        }
+        self.chunks.push(chunk);
+        Ok(())
     }
 
     fn read_at(&self, pos: u64, len: u64) -> Result<Vec<u8>, String> {

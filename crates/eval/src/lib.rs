@@ -329,60 +329,74 @@ impl fmt::Display for Evaluation {
         };
         ate_line(f, "optimised", &self.ate)?;
         ate_line(f, "at creation", &self.ate_created)?;
-        let l = &self.loop_closures;
-        match l.precision {
-            Some(p) => writeln!(
-                f,
-                "loop closures: {}/{} right within {:.2} m (precision {:.3}; {} without ground truth)",
-                l.correct,
-                l.evaluated,
-                l.tolerance_m,
-                p,
-                l.total - l.evaluated
-            )?,
-            None => writeln!(f, "loop closures: {} (none with ground truth at both ends)", l.total)?,
-        }
-        let fractions =
-            |w: &[(f64, f64)]| w.iter().map(|(t, p)| format!("{p:.3} at {t:.2} m")).collect::<Vec<_>>().join(", ");
-        if l.evaluated > 0 {
+        fmt_loop_closures(f, &self.loop_closures)?;
+        fmt_coherence(f, self.coherence.as_ref())?;
+        self.fmt_modules(f)
+    }
+}
+
+/// The loop-closure lines of [`Evaluation`]'s text.
+fn fmt_loop_closures(f: &mut fmt::Formatter<'_>, l: &LoopClosures) -> fmt::Result {
+    match l.precision {
+        Some(p) => writeln!(
+            f,
+            "loop closures: {}/{} right within {:.2} m (precision {:.3}; {} without ground truth)",
+            l.correct,
+            l.evaluated,
+            l.tolerance_m,
+            p,
+            l.total - l.evaluated
+        )?,
+        None => writeln!(f, "loop closures: {} (none with ground truth at both ends)", l.total)?,
+    }
+    let fractions =
+        |w: &[(f64, f64)]| w.iter().map(|(t, p)| format!("{p:.3} at {t:.2} m")).collect::<Vec<_>>().join(", ");
+    if l.evaluated > 0 {
+        writeln!(f, "place recognition (robot within tolerance of the matched experience): {}", fractions(&l.within))?;
+    }
+    for (name, e) in [("loop-closure links", &l.links), ("odometry links", &l.odometry_links)] {
+        if e.n > 0 {
             writeln!(
                 f,
-                "place recognition (robot within tolerance of the matched experience): {}",
-                fractions(&l.within)
+                "{name} vs ground truth (n={}): along {:+.4} ± {:.4} m, across {:+.4} ± {:.4} m, heading {:+.4} ± {:.4} rad; within {}",
+                e.n,
+                e.along_m.mean,
+                e.along_m.sd,
+                e.across_m.mean,
+                e.across_m.sd,
+                e.heading_rad.mean,
+                e.heading_rad.sd,
+                fractions(&e.within)
             )?;
         }
-        for (name, e) in [("loop-closure links", &l.links), ("odometry links", &l.odometry_links)] {
-            if e.n > 0 {
+    }
+    Ok(())
+}
+
+/// The coherence lines of [`Evaluation`]'s text.
+fn fmt_coherence(f: &mut fmt::Formatter<'_>, coherence: Option<&CoherenceReport>) -> fmt::Result {
+    match coherence {
+        Some(r) => {
+            let pair = |f: &mut fmt::Formatter<'_>, name: &str, p: &CoherencePair| {
                 writeln!(
                     f,
-                    "{name} vs ground truth (n={}): along {:+.4} ± {:.4} m, across {:+.4} ± {:.4} m, heading {:+.4} ± {:.4} rad; within {}",
-                    e.n,
-                    e.along_m.mean,
-                    e.along_m.sd,
-                    e.across_m.mean,
-                    e.across_m.sd,
-                    e.heading_rad.mean,
-                    e.heading_rad.sd,
-                    fractions(&e.within)
-                )?;
+                    "coherence vs {name} (n={}): grid {:.3} -> {:.3} rad, HD {:.3} -> {:.3} rad (created -> corrected)",
+                    p.corrected.n, p.created.grid_rad, p.corrected.grid_rad, p.created.hd_rad, p.corrected.hd_rad
+                )
+            };
+            pair(f, "map", &r.map)?;
+            if let Some(w) = &r.world {
+                pair(f, "world", w)?;
             }
         }
-        match &self.coherence {
-            Some(r) => {
-                let pair = |f: &mut fmt::Formatter<'_>, name: &str, p: &CoherencePair| {
-                    writeln!(
-                        f,
-                        "coherence vs {name} (n={}): grid {:.3} -> {:.3} rad, HD {:.3} -> {:.3} rad (created -> corrected)",
-                        p.corrected.n, p.created.grid_rad, p.corrected.grid_rad, p.created.hd_rad, p.corrected.hd_rad
-                    )
-                };
-                pair(f, "map", &r.map)?;
-                if let Some(w) = &r.world {
-                    pair(f, "world", w)?;
-                }
-            }
-            None => writeln!(f, "coherence: no phases recorded")?,
-        }
+        None => writeln!(f, "coherence: no phases recorded")?,
+    }
+    Ok(())
+}
+
+impl Evaluation {
+    /// The lines of every grid module, the decoded position and the modules' closure check.
+    fn fmt_modules(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
         for (k, m) in self.modules.iter().enumerate() {
             let coh = m

@@ -185,92 +185,86 @@ pub fn write_paper_figures(dir: &Path, runs: &PaperRuns<'_>, tuning: &Tuning) ->
         Ok(())
     };
     let run = runs.closed_loop;
-    let hd_0_pi = Cell::Hd(vec![0.0, PI]);
-    let grid_00 = Cell::Grid([0.0, 0.0]);
-    let p = |t: &str, r: &RunRecord, c: &Cell, s| {
-        record_panel(format!("{t} {} {}", c.name(), set_name(s)), r, c, s, tuning)
-    };
-
-    out(
-        "fig2_local_vs_global.png",
-        "Fig. 2: locally anchored vs globally coherent firing-rate maps",
-        &[
-            p("(A)", run, &hd_0_pi, PhaseSet::Created),
-            p("(B)", run, &hd_0_pi, PhaseSet::Corrected),
-            p("(C)", run, &grid_00, PhaseSet::Created),
-            p("(D)", run, &grid_00, PhaseSet::Corrected),
-        ],
-        2,
-    )?;
-
+    let title = "Fig. 2: locally anchored vs globally coherent firing-rate maps";
+    out("fig2_local_vs_global.png", title, &fig2(run, tuning), 2)?;
     if let Some(open) = runs.open_loop {
-        let hd = Cell::Hd(vec![PI / 2.0, 1.5 * PI]);
-        let q = |t: &str, r: &RunRecord, c: &Cell, what: &str| {
-            record_panel(format!("{t} {} — {what}", c.name()), r, c, PhaseSet::Corrected, tuning)
-        };
-        out(
-            "fig3_no_loop_vs_closed_loop.png",
-            "Fig. 3: path integration without loop closure vs closed loop",
-            &[
-                q("(A)", open, &hd, "no loop closure"),
-                q("(B)", run, &hd, "closed loop"),
-                q("(C)", open, &grid_00, "no loop closure"),
-                q("(D)", run, &grid_00, "closed loop"),
-            ],
-            2,
-        )?;
+        let title = "Fig. 3: path integration without loop closure vs closed loop";
+        out("fig3_no_loop_vs_closed_loop.png", title, &fig3(open, run, tuning), 2)?;
     }
-
-    let hd_prefs = [0.0, PI / 2.0, PI, 1.5 * PI];
-    let grid_prefs = [[0.0, 0.0], [PI / 2.0, PI / 2.0], [1.5 * PI, PI], [2.0 * PI, 1.5 * PI]];
-    let letters = ["(A)", "(B)", "(C)", "(D)", "(E)", "(F)", "(G)", "(H)"];
-    let mut fig4 = Vec::new();
-    for (i, (h, g)) in hd_prefs.iter().zip(grid_prefs).enumerate() {
-        fig4.push(p(letters[2 * i], run, &Cell::Hd(vec![*h]), PhaseSet::Corrected));
-        fig4.push(p(letters[2 * i + 1], run, &Cell::Grid(g), PhaseSet::Corrected));
-    }
-    out("fig4_phases.png", "Fig. 4: global HD and grid patterns at different phases", &fig4, 2)?;
-
+    out("fig4_phases.png", "Fig. 4: global HD and grid patterns at different phases", &fig4(run, tuning), 2)?;
     if !runs.spacings.is_empty() {
         let fig5: Vec<Panel> = runs
             .spacings
             .iter()
-            .zip(letters)
+            .zip(LETTERS)
             .map(|((lambda, r), l)| {
-                record_panel(
-                    format!("{l} grid (0, 0), spacing {lambda:.1} m"),
-                    r,
-                    &grid_00,
-                    PhaseSet::Corrected,
-                    tuning,
-                )
+                let title = format!("{l} grid (0, 0), spacing {lambda:.1} m");
+                record_panel(title, r, &Cell::Grid([0.0, 0.0]), PhaseSet::Corrected, tuning)
             })
             .collect();
         out("fig5_spacings.png", "Fig. 5: global grid patterns with different grid spacings", &fig5, fig5.len())?;
     }
-
     if !runs.quarters.is_empty() {
         let fig6: Vec<Panel> = runs
             .quarters
             .iter()
-            .zip(letters)
+            .zip(LETTERS)
             .map(|(s, l)| {
-                snapshot_panel(
-                    format!("{l} grid (0, 0) after {:.0}% of the run", 100.0 * s.fraction),
-                    s,
-                    &grid_00,
-                    ModuleRef::first(run),
-                    tuning,
-                )
+                let title = format!("{l} grid (0, 0) after {:.0}% of the run", 100.0 * s.fraction);
+                snapshot_panel(title, s, &Cell::Grid([0.0, 0.0]), ModuleRef::first(run), tuning)
             })
             .collect();
         out("fig6_evolution.png", "Fig. 6: evolution of the grid firing-rate map by quarter", &fig6, 2)?;
     }
-
     if let Some(panels) = map_vs_ground_truth_panels(run, 1.0) {
         out("map_vs_ground_truth.png", "Experience map vs ground truth (aligned SE(2))", &panels, 2)?;
     }
     Ok(written)
+}
+
+/// Panel letters, in order.
+const LETTERS: [&str; 8] = ["(A)", "(B)", "(C)", "(D)", "(E)", "(F)", "(G)", "(H)"];
+
+/// A panel of `cell` over `run`'s `set` of phases, titled `letter`, the cell and the set.
+fn phase_panel(letter: &str, run: &RunRecord, cell: &Cell, set: PhaseSet, tuning: &Tuning) -> Panel {
+    record_panel(format!("{letter} {} {}", cell.name(), set_name(set)), run, cell, set, tuning)
+}
+
+/// Fig. 2: HD cells at 0 and π and the grid cell (0, 0), locally anchored and global.
+fn fig2(run: &RunRecord, tuning: &Tuning) -> Vec<Panel> {
+    let (hd_0_pi, grid_00) = (Cell::Hd(vec![0.0, PI]), Cell::Grid([0.0, 0.0]));
+    vec![
+        phase_panel("(A)", run, &hd_0_pi, PhaseSet::Created, tuning),
+        phase_panel("(B)", run, &hd_0_pi, PhaseSet::Corrected, tuning),
+        phase_panel("(C)", run, &grid_00, PhaseSet::Created, tuning),
+        phase_panel("(D)", run, &grid_00, PhaseSet::Corrected, tuning),
+    ]
+}
+
+/// Fig. 3: HD cells at π/2 and 3π/2 and the grid cell (0, 0) without loop closure (`open`) and closed.
+fn fig3(open: &RunRecord, run: &RunRecord, tuning: &Tuning) -> Vec<Panel> {
+    let (hd, grid_00) = (Cell::Hd(vec![PI / 2.0, 1.5 * PI]), Cell::Grid([0.0, 0.0]));
+    let q = |t: &str, r: &RunRecord, c: &Cell, what: &str| {
+        record_panel(format!("{t} {} — {what}", c.name()), r, c, PhaseSet::Corrected, tuning)
+    };
+    vec![
+        q("(A)", open, &hd, "no loop closure"),
+        q("(B)", run, &hd, "closed loop"),
+        q("(C)", open, &grid_00, "no loop closure"),
+        q("(D)", run, &grid_00, "closed loop"),
+    ]
+}
+
+/// Fig. 4: HD cells at 0, π/2, π, 3π/2 beside grid cells at four phases, all global.
+fn fig4(run: &RunRecord, tuning: &Tuning) -> Vec<Panel> {
+    let hd_prefs = [0.0, PI / 2.0, PI, 1.5 * PI];
+    let grid_prefs = [[0.0, 0.0], [PI / 2.0, PI / 2.0], [1.5 * PI, PI], [2.0 * PI, 1.5 * PI]];
+    let mut fig4 = Vec::new();
+    for (i, (h, g)) in hd_prefs.iter().zip(grid_prefs).enumerate() {
+        fig4.push(phase_panel(LETTERS[2 * i], run, &Cell::Hd(vec![*h]), PhaseSet::Corrected, tuning));
+        fig4.push(phase_panel(LETTERS[2 * i + 1], run, &Cell::Grid(g), PhaseSet::Corrected, tuning));
+    }
+    fig4
 }
 
 fn set_name(s: PhaseSet) -> &'static str {

@@ -381,63 +381,7 @@ pub fn run_bag(
             report(done);
         }
     } else {
-        let workers = options.workers;
-        let depth = (options.look_ahead / (2 * workers)).max(1);
-        let view = if options.match_thread {
-            Some(feeder.pipeline.take_view_stage().map_err(PipelineError::from)?)
-        } else {
-            None
-        };
-        let view = thread::scope(|s| -> Result<Option<ViewStage>, IoError> {
-            let (mut jobs, mut results) = (Vec::new(), Vec::new());
-            let mut handles = Vec::new();
-            for _ in 0..workers {
-                let (job_tx, job_rx) = sync_channel::<Result<BagMessage, BagError>>(depth);
-                let (item_tx, item_rx) = sync_channel::<Item>(depth);
-                let mut preparer = preparer.clone();
-                handles.push(s.spawn(move || work(topics, &mut preparer, job_rx, item_tx)));
-                jobs.push(job_tx);
-                results.push(item_rx);
-            }
-            let reader = &reader;
-            let wanted = &wanted;
-            let dealer = s.spawn(move || deal(reader.messages(wanted), jobs));
-            let (source, matcher) = match view {
-                Some(view) => {
-                    let (matched_tx, matched) = sync_channel::<Item>(options.look_ahead.max(1));
-                    (Source::Matcher(matched), Some(s.spawn(move || match_views(view, results, matched_tx))))
-                }
-                None => (Source::Workers(results), None),
-            };
-            let outcome = collect(&mut feeder, &source, &mut done, &mut report);
-            // On an error, hang up first, so that the reader, the workers and the matcher stop instead of
-            // blocking.
-            drop(source);
-            let view = matcher.map(|m| m.join()).transpose();
-            let sent = dealer.join();
-            // join every worker (no short circuit), then look at the outcomes
-            let joined: Vec<bool> = handles.into_iter().map(|h| h.join().is_ok()).collect();
-            let workers_ok = joined.iter().all(|&ok| ok);
-            if let Err(e) = outcome {
-                // the failed message was dealt and received but not fed
-                read_error = Some(e);
-                done += 1;
-            }
-            let sent = sent.ok();
-            let thread = match (sent, view) {
-                (Some(sent), Ok(view)) if sent == done && workers_ok => {
-                    done -= u64::from(read_error.is_some());
-                    return Ok(view);
-                }
-                (Some(_), Ok(_)) => "worker",
-                (Some(_), Err(_)) => "matcher",
-                (None, _) => "reader",
-            };
-            Err(IoError::Thread { path: bag.to_path_buf(), thread, sent: sent.unwrap_or(0), received: done })
-        })?;
-        if let Some(view) = view {
-            feeder.pipeline.restore_view_stage(view);
-        }
+        read_error = feed_parallel(bag, &reader, &wanted, options, &preparer, &mut feeder, &mut done, &mut report)?;
     }
     progress(Progress { done, total });
     let Feeder { pipeline, skipped, first_skipped, camera_stamps, odometry_stamps, .. } = feeder;
@@ -453,6 +397,77 @@ pub fn run_bag(
     };
     run.problems = problems(topics, options, &run);
     Ok(run)
+}
+
+/// The bag through the pipeline with views prepared on [`RunOptions::workers`] threads (and matched on
+/// their own thread with [`RunOptions::match_thread`]): a reader deals the messages, the workers
+/// prepare them, and `feeder` takes them in bag order. Returns the bag error that ended reading, if any.
+#[allow(clippy::too_many_arguments)] // the state of one run, shared with the serial path of `run_bag`
+fn feed_parallel(
+    bag: &Path,
+    reader: &BagReader,
+    wanted: &[&str; 3],
+    options: &RunOptions,
+    preparer: &ViewPreparer,
+    feeder: &mut Feeder<'_>,
+    done: &mut u64,
+    report: &mut impl FnMut(u64),
+) -> Result<Option<BagError>, IoError> {
+    let topics = &options.topics;
+    let mut read_error = None;
+    let workers = options.workers;
+    let depth = (options.look_ahead / (2 * workers)).max(1);
+    let view =
+        if options.match_thread { Some(feeder.pipeline.take_view_stage().map_err(PipelineError::from)?) } else { None };
+    let view = thread::scope(|s| -> Result<Option<ViewStage>, IoError> {
+        let (mut jobs, mut results) = (Vec::new(), Vec::new());
+        let mut handles = Vec::new();
+        for _ in 0..workers {
+            let (job_tx, job_rx) = sync_channel::<Result<BagMessage, BagError>>(depth);
+            let (item_tx, item_rx) = sync_channel::<Item>(depth);
+            let mut preparer = preparer.clone();
+            handles.push(s.spawn(move || work(topics, &mut preparer, job_rx, item_tx)));
+            jobs.push(job_tx);
+            results.push(item_rx);
+        }
+        let dealer = s.spawn(move || deal(reader.messages(wanted), jobs));
+        let (source, matcher) = match view {
+            Some(view) => {
+                let (matched_tx, matched) = sync_channel::<Item>(options.look_ahead.max(1));
+                (Source::Matcher(matched), Some(s.spawn(move || match_views(view, results, matched_tx))))
+            }
+            None => (Source::Workers(results), None),
+        };
+        let outcome = collect(feeder, &source, done, report);
+        // On an error, hang up first, so that the reader, the workers and the matcher stop instead of
+        // blocking.
+        drop(source);
+        let view = matcher.map(|m| m.join()).transpose();
+        let sent = dealer.join();
+        // join every worker (no short circuit), then look at the outcomes
+        let joined: Vec<bool> = handles.into_iter().map(|h| h.join().is_ok()).collect();
+        let workers_ok = joined.iter().all(|&ok| ok);
+        if let Err(e) = outcome {
+            // the failed message was dealt and received but not fed
+            read_error = Some(e);
+            *done += 1;
+        }
+        let sent = sent.ok();
+        let thread = match (sent, view) {
+            (Some(sent), Ok(view)) if sent == *done && workers_ok => {
+                *done -= u64::from(read_error.is_some());
+                return Ok(view);
+            }
+            (Some(_), Ok(_)) => "worker",
+            (Some(_), Err(_)) => "matcher",
+            (None, _) => "reader",
+        };
+        Err(IoError::Thread { path: bag.to_path_buf(), thread, sent: sent.unwrap_or(0), received: *done })
+    })?;
+    if let Some(view) = view {
+        feeder.pipeline.restore_view_stage(view);
+    }
+    Ok(read_error)
 }
 
 /// The reader thread: deals message `k` to worker `k mod W`; returns how many it dealt. Stops after an

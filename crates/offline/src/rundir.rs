@@ -4,7 +4,8 @@
 //! round-trip form, so reading gives back the same values.
 use cogmap_core::{ActionKind, Pose2, Stamp, TopologicalAction};
 use cogmap_pipeline::{
-    ClosureCheck, Experience, GroundTruthSample, Link, ModulePhases, PhaseRecord, RunRecord, RunResult, Summary,
+    ClosureCheck, Experience, GroundTruthSample, Link, ModulePhases, NeuralFrame, PhaseRecord, RunRecord, RunResult,
+    Summary,
 };
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -235,7 +236,28 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
             information: [[0.0; 3]; 3],
         })
     })?;
-    let actions = read_csv(&dir.join("actions.csv"), ACTIONS, true, |f| {
+    let actions = read_actions(dir)?;
+    let phases = read_phases(dir)?;
+    let ground_truth = read_csv(&dir.join("ground_truth.csv"), GROUND_TRUTH, false, ground_truth_row)?;
+    let neural = read_summary(dir)?;
+    let (neural, grid_modules) = neural.map_or((None, Vec::new()), |(n, m)| (Some(n), m));
+    let closure_checks = read_closure_checks(dir)?;
+    check_rows(dir, &experiences, &links, &phases)?;
+    Ok(RunRecord {
+        experiences: values(experiences),
+        links: values(links),
+        phases: values(phases),
+        actions: values(actions),
+        ground_truth: values(ground_truth),
+        neural,
+        grid_modules,
+        closure_checks: values(closure_checks),
+    })
+}
+
+/// `actions.csv` (required).
+fn read_actions(dir: &Path) -> Result<Vec<(usize, TopologicalAction)>, RecordError> {
+    read_csv(&dir.join("actions.csv"), ACTIONS, true, |f| {
         let kind = match f.get(1)? {
             "CREATE_NODE" => ActionKind::CreateNode,
             "CREATE_EDGE" => ActionKind::CreateEdge,
@@ -249,7 +271,11 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
             dest_id: f.u32(3)?,
             relative_rad: f.f64(4)?,
         })
-    })?;
+    })
+}
+
+/// `phases.csv` (may be missing): its header says how many further grid modules it has.
+fn read_phases(dir: &Path) -> Result<Vec<(usize, PhaseRecord)>, RecordError> {
     let phases_path = dir.join("phases.csv");
     let n_modules = match std::fs::read_to_string(&phases_path) {
         Ok(text) => {
@@ -267,7 +293,7 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
         Err(_) => 0,
     };
     let header = phases_header(n_modules);
-    let phases = read_csv(&phases_path, &header, false, |f| {
+    read_csv(&phases_path, &header, false, |f| {
         let modules = (0..n_modules)
             .map(|k| {
                 let c = 7 + 4 * k;
@@ -282,10 +308,13 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
             grid_corrected: [f.f64(5)?, f.f64(6)?],
             modules,
         })
-    })?;
-    let ground_truth = read_csv(&dir.join("ground_truth.csv"), GROUND_TRUTH, false, ground_truth_row)?;
+    })
+}
+
+/// `summary.json` (may be missing): the neural frame and the grid modules.
+fn read_summary(dir: &Path) -> Result<Option<(NeuralFrame, Vec<NeuralFrame>)>, RecordError> {
     let summary_path = dir.join("summary.json");
-    let neural = match std::fs::read_to_string(&summary_path) {
+    Ok(match std::fs::read_to_string(&summary_path) {
         Ok(text) => {
             let s: Summary = serde_json::from_str(&text).map_err(|e| RecordError::Parse {
                 path: summary_path.clone(),
@@ -296,9 +325,12 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
         Err(source) => return Err(RecordError::Io { path: summary_path, source }),
-    };
-    let (neural, grid_modules) = neural.map_or((None, Vec::new()), |(n, m)| (Some(n), m));
-    let closure_checks = read_csv(&dir.join("closure_checks.csv"), CLOSURE_CHECKS, false, |f| {
+    })
+}
+
+/// `closure_checks.csv` (may be missing).
+fn read_closure_checks(dir: &Path) -> Result<Vec<(usize, ClosureCheck)>, RecordError> {
+    read_csv(&dir.join("closure_checks.csv"), CLOSURE_CHECKS, false, |f| {
         let disagreement_m = f
             .get(3)?
             .split(';')
@@ -306,17 +338,6 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
             .map(|s| s.parse().map_err(|_| format!("column 4: {s:?} is not a number")))
             .collect::<Result<Vec<f64>, String>>()?;
         Ok(ClosureCheck { stamp: f.stamp(0)?, src_id: f.u32(1)?, dest_id: f.u32(2)?, disagreement_m })
-    })?;
-    check_rows(dir, &experiences, &links, &phases)?;
-    Ok(RunRecord {
-        experiences: values(experiences),
-        links: values(links),
-        phases: values(phases),
-        actions: values(actions),
-        ground_truth: values(ground_truth),
-        neural,
-        grid_modules,
-        closure_checks: values(closure_checks),
     })
 }
 

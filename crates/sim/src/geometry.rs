@@ -149,7 +149,13 @@ fn arc(c: P2, r: f64, from: f64, sweep: f64, run: u32, u0: &mut f64, out: &mut V
 
 /// The walls of the corridors along `lines` (each ≥ 2 points), `half_width` from the centre lines.
 pub(crate) fn build_walls(lines: &[Vec<P2>], half_width: f64) -> (Vec<WallSegment>, Vec<Capsule>) {
-    let h = half_width;
+    let caps = capsules(lines, half_width);
+    let walls = clip(&candidates(lines, half_width), &caps);
+    (walls, caps)
+}
+
+/// The corridors' floor: a capsule of radius `h` around every segment of `lines`.
+fn capsules(lines: &[Vec<P2>], h: f64) -> Vec<Capsule> {
     let mut caps = Vec::new();
     for line in lines {
         for w in line.windows(2) {
@@ -158,6 +164,12 @@ pub(crate) fn build_walls(lines: &[Vec<P2>], half_width: f64) -> (Vec<WallSegmen
             }
         }
     }
+    caps
+}
+
+/// Every wall a corridor could have: both sides of every line, `h` from it, with arcs round the
+/// outer side of each turn, and a circle round every free end; numbered in runs (one per side and end).
+fn candidates(lines: &[Vec<P2>], h: f64) -> Vec<Candidate> {
     let mut cand = Vec::new();
     let mut run = 0u32;
     let mut ends: Vec<P2> = Vec::new();
@@ -204,11 +216,16 @@ pub(crate) fn build_walls(lines: &[Vec<P2>], half_width: f64) -> (Vec<WallSegmen
         arc(p, h, 0.0, std::f64::consts::TAU, run, &mut u, &mut cand);
         run += 1;
     }
+    cand
+}
+
+/// The parts of the candidate walls outside every capsule (inside one, a wall would stand in a corridor).
+fn clip(cand: &[Candidate], caps: &[Capsule]) -> Vec<WallSegment> {
     // Clip every candidate against every capsule (bounding-box pruned).
     let boxes: Vec<[f64; 4]> = caps.iter().map(Capsule::bbox).collect();
     let mut walls = Vec::new();
     let mut cuts: Vec<(f64, f64)> = Vec::new();
-    for c in &cand {
+    for c in cand {
         let (x0, y0, x1, y1) = (c.a[0].min(c.b[0]), c.a[1].min(c.b[1]), c.a[0].max(c.b[0]), c.a[1].max(c.b[1]));
         cuts.clear();
         for (cap, bb) in caps.iter().zip(&boxes) {
@@ -243,7 +260,7 @@ pub(crate) fn build_walls(lines: &[Vec<P2>], half_width: f64) -> (Vec<WallSegmen
             keep(t, 1.0);
         }
     }
-    (walls, caps)
+    walls
 }
 
 #[cfg(test)]

@@ -234,6 +234,41 @@ fn follow(path: &[P2], m: &MotionParams, duration: f64, rng: &mut ChaCha8Rng) ->
 /// 1 s or 0.3 m, larger than 20 m, or jumps faster than 1 m/s (it would leave its corridor).
 pub fn load_trajectory(path: &Path, max_duration: f64) -> Result<(Trajectory, Vec<P2>), SimError> {
     let text = std::fs::read_to_string(path).map_err(|source| SimError::TrajectoryIo { path: path.into(), source })?;
+    let unusable = |reason: String| SimError::TrajectoryUnusable { path: path.into(), reason };
+    let mut raw = parse_samples(path, &text)?;
+    let t0 = raw.first().map_or(0.0, |r| r.0);
+    raw.retain(|r| r.0 - t0 <= max_duration);
+    let span = raw.last().map_or(0.0, |r| r.0 - t0);
+    let poses: Vec<Pose2> = raw.iter().map(|r| r.1).collect();
+    let travel: f64 = poses.windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum();
+    if raw.len() < 10 || span < 1.0 || travel < 0.3 {
+        return Err(unusable(format!(
+            "too short: {} samples over {span:.2} s and {travel:.2} m (need ≥ 10 samples, 1 s and 0.3 m)",
+            raw.len()
+        )));
+    }
+    let (xs, ys) = (poses.iter().map(|p| p.x), poses.iter().map(|p| p.y));
+    let ext = (xs.clone().fold(f64::MIN, f64::max) - xs.fold(f64::MAX, f64::min))
+        .max(ys.clone().fold(f64::MIN, f64::max) - ys.fold(f64::MAX, f64::min));
+    if ext > 20.0 {
+        return Err(unusable(format!("spans {ext:.1} m; a rat-scale maze is at most 20 m across")));
+    }
+    let (out, sm) = smooth_and_resample(&raw, &poses, t0, span);
+    let mut line: Vec<P2> = vec![[sm[0].x, sm[0].y]];
+    for p in &sm {
+        if dist(*line.last().unwrap_or(&[p.x, p.y]), [p.x, p.y]) >= 0.02 {
+            line.push([p.x, p.y]);
+        }
+    }
+    if let Some(last) = sm.last() {
+        line.push([last.x, last.y]);
+    }
+    Ok((Trajectory::from_samples(&out), line))
+}
+
+/// The samples `(stamp, pose)` of the trajectory CSV `text` (read from `path`), checked: finite,
+/// stamps increasing, no step faster than 1 m/s.
+fn parse_samples(path: &Path, text: &str) -> Result<Vec<(f64, Pose2)>, SimError> {
     let perr = |line: usize, reason: String| SimError::TrajectoryParse { path: path.into(), line, reason };
     let unusable = |reason: String| SimError::TrajectoryUnusable { path: path.into(), reason };
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
@@ -269,25 +304,13 @@ pub fn load_trajectory(path: &Path, max_duration: f64) -> Result<(Trajectory, Ve
         }
         raw.push((t, Pose2::new(x, y, yaw)));
     }
-    let t0 = raw.first().map_or(0.0, |r| r.0);
-    raw.retain(|r| r.0 - t0 <= max_duration);
-    let span = raw.last().map_or(0.0, |r| r.0 - t0);
-    let poses: Vec<Pose2> = raw.iter().map(|r| r.1).collect();
-    let travel: f64 = poses.windows(2).map(|w| (w[1].x - w[0].x).hypot(w[1].y - w[0].y)).sum();
-    if raw.len() < 10 || span < 1.0 || travel < 0.3 {
-        return Err(unusable(format!(
-            "too short: {} samples over {span:.2} s and {travel:.2} m (need ≥ 10 samples, 1 s and 0.3 m)",
-            raw.len()
-        )));
-    }
-    let (xs, ys) = (poses.iter().map(|p| p.x), poses.iter().map(|p| p.y));
-    let ext = (xs.clone().fold(f64::MIN, f64::max) - xs.fold(f64::MAX, f64::min))
-        .max(ys.clone().fold(f64::MIN, f64::max) - ys.fold(f64::MAX, f64::min));
-    if ext > 20.0 {
-        return Err(unusable(format!("spans {ext:.1} m; a rat-scale maze is at most 20 m across")));
-    }
-    // Smooth (±4 samples), headings unwrapped first.
-    let traj = Trajectory::from_samples(&poses);
+    Ok(raw)
+}
+
+/// The poses smoothed (±4 samples, headings unwrapped first) and resampled every [`MOTION_DT`] over
+/// `span` s from `t0`; returns the resampled and the smoothed poses.
+fn smooth_and_resample(raw: &[(f64, Pose2)], poses: &[Pose2], t0: f64, span: f64) -> (Vec<Pose2>, Vec<Pose2>) {
+    let traj = Trajectory::from_samples(poses);
     let k = 4usize;
     let n = poses.len();
     let smooth = |v: &[f64], i: usize| {
@@ -310,16 +333,7 @@ pub fn load_trajectory(path: &Path, max_duration: f64) -> Result<(Trajectory, Ve
         let (p, q) = (sm[j], sm[j + 1]);
         out.push(Pose2::new(p.x + (q.x - p.x) * a, p.y + (q.y - p.y) * a, p.theta + (q.theta - p.theta) * a));
     }
-    let mut line: Vec<P2> = vec![[sm[0].x, sm[0].y]];
-    for p in &sm {
-        if dist(*line.last().unwrap_or(&[p.x, p.y]), [p.x, p.y]) >= 0.02 {
-            line.push([p.x, p.y]);
-        }
-    }
-    if let Some(last) = sm.last() {
-        line.push([last.x, last.y]);
-    }
-    Ok((Trajectory::from_samples(&out), line))
+    (out, sm)
 }
 
 #[cfg(test)]

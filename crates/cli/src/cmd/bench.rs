@@ -165,12 +165,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.repeats == 0 {
         bail!("--repeats must be at least 1");
     }
+    let all = measure(&bag, &args)?;
+    print!("{}", table(&bag, args.repeats, &all)?);
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_string_pretty(&all)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Every repeat of both variants, each in a process of its own (`cogmap bench --one`).
+fn measure(bag: &std::path::Path, args: &Args) -> anyhow::Result<Vec<Measurement>> {
     let exe = std::env::current_exe().context("finding the cogmap executable")?;
     let mut all: Vec<Measurement> = Vec::new();
     for r in 0..args.repeats {
         for variant in ["fast", "baseline"] {
             let mut cmd = Command::new(&exe);
-            cmd.arg("bench").arg(&bag).arg("--one").arg(variant);
+            cmd.arg("bench").arg(bag).arg("--one").arg(variant);
             if let Some(c) = &args.params.config {
                 cmd.arg("--config").arg(c);
             }
@@ -192,6 +203,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             all.push(m);
         }
     }
+    Ok(all)
+}
+
+/// The table of `cogmap bench`: min / median / max of each figure for both variants, and their results.
+fn table(bag: &std::path::Path, repeats: usize, all: &[Measurement]) -> anyhow::Result<String> {
     let pick = |v: &str, f: &dyn Fn(&Measurement) -> f64| -> Vec<f64> {
         all.iter().filter(|m| m.variant == v).map(f).collect()
     };
@@ -205,7 +221,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
          baseline = full decode (decode_scale full), matching on the pipeline thread\n\n\
          {:<22} {:>8} {:>8} {:>8} {:<3} | {:>8} {:>8} {:>8} {:<3} | {:>6}\n",
         bag.display(),
-        args.repeats,
+        repeats,
         "",
         "min",
         "median",
@@ -247,10 +263,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             hashes.len()
         );
     }
-    print!("{out}");
-    if let Some(path) = &args.json {
-        std::fs::write(path, serde_json::to_string_pretty(&all)?)
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
-    Ok(())
+    Ok(out)
 }

@@ -55,12 +55,11 @@ struct Comparison {
     real_time_factor: f64,
 }
 
-/// Runs `cogmap figures`.
-pub fn run(args: Args) -> anyhow::Result<()> {
-    let base = args.params.load()?;
-    let bag = bag_or_default(args.bag)?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+/// The runs of `cogmap figures`, by name: the closed loop (`base`), no loop closure, the relaxation back
+/// end and the grid spacings of Fig. 5; and which run has each spacing.
+type Variants = (Vec<(&'static str, cogmap_pipeline::SlamParams)>, Vec<(f64, &'static str)>);
 
+fn variants(base: &cogmap_pipeline::SlamParams) -> Variants {
     let spacing = base.attractor.grid_spacing_m;
     let mut variants: Vec<(&'static str, cogmap_pipeline::SlamParams)> = vec![("closed_loop", base.clone())];
     let mut open = base.clone();
@@ -80,7 +79,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         variants.push((name, p));
         names_by_spacing.push((lambda, name));
     }
+    (variants, names_by_spacing)
+}
 
+/// Runs `cogmap figures`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let base = args.params.load()?;
+    let bag = bag_or_default(args.bag)?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let (variants, names_by_spacing) = variants(&base);
     let mut results: Vec<(&'static str, RunResult)> = Vec::new();
     let n = variants.len();
     for (i, (name, params)) in variants.into_iter().enumerate() {
@@ -106,35 +113,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     eprintln!("cogmap: drawing the figures into {}", args.out.display());
     let mut written = write_paper_figures(&args.out, &runs, &Tuning::default())?;
-
     let options = EvalOptions::default();
     written.extend(write_grid_figures(&args.out, &main.record, &options, &Tuning::default())?);
-
-    let evals: Vec<NamedEvaluation> = results
-        .iter()
-        .map(|(name, r)| NamedEvaluation {
-            name,
-            grid_spacing_m: r.summary.params.attractor.grid_spacing_m,
-            backend: r.summary.params.expmap.backend,
-            closed_loop: r.summary.params.attractor.closed_loop,
-            real_time_factor: r.summary.real_time_factor,
-            evaluation: eval::evaluate(&r.record, &options),
-        })
-        .collect();
-    let of = |n: &str| evals.iter().find(|e| e.name == n).map(|e| &e.evaluation);
-    let main_eval = of("closed_loop").context("the closed-loop evaluation")?;
-    let rmse = |e: Option<&Evaluation>| e.and_then(|e| e.ate).map(|a| a.se2.stats.rmse);
-    let improvement = main_eval.coherence.map(|c| c.map.improvement());
-    let comparison = Comparison {
-        grid_coherence_improvement: improvement.map(|i| i.0),
-        hd_coherence_improvement: improvement.map(|i| i.1),
-        ate_huber_m: rmse(Some(main_eval)),
-        ate_relaxation_m: rmse(of("relaxation")),
-        ate_no_loop_closure_m: rmse(of("no_loop_closure")),
-        ate_at_creation_m: main_eval.ate_created.map(|a| a.se2.stats.rmse),
-        real_time_factor: main.summary.real_time_factor,
-    };
-    let report = FigureEvaluation { bag: bag.clone(), runs: evals, comparison };
+    let report = evaluate_runs(bag, &results, &options)?;
     let path = args.out.join("evaluation.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;
@@ -155,4 +136,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         c.real_time_factor
     );
     Ok(())
+}
+
+/// `evaluation.json`: every run evaluated, and the comparisons against the closed-loop run.
+fn evaluate_runs(
+    bag: PathBuf,
+    results: &[(&'static str, RunResult)],
+    options: &EvalOptions,
+) -> anyhow::Result<FigureEvaluation> {
+    let evals: Vec<NamedEvaluation> = results
+        .iter()
+        .map(|(name, r)| NamedEvaluation {
+            name,
+            grid_spacing_m: r.summary.params.attractor.grid_spacing_m,
+            backend: r.summary.params.expmap.backend,
+            closed_loop: r.summary.params.attractor.closed_loop,
+            real_time_factor: r.summary.real_time_factor,
+            evaluation: eval::evaluate(&r.record, options),
+        })
+        .collect();
+    let main = results.iter().find(|(k, _)| *k == "closed_loop").map(|(_, r)| r).context("the closed-loop run")?;
+    let of = |n: &str| evals.iter().find(|e| e.name == n).map(|e| &e.evaluation);
+    let main_eval = of("closed_loop").context("the closed-loop evaluation")?;
+    let rmse = |e: Option<&Evaluation>| e.and_then(|e| e.ate).map(|a| a.se2.stats.rmse);
+    let improvement = main_eval.coherence.map(|c| c.map.improvement());
+    let comparison = Comparison {
+        grid_coherence_improvement: improvement.map(|i| i.0),
+        hd_coherence_improvement: improvement.map(|i| i.1),
+        ate_huber_m: rmse(Some(main_eval)),
+        ate_relaxation_m: rmse(of("relaxation")),
+        ate_no_loop_closure_m: rmse(of("no_loop_closure")),
+        ate_at_creation_m: main_eval.ate_created.map(|a| a.se2.stats.rmse),
+        real_time_factor: main.summary.real_time_factor,
+    };
+    Ok(FigureEvaluation { bag, runs: evals, comparison })
 }

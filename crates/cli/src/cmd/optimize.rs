@@ -176,16 +176,7 @@ fn create(path: &Path) -> anyhow::Result<BufWriter<std::fs::File>> {
 
 /// Runs `cogmap optimize`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mut params = match &args.params {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-            let params = serde_json::from_str::<Params>(&text)
-                .with_context(|| format!("{}: bad experience-map parameters", p.display()))?;
-            params.validate().with_context(|| format!("{}", p.display()))?;
-            params
-        }
-        None => Params::default(),
-    };
+    let mut params = read_params(&args)?;
     params.backend = args.backend;
     if let Some(v) = args.check_chi2 {
         if !(v.is_finite() && v > 0.0) {
@@ -219,63 +210,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         params.backend,
         args.robust
     );
-    let mut rejected = None;
-    match params.backend {
-        Backend::HuberLm => {
-            let progress = graph.poses.len() >= 1000;
-            let mut observer = |p: &cogmap_expmap::Progress| {
-                if progress {
-                    println!(
-                        "  iteration {:3}: cost {:.6e} ({}), max|g| {:.2e}, radius {:.1e}, {:.1} ms",
-                        p.iteration,
-                        p.cost,
-                        if p.accepted { "accepted" } else { "rejected" },
-                        p.gradient_max_norm,
-                        p.radius,
-                        p.seconds * 1e3
-                    );
-                }
-            };
-            let mut solver = Solver::new();
-            let (r, check) = match (check_params(&args), args.robust) {
-                (Some(cp), _) => {
-                    let (r, check) = solver.solve_checked(&mut graph, &sp, &cp, &mut observer);
-                    (r, Some(check))
-                }
-                (None, Robust::Gnc) => (solver.solve_graduated(&mut graph, &sp, &mut observer), None),
-                (None, _) => (solver.solve_observed(&mut graph, &sp, &mut observer), None),
-            };
-            println!(
-                "cost {:.6e} -> {:.6e} in {} iterations ({} accepted), termination {:?}, {} of {closures} loop closures rejected, {:.2} ms (symbolic {:.2} ms, factor {:.2} ms)",
-                r.initial_cost,
-                r.final_cost,
-                r.iterations,
-                r.accepted,
-                r.termination,
-                r.rejected_closures,
-                r.seconds * 1e3,
-                r.symbolic_seconds * 1e3,
-                r.factor_seconds * 1e3
-            );
-            if let Some(c) = &check {
-                let [chi2, pairs, back, estimate] = c.counts();
-                println!(
-                    "closure checks: {chi2} rejected by the χ² test against odometry, {pairs} by pairwise consistency, {back} of them brought back by the estimate, {estimate} more rejected by the estimate"
-                );
-            }
-            rejected = Some(match &check {
-                Some(c) => consistency::rejected(&graph, &sp, c),
-                None => rejected_closures(&graph, &sp),
-            });
-        }
+    let rejected = match params.backend {
+        Backend::HuberLm => Some(solve_lm(&mut graph, &args, &sp, closures)),
         Backend::Relaxation => {
             let initial = graph.cost(sp.loss);
             let t = Instant::now();
             relax(&mut graph, params.exp_loops, params.exp_correction);
             let ms = t.elapsed().as_secs_f64() * 1e3;
             println!("cost {initial:.6e} -> {:.6e} in {} passes, {ms:.2} ms", graph.cost(sp.loss), params.exp_loops);
+            None
         }
-    }
+    };
     if let Some(gt) = &gt {
         match truth::ate(&graph, gt) {
             Some((ate, n)) => println!("ATE {ate:.4} m over {n} poses with ground truth"),
@@ -294,9 +239,74 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.f1()
         );
     }
+    write_outputs(&graph, &args)
+}
+
+/// `--params` (validated), or the defaults.
+fn read_params(args: &Args) -> anyhow::Result<Params> {
+    let Some(p) = &args.params else { return Ok(Params::default()) };
+    let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+    let params = serde_json::from_str::<Params>(&text)
+        .with_context(|| format!("{}: bad experience-map parameters", p.display()))?;
+    params.validate().with_context(|| format!("{}", p.display()))?;
+    Ok(params)
+}
+
+/// The Levenberg–Marquardt back end with `--check` and `--robust`, printing its progress (on 1000
+/// poses or more) and result; returns which loop closures it rejected.
+fn solve_lm(graph: &mut PoseGraph, args: &Args, sp: &SolverParams, closures: usize) -> Vec<bool> {
+    let progress = graph.poses.len() >= 1000;
+    let mut observer = |p: &cogmap_expmap::Progress| {
+        if progress {
+            println!(
+                "  iteration {:3}: cost {:.6e} ({}), max|g| {:.2e}, radius {:.1e}, {:.1} ms",
+                p.iteration,
+                p.cost,
+                if p.accepted { "accepted" } else { "rejected" },
+                p.gradient_max_norm,
+                p.radius,
+                p.seconds * 1e3
+            );
+        }
+    };
+    let mut solver = Solver::new();
+    let (r, check) = match (check_params(args), args.robust) {
+        (Some(cp), _) => {
+            let (r, check) = solver.solve_checked(graph, sp, &cp, &mut observer);
+            (r, Some(check))
+        }
+        (None, Robust::Gnc) => (solver.solve_graduated(graph, sp, &mut observer), None),
+        (None, _) => (solver.solve_observed(graph, sp, &mut observer), None),
+    };
+    println!(
+        "cost {:.6e} -> {:.6e} in {} iterations ({} accepted), termination {:?}, {} of {closures} loop closures rejected, {:.2} ms (symbolic {:.2} ms, factor {:.2} ms)",
+        r.initial_cost,
+        r.final_cost,
+        r.iterations,
+        r.accepted,
+        r.termination,
+        r.rejected_closures,
+        r.seconds * 1e3,
+        r.symbolic_seconds * 1e3,
+        r.factor_seconds * 1e3
+    );
+    if let Some(c) = &check {
+        let [chi2, pairs, back, estimate] = c.counts();
+        println!(
+            "closure checks: {chi2} rejected by the χ² test against odometry, {pairs} by pairwise consistency, {back} of them brought back by the estimate, {estimate} more rejected by the estimate"
+        );
+    }
+    match &check {
+        Some(c) => consistency::rejected(graph, sp, c),
+        None => rejected_closures(graph, sp),
+    }
+}
+
+/// `--out` (g2o) and `--csv`.
+fn write_outputs(graph: &PoseGraph, args: &Args) -> anyhow::Result<()> {
     if let Some(path) = &args.out {
         let mut w = create(path)?;
-        g2o::write(&graph, &mut w).and_then(|_| w.flush()).with_context(|| format!("writing {}", path.display()))?;
+        g2o::write(graph, &mut w).and_then(|_| w.flush()).with_context(|| format!("writing {}", path.display()))?;
     }
     if let Some(path) = &args.csv {
         let mut w = create(path)?;

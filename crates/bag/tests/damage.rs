@@ -75,18 +75,7 @@ fn cut_at_many_offsets(c: Compression) {
     }
 }
 
-#[test]
-fn cut_none() {
-    cut_at_many_offsets(Compression::None);
-}
-#[test]
-fn cut_lz4() {
-    cut_at_many_offsets(Compression::Lz4);
-}
-#[test]
-fn cut_bz2() {
-    cut_at_many_offsets(Compression::Bz2);
-}
+common::for_each_compression!(cut_at_many_offsets => cut_none, cut_bz2, cut_lz4);
 
 /// A bag cut inside its index still yields every message, then says the index is damaged.
 #[test]

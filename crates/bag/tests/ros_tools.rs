@@ -1,6 +1,6 @@
 //! The bags this crate writes, read by ROS's own tools: `rosbag info`, `rosbag check`, Python's `rosbag`
-//! module (`/usr/bin/python3`), and the `rosbag` crate directly. Each ROS test prints a notice and passes
-//! when the tool is not installed.
+//! module (`/usr/bin/python3`), and the `rosbag` crate directly. A test whose ROS tool is missing fails,
+//! unless `COGMAP_SKIP_ROS_TOOLS=1` (the policy: `tests/tools/policy.rs`).
 mod common;
 use cogmap_bag::Compression;
 use common::*;
@@ -9,12 +9,8 @@ use std::process::Command;
 
 fn rosbag_cli() -> Option<&'static str> {
     let p = "/usr/bin/rosbag";
-    if Path::new(p).exists() {
-        Some(p)
-    } else {
-        println!("NOTICE: skipped: {p} is missing");
-        None
-    }
+    let present = Path::new(p).exists();
+    common::policy::available("ROS's rosbag command (/usr/bin/rosbag)", common::policy::ROS_TOOLS, present).then_some(p)
 }
 
 fn run(cmd: &str, args: &[&str]) -> String {
@@ -55,18 +51,7 @@ fn rosbag_info_lists_topics(compression: Compression) {
     assert!(text.contains("duration:") && line("duration:").contains("6.0s"), "{text}");
 }
 
-#[test]
-fn rosbag_info_none() {
-    rosbag_info_lists_topics(Compression::None);
-}
-#[test]
-fn rosbag_info_bz2() {
-    rosbag_info_lists_topics(Compression::Bz2);
-}
-#[test]
-fn rosbag_info_lz4() {
-    rosbag_info_lists_topics(Compression::Lz4);
-}
+common::for_each_compression!(rosbag_info_lists_topics => rosbag_info_none, rosbag_info_bz2, rosbag_info_lz4);
 
 /// `rosbag check` needs Python classes for every type, so this bag holds only standard types (for
 /// cogmap/ViewTemplate it would print "To: Unknown" for want of a genpy module, not for a fault of the bag).

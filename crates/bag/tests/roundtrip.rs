@@ -76,20 +76,7 @@ fn round_trip(compression: Compression) {
     assert!((p.pose.position.x - 0.06).abs() < 1e-12);
 }
 
-#[test]
-fn round_trip_none() {
-    round_trip(Compression::None);
-}
-
-#[test]
-fn round_trip_bz2() {
-    round_trip(Compression::Bz2);
-}
-
-#[test]
-fn round_trip_lz4() {
-    round_trip(Compression::Lz4);
-}
+common::for_each_compression!(round_trip => round_trip_none, round_trip_bz2, round_trip_lz4);
 
 #[test]
 fn connections_carry_type_md5_and_full_definition() {

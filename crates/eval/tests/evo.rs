@@ -3,13 +3,16 @@
 //! The test makes a Python venv with evo on first use (`<target>/evo-venv`, or `$COGMAP_EVO_VENV`),
 //! exports a run's experience trajectory and matched ground truth with
 //! [`cogmap_eval::tum_trajectories`], and asserts evo's RMSE, mean and max equal
-//! [`cogmap_eval::evaluate`]'s within 1e-6 m. It fails — never skips — when evo cannot be
-//! installed: it needs `python3-venv` and access to PyPI.
+//! [`cogmap_eval::evaluate`]'s within 1e-6 m. It fails when evo cannot be installed (it needs
+//! `python3-venv` and access to PyPI), unless `COGMAP_SKIP_PYPI=1` (the policy: `tests/tools/policy.rs`).
 use cogmap_core::{Pose2, Stamp};
 use cogmap_eval::{evaluate, tum_trajectories, AteStats, EvalOptions};
 use cogmap_pipeline::{Experience, GroundTruthSample, RunRecord};
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+#[path = "../../../tests/tools/policy.rs"]
+mod policy;
 
 fn venv_dir() -> PathBuf {
     if let Some(dir) = std::env::var_os("COGMAP_EVO_VENV") {
@@ -33,17 +36,29 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-/// The venv's bin directory, with evo installed.
-fn evo() -> PathBuf {
+/// The venv's bin directory, with evo installed; `None` (skip) when it cannot be installed and
+/// `COGMAP_SKIP_PYPI=1`.
+fn evo() -> Option<PathBuf> {
     let venv = venv_dir();
     let bin = venv.join("bin");
+    if !bin.join("evo_ape").exists() && policy::skip_requested(policy::PYPI) {
+        // Skipping is asked for: try once, quietly, and skip (loudly) if it fails.
+        let made = Command::new("python3").args(["-m", "venv"]).arg(&venv).output().is_ok_and(|o| o.status.success())
+            && Command::new(bin.join("pip"))
+                .args(["install", "--quiet", "--disable-pip-version-check", "evo"])
+                .output()
+                .is_ok_and(|o| o.status.success());
+        if !policy::available("evo from PyPI (python3 -m venv, pip install evo)", policy::PYPI, made) {
+            return None;
+        }
+    }
     if !bin.join("evo_ape").exists() {
         eprintln!("evo test: creating {} and installing evo from PyPI", venv.display());
         run(Command::new("python3").args(["-m", "venv"]).arg(&venv));
         run(Command::new(bin.join("pip")).args(["install", "--quiet", "--disable-pip-version-check", "evo"]));
         assert!(bin.join("evo_ape").exists(), "pip installed evo but there is no {}", bin.join("evo_ape").display());
     }
-    bin
+    Some(bin)
 }
 
 /// evo's APE statistics from a `--save_results` zip.
@@ -92,7 +107,7 @@ fn assert_same(name: &str, ours: &AteStats, evo: (f64, f64, f64)) {
 
 #[test]
 fn ate_equals_evo_ape_with_se2_and_sim2_alignment() {
-    let bin = evo();
+    let Some(bin) = evo() else { return };
     let record = run_record();
     let options = EvalOptions::default();
     let ate = evaluate(&record, &options).ate.expect("ground truth covers the run");

@@ -3,6 +3,9 @@
 use super::*;
 use std::path::Path;
 
+#[path = "../../../tests/tools/policy.rs"]
+mod policy;
+
 fn md5_table() -> Vec<(&'static str, &'static str, &'static str)> {
     macro_rules! row {
         ($t:ty, $want:expr) => {
@@ -48,14 +51,12 @@ fn md5_sums_equal_ros() {
     }
 }
 
-/// Where ROS is installed (`rosmsg` on the PATH, or `COGMAP_REQUIRE_ROS_MSGS` set, as `tests/run` does), Debian's
-/// message packages must be there too; without ROS the comparison is skipped, loudly.
+/// Debian's message packages define every vendored message exactly as `crates/msgs/ros/` does. A missing
+/// package fails the test unless `COGMAP_SKIP_ROS_TOOLS=1` (the policy: `tests/tools/policy.rs`).
 #[test]
 fn vendored_definitions_equal_debians() {
     let share = std::env::var("COGMAP_ROS_SHARE").unwrap_or_else(|_| "/usr/share".into());
     let vendored = Path::new(env!("CARGO_MANIFEST_DIR")).join("ros");
-    let ros_installed = std::env::var_os("COGMAP_REQUIRE_ROS_MSGS").is_some()
-        || std::env::var_os("PATH").is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("rosmsg").is_file()));
     let mut compared = 0;
     for pkg in std::fs::read_dir(&vendored).expect("crates/msgs/ros") {
         let pkg = pkg.expect("entry").path();
@@ -64,14 +65,9 @@ fn vendored_definitions_equal_debians() {
             continue; // Debian ships rosgraph_msgs for Python only: checked by its MD5 above.
         }
         let debian = Path::new(&share).join(&name).join("msg");
-        if !debian.is_dir() {
-            assert!(
-                !ros_installed,
-                "{} missing although ROS is installed: install ros-{}-dev",
-                debian.display(),
-                name.replace('_', "-")
-            );
-            eprintln!("SKIP: {} not found (no ROS here); vendored {name} not compared", debian.display());
+        let tool =
+            format!("Debian's {name} message package ({}, ros-{}-dev)", debian.display(), name.replace('_', "-"));
+        if !policy::available(&tool, policy::ROS_TOOLS, debian.is_dir()) {
             continue;
         }
         for f in std::fs::read_dir(pkg.join("msg")).expect("msg dir") {
@@ -84,9 +80,7 @@ fn vendored_definitions_equal_debians() {
             compared += 1;
         }
     }
-    if ros_installed {
-        assert!(compared >= 20, "only {compared} definitions compared");
-    }
+    assert!(compared >= 20 || policy::skip_requested(policy::ROS_TOOLS), "only {compared} definitions compared");
 }
 
 #[test]

@@ -333,10 +333,8 @@ fn real_path() -> Option<PathBuf> {
 
 #[test]
 fn drives_the_real_irat_path() {
-    let Some(csv) = real_path() else {
-        eprintln!("real iRat trajectory not found; skipped");
-        return;
-    };
+    // The checkout has ../shared beside it (on CI too): a missing file is a broken setup, not a skip.
+    let csv = real_path().expect("the real iRat ground truth is expected in ../shared/data/irat");
     let cfg = SimConfig { trajectory: Some(csv), duration_s: 86_400.0, ..SimConfig::default() };
     let (world, traj) = scene(&cfg).unwrap();
     assert!((217.0..218.0).contains(&traj.duration()), "{}", traj.duration());

@@ -1,9 +1,32 @@
 //! Sample bags with cogmap's real message types, shared by the integration tests.
-#![allow(dead_code)]
+#![allow(dead_code, unused_macros, unused_imports)]
 use cogmap_bag::{BagWriter, Compression, Stamp};
 use cogmap_msgs::convert::header;
 use cogmap_msgs::{cogmap, geometry_msgs, nav_msgs, sensor_msgs};
 use std::path::Path;
+
+#[path = "../../../../tests/tools/policy.rs"]
+pub mod policy;
+
+/// One test per compression: `for_each_compression!(check => a, b, c)` makes the tests `a` (none), `b` (bz2)
+/// and `c` (lz4), each calling `check(compression)`.
+macro_rules! for_each_compression {
+    ($check:ident => $none:ident, $bz2:ident, $lz4:ident) => {
+        #[test]
+        fn $none() {
+            $check(cogmap_bag::Compression::None);
+        }
+        #[test]
+        fn $bz2() {
+            $check(cogmap_bag::Compression::Bz2);
+        }
+        #[test]
+        fn $lz4() {
+            $check(cogmap_bag::Compression::Lz4);
+        }
+    };
+}
+pub(crate) use for_each_compression;
 
 pub const IMAGE: &str = "/irat_red/camera/image/compressed";
 pub const ODOM: &str = "/irat_red/odom";
@@ -99,10 +122,5 @@ pub fn python() -> Option<&'static str> {
         .output()
         .map(|o| o.status.success())
         .unwrap_or(false);
-    if ok {
-        Some(p)
-    } else {
-        println!("NOTICE: skipped: /usr/bin/python3 with the rosbag module is missing");
-        None
-    }
+    policy::available("/usr/bin/python3 with ROS's rosbag module (python3-rosbag)", policy::ROS_TOOLS, ok).then_some(p)
 }

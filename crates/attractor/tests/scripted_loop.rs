@@ -175,6 +175,21 @@ fn no_closed_loop_never_closes_a_loop() {
     assert!(r.experiences.len() > 4 * r.actions.iter().filter(|a| a.stamp.secs_f64() < LOOP_M / SPEED).count());
 }
 
+/// One run's outcome in one line: experiences, edges per lap, wrong closures, grid and HD coherence
+/// (created -> corrected).
+fn outcome(r: &Run) -> String {
+    format!(
+        "{} exps, edges {:?}, wrong {}, grid {:.3?} -> {:.3?}, hd {:.3} -> {:.3}",
+        r.experiences.len(),
+        r.edges_per_lap,
+        r.wrong_closures,
+        grid_coherence(r, false),
+        grid_coherence(r, true),
+        hd_coherence(r, false),
+        hd_coherence(r, true)
+    )
+}
+
 #[test]
 #[ignore = "a parameter sweep for the report: cargo test -p cogmap-attractor --test scripted_loop -- --ignored --nocapture"]
 fn sweep_odometry_error() {
@@ -182,16 +197,7 @@ fn sweep_odometry_error() {
         for (recal, gauge) in [(true, 0.0), (true, 0.05), (false, 0.05)] {
             let sc = Scenario { odom_error: err, gauge_m: gauge, ..Scenario::default() };
             let r = run_with(Params { recalibrate_on_correction: recal, ..Params::default() }, true, &sc);
-            println!(
-                "err {err:?} gauge {gauge} recalibrate {recal}: {} exps, edges {:?}, wrong {}, grid {:?} -> {:?}, hd {:.3} -> {:.3}",
-                r.experiences.len(),
-                r.edges_per_lap,
-                r.wrong_closures,
-                grid_coherence(&r, false),
-                grid_coherence(&r, true),
-                hd_coherence(&r, false),
-                hd_coherence(&r, true)
-            );
+            println!("err {err:?} gauge {gauge} recalibrate {recal}: {}", outcome(&r));
         }
     }
 }
@@ -325,16 +331,7 @@ fn defaults_report() {
         for f in [0, 20, 50] {
             let sc = Scenario { odom_error: err, gauge_m: 0.05, false_recalls_per_mille: f };
             let r = run_with(Params::default(), true, &sc);
-            println!(
-                "defaults, odometry {err:?}, {f:2}‰ false: {} exps, edges {:?}, wrong {}, grid {:.3?} -> {:.3?}, hd {:.3} -> {:.3}",
-                r.experiences.len(),
-                r.edges_per_lap,
-                r.wrong_closures,
-                grid_coherence(&r, false),
-                grid_coherence(&r, true),
-                hd_coherence(&r, false),
-                hd_coherence(&r, true)
-            );
+            println!("defaults, odometry {err:?}, {f:2}‰ false: {}", outcome(&r));
         }
     }
 }

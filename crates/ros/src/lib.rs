@@ -16,7 +16,8 @@
 //!   re-synchronises with the others;
 //! - [`schedule`]: the timing decisions of the attractor's and the experience map's loops (idle flush,
 //!   saves, publications, the re-synchronisation hold), as state machines fed with events and the time;
-//! - [`rostest`]: the JUnit writer behind every Rust rostest node (`--gtest_output=xml:PATH`).
+//! - [`rostest`]: what every Rust rostest node shares: the JUnit writer (`--gtest_output=xml:PATH`), the set-up
+//!   of a bag test and its offline reference, the receive loops, the checks of a published map.
 //!
 //! Binaries are named `cogmap-<node>`; roslaunch runs them through the launchers `nodes/<type>`.
 //!

@@ -138,6 +138,116 @@ fn verdict(ok: bool) -> &'static str {
     }
 }
 
+/// The three robust settings the benchmark compares: the map's (Huber + DCS), Huber only, plain least squares.
+struct Settings {
+    lm: SolverParams,
+    huber: SolverParams,
+    ls: SolverParams,
+}
+
+/// Times of the LM rows a graph size prints, for its ratios and targets: `(wall, CPU)` seconds.
+struct LmRows {
+    cold: (f64, f64),
+    warm: (f64, f64),
+    huber: (f64, f64),
+    rmse_lm: f64,
+    rmse_clean: f64,
+    rmse_h: f64,
+    rmse_hc: f64,
+}
+
+/// One result line: time, iterations, factorisations, termination, costs, RMSE.
+fn line(name: &str, t: (f64, f64), r: &SolveReport, rmse: f64) {
+    println!(
+        "{name:28} {}  {:3} it, {:3} factorisations ({:?}; symbolic {:.2} ms, factor+solve {:.2} ms)  cost {:.4e} -> {:.4e}  RMSE {rmse:.4} m",
+        ms(t),
+        r.iterations,
+        r.factorizations,
+        r.termination,
+        r.symbolic_seconds * 1e3,
+        r.factor_seconds * 1e3,
+        r.initial_cost,
+        r.final_cost
+    )
+}
+
+/// The cold solves with each setting, with and without the wrong closures, and the warm solve after
+/// one new closure.
+fn lm_rows(p: &Problem, s: &Settings, reps: usize) -> LmRows {
+    let g = &p.graph;
+    let (cold, rc, t_cold) = timed_solve(g, &s.lm, reps);
+    let rmse_lm = aligned_rmse(&cold.poses, &p.truth);
+    line("LM cold (Huber + DCS)", t_cold, &rc, rmse_lm);
+    let (clean, rcl, t_clean) = timed_solve(&p.clean, &s.lm, reps);
+    let rmse_clean = aligned_rmse(&clean.poses, &p.truth);
+    line("LM cold, no wrong LC", t_clean, &rcl, rmse_clean);
+    let (cold_h, rh, t_h) = timed_solve(g, &s.huber, reps);
+    let rmse_h = aligned_rmse(&cold_h.poses, &p.truth);
+    line("Huber only cold (no guard)", t_h, &rh, rmse_h);
+    let (clean_h, rhc, t_hc) = timed_solve(&p.clean, &s.huber, reps);
+    let rmse_hc = aligned_rmse(&clean_h.poses, &p.truth);
+    line("Huber only, no wrong LC", t_hc, &rhc, rmse_hc);
+    let (cold_ls, rls, t_ls) = timed_solve(g, &s.ls, reps);
+    line("plain LS cold", t_ls, &rls, aligned_rmse(&cold_ls.poses, &p.truth));
+    let mut without = g.clone();
+    let newest = without.edges.remove(p.last_closure);
+    let (warm, rw, t_warm) = timed_warm(&without, newest, &s.lm, reps);
+    line("LM warm (+1 LC)", t_warm, &rw, aligned_rmse(&warm.poses, &p.truth));
+    LmRows { cold: t_cold, warm: t_warm, huber: t_h, rmse_lm, rmse_clean, rmse_h, rmse_hc }
+}
+
+/// OpenRatSLAM's relaxation with 20 and 2 000 passes (and online, up to 3 000 experiences); returns the
+/// best RMSE.
+fn relaxation_rows(p: &Problem, n: usize) -> f64 {
+    let mut best = f64::INFINITY;
+    for passes in [20usize, 2000] {
+        let mut r = p.graph.clone();
+        let t = Instant::now();
+        relax(&mut r, passes, 0.5);
+        let secs = t.elapsed().as_secs_f64();
+        let rmse = aligned_rmse(&r.poses, &p.truth);
+        best = best.min(rmse);
+        println!("{:28} {:8.2} ms  RMSE {rmse:.4} m", format!("relaxation {passes} passes"), secs * 1e3);
+    }
+    if n <= 3_000 {
+        let (online, t_on) = relax_online(p);
+        let rmse_on = aligned_rmse(&online, &p.truth);
+        best = best.min(rmse_on);
+        println!("relaxation online            {:8.2} ms total over {n} actions  RMSE {rmse_on:.4} m", t_on * 1e3);
+    }
+    best
+}
+
+/// The ratios and the targets of one graph size.
+fn verdicts(n: usize, r: &LmRows, best_relax: f64) {
+    println!(
+        "ratios: warm/cold {:.3} wall, {:.3} CPU; cold vs Huber only {:.3} wall; RMSE with/without wrong LC {:.3} (Huber only {:.3}); LM RMSE / best relaxation {:.3}",
+        r.warm.0 / r.cold.0,
+        r.warm.1 / r.cold.1,
+        r.cold.0 / r.huber.0,
+        r.rmse_lm / r.rmse_clean,
+        r.rmse_h / r.rmse_hc,
+        r.rmse_lm / best_relax
+    );
+    if let Some(limit) = match n {
+        1_000 => Some(8.0),
+        10_000 => Some(300.0),
+        _ => None,
+    } {
+        println!(
+            "target: cold <= {limit} ms: wall {}, CPU {}",
+            verdict(r.cold.0 * 1e3 <= limit),
+            verdict(r.cold.1 * 1e3 <= limit)
+        );
+    }
+    println!(
+        "target: warm <= 0.20 cold: wall {}, CPU {}",
+        verdict(r.warm.0 <= 0.2 * r.cold.0),
+        verdict(r.warm.1 <= 0.2 * r.cold.1)
+    );
+    println!("target: RMSE with wrong LC <= 1.5 x without: {}", verdict(r.rmse_lm <= 1.5 * r.rmse_clean));
+}
+
 fn main() {
     // the map's defaults: Huber δ = 0.05, DCS Φ on loop closures, Ω = diag(1, 1, 10)
     // `EXPMAP_PHI` overrides `dcs_phi`
@@ -145,8 +255,11 @@ fn main() {
     if let Some(v) = std::env::var("EXPMAP_PHI").ok().and_then(|v| v.parse().ok()) {
         lm.dcs_phi = v;
     }
-    let huber = SolverParams { dcs_phi: 0.0, ..lm };
-    let ls = SolverParams { loss: Loss::Trivial, dcs_phi: 0.0, ..lm };
+    let settings = Settings {
+        lm,
+        huber: SolverParams { dcs_phi: 0.0, ..lm },
+        ls: SolverParams { loss: Loss::Trivial, dcs_phi: 0.0, ..lm },
+    };
     println!(
         "expmap solve benchmark ({} experiences a lap; times are medians, wall (thread CPU); RMSE after SE(2) alignment; DCS Φ = {})",
         PER_LAP, lm.dcs_phi
@@ -162,85 +275,9 @@ fn main() {
             100.0 * n_closures as f64 / n as f64,
             p.wrong
         );
-        let dr = aligned_rmse(&g.poses, &p.truth);
-        println!("dead reckoning               RMSE {dr:8.4} m");
-        let line = |name: &str, t: (f64, f64), r: &SolveReport, rmse: f64| {
-            println!(
-                "{name:28} {}  {:3} it, {:3} factorisations ({:?}; symbolic {:.2} ms, factor+solve {:.2} ms)  cost {:.4e} -> {:.4e}  RMSE {rmse:.4} m",
-                ms(t),
-                r.iterations,
-                r.factorizations,
-                r.termination,
-                r.symbolic_seconds * 1e3,
-                r.factor_seconds * 1e3,
-                r.initial_cost,
-                r.final_cost
-            )
-        };
-        let (cold, rc, t_cold) = timed_solve(g, &lm, reps);
-        let rmse_lm = aligned_rmse(&cold.poses, &p.truth);
-        line("LM cold (Huber + DCS)", t_cold, &rc, rmse_lm);
-        let (clean, rcl, t_clean) = timed_solve(&p.clean, &lm, reps);
-        let rmse_clean = aligned_rmse(&clean.poses, &p.truth);
-        line("LM cold, no wrong LC", t_clean, &rcl, rmse_clean);
-        let (cold_h, rh, t_h) = timed_solve(g, &huber, reps);
-        let rmse_h = aligned_rmse(&cold_h.poses, &p.truth);
-        line("Huber only cold (no guard)", t_h, &rh, rmse_h);
-        let (clean_h, rhc, t_hc) = timed_solve(&p.clean, &huber, reps);
-        let rmse_hc = aligned_rmse(&clean_h.poses, &p.truth);
-        line("Huber only, no wrong LC", t_hc, &rhc, rmse_hc);
-        let (cold_ls, rls, t_ls) = timed_solve(g, &ls, reps);
-        line("plain LS cold", t_ls, &rls, aligned_rmse(&cold_ls.poses, &p.truth));
-
-        let mut without = g.clone();
-        let newest = without.edges.remove(p.last_closure);
-        let (warm, rw, t_warm) = timed_warm(&without, newest, &lm, reps);
-        line("LM warm (+1 LC)", t_warm, &rw, aligned_rmse(&warm.poses, &p.truth));
-
-        let mut r20 = g.clone();
-        let t = Instant::now();
-        relax(&mut r20, 20, 0.5);
-        let t20 = t.elapsed().as_secs_f64();
-        let rmse20 = aligned_rmse(&r20.poses, &p.truth);
-        println!("relaxation 20 passes         {:8.2} ms  RMSE {rmse20:.4} m", t20 * 1e3);
-        let mut r2k = g.clone();
-        let t = Instant::now();
-        relax(&mut r2k, 2000, 0.5);
-        let t2k = t.elapsed().as_secs_f64();
-        let rmse2k = aligned_rmse(&r2k.poses, &p.truth);
-        println!("relaxation 2000 passes       {:8.2} ms  RMSE {rmse2k:.4} m", t2k * 1e3);
-        let mut best_relax = rmse2k.min(rmse20);
-        if n <= 3_000 {
-            let (online, t_on) = relax_online(&p);
-            let rmse_on = aligned_rmse(&online, &p.truth);
-            best_relax = best_relax.min(rmse_on);
-            println!("relaxation online            {:8.2} ms total over {n} actions  RMSE {rmse_on:.4} m", t_on * 1e3);
-        }
-        println!(
-            "ratios: warm/cold {:.3} wall, {:.3} CPU; cold vs Huber only {:.3} wall; RMSE with/without wrong LC {:.3} (Huber only {:.3}); LM RMSE / best relaxation {:.3}",
-            t_warm.0 / t_cold.0,
-            t_warm.1 / t_cold.1,
-            t_cold.0 / t_h.0,
-            rmse_lm / rmse_clean,
-            rmse_h / rmse_hc,
-            rmse_lm / best_relax
-        );
-        if let Some(limit) = match n {
-            1_000 => Some(8.0),
-            10_000 => Some(300.0),
-            _ => None,
-        } {
-            println!(
-                "target: cold <= {limit} ms: wall {}, CPU {}",
-                verdict(t_cold.0 * 1e3 <= limit),
-                verdict(t_cold.1 * 1e3 <= limit)
-            );
-        }
-        println!(
-            "target: warm <= 0.20 cold: wall {}, CPU {}",
-            verdict(t_warm.0 <= 0.2 * t_cold.0),
-            verdict(t_warm.1 <= 0.2 * t_cold.1)
-        );
-        println!("target: RMSE with wrong LC <= 1.5 x without: {}", verdict(rmse_lm <= 1.5 * rmse_clean));
+        println!("dead reckoning               RMSE {:8.4} m", aligned_rmse(&g.poses, &p.truth));
+        let rows = lm_rows(&p, &settings, reps);
+        let best_relax = relaxation_rows(&p, n);
+        verdicts(n, &rows, best_relax);
     }
 }

@@ -67,6 +67,11 @@ pub(super) fn mat_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
 /// Solves the dense column-major `m × m` system `a x = b` in place (`b` becomes `x`) by Gaussian
 /// elimination with partial pivoting; `false` when `a` is singular to working precision.
 pub(super) fn solve_dense(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
+    solve_dense_columns(a, b, m, 1)
+}
+
+/// [`solve_dense`] for `cols` right-hand sides at once (`b` column-major `m × cols`).
+pub(super) fn solve_dense_columns(a: &mut [f64], b: &mut [f64], m: usize, cols: usize) -> bool {
     for c in 0..m {
         let Some(p) = (c..m).max_by(|&i, &j| a[c * m + i].abs().total_cmp(&a[c * m + j].abs())) else {
             return false;
@@ -79,7 +84,9 @@ pub(super) fn solve_dense(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
             for col in c..m {
                 a.swap(col * m + c, col * m + p);
             }
-            b.swap(c, p);
+            for k in 0..cols {
+                b.swap(k * m + c, k * m + p);
+            }
         }
         for r in c + 1..m {
             let f = a[c * m + r] / pivot;
@@ -87,18 +94,23 @@ pub(super) fn solve_dense(a: &mut [f64], b: &mut [f64], m: usize) -> bool {
                 for col in c + 1..m {
                     a[col * m + r] -= f * a[col * m + c];
                 }
-                b[r] -= f * b[c];
+                for k in 0..cols {
+                    b[k * m + r] -= f * b[k * m + c];
+                }
             }
         }
     }
-    for c in (0..m).rev() {
-        let x = b[c] / a[c * m + c];
-        b[c] = x;
-        for r in 0..c {
-            b[r] -= a[c * m + r] * x;
+    for k in 0..cols {
+        let b = &mut b[k * m..(k + 1) * m];
+        for c in (0..m).rev() {
+            let x = b[c] / a[c * m + c];
+            b[c] = x;
+            for r in 0..c {
+                b[r] -= a[c * m + r] * x;
+            }
         }
     }
-    b.iter().all(|v| v.is_finite())
+    b[..m * cols].iter().all(|v| v.is_finite())
 }
 
 /// `g_v += Jᵀ·gf` for variable block `v` (nothing for the fixed pose).
@@ -111,9 +123,10 @@ pub(super) fn add_gradient(g: &mut [f64], v: usize, j: &M3, gf: &[f64; 3]) {
     }
 }
 
-/// The cost and gradient `g` at `poses`, without `H`.
+/// The cost and gradient `g` at `poses`, without `H`; `var` is each pose's variable block
+/// (`usize::MAX` for the fixed one), [`Pattern::var`] or that extended by appended poses.
 pub(super) fn gradient(
-    pat: &Pattern,
+    var: &[usize],
     poses: &[Pose2],
     edges: &[Edge],
     closure: &[bool],
@@ -121,6 +134,18 @@ pub(super) fn gradient(
     g: &mut [f64],
 ) -> f64 {
     g.iter_mut().for_each(|v| *v = 0.0);
+    add_gradient_of(var, poses, edges, closure, kernel, g)
+}
+
+/// Adds the gradient of `edges` at `poses` to `g` ([`gradient`] without clearing it); returns their cost.
+pub(super) fn add_gradient_of(
+    var: &[usize],
+    poses: &[Pose2],
+    edges: &[Edge],
+    closure: &[bool],
+    kernel: Kernel,
+    g: &mut [f64],
+) -> f64 {
     let mut cost = 0.0;
     for (e, &lc) in edges.iter().zip(closure) {
         let (f, (ji, jj)) = e.linearize(&poses[e.from], &poses[e.to]);
@@ -128,9 +153,9 @@ pub(super) fn gradient(
         cost += 0.5 * rho;
         let of = mat_vec(&e.information, &f);
         let gf = [w * of[0], w * of[1], w * of[2]];
-        add_gradient(g, pat.var[e.from], &ji, &gf);
+        add_gradient(g, var[e.from], &ji, &gf);
         if e.from != e.to {
-            add_gradient(g, pat.var[e.to], &jj, &gf);
+            add_gradient(g, var[e.to], &jj, &gf);
         }
     }
     cost

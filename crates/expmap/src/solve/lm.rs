@@ -1,5 +1,6 @@
 //! Levenberg–Marquardt with Ceres' trust-region strategy, and chord steps on a kept factorisation.
 use super::linear::Kernel;
+use super::low_rank::SLOW_CHORD;
 use super::step::max_abs;
 use super::{SolveReport, Solver, Termination};
 use crate::graph::PoseGraph;
@@ -19,25 +20,15 @@ impl Solver {
         report: &mut SolveReport,
         observer: &mut dyn FnMut(&Progress),
     ) {
-        if !self.ensure_pattern(graph, report) {
-            report.initial_cost = kernel.cost(&graph.poses, &graph.edges, &graph.loop_closures());
-            report.final_cost = report.initial_cost;
-            return;
-        }
+        let Some(mut cost) = self.start_levenberg_marquardt(graph, kernel, report) else { return };
         let Some(pat) = self.pattern.as_mut() else { return };
         let w = &mut self.work;
-        w.resize(pat, &graph.poses);
         let mut region = TrustRegion::new(params.initial_trust_region_radius);
-        let mut cost = w.relinearize(pat, graph, kernel, false);
-        if report.initial_cost.is_nan() {
-            report.initial_cost = cost;
-        }
-        report.final_cost = cost;
-        report.termination = Termination::MaxIterations;
-        self.factor = None;
         // `stale`: `h`, `diag` and the factorisation are of earlier poses, `g` of the current ones (a
         // chord step comes next)
         let mut stale = false;
+        // the cost decrease of the last accepted step, against which a chord step's is judged
+        let mut previous_decrease = f64::INFINITY;
         loop {
             if let Some(end) = stop_before(w.g.as_slice(), params, report, start) {
                 report.termination = end;
@@ -78,8 +69,12 @@ impl Solver {
                 seconds: start.elapsed().as_secs_f64(),
             });
             if accept {
+                // a chord step that converges slowly ([`SLOW_CHORD`]) is followed by a fresh factorisation
+                let decrease = cost - new_cost;
+                let slow = chord && decrease > SLOW_CHORD * previous_decrease;
+                previous_decrease = decrease;
                 std::mem::swap(&mut graph.poses, &mut w.candidate);
-                stale = params.chord_steps;
+                stale = params.chord_steps && !slow;
                 cost = w.relinearize(pat, graph, kernel, stale);
                 report.accepted += 1;
                 report.final_cost = cost;
@@ -98,6 +93,33 @@ impl Solver {
                 break;
             }
         }
+    }
+}
+
+impl Solver {
+    /// The pattern of `graph` made current, the buffers sized and the first linearisation; returns the
+    /// cost (`None`, with the report's costs set, when there is no pattern).
+    fn start_levenberg_marquardt(
+        &mut self,
+        graph: &PoseGraph,
+        kernel: Kernel,
+        report: &mut SolveReport,
+    ) -> Option<f64> {
+        if !self.ensure_pattern(graph, report) {
+            report.initial_cost = kernel.cost(&graph.poses, &graph.edges, &graph.loop_closures());
+            report.final_cost = report.initial_cost;
+            return None;
+        }
+        let pat = self.pattern.as_mut()?;
+        self.work.resize(pat, &graph.poses);
+        let cost = self.work.relinearize(pat, graph, kernel, false);
+        if report.initial_cost.is_nan() {
+            report.initial_cost = cost;
+        }
+        report.final_cost = cost;
+        report.termination = Termination::MaxIterations;
+        self.factor = None;
+        Some(cost)
     }
 }
 

@@ -1,8 +1,9 @@
-//! A new loop closure solved on the kept factorisation: the Woodbury low-rank update.
-use super::linear::{gradient, mat_vec, solve_dense, Kernel, M3};
+//! A graph that grew since the last factorisation solved on the kept one: new poses eliminated into a
+//! small dense Schur complement on the old poses they touch, and that as a Woodbury low-rank update.
+use super::linear::{add_gradient_of, gradient, mul, solve_dense, solve_dense_columns, transpose, Kernel, M3};
 use super::pattern::Pattern;
-use super::step::{apply_step, gain_ratio, max_abs};
-use super::{SolveReport, Solver, Termination};
+use super::step::{apply_step, gain_ratio, max_abs, Work};
+use super::{Converged, Extension, SolveReport, Solver, Termination};
 use crate::graph::{loop_closures, PoseGraph};
 use crate::params::SolverParams;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -10,32 +11,46 @@ use faer::sparse::linalg::cholesky::LltRef;
 use faer::{Conj, MatMut, Par};
 use std::time::Instant;
 
-/// At most this many links appended since the last factorisation are solved by the low-rank update
-/// ([`Solver::low_rank`]); more, and the grown pattern is factored afresh.
-pub(super) const MAX_LOW_RANK_LINKS: usize = 8;
+/// At most this many old poses (variable blocks of the kept factorisation) touched by the links appended
+/// since the last factorisation ([`Solver::low_rank`]); more, and the grown pattern is factored afresh.
+pub(super) const MAX_TOUCHED: usize = 16;
+/// At most this many poses appended since the last factorisation ([`Solver::low_rank`]).
+pub(super) const MAX_NEW_POSES: usize = 32;
+/// A kept step whose cost decrease is more than this fraction of the previous step's is converging
+/// too slowly (the kept factorisation no longer models the cost well): the solve factors afresh after
+/// it. A chord iteration converging linearly with rate `c` lowers the cost by about `c²` of the step
+/// before, so this asks for `c ≤ ½`.
+pub(super) const SLOW_CHORD: f64 = 0.25;
 
 impl Solver {
-    /// Solves a graph that is the last factored pattern's graph plus `k ≤ 8` new links between existing
-    /// poses (a new loop closure) without a new symbolic analysis or numeric factorisation. Each new
-    /// link adds `J_cᵀ W J_c` (`W = ρ'·Ω`, `J_c` = `[∂f/∂e_i, I]` on its two pose blocks) to the normal
-    /// equations, a rank-3 term `U C Uᵀ` with `U = J_cᵀ`, `C = W`; stacked, rank `3k`. With `A` the kept
-    /// factorisation of `H + D/μ`, the step of `(A + U C Uᵀ) δ = −g` is, by the Woodbury identity in the
-    /// form that needs no `C⁻¹` (a DCS weight may vanish),
+    /// Solves a graph that is the last factored pattern's graph plus appended poses (at most
+    /// [`MAX_NEW_POSES`]) and links (at least one; touching at most [`MAX_TOUCHED`] old poses) without a
+    /// new symbolic analysis or numeric factorisation. With `x` the old variables, `y` the new ones, `A`
+    /// the kept factorisation of `H + D/μ` (of earlier poses) and `E = Σ J_cᵀ W J_c` (`W = ρ'·Ω`) over the
+    /// appended links, with `D_y/μ` on the new diagonal, the step solves
     ///
     /// ```text
-    /// y = A⁻¹(−g),  Z = A⁻¹U,  (I + C·UᵀZ) t = C·Uᵀy,  δ = y − Z t
+    /// [A + E_xx   E_xy] [δx]     [g_x]
+    /// [E_yx       E_yy] [δy] = − [g_y]
     /// ```
     ///
-    /// (`I + C·UᵀZ` is similar to `I + C^½ UᵀA⁻¹U C^½`, so it is regular): `3k` triangular solves once,
-    /// then one and a `3k × 3k` system per iteration. `C` is taken at the current poses every iteration,
-    /// `U` (and `Z`) at the first, `A` stays: these are chord steps of the approximate Hessian
-    /// `A + U C Uᵀ`, kept when their gain ratio exceeds 0.25, and the solve ends by the function (or
-    /// gradient) tolerance on a kept step, as a chord step ends it.
+    /// by eliminating `δy`: `(A + P F Pᵀ) δx = −g_x + P E_xy E_yy⁻¹ g_y` with `F = E_xx − E_xy E_yy⁻¹ E_yx`,
+    /// nonzero only on the touched old blocks `T` (`P` selects them), and `δy = −E_yy⁻¹(g_y + E_yx δx)`.
+    /// The Woodbury identity in the form that needs no `F⁻¹` gives `δx`:
+    ///
+    /// ```text
+    /// y = A⁻¹ r,  Z = A⁻¹P,  (I + F·PᵀZ) t = F·Pᵀy,  δx = y − Z t
+    /// ```
+    ///
+    /// `Z` does not depend on the poses: its columns are kept with the factorisation and computed once
+    /// per touched block (`3` triangular solves), and `E` is linearised afresh at every iteration (dense,
+    /// `3(|T| + new) ` square). `A` stays: these are chord steps, kept when their gain ratio exceeds 0.25,
+    /// and the solve ends by the function (or gradient) tolerance on a kept step, as a chord step ends it.
     ///
     /// Returns `true` when the solve converged here (`report` filled in, the kept factorisation and
-    /// pattern left for the next solve, which may add more links up to 8 in all); `false` when it does
-    /// not apply or a step was poor, with `graph.poses` at the last accepted step: the caller then
-    /// factors the grown pattern afresh.
+    /// pattern left for the next solve); `false` when it does not apply, a step was poor or converged
+    /// too slowly ([`SLOW_CHORD`]), with `graph.poses` at the last accepted step: the caller then factors
+    /// the grown pattern afresh.
     pub(super) fn low_rank(
         &mut self,
         graph: &mut PoseGraph,
@@ -43,64 +58,56 @@ impl Solver {
         kernel: Kernel,
         start: Instant,
         report: &mut SolveReport,
+        warm: Option<(&Converged, Extension)>,
     ) -> bool {
+        let pattern_id = self.pattern_id;
         let (Some(pat), Some(radius)) = (self.pattern.as_mut(), self.factor) else {
             return false;
         };
-        let ne = pat.endpoints.len();
         let n = pat.col_ptr.len() - 1;
         let w = &mut self.work;
         if !low_rank_applies(pat, graph) || w.l_values.len() != pat.symbolic.len_val() || w.diag.len() != n {
             return false;
         }
-        let m = 3 * (graph.edges.len() - ne);
-        let Ok(mut mem) = MemBuffer::try_new(pat.symbolic.solve_in_place_scratch::<f64>(m, Par::Seq)) else {
+        let Some(mut growth) = Growth::new(pat, graph) else { return false };
+        let closure = loop_closures(graph.poses.len(), &graph.edges);
+        if !w.ensure_z(pat, &growth.touched) {
+            return false;
+        }
+        growth.z_cols = growth.touched.iter().map(|b| w.zc_blocks.iter().position(|c| c == b)).collect();
+        let Some(mut mem) = MemBuffer::try_new(pat.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq)).ok() else {
             return false;
         };
-        let closure = loop_closures(graph.poses.len(), &graph.edges);
-        w.resize_low_rank(n, m, &graph.poses);
-        let llt = LltRef::new(&pat.symbolic, &w.l_values);
-        let solve = |x: &mut [f64], columns: usize, mem: &mut MemBuffer| {
-            let x = MatMut::from_column_major_slice_mut(x, n, columns);
-            llt.solve_in_place_with_conj(Conj::No, x, Par::Seq, MemStack::new(mem));
-        };
-        let mut cost = gradient(pat, &graph.poses, &graph.edges, &closure, kernel, &mut w.g);
+        let n_ext = n + 3 * growth.k;
+        w.resize_low_rank(n_ext, &graph.poses);
+        let mut cost = growth.initial_gradient(pattern_id, graph, &closure, kernel, warm, &mut w.g);
         report.initial_cost = cost;
         report.final_cost = cost;
         if max_abs(&w.g) <= params.gradient_tolerance {
             report.termination = Termination::GradientTolerance;
             return true;
         }
-        let mut update = LowRank { n, m, blocks: Vec::with_capacity(m / 3), have_z: false };
+        let mut previous_decrease = f64::INFINITY;
         while report.iterations < params.max_iterations {
             if start.elapsed().as_secs_f64() > params.max_seconds {
                 return false;
             }
             report.iterations += 1;
             let t_factor = Instant::now();
-            update.linearize_new_links(pat, graph, &closure[ne..], kernel, &mut w.u);
-            if !update.have_z {
-                w.z.copy_from_slice(&w.u);
-                solve(&mut w.z, m, &mut mem);
-                update.have_z = true;
-            }
-            for (d, gk) in w.delta.iter_mut().zip(&w.g) {
-                *d = -gk;
-            }
-            solve(&mut w.delta, 1, &mut mem);
-            let solved = update.woodbury(&w.u, &w.z, &mut w.delta, &mut w.small, &mut w.rhs);
+            let solved = growth.step(pat, graph, &closure[pat.endpoints.len()..], kernel, radius, w, &mut mem);
             report.factor_seconds += t_factor.elapsed().as_secs_f64();
             if !solved {
                 return false;
             }
-            apply_step(pat, &graph.poses, &w.delta, &mut w.candidate);
-            let new_cost = gradient(pat, &w.candidate, &graph.edges, &closure, kernel, &mut w.g_new);
-            // a chord step of H̃ = H + UCUᵀ: (H̃ + D/μ)δ = −g
-            let gain = gain_ratio(&w.g, &w.delta, &w.diag, radius, cost - new_cost);
+            apply_step(&growth.var, &graph.poses, &w.delta, &mut w.candidate);
+            let new_cost = gradient(&growth.var, &w.candidate, &graph.edges, &closure, kernel, &mut w.g_new);
+            // a chord step of H̃ = H ⊕ 0 + E: (H̃ + D/μ)δ = −g
+            let gain = gain_ratio(&w.g, &w.delta, &w.diag_ext, radius, cost - new_cost);
             if !(new_cost.is_finite() && gain > 0.25) {
                 return false;
             }
             let converged = (cost - new_cost).abs() <= params.function_tolerance * cost;
+            let decrease = cost - new_cost;
             std::mem::swap(&mut graph.poses, &mut w.candidate);
             std::mem::swap(&mut w.g, &mut w.g_new);
             cost = new_cost;
@@ -114,104 +121,273 @@ impl Solver {
                 report.termination = Termination::GradientTolerance;
                 return true;
             }
+            if decrease > SLOW_CHORD * previous_decrease {
+                return false;
+            }
+            previous_decrease = decrease;
         }
         false
     }
 }
 
-/// Whether `graph` is `pat`'s graph plus `1..=MAX_LOW_RANK_LINKS` links between its existing poses.
+/// Whether `graph` is `pat`'s graph plus appended poses and at least one appended link.
 fn low_rank_applies(pat: &Pattern, graph: &PoseGraph) -> bool {
     let ne = pat.endpoints.len();
-    pat.n_poses == graph.poses.len()
+    graph.poses.len() >= pat.n_poses
+        && graph.poses.len() - pat.n_poses <= MAX_NEW_POSES
         && pat.fixed == graph.fixed
         && graph.edges.len() > ne
-        && graph.edges.len() - ne <= MAX_LOW_RANK_LINKS
         && pat.endpoints.iter().zip(&graph.edges).all(|(&(a, b), e)| a == e.from && b == e.to)
         && graph.edges[ne..].iter().all(|e| e.from != e.to)
 }
 
-/// The new links' rank-`m` term `U C Uᵀ` of one low-rank solve.
-struct LowRank {
-    /// Variables (rows of `U`).
-    n: usize,
-    /// `3k` for `k` new links (columns of `U`).
-    m: usize,
-    /// Per new link: its two variable blocks (`usize::MAX` when fixed) and `C = ρ'·Ω`.
-    blocks: Vec<(usize, usize, M3)>,
-    /// `Z = A⁻¹U` is computed (at the first iteration; the chord keeps it, like `A`).
-    have_z: bool,
+/// What the graph gained since the kept factorisation.
+struct Growth {
+    /// Variable block of every pose: the pattern's for the old poses, `n/3 + j` for appended pose `j`.
+    var: Vec<usize>,
+    /// Old variable blocks the appended links touch (`T`), in order of first appearance.
+    touched: Vec<usize>,
+    /// Per touched block: its column block in the kept `Z` ([`Work::zc`]).
+    z_cols: Vec<Option<usize>>,
+    /// Old variable blocks (`n/3`).
+    nv: usize,
+    /// Appended poses.
+    k: usize,
 }
 
-impl LowRank {
-    /// `C = ρ'·Ω` of every new link at the current poses and, before `Z` exists, `U = J_cᵀ`
-    /// (column-major `n × m`: column `3k + p` is row `p` of link `k`'s Jacobians `J_i`, `J_j`).
-    fn linearize_new_links(
-        &mut self,
+impl Growth {
+    /// The growth of `graph` over `pat`; `None` when it touches more than [`MAX_TOUCHED`] old blocks.
+    fn new(pat: &Pattern, graph: &PoseGraph) -> Option<Growth> {
+        let nv = (pat.col_ptr.len() - 1) / 3;
+        let k = graph.poses.len() - pat.n_poses;
+        let mut var = pat.var.clone();
+        var.extend(nv..nv + k);
+        let mut touched = Vec::new();
+        for e in &graph.edges[pat.endpoints.len()..] {
+            for v in [var[e.from], var[e.to]] {
+                if v < nv && !touched.contains(&v) {
+                    touched.push(v);
+                }
+            }
+        }
+        (touched.len() <= MAX_TOUCHED).then_some(Growth { var, touched, z_cols: Vec::new(), nv, k })
+    }
+
+    /// The cost and gradient `g` at the start: the last converged solve's gradient (when it is of these
+    /// poses, in this layout) plus that of the appended edges, else over every edge.
+    fn initial_gradient(
+        &self,
+        pattern_id: u64,
+        graph: &PoseGraph,
+        closure: &[bool],
+        kernel: Kernel,
+        warm: Option<(&Converged, Extension)>,
+        g: &mut [f64],
+    ) -> f64 {
+        if let Some((c, x)) = warm {
+            let appended = c.poses.len().checked_sub(self.var.len() - self.k);
+            let layout = appended.map(|a| 3 * (self.nv + a));
+            if let Some((_, kept)) = c.gradient.as_ref().filter(|(id, v)| *id == pattern_id && Some(v.len()) == layout)
+            {
+                g[..kept.len()].copy_from_slice(kept);
+                g[kept.len()..].iter_mut().for_each(|v| *v = 0.0);
+                let ne = c.edges.len();
+                add_gradient_of(&self.var, &graph.poses, &graph.edges[ne..], &closure[ne..], kernel, g);
+                return x.cost;
+            }
+        }
+        gradient(&self.var, &graph.poses, &graph.edges, closure, kernel, g)
+    }
+
+    /// The local block of variable block `v` in `E` (touched old blocks first, then the new ones).
+    fn local(&self, v: usize) -> Option<usize> {
+        if v == usize::MAX {
+            None
+        } else if v >= self.nv {
+            Some(self.touched.len() + v - self.nv)
+        } else {
+            self.touched.iter().position(|&t| t == v)
+        }
+    }
+
+    /// One step into `w.delta` (length `n + 3k`), with `w.diag_ext` the scaling `D` it was damped by.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &self,
         pat: &Pattern,
         graph: &PoseGraph,
         closure: &[bool],
         kernel: Kernel,
-        u: &mut [f64],
-    ) {
-        let (n, ne) = (self.n, pat.endpoints.len());
-        if !self.have_z {
-            u.iter_mut().for_each(|v| *v = 0.0);
+        radius: f64,
+        w: &mut Work,
+        mem: &mut MemBuffer,
+    ) -> bool {
+        let n = 3 * self.nv;
+        let e_mat = self.assemble(pat, graph, closure, kernel, radius, w);
+        let Some(schur) = self.eliminate_new(&e_mat, &w.g[n..]) else { return false };
+        // r = −g_x + P E_xy v, then y = A⁻¹ r
+        for (d, gk) in w.delta[..n].iter_mut().zip(&w.g) {
+            *d = -gk;
         }
-        self.blocks.clear();
-        for (k, (e, &lc)) in graph.edges[ne..].iter().zip(closure).enumerate() {
+        for (l, &b) in self.touched.iter().enumerate() {
+            for a in 0..3 {
+                w.delta[3 * b + a] += schur.e_xy_v[3 * l + a];
+            }
+        }
+        let llt = LltRef::new(&pat.symbolic, &w.l_values);
+        let rhs = MatMut::from_column_major_slice_mut(&mut w.delta[..n], n, 1);
+        llt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(mem));
+        if !self.woodbury(&schur.f, &w.zc, &mut w.delta[..n]) {
+            return false;
+        }
+        // δy = −v − X δx_T
+        let (tx, ty) = (3 * self.touched.len(), 3 * self.k);
+        for r in 0..ty {
+            let xd: f64 = (0..tx).map(|c| schur.x[c * ty + r] * w.delta[self.row(c)]).sum();
+            w.delta[n + r] = -schur.v[r] - xd;
+        }
+        w.delta.iter().all(|x| x.is_finite())
+    }
+
+    /// Row of `δx` of column `c` of the touched blocks (`P`'s column `c`).
+    fn row(&self, c: usize) -> usize {
+        3 * self.touched[c / 3] + c % 3
+    }
+
+    /// `E` over the local blocks (column-major, `3(|T| + k)` square) at the current poses, with `D_y/μ`
+    /// on the new diagonal; `w.diag_ext` becomes the kept `D` followed by `D_y`.
+    fn assemble(
+        &self,
+        pat: &Pattern,
+        graph: &PoseGraph,
+        closure: &[bool],
+        kernel: Kernel,
+        radius: f64,
+        w: &mut Work,
+    ) -> Vec<f64> {
+        let dim = 3 * (self.touched.len() + self.k);
+        let mut e_mat = vec![0.0; dim * dim];
+        for (e, &lc) in graph.edges[pat.endpoints.len()..].iter().zip(closure) {
             let (f, (ji, jj)) = e.linearize(&graph.poses[e.from], &graph.poses[e.to]);
             let (_, wt) = kernel.eval(e.squared_norm(&f), lc);
-            let (vi, vj) = (pat.var[e.from], pat.var[e.to]);
-            for p in (0..3).filter(|_| !self.have_z) {
-                let col = &mut u[(3 * k + p) * n..(3 * k + p + 1) * n];
-                if vi != usize::MAX {
-                    col[3 * vi..3 * vi + 3].copy_from_slice(&ji[p]);
-                }
-                if vj != usize::MAX {
-                    col[3 * vj..3 * vj + 3].copy_from_slice(&jj[p]);
-                }
-            }
-            self.blocks.push((vi, vj, e.information.map(|row| row.map(|v| v * wt))));
-        }
-    }
-
-    /// `Uᵀx` on column `3k + p` of `U`, which is nonzero only on link `k`'s two blocks.
-    fn ut_dot(&self, u: &[f64], k: usize, p: usize, x: &[f64]) -> f64 {
-        let (vi, vj, _) = self.blocks[k];
-        let col = &u[(3 * k + p) * self.n..(3 * k + p + 1) * self.n];
-        [vi, vj]
-            .into_iter()
-            .filter(|&v| v != usize::MAX)
-            .map(|v| (0..3).map(|a| col[3 * v + a] * x[3 * v + a]).sum::<f64>())
-            .sum()
-    }
-
-    /// With `delta = y = A⁻¹(−g)` and `z = Z`: solves `(I + C·UᵀZ) t = C·Uᵀy` (`small`, `rhs`) and
-    /// sets `delta = y − Z t`; `false` when the small system is singular or the step is not finite.
-    fn woodbury(&self, u: &[f64], z: &[f64], delta: &mut [f64], small: &mut [f64], rhs: &mut [f64]) -> bool {
-        let (n, m) = (self.n, self.m);
-        for b in 0..=m {
-            let x: &[f64] = if b < m { &z[b * n..(b + 1) * n] } else { delta };
-            for (k, &(_, _, c)) in self.blocks.iter().enumerate() {
-                let cq = mat_vec(&c, &[0, 1, 2].map(|p| self.ut_dot(u, k, p, x)));
-                for p in 0..3 {
-                    if b < m {
-                        small[b * m + 3 * k + p] = cq[p] + if 3 * k + p == b { 1.0 } else { 0.0 };
-                    } else {
-                        rhs[3 * k + p] = cq[p];
+            let om: M3 = e.information.map(|row| row.map(|v| v * wt));
+            let blocks = [(self.local(self.var[e.from]), ji), (self.local(self.var[e.to]), jj)];
+            for &(la, ja) in &blocks {
+                let Some(la) = la else { continue };
+                let jat_om = mul(&transpose(&ja), &om);
+                for &(lb, jb) in &blocks {
+                    let Some(lb) = lb else { continue };
+                    for (a, row) in mul(&jat_om, &jb).iter().enumerate() {
+                        for (b, &x) in row.iter().enumerate() {
+                            e_mat[(3 * lb + b) * dim + 3 * la + a] += x;
+                        }
                     }
                 }
             }
         }
-        if !solve_dense(small, rhs, m) {
-            return false;
+        w.diag_ext.clear();
+        w.diag_ext.extend_from_slice(&w.diag);
+        for a in 3 * self.touched.len()..dim {
+            let d = e_mat[a * dim + a].clamp(1e-6, 1e32);
+            w.diag_ext.push(d);
+            e_mat[a * dim + a] += d / radius;
         }
-        for (b, &tb) in rhs.iter().enumerate() {
-            for (d, zb) in delta.iter_mut().zip(&z[b * n..(b + 1) * n]) {
-                *d -= zb * tb;
+        e_mat
+    }
+
+    /// Eliminates the new variables from `E` (`g_y` their gradient): `E_yy [X | v] = [E_yx | g_y]`,
+    /// `F = E_xx − E_xy X` and `E_xy v`. `None` when `E_yy` is singular.
+    fn eliminate_new(&self, e_mat: &[f64], g_y: &[f64]) -> Option<Schur> {
+        let (tx, ty) = (3 * self.touched.len(), 3 * self.k);
+        let dim = tx + ty;
+        let e_at = |r: usize, c: usize| e_mat[c * dim + r];
+        let mut q: Vec<f64> = (0..ty * ty).map(|i| e_at(tx + i % ty, tx + i / ty)).collect();
+        let mut xv: Vec<f64> =
+            (0..ty * (tx + 1)).map(|i| if i / ty < tx { e_at(tx + i % ty, i / ty) } else { g_y[i % ty] }).collect();
+        if ty > 0 && !solve_dense_columns(&mut q, &mut xv, ty, tx + 1) {
+            return None;
+        }
+        let v = xv.split_off(ty * tx);
+        let dot_y = |r: usize, col: &[f64]| (0..ty).map(|i| e_at(r, tx + i) * col[i]).sum::<f64>();
+        let mut f: Vec<f64> = (0..tx * tx).map(|i| e_at(i % tx, i / tx)).collect();
+        for c in 0..tx {
+            for r in 0..tx {
+                f[c * tx + r] -= dot_y(r, &xv[c * ty..(c + 1) * ty]);
             }
         }
-        delta.iter().all(|v| v.is_finite())
+        let e_xy_v = (0..tx).map(|r| dot_y(r, &v)).collect();
+        Some(Schur { f, x: xv, v, e_xy_v })
+    }
+
+    /// With `delta = y = A⁻¹r` and `zc` the kept `Z = A⁻¹P` columns: solves `(I + F·PᵀZ) t = F·Pᵀy`
+    /// and sets `delta = y − Z t`; `false` when the small system is singular.
+    fn woodbury(&self, f: &[f64], zc: &[f64], delta: &mut [f64]) -> bool {
+        let (n, tx) = (delta.len(), 3 * self.touched.len());
+        if tx == 0 {
+            return true;
+        }
+        let z_col = |c: usize| {
+            let block = self.z_cols[c / 3].unwrap_or(0);
+            &zc[(3 * block + c % 3) * n..(3 * block + c % 3 + 1) * n]
+        };
+        let mut small = vec![0.0; tx * tx];
+        for c in 0..tx {
+            let zc = z_col(c);
+            for r in 0..tx {
+                let fz: f64 = (0..tx).map(|i| f[i * tx + r] * zc[self.row(i)]).sum();
+                small[c * tx + r] = fz + if r == c { 1.0 } else { 0.0 };
+            }
+        }
+        let mut t: Vec<f64> = (0..tx).map(|r| (0..tx).map(|i| f[i * tx + r] * delta[self.row(i)]).sum()).collect();
+        if !solve_dense(&mut small, &mut t, tx) {
+            return false;
+        }
+        for (c, &tc) in t.iter().enumerate() {
+            for (d, z) in delta.iter_mut().zip(z_col(c)) {
+                *d -= z * tc;
+            }
+        }
+        true
+    }
+}
+
+/// The new variables eliminated from `E` ([`Growth::eliminate_new`]).
+struct Schur {
+    /// `F = E_xx − E_xy E_yy⁻¹ E_yx` (column-major `3|T|` square).
+    f: Vec<f64>,
+    /// `X = E_yy⁻¹ E_yx` (column-major `3k × 3|T|`).
+    x: Vec<f64>,
+    /// `v = E_yy⁻¹ g_y`.
+    v: Vec<f64>,
+    /// `E_xy v`.
+    e_xy_v: Vec<f64>,
+}
+
+impl Work {
+    /// Makes the kept `Z = A⁻¹P` ([`Work::zc`]) hold the columns of every block of `touched`: three
+    /// triangular solves per block not there yet. `false` when scratch memory is not available.
+    pub(super) fn ensure_z(&mut self, pat: &mut Pattern, touched: &[usize]) -> bool {
+        let n = pat.col_ptr.len() - 1;
+        let missing: Vec<usize> = touched.iter().copied().filter(|b| !self.zc_blocks.contains(b)).collect();
+        if missing.is_empty() {
+            return true;
+        }
+        let m = 3 * missing.len();
+        let Ok(mut mem) = MemBuffer::try_new(pat.symbolic.solve_in_place_scratch::<f64>(m, Par::Seq)) else {
+            return false;
+        };
+        let old = self.zc.len();
+        self.zc.resize(old + m * n, 0.0);
+        for (l, &b) in missing.iter().enumerate() {
+            for a in 0..3 {
+                self.zc[old + (3 * l + a) * n + 3 * b + a] = 1.0;
+            }
+        }
+        let llt = LltRef::new(&pat.symbolic, &self.l_values);
+        let x = MatMut::from_column_major_slice_mut(&mut self.zc[old..], n, m);
+        llt.solve_in_place_with_conj(Conj::No, x, Par::Seq, MemStack::new(&mut mem));
+        self.zc_blocks.extend(missing);
+        true
     }
 }
 

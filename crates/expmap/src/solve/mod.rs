@@ -23,13 +23,16 @@
 //! per pattern ([`Solver`] keeps them between solves, and keeps the block AMD ordering while the graph
 //! grows).
 //!
-//! A graph that only gained up to 8 links between existing poses since the last factorisation (a new
-//! loop closure) is solved without a new pattern: each link adds `J_cᵀ W J_c`, a rank-3 term `U C Uᵀ`,
-//! to the normal equations, and the step of the kept factorisation `A` plus that term follows from the
-//! Woodbury identity `(A + U C Uᵀ)⁻¹ = A⁻¹ − A⁻¹U (C⁻¹ + UᵀA⁻¹U)⁻¹ UᵀA⁻¹` (used as
-//! `δ = y − Z (I + C·UᵀZ)⁻¹ C·Uᵀy`, `y = −A⁻¹g`, `Z = A⁻¹U`: no `C⁻¹`); these are chord steps under the
-//! same acceptance, and a poor one hands over to a fresh factorisation of the grown pattern
-//! ([`Solver::solve`]).
+//! A graph that grew since the last factorisation by up to 32 poses and links touching up to 16 of the
+//! old poses (the online map between two factorisations: new experiences placed by odometry and their
+//! loop closures) is solved without a new pattern: with `x` the old variables and `y` the new ones, the
+//! appended links add `E = Σ J_cᵀ W J_c`; eliminating `y` leaves the kept factorisation `A` plus a
+//! dense term `P F Pᵀ` on the touched old blocks (`F = E_xx − E_xy E_yy⁻¹ E_yx`), whose step follows
+//! from the Woodbury identity `(A + P F Pᵀ)⁻¹ = A⁻¹ − Z (I + F·PᵀZ)⁻¹ F·PᵀA⁻¹` (`Z = A⁻¹P`, kept per
+//! touched block with the factorisation: no `F⁻¹`); these are chord steps under the same acceptance,
+//! and a poor one, or one that converges slowly (a cost decrease above a quarter of the step before),
+//! hands over to a fresh factorisation of the grown pattern ([`Solver::solve`]). The same rate test
+//! ends a run of chord steps in the Levenberg–Marquardt loop.
 mod linear;
 mod lm;
 mod low_rank;
@@ -146,6 +149,17 @@ struct Converged {
     fixed: usize,
     kernel: Kernel,
     cost: f64,
+    /// The gradient at `poses`, in the variable layout of pattern number `pattern_id` extended by the
+    /// poses appended to it ([`low_rank`](Solver::low_rank)); `None` when there is none.
+    gradient: Option<(u64, Vec<f64>)>,
+}
+
+/// The last converged solve's graph is a prefix of the graph to solve: its cost, and the cost of the
+/// edges appended since.
+#[derive(Debug, Clone, Copy)]
+struct Extension {
+    cost: f64,
+    added: f64,
 }
 
 /// A reusable solver: keeps the sparsity pattern and symbolic factorisation of the last graph shape, so
@@ -160,6 +174,8 @@ pub struct Solver {
     /// The numeric factorisation in `work.l_values`: of `H + D/μ` on `pattern` (`D` in `work.diag`),
     /// with this `μ`; `None` when there is none.
     factor: Option<f64>,
+    /// Patterns built so far: the number of the current one.
+    pattern_id: u64,
     work: Work,
 }
 
@@ -202,10 +218,11 @@ impl Solver {
         Some(p)
     }
 
-    /// Whether `graph` is the last converged solution plus edges (and poses) whose added cost is within
-    /// the function tolerance; returns the cost then. Re-solving could lower the cost by no more than what
-    /// was added plus what the converged solve left, so the solve has converged at its start.
-    fn extends_converged(&self, graph: &PoseGraph, kernel: Kernel, tolerance: f64) -> Option<f64> {
+    /// Whether `graph` is the last converged solution plus edges (and poses): then its cost and the cost
+    /// the appended edges add. When that is within the function tolerance, re-solving could lower the
+    /// cost by no more than what was added plus what the converged solve left, so the solve has
+    /// converged at its start.
+    fn extends_converged(&self, graph: &PoseGraph, kernel: Kernel) -> Option<Extension> {
         let c = self.converged.as_ref()?;
         let (np, ne) = (c.poses.len(), c.edges.len());
         let same = c.kernel == kernel
@@ -219,8 +236,7 @@ impl Solver {
         }
         let closure = loop_closures(graph.poses.len(), &graph.edges);
         let added = kernel.cost(&graph.poses, &graph.edges[ne..], &closure[ne..]);
-        let cost = c.cost + added;
-        (added <= tolerance * cost).then_some(cost)
+        Some(Extension { cost: c.cost + added, added })
     }
 
     /// Optimises `graph` in place by sparse Levenberg–Marquardt, warm-started from its current poses,
@@ -233,10 +249,11 @@ impl Solver {
     /// `function_tolerance · cost`, and ([`Termination::GradientTolerance`]) when the gradient at the
     /// start is within `gradient_tolerance`.
     ///
-    /// When the graph is the last factored graph plus at most 8 new links between its poses, the steps
-    /// reuse that factorisation with the new links as a low-rank update (Woodbury identity; no
-    /// symbolic analysis, `factorizations` 0); the first poorly predicted step falls back to factoring
-    /// the grown pattern from the poses reached.
+    /// When the graph is the last factored graph plus up to 32 poses and links touching up to 16 of its
+    /// poses, the steps reuse that factorisation with the new poses eliminated and the new links as a
+    /// low-rank update (Woodbury identity; no symbolic analysis, `factorizations` 0); the first poorly
+    /// predicted or slowly converging step falls back to factoring the grown pattern from the poses
+    /// reached.
     ///
     /// The result depends on the input and `params` only: iteration limits and tolerances end the
     /// solve; `max_seconds` is a safety net reported as [`Termination::TimeBudget`].
@@ -259,17 +276,23 @@ impl Solver {
             report.termination = Termination::InvalidGraph;
             return report;
         }
-        if let Some(cost) = self.extends_converged(graph, kernel, params.function_tolerance) {
-            report.initial_cost = cost;
-            report.final_cost = cost;
+        let extension = self.extends_converged(graph, kernel);
+        if let Some(x) = extension.filter(|x| x.added <= params.function_tolerance * x.cost) {
+            report.initial_cost = x.cost;
+            report.final_cost = x.cost;
             report.termination = Termination::FunctionTolerance;
         } else {
-            self.converged = None;
+            let previous = self.converged.take().filter(|_| extension.is_some());
+            let warm = previous.as_ref().zip(extension);
+            let mut with_gradient = false;
             if graph.edges.is_empty() || graph.poses.len() < 2 {
                 report.initial_cost = kernel.cost(&graph.poses, &graph.edges, &graph.loop_closures());
                 report.final_cost = report.initial_cost;
-            } else if !self.low_rank(graph, params, kernel, start, &mut report) {
+            } else if self.low_rank(graph, params, kernel, start, &mut report, warm) {
+                with_gradient = true;
+            } else {
                 self.levenberg_marquardt(graph, params, kernel, start, &mut report, observer);
+                with_gradient = self.pattern.as_ref().is_some_and(|p| p.matches(graph));
             }
             if report.termination.converged() {
                 self.converged = Some(Converged {
@@ -278,6 +301,7 @@ impl Solver {
                     fixed: graph.fixed,
                     kernel,
                     cost: report.final_cost,
+                    gradient: with_gradient.then(|| (self.pattern_id, self.work.g.clone())),
                 });
             }
         }
@@ -352,6 +376,7 @@ impl Solver {
             let t = Instant::now();
             self.factor = None;
             self.pattern = self.grown_pattern(graph);
+            self.pattern_id += 1;
             report.symbolic_seconds += t.elapsed().as_secs_f64();
         }
         self.pattern.is_some()
@@ -576,6 +601,72 @@ mod tests {
         (g, closure)
     }
 
+    /// The step `δ = −M⁻¹g` (per pose, 3 entries; 0 for the fixed pose) of the matrix a low-rank solve of
+    /// `g` on `s`'s kept factorisation stands for, densely: the kept `A = H + D/μ` on the old variables,
+    /// the appended links' `J_cᵀ W J_c` over old and new, and `D_y/μ` on the new diagonal.
+    fn dense_low_rank_step(s: &Solver, g: &PoseGraph, params: &SolverParams) -> Vec<[f64; 3]> {
+        let pat = s.pattern.as_ref().expect("pattern");
+        let radius = s.factor.expect("a kept factorisation");
+        let n_old = pat.col_ptr.len() - 1;
+        let mut var = pat.var.clone();
+        var.extend(n_old / 3..n_old / 3 + g.poses.len() - pat.n_poses);
+        let n = n_old + 3 * (g.poses.len() - pat.n_poses);
+        let mut dense = vec![0.0; n * n];
+        for c in 0..n_old {
+            for k in pat.col_ptr[c]..pat.col_ptr[c + 1] {
+                let r = pat.structure.row_idx()[k];
+                dense[c * n + r] = s.work.a[k];
+                dense[r * n + c] = s.work.a[k];
+            }
+        }
+        let closures = loop_closures(g.poses.len(), &g.edges);
+        let kernel = Kernel::new(params);
+        let mut grad = vec![0.0; n];
+        gradient(&var, &g.poses, &g.edges, &closures, kernel, &mut grad);
+        let mut new_diag = vec![0.0; n];
+        for (e, &lc) in g.edges[pat.endpoints.len()..].iter().zip(&closures[pat.endpoints.len()..]) {
+            let (f, (ji, jj)) = e.linearize(&g.poses[e.from], &g.poses[e.to]);
+            let (_, wt) = kernel.eval(e.squared_norm(&f), lc);
+            let c = e.information.map(|row| row.map(|v| v * wt));
+            let blocks = [(var[e.from], ji), (var[e.to], jj)];
+            for &(va, ja) in blocks.iter().filter(|b| b.0 != usize::MAX) {
+                for &(vb, jb) in blocks.iter().filter(|b| b.0 != usize::MAX) {
+                    let h = mul(&mul(&transpose(&ja), &c), &jb);
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            dense[(3 * vb + b) * n + 3 * va + a] += h[a][b];
+                            if 3 * va + a >= n_old && va == vb && a == b {
+                                new_diag[3 * va + a] += h[a][b];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for (k, d) in new_diag.iter().enumerate().skip(n_old) {
+            dense[k * n + k] += d.clamp(1e-6, 1e32) / radius;
+        }
+        let mut want: Vec<f64> = grad.iter().map(|v| -v).collect();
+        assert!(solve_dense(&mut dense, &mut want, n));
+        var.iter().map(|&v| if v == usize::MAX { [0.0; 3] } else { [0, 1, 2].map(|a| want[3 * v + a]) }).collect()
+    }
+
+    /// One low-rank iteration on `g` with `s` moves every pose by `want`.
+    fn assert_one_low_rank_step(s: &mut Solver, g: &mut PoseGraph, params: &SolverParams, want: &[[f64; 3]]) {
+        let before = g.poses.clone();
+        let r = s.solve(g, &SolverParams { max_iterations: 1, ..*params });
+        assert_eq!((r.iterations, r.accepted, r.factorizations), (1, 1, 0), "{r:?}");
+        let mut largest = 0.0f64;
+        for (k, ((p, q), w)) in g.poses.iter().zip(&before).zip(want).enumerate() {
+            let got = [p.x - q.x, p.y - q.y, angle::signed_delta(q.theta, p.theta)];
+            for a in 0..3 {
+                assert!((got[a] - w[a]).abs() < 1e-9, "pose {k}: {got:?} vs {w:?}");
+                largest = largest.max(w[a].abs());
+            }
+        }
+        assert!(largest > 1e-3, "the step moves the poses: {largest}");
+    }
+
     #[test]
     fn the_low_rank_step_equals_the_step_of_the_updated_matrix() {
         let (mut g, closure) = chain_and_new_closure();
@@ -583,55 +674,42 @@ mod tests {
         let params = SolverParams::default();
         s.solve(&mut g, &params);
         assert!(s.factor.is_some(), "a factorisation is kept");
-        // the dense A = H + D/μ the kept factorisation is of
-        let pat = s.pattern.as_ref().expect("pattern");
-        let n = pat.col_ptr.len() - 1;
-        let mut dense = vec![0.0; n * n];
-        for c in 0..n {
-            for k in pat.col_ptr[c]..pat.col_ptr[c + 1] {
-                let r = pat.structure.row_idx()[k];
-                dense[c * n + r] = s.work.a[k];
-                dense[r * n + c] = s.work.a[k];
-            }
-        }
         g.edges.push(closure);
-        // A + J_cᵀ W J_c and g at the warm start, then δ = −(A + J_cᵀ W J_c)⁻¹ g densely
-        let closures = loop_closures(g.poses.len(), &g.edges);
-        let kernel = Kernel::new(&params);
-        let mut grad = vec![0.0; n];
-        gradient(pat, &g.poses, &g.edges, &closures, kernel, &mut grad);
-        let (f, (ji, jj)) = closure.linearize(&g.poses[closure.from], &g.poses[closure.to]);
-        let (_, wt) = kernel.eval(closure.squared_norm(&f), true);
-        let c = closure.information.map(|row| row.map(|v| v * wt));
-        let (vi, vj) = (pat.var[closure.from], pat.var[closure.to]);
-        let vars = pat.var.clone();
-        let blocks = [(vi, ji), (vj, jj)];
-        for &(va, ja) in &blocks {
-            for &(vb, jb) in &blocks {
-                let h = mul(&mul(&transpose(&ja), &c), &jb);
-                for a in 0..3 {
-                    for b in 0..3 {
-                        dense[(3 * vb + b) * n + 3 * va + a] += h[a][b];
-                    }
-                }
-            }
+        let want = dense_low_rank_step(&s, &g, &params);
+        assert_one_low_rank_step(&mut s, &mut g, &params, &want);
+    }
+
+    /// [`chain_and_new_closure`] solved by a new solver, then three new poses along odometry from pose 39
+    /// (placed 1 cm off) and a closure 42 → 20.
+    fn chain_grown_by_poses() -> (Solver, PoseGraph) {
+        let (mut g, _) = chain_and_new_closure();
+        let mut s = Solver::new();
+        s.solve(&mut g, &SolverParams::default());
+        let step = Pose2::new(0.2, 0.0, 0.15);
+        let information = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 10.0]];
+        for k in 39..42 {
+            let p = g.poses[k];
+            let (sn, cs) = p.theta.sin_cos();
+            g.poses.push(Pose2::new(p.x + cs * 0.2 + 0.01, p.y + sn * 0.2, angle::wrap_pi(p.theta + 0.15)));
+            g.edges.push(Edge { from: k, to: k + 1, delta: step, information });
         }
-        let mut want: Vec<f64> = grad.iter().map(|v| -v).collect();
-        assert!(solve_dense(&mut dense, &mut want, n));
-        let before = g.poses.clone();
-        let r = s.solve(&mut g, &SolverParams { max_iterations: 1, ..params });
-        assert_eq!((r.iterations, r.accepted, r.factorizations), (1, 1, 0), "{r:?}");
-        let mut largest = 0.0f64;
-        for (k, (p, q)) in g.poses.iter().zip(&before).enumerate() {
-            let v = vars[k];
-            let got = [p.x - q.x, p.y - q.y, angle::signed_delta(q.theta, p.theta)];
-            for a in 0..3 {
-                let w = if v == usize::MAX { 0.0 } else { want[3 * v + a] };
-                assert!((got[a] - w).abs() < 1e-9, "pose {k}: {got:?} vs {w}");
-                largest = largest.max(w.abs());
-            }
-        }
-        assert!(largest > 1e-3, "the step moves the poses: {largest}");
+        g.edges.push(Edge { from: 42, to: 20, delta: Pose2::new(0.05, -0.03, 0.02), information: I3 });
+        (s, g)
+    }
+
+    #[test]
+    fn appended_poses_are_eliminated_exactly_in_the_low_rank_step() {
+        let params = SolverParams::default();
+        let (mut s, mut g) = chain_grown_by_poses();
+        let want = dense_low_rank_step(&s, &g, &params);
+        assert_one_low_rank_step(&mut s, &mut g, &params, &want);
+        // and the whole solve, without factoring, reaches a fresh solver's cost
+        let (mut s, mut g) = chain_grown_by_poses();
+        let mut cold = g.clone();
+        let r = s.solve(&mut g, &params);
+        let rc = solve(&mut cold, &params);
+        assert!(r.termination.converged() && r.factorizations == 0 && r.iterations > 0, "{r:?}");
+        assert!((r.final_cost - rc.final_cost).abs() <= 1e-4 * rc.final_cost, "{r:?} vs {rc:?}");
     }
 
     #[test]

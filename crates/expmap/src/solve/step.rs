@@ -22,11 +22,13 @@ pub(super) struct Work {
     pub(super) diag: Vec<f64>,
     pub(super) l_values: Vec<f64>,
     pub(super) candidate: Vec<Pose2>,
-    /// Low-rank update: `U` and `Z = A⁻¹U` (column-major, `n × 3k`), `G = UᵀZ`, `S = I + CG`.
-    pub(super) u: Vec<f64>,
-    pub(super) z: Vec<f64>,
-    pub(super) small: Vec<f64>,
-    pub(super) rhs: Vec<f64>,
+    /// Low-rank steps ([`Solver::low_rank`](super::Solver)): `Z = A⁻¹P` of the kept factorisation `A`
+    /// for the variable blocks in `zc_blocks` (column-major, `n × 3·zc_blocks.len()`), cleared with every
+    /// new factorisation.
+    pub(super) zc: Vec<f64>,
+    pub(super) zc_blocks: Vec<usize>,
+    /// The scaling `D` of a low-rank step: `diag` and that of the appended poses.
+    pub(super) diag_ext: Vec<f64>,
 }
 
 pub(super) fn max_abs(v: &[f64]) -> f64 {
@@ -53,6 +55,8 @@ impl Work {
     /// definite or the step is not finite.
     pub(super) fn damped_step(&mut self, pat: &mut Pattern, radius: f64) -> bool {
         let n = self.delta.len();
+        self.zc.clear();
+        self.zc_blocks.clear();
         self.a.copy_from_slice(&self.h);
         for k in 0..n {
             self.a[pat.col_ptr[k + 1] - 1] += self.diag[k] / radius;
@@ -109,7 +113,7 @@ impl Work {
     /// with `H`, `g` and `D` ([`linearize`]).
     pub(super) fn relinearize(&mut self, pat: &Pattern, graph: &PoseGraph, kernel: Kernel, gradient_only: bool) -> f64 {
         if gradient_only {
-            gradient(pat, &graph.poses, &graph.edges, &pat.closure, kernel, &mut self.g)
+            gradient(&pat.var, &graph.poses, &graph.edges, &pat.closure, kernel, &mut self.g)
         } else {
             linearize(pat, graph, kernel, &mut self.h, &mut self.g, &mut self.diag)
         }
@@ -132,21 +136,17 @@ impl Work {
         cost: f64,
         radius: f64,
     ) -> (f64, f64) {
-        apply_step(pat, &graph.poses, &self.delta, &mut self.candidate);
+        apply_step(&pat.var, &graph.poses, &self.delta, &mut self.candidate);
         let new_cost = kernel.cost(&self.candidate, &graph.edges, &pat.closure);
         (new_cost, gain_ratio(&self.g, &self.delta, &self.diag, radius, cost - new_cost))
     }
 
-    /// Sizes the low-rank buffers for `n` variables and `m` update columns; the candidate starts as
-    /// `poses`.
-    pub(super) fn resize_low_rank(&mut self, n: usize, m: usize, poses: &[Pose2]) {
+    /// Sizes the low-rank buffers for `n` variables (the kept factorisation's and the appended poses');
+    /// the candidate starts as `poses`.
+    pub(super) fn resize_low_rank(&mut self, n: usize, poses: &[Pose2]) {
         self.g.resize(n, 0.0);
         self.g_new.resize(n, 0.0);
         self.delta.resize(n, 0.0);
-        self.u.resize(n * m, 0.0);
-        self.z.resize(n * m, 0.0);
-        self.small.resize(m * m, 0.0);
-        self.rhs.resize(m, 0.0);
         self.candidate.clear();
         self.candidate.extend_from_slice(poses);
     }
@@ -166,10 +166,10 @@ pub(super) fn gain_ratio(g: &[f64], delta: &[f64], diag: &[f64], radius: f64, ac
     }
 }
 
-/// `candidate = poses ⊕ δ` (the fixed pose unchanged, θ wrapped).
-pub(super) fn apply_step(pat: &Pattern, poses: &[Pose2], delta: &[f64], candidate: &mut [Pose2]) {
+/// `candidate = poses ⊕ δ` (the fixed pose unchanged, θ wrapped); `var` as in [`gradient`].
+pub(super) fn apply_step(var: &[usize], poses: &[Pose2], delta: &[f64], candidate: &mut [Pose2]) {
     for (k, p) in poses.iter().enumerate() {
-        let v = pat.var[k];
+        let v = var[k];
         candidate[k] = if v == usize::MAX {
             *p
         } else {

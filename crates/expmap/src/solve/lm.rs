@@ -69,9 +69,10 @@ impl Solver {
                 seconds: start.elapsed().as_secs_f64(),
             });
             if accept {
-                // a chord step that converges slowly ([`SLOW_CHORD`]) is followed by a fresh factorisation
+                // in a warm solve, a chord step that converges slowly ([`SLOW_CHORD`]) is followed by a
+                // fresh factorisation
                 let decrease = cost - new_cost;
-                let slow = chord && decrease > SLOW_CHORD * previous_decrease;
+                let slow = self.warm && chord && decrease > SLOW_CHORD * previous_decrease;
                 previous_decrease = decrease;
                 std::mem::swap(&mut graph.poses, &mut w.candidate);
                 stale = params.chord_steps && !slow;

@@ -31,8 +31,8 @@
 //! from the Woodbury identity `(A + P F Pᵀ)⁻¹ = A⁻¹ − Z (I + F·PᵀZ)⁻¹ F·PᵀA⁻¹` (`Z = A⁻¹P`, kept per
 //! touched block with the factorisation: no `F⁻¹`); these are chord steps under the same acceptance,
 //! and a poor one, or one that converges slowly (a cost decrease above a quarter of the step before),
-//! hands over to a fresh factorisation of the grown pattern ([`Solver::solve`]). The same rate test
-//! ends a run of chord steps in the Levenberg–Marquardt loop.
+//! hands over to a fresh factorisation of the grown pattern ([`Solver::solve`]). In such a warm solve
+//! the same rate test ends a run of chord steps in the Levenberg–Marquardt loop.
 mod linear;
 mod lm;
 mod low_rank;
@@ -176,6 +176,9 @@ pub struct Solver {
     factor: Option<f64>,
     /// Patterns built so far: the number of the current one.
     pattern_id: u64,
+    /// The solve started from a kept factorisation (the online map's re-solves): a run of chord steps
+    /// that converges slowly then ends in a fresh factorisation (cold solves keep their chord runs).
+    warm: bool,
     work: Work,
 }
 
@@ -285,6 +288,7 @@ impl Solver {
             let previous = self.converged.take().filter(|_| extension.is_some());
             let warm = previous.as_ref().zip(extension);
             let mut with_gradient = false;
+            self.warm = self.factor.is_some();
             if graph.edges.is_empty() || graph.poses.len() < 2 {
                 report.initial_cost = kernel.cost(&graph.poses, &graph.edges, &graph.loop_closures());
                 report.final_cost = report.initial_cost;

@@ -232,6 +232,9 @@ pub struct ReplayerNode {
     /// `~wait_timeout`: seconds to wait for the pipeline's subscribers before the first message; 0 =
     /// forever; then it plays anyway, with a warning (default: 30).
     pub wait_timeout_s: f64,
+    /// `~wait_clock_subscribers`: also wait for this many subscribers on `/clock` (a test node that
+    /// watches the replay, so that it sees the whole bag however loaded the machine) (default: 0).
+    pub wait_clock_subscribers: usize,
 }
 
 impl Default for ReplayerNode {
@@ -244,6 +247,7 @@ impl Default for ReplayerNode {
             repeat: false,
             window: 8,
             wait_timeout_s: 30.0,
+            wait_clock_subscribers: 0,
         }
     }
 }
@@ -263,6 +267,7 @@ impl ReplayerNode {
             repeat: get_or("~loop", d.repeat)?,
             window: get_or("~window", d.window)?,
             wait_timeout_s: get_or("~wait_timeout", d.wait_timeout_s)?,
+            wait_clock_subscribers: get_or("~wait_clock_subscribers", d.wait_clock_subscribers)?,
         };
         p.validate()?;
         Ok(p)

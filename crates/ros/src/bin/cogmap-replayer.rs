@@ -7,7 +7,9 @@
 //! arrives), `~start` / `~duration` (s from the bag's first message; duration 0 = to the end),
 //! `~loop` (replay again; stamps then repeat, so only for viewing), `~wait_timeout` (s to wait
 //! before the first message for the pipeline's subscribers: one on the image topic, two on odometry
-//! (attractor and experience map); default 30, 0 = forever; then it plays anyway, with a warning). A missing or empty bag, or a bag without an image
+//! (attractor and experience map); default 30, 0 = forever; then it plays anyway, with a warning),
+//! `~wait_clock_subscribers` (also wait for this many on `/clock`: a test node watching the replay;
+//! default 0). A missing or empty bag, or a bag without an image
 //! topic, is an error (exit 1).
 use anyhow::{bail, Context};
 use cogmap_bag::BagReader;
@@ -28,7 +30,7 @@ fn run() -> anyhow::Result<()> {
     let topics = cogmap_ros::topics::from_param()?;
     let p = ReplayerNode::read()?;
     let mut player = Player::open(&p, &topics)?;
-    if !player.wait_for_pipeline(p.wait_timeout_s, &topics) {
+    if !player.wait_for_pipeline(p.wait_timeout_s, p.wait_clock_subscribers, &topics) {
         return Ok(()); // shut down while waiting
     }
     while player.play_once()? && p.repeat && rosrust::is_ok() {}
@@ -103,9 +105,10 @@ impl Player {
         })
     }
 
-    /// Waits for the pipeline's subscribers (one on the image topic, two on odometry), so that the
-    /// first messages are not lost, at most `wait_timeout` s (0 = forever). `false` on shutdown.
-    fn wait_for_pipeline(&self, wait_timeout: f64, topics: &topics::Topics) -> bool {
+    /// Waits for the pipeline's subscribers (one on the image topic, two on odometry) and for
+    /// `clock_subscribers` on `/clock`, so that the first messages are not lost, at most `wait_timeout`
+    /// s (0 = forever). `false` on shutdown.
+    fn wait_for_pipeline(&self, wait_timeout: f64, clock_subscribers: usize, topics: &topics::Topics) -> bool {
         let wait = BTreeMap::from([(self.image_topics[0].clone(), 1), (format!("/{}", topics.odom()), 2)]);
         let timeout = if wait_timeout > 0.0 { Duration::from_secs_f64(wait_timeout) } else { Duration::MAX };
         let info = self.bag.info();
@@ -116,7 +119,11 @@ impl Player {
             info.messages
         );
         let pubs = &self.pubs;
-        let connected = || wait.iter().all(|(t, &n)| pubs.get(t.as_str()).is_none_or(|p| p.subscriber_count() >= n));
+        let clock = &self.clock;
+        let connected = || {
+            clock.subscriber_count() >= clock_subscribers
+                && wait.iter().all(|(t, &n)| pubs.get(t.as_str()).is_none_or(|p| p.subscriber_count() >= n))
+        };
         match node::wait_until(timeout, connected) {
             None => return false,
             Some(false) => {

@@ -157,9 +157,14 @@ pub fn gridness_report(
             CellGridness { phase: ab, created: g(PhaseSet::Created), corrected: g(PhaseSet::Corrected) }
         })
         .collect();
+    let coherent_phases = coherent_points(run, module, frame);
     let coherent: Vec<f64> = cell_phases(n)
         .into_iter()
-        .filter_map(|ab| cell_gridness(&coherent_samples(run, frame, ab, sigma), lattice, opt))
+        .filter_map(|ab| {
+            let samples: Vec<([f64; 2], f64)> =
+                coherent_phases.iter().map(|&(at, phi)| (at, grid_rate(phi, ab, sigma, lattice))).collect();
+            cell_gridness(&samples, lattice, opt)
+        })
         .collect();
     let med = |f: &dyn Fn(&CellGridness) -> Option<f64>| median(&cells.iter().filter_map(f).collect::<Vec<_>>());
     GridnessReport {
@@ -171,16 +176,17 @@ pub fn gridness_report(
     }
 }
 
-/// `(map position, rate)` of a cell preferring `ab` at every experience with phases, the phase taken
-/// from its map position instead (`frame.phase_of(p)`): a perfectly coherent code on the same coverage.
-pub fn coherent_samples(run: &RunRecord, frame: &NeuralFrame, ab: [f64; 2], sigma: f64) -> Vec<([f64; 2], f64)> {
-    let has_phases: std::collections::HashSet<u32> = run.phases.iter().map(|p| p.id).collect();
-    run.experiences
+/// `(map position, phase)` of every experience with phases of `module` ([`cell_samples`]' experiences, in
+/// its order), the phase taken from the map position (`frame.phase_of(p)`): a perfectly coherent code on
+/// the same coverage.
+fn coherent_points(run: &RunRecord, module: usize, frame: &NeuralFrame) -> Vec<([f64; 2], [f64; 2])> {
+    let at: HashMap<u32, [f64; 2]> = run.experiences.iter().map(|e| (e.id, [e.pose.x, e.pose.y])).collect();
+    run.phases
         .iter()
-        .filter(|e| has_phases.contains(&e.id))
-        .map(|e| {
-            let phi = frame.lattice.wrap(frame.phase_of(e.pose.x, e.pose.y));
-            ([e.pose.x, e.pose.y], grid_rate(phi, ab, sigma, frame.lattice))
+        .filter(|p| p.module_grid(module, PhaseSet::Corrected).is_some())
+        .filter_map(|p| {
+            let q = *at.get(&p.id)?;
+            Some((q, frame.lattice.wrap(frame.phase_of(q[0], q[1]))))
         })
         .collect()
 }

@@ -31,8 +31,8 @@
 //! from the Woodbury identity `(A + P F Pᵀ)⁻¹ = A⁻¹ − Z (I + F·PᵀZ)⁻¹ F·PᵀA⁻¹` (`Z = A⁻¹P`, kept per
 //! touched block with the factorisation: no `F⁻¹`); these are chord steps under the same acceptance,
 //! and a poor one, or one that converges slowly (a cost decrease above a quarter of the step before),
-//! hands over to a fresh factorisation of the grown pattern ([`Solver::solve`]). In such a warm solve
-//! the same rate test ends a run of chord steps in the Levenberg–Marquardt loop.
+//! hands over to a fresh factorisation of the grown pattern ([`Solver::solve`]). The same rate test ends
+//! a run of chord steps in the Levenberg–Marquardt loop, warm or cold.
 mod linear;
 mod lm;
 mod low_rank;

@@ -16,7 +16,7 @@
   <arg name="respawn" default="false" doc="true: roslaunch restarts a pipeline node that dies"/>
   <arg name="idle_flush" default="2.0" doc="seconds without input after which the attractor flushes"/>
   <arg name="required" default="false" doc="true: shut the launch down when a pipeline node dies"/>
-  <arg name="wait_clock_subscribers" default="0" doc="the replayer also waits for this many /clock subscribers (a test node) before playing"/>
+  <arg name="wait_for_nodes" default="" doc="the replayer also waits until these nodes (names separated by spaces) subscribe to /clock before playing: a test node"/>
 
   <param name="use_sim_time" value="true"/>
 
@@ -37,6 +37,6 @@
     <param name="start" value="$(arg start)"/>
     <param name="duration" value="$(arg duration)"/>
     <param name="topic_root" value="$(arg topic_root)"/>
-    <param name="wait_clock_subscribers" value="$(arg wait_clock_subscribers)"/>
+    <param name="wait_for_nodes" value="$(arg wait_for_nodes)"/>
   </node>
 </launch>

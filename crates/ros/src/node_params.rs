@@ -232,9 +232,12 @@ pub struct ReplayerNode {
     /// `~wait_timeout`: seconds to wait for the pipeline's subscribers before the first message; 0 =
     /// forever; then it plays anyway, with a warning (default: 30).
     pub wait_timeout_s: f64,
-    /// `~wait_clock_subscribers`: also wait for this many subscribers on `/clock` (a test node that
-    /// watches the replay, so that it sees the whole bag however loaded the machine) (default: 0).
-    pub wait_clock_subscribers: usize,
+    /// `~wait_for_nodes`: also wait until each of these nodes (names, separated by spaces or commas; a
+    /// name without a leading `/` is global) subscribes to `/clock`, as every node with `use_sim_time`
+    /// does: a test node that watches the replay, so that it sees the whole bag however loaded the
+    /// machine (default: empty). A subscriber *count* cannot say this: the pipeline's nodes and the
+    /// replayer itself subscribe to `/clock` too.
+    pub wait_for_nodes: Vec<String>,
 }
 
 impl Default for ReplayerNode {
@@ -247,7 +250,7 @@ impl Default for ReplayerNode {
             repeat: false,
             window: 8,
             wait_timeout_s: 30.0,
-            wait_clock_subscribers: 0,
+            wait_for_nodes: Vec::new(),
         }
     }
 }
@@ -267,7 +270,7 @@ impl ReplayerNode {
             repeat: get_or("~loop", d.repeat)?,
             window: get_or("~window", d.window)?,
             wait_timeout_s: get_or("~wait_timeout", d.wait_timeout_s)?,
-            wait_clock_subscribers: get_or("~wait_clock_subscribers", d.wait_clock_subscribers)?,
+            wait_for_nodes: node_names(&get_or("~wait_for_nodes", String::new())?),
         };
         p.validate()?;
         Ok(p)
@@ -293,6 +296,13 @@ impl ReplayerNode {
     }
 }
 
+/// The node names of `~wait_for_nodes`: split at spaces and commas, each made global (`/name`).
+pub fn node_names(list: &str) -> Vec<String> {
+    (list.split([' ', ',']).filter(|n| !n.is_empty()))
+        .map(|n| if n.starts_with('/') { n.to_string() } else { format!("/{n}") })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -305,6 +315,13 @@ mod tests {
         let e = ReplayerNode::default().validate().unwrap_err().to_string();
         assert!(e.starts_with("parameter `~bag`: not set"), "{e}");
         assert!(ReplayerNode { bag: "x.bag".into(), ..ReplayerNode::default() }.validate().is_ok());
+    }
+
+    #[test]
+    fn wait_for_nodes_splits_at_spaces_and_commas_and_makes_names_global() {
+        assert_eq!(node_names("e2e_check"), ["/e2e_check"]);
+        assert_eq!(node_names(" /a,b  ns/c ,"), ["/a", "/b", "/ns/c"]);
+        assert!(node_names("").is_empty() && node_names(" , ").is_empty());
     }
 
     #[test]

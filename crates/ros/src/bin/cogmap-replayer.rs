@@ -8,9 +8,11 @@
 //! `~loop` (replay again; stamps then repeat, so only for viewing), `~wait_timeout` (s to wait
 //! before the first message for the pipeline's subscribers: one on the image topic, two on odometry
 //! (attractor and experience map); default 30, 0 = forever; then it plays anyway, with a warning),
-//! `~wait_clock_subscribers` (also wait for this many on `/clock`: a test node watching the replay;
-//! default 0). A missing or empty bag, or a bag without an image
-//! topic, is an error (exit 1).
+//! `~wait_for_nodes` (also wait until these nodes, names separated by spaces or commas, subscribe to
+//! `/clock`: a test node watching the replay; default none). At the end of the bag it waits until the
+//! local view has answered every image it sent (at most 10 s without an answer), so that the last
+//! images are not lost with the process. A missing or empty bag, or a bag without an image topic, is
+//! an error (exit 1).
 use anyhow::{bail, Context};
 use cogmap_bag::BagReader;
 use cogmap_core::Stamp;
@@ -30,7 +32,7 @@ fn run() -> anyhow::Result<()> {
     let topics = cogmap_ros::topics::from_param()?;
     let p = ReplayerNode::read()?;
     let mut player = Player::open(&p, &topics)?;
-    if !player.wait_for_pipeline(p.wait_timeout_s, p.wait_clock_subscribers, &topics) {
+    if !player.wait_for_pipeline(p.wait_timeout_s, &p.wait_for_nodes, &topics) {
         return Ok(()); // shut down while waiting
     }
     while player.play_once()? && p.repeat && rosrust::is_ok() {}
@@ -105,15 +107,15 @@ impl Player {
         })
     }
 
-    /// Waits for the pipeline's subscribers (one on the image topic, two on odometry) and for
-    /// `clock_subscribers` on `/clock`, so that the first messages are not lost, at most `wait_timeout`
-    /// s (0 = forever). `false` on shutdown.
-    fn wait_for_pipeline(&self, wait_timeout: f64, clock_subscribers: usize, topics: &topics::Topics) -> bool {
+    /// Waits for the pipeline's subscribers (one on the image topic, two on odometry) and for the
+    /// `nodes` on `/clock`, so that the first messages are not lost, at most `wait_timeout` s (0 =
+    /// forever). `false` on shutdown.
+    fn wait_for_pipeline(&self, wait_timeout: f64, nodes: &[String], topics: &topics::Topics) -> bool {
         let wait = BTreeMap::from([(self.image_topics[0].clone(), 1), (format!("/{}", topics.odom()), 2)]);
         let timeout = if wait_timeout > 0.0 { Duration::from_secs_f64(wait_timeout) } else { Duration::MAX };
         let info = self.bag.info();
         rosrust::ros_info!(
-            "{}: {:.1} s, {} messages; waiting for subscribers {wait:?}",
+            "{}: {:.1} s, {} messages; waiting for subscribers {wait:?} and nodes {nodes:?} on /clock",
             self.path,
             info.duration_secs(),
             info.messages
@@ -121,7 +123,8 @@ impl Player {
         let pubs = &self.pubs;
         let clock = &self.clock;
         let connected = || {
-            clock.subscriber_count() >= clock_subscribers
+            let on_clock = clock.subscriber_names();
+            nodes.iter().all(|n| on_clock.contains(n))
                 && wait.iter().all(|(t, &n)| pubs.get(t.as_str()).is_none_or(|p| p.subscriber_count() >= n))
         };
         match node::wait_until(timeout, connected) {
@@ -158,11 +161,10 @@ impl Player {
                 node::send(&self.clock, topics::CLOCK, Clock { clock: convert::stamp_to_ros(m.time) });
                 last_clock = Some(m.time);
             }
-            if self.pace.rate() == 0.0 && image {
-                in_flight.push_back(header_stamp(&m.data).unwrap_or(m.time));
-            }
+            let stamp = image.then(|| header_stamp(&m.data).unwrap_or(m.time));
             if let Some(p) = self.pubs.get(&*m.topic) {
                 if node::send_ros(p, &m.topic, RawMessage(m.data)) {
+                    in_flight.extend(stamp);
                     *self.counts.entry(m.topic.to_string()).or_default() += 1;
                     sent += 1;
                 }
@@ -174,7 +176,26 @@ impl Player {
             }
         }
         rosrust::ros_info!("{}", progress_line(total_s, total_s, wall0.elapsed().as_secs_f64(), sent));
-        Ok(true)
+        Ok(self.wait_for_answers(&mut in_flight))
+    }
+
+    /// At the end of the bag: waits until the local view has answered every image in flight, so that
+    /// none is still queued in a publisher when the process ends (at most 10 s without an answer, then
+    /// a warning), then lets the publishers' threads write what follows the last image. `false` on
+    /// shutdown.
+    fn wait_for_answers(&self, in_flight: &mut VecDeque<Stamp>) -> bool {
+        if self.ack.publisher_count() > 0 {
+            match wait_for_room(&self.acks, in_flight, 1, Duration::from_secs(10)) {
+                None => return false,
+                Some(false) => {
+                    let n = in_flight.len();
+                    rosrust::ros_warn!("{n} images sent were not answered by a LocalView/Template within 10 s");
+                }
+                Some(true) => {}
+            }
+        }
+        in_flight.clear();
+        node::wait_until(Duration::from_millis(500), || false).is_some()
     }
 
     /// Waits until the message of bag time `t` is due: its wall deadline at a rate, or at rate 0 (for

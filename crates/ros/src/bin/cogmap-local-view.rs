@@ -7,16 +7,23 @@
 //! `~view` section of `config/irat.yaml`. With `~map_file` set, every template is appended to
 //! `<map_file>.templates` before its id is published and restored from it at start
 //! (`cogmap_ros::restart::TemplateJournal`).
+//!
+//! A compressed image is decoded and made into its view (steps 1–3 of the match) on the subscription's
+//! own thread as it arrives, and matched on the node's thread in arrival order, so that decoding the
+//! next image overlaps matching this one: the same templates as decoding on one thread
+//! ([`ViewStage::preparer`]).
 use cogmap_core::Stamp;
 use cogmap_msgs::{convert, sensor_msgs};
 use cogmap_pipeline::ViewStage;
 use cogmap_ros::node_params::LocalViewNode;
 use cogmap_ros::{convert as ros_convert, node, params, restart, topics::Topics};
-use std::sync::mpsc;
+use cogmap_view::{PreparedView, ViewError};
+use std::sync::{mpsc, Mutex};
 use std::time::Duration;
 
 enum In {
-    Compressed(sensor_msgs::CompressedImage),
+    /// A compressed image's stamp and its view, prepared on the subscription's thread.
+    Prepared(Stamp, Result<PreparedView, ViewError>),
     Raw(sensor_msgs::Image),
 }
 
@@ -42,17 +49,19 @@ fn run() -> anyhow::Result<()> {
     let input = if raw {
         node::forward(&topics.camera_raw(), &tx, In::Raw)?
     } else {
-        node::forward(&topics.camera_compressed(), &tx, In::Compressed)?
+        // One subscription thread calls this, in arrival order; the lock is never contended.
+        let preparer = Mutex::new(stage.preparer());
+        node::forward(&topics.camera_compressed(), &tx, move |m: sensor_msgs::CompressedImage| {
+            let mut preparer = preparer.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            In::Prepared(convert::stamp_from_ros(m.header.stamp), preparer.compressed(&m.format, &m.data))
+        })?
     };
     drop(tx);
     rosrust::ros_info!("local view cells on {} → {}", input.topic(), topics.template());
     let (mut processed, mut dropped) = (0u64, 0u64);
     let mut handle = |m: In| {
-        let (stamp, result) = match &m {
-            In::Compressed(m) => {
-                let stamp = convert::stamp_from_ros(m.header.stamp);
-                (stamp, stage.handle_compressed(stamp, &m.format, &m.data))
-            }
+        let (stamp, result) = match m {
+            In::Prepared(stamp, prepared) => (stamp, stage.handle_prepared(stamp, prepared)),
             In::Raw(m) => {
                 let stamp = convert::stamp_from_ros(m.header.stamp);
                 let image = cogmap_view::from_raw(&m.encoding, m.width, m.height, m.step, &m.data);

@@ -67,6 +67,32 @@ impl Pace {
     }
 }
 
+/// When to publish `/clock`: once at least [`ClockTicks::PERIOD`] of bag time *and* of wall time have passed since
+/// the last tick (and at the first message). At real time that is every 10 ms of bag time; faster, it is
+/// 100 Hz of wall time as `rosbag play` publishes it, instead of a hundred ticks per bag second for every node
+/// with `use_sim_time` to receive (96 000 on the 16-minute bag at any speed before).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ClockTicks {
+    last: Option<(Stamp, std::time::Instant)>,
+}
+
+impl ClockTicks {
+    /// The least bag and wall time between two ticks.
+    pub const PERIOD: Duration = Duration::from_millis(10);
+
+    /// Whether `/clock` is due for a message of bag time `t` played at wall time `now`; if so, counts it as sent.
+    pub fn due(&mut self, t: Stamp, now: std::time::Instant) -> bool {
+        let period = Self::PERIOD.as_secs_f64();
+        let due = self.last.is_none_or(|(bag, wall)| {
+            t.seconds_since(bag) >= period && now.saturating_duration_since(wall) >= Self::PERIOD
+        });
+        if due {
+            self.last = Some((t, now));
+        }
+        due
+    }
+}
+
 /// The `header.stamp` of a serialised message that starts with a `std_msgs/Header` (`seq: u32`,
 /// `stamp: time`, …), read without decoding the rest; `None` if the bytes are too short.
 pub fn header_stamp(data: &[u8]) -> Option<Stamp> {
@@ -84,6 +110,35 @@ pub fn progress_line(played_bag_s: f64, total_bag_s: f64, wall_s: f64, messages:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_clock_ticks_every_10_ms_of_bag_time_and_of_wall_time() {
+        let (t0, w0) = (Stamp::from_secs_f64(50.0), std::time::Instant::now());
+        let at = |bag_s: f64, wall_ms: u64| (Stamp::from_secs_f64(50.0 + bag_s), w0 + Duration::from_millis(wall_ms));
+        // Real time: every message 5 ms apart, a tick every other one.
+        let mut c = ClockTicks::default();
+        let ticks: Vec<bool> = (0..6)
+            .map(|k| {
+                let (t, w) = at(0.005 * k as f64, 5 * k);
+                c.due(t, w)
+            })
+            .collect();
+        assert_eq!(ticks, [true, false, true, false, true, false]);
+        // A hundred times real time: 1 000 messages over 0.5 s of bag time in 5 ms of wall time: one tick.
+        let mut c = ClockTicks::default();
+        assert!(c.due(t0, w0));
+        let n = (1..1000)
+            .filter(|&k| {
+                let (t, w) = at(0.0005 * k as f64, k / 200);
+                c.due(t, w)
+            })
+            .count();
+        assert_eq!(n, 0, "no second tick within 10 ms of wall time");
+        let (t, w) = at(1.0, 10);
+        assert!(c.due(t, w), "10 ms of wall time and 1 s of bag time later");
+        // Bag time standing still (messages of one stamp) gives no tick however long the wall waits.
+        assert!(!c.due(t, w + Duration::from_secs(1)));
+    }
 
     #[test]
     fn slice_bounds() {

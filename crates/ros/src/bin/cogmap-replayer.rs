@@ -1,7 +1,8 @@
 //! `replayer`: plays a bag into the pipeline with the original bytes and header stamps.
 //!
 //! Every topic of the bag is republished under its own name with the bag's type, MD5 and
-//! definition (raw bytes, never re-encoded), plus `/clock` (bag time, at most every 10 ms).
+//! definition (raw bytes, never re-encoded), plus `/clock` (bag time, at most every 10 ms of bag and of wall
+//! time: [`ClockTicks`]).
 //! Parameters: `~bag` (required), `~rate` (1 = real time, 10 = ten times, 0 = as fast as the pipeline
 //! keeps up: at most `~window` images (default 8) in flight until their `LocalView/Template`
 //! arrives), `~start` / `~duration` (s from the bag's first message; duration 0 = to the end),
@@ -18,7 +19,7 @@ use cogmap_bag::BagReader;
 use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
 use cogmap_ros::node_params::ReplayerNode;
-use cogmap_ros::replay::{header_stamp, progress_line, Pace, Slice};
+use cogmap_ros::replay::{header_stamp, progress_line, ClockTicks, Pace, Slice};
 use cogmap_ros::{node, topics};
 use rosrust::{RawMessage, RawMessageDescription};
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -142,7 +143,7 @@ impl Player {
     fn play_once(&mut self) -> anyhow::Result<bool> {
         let info = self.bag.info();
         let total_s = self.slice.until.unwrap_or(info.end).seconds_since(self.slice.from).max(0.0);
-        let (wall0, mut first, mut last_clock) = (Instant::now(), None, None);
+        let (wall0, mut first, mut ticks) = (Instant::now(), None, ClockTicks::default());
         let (mut in_flight, mut sent, mut last_log) = (VecDeque::new(), 0u64, Instant::now());
         for m in self.bag.messages(&[]) {
             let m = m.with_context(|| format!("reading {}", self.path))?;
@@ -157,9 +158,8 @@ impl Player {
             if !self.wait_until_due(wall0, t0, m.time, image, &mut in_flight) || !rosrust::is_ok() {
                 return Ok(false);
             }
-            if last_clock.is_none_or(|c: Stamp| m.time.seconds_since(c) >= 0.01) {
+            if ticks.due(m.time, Instant::now()) {
                 node::send(&self.clock, topics::CLOCK, Clock { clock: convert::stamp_to_ros(m.time) });
-                last_clock = Some(m.time);
             }
             let stamp = image.then(|| header_stamp(&m.data).unwrap_or(m.time));
             if let Some(p) = self.pubs.get(&*m.topic) {

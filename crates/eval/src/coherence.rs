@@ -11,6 +11,14 @@
 //! ([`cogmap_attractor::Lattice::metric_delta`], rad along the neural frame's axes, a spacing is `2π`),
 //! with `c` refined on the lattice; scrambled phases then give `π·√(5/18) ≈ 1.66` rad per axis (a
 //! uniform point in the hexagon around the nearest lattice point).
+//!
+//! The two lattices' residuals are one quantity: on the square lattice the per-axis wrap *is* the
+//! minimum image, so both are the metric distance from the phase to the nearest image of the code's
+//! prediction, along the neural frame's axes, a spacing being `2π`. They differ only for phases near
+//! the edge of the lattice's cell (a square or a hexagon), which is why scrambled phases give 1.81
+//! and 1.66 rad; for a coherent code (residuals well below a spacing) the same position error gives
+//! the same residual on both. [`Coherence::grid_residual_m`] states it in metres, comparable across
+//! lattices and spacings.
 use cogmap_attractor::Lattice;
 use cogmap_core::{angle, Pose2};
 use cogmap_pipeline::NeuralFrame;
@@ -29,6 +37,14 @@ pub struct Coherence {
     pub grid_rad: f64,
     /// Experiences measured.
     pub n: usize,
+}
+
+impl Coherence {
+    /// The grid residual in metres, `grid_rad·λ/2π` for spacing `λ` (`spacing_m`): the RMS position
+    /// error per axis the phases imply, the same quantity for both lattices (see the module docs).
+    pub fn grid_residual_m(&self, spacing_m: f64) -> f64 {
+        self.grid_rad * spacing_m / std::f64::consts::TAU
+    }
 }
 
 /// The circular RMS of `wrap(uᵢ − c)` with `c` the circular mean of `uᵢ`; `None` for no samples.
@@ -172,6 +188,30 @@ mod tests {
             .collect();
         let c = coherence(&hd, &grid, &at, &FRAME).unwrap();
         assert!((c.hd_rad - 0.1).abs() < 0.005 && (c.grid_rad - 0.1).abs() < 0.005, "{c:?}");
+    }
+
+    #[test]
+    fn the_same_position_error_gives_the_same_residual_on_both_lattices() {
+        // phases that follow positions perturbed by 4 mm of isotropic noise per axis: the residual is
+        // 4 mm for both lattices and both spacings, the phases' frame rotated or not
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let at = poses(&mut rng, 20_000);
+        let hd: Vec<f64> = at.iter().map(|p| p.theta).collect();
+        let noise = rand_distr::Normal::new(0.0, 0.004).unwrap();
+        let moved: Vec<[f64; 2]> = at.iter().map(|p| [p.x + rng.sample(noise), p.y + rng.sample(noise)]).collect();
+        let mut residuals = Vec::new();
+        for lattice in [Lattice::Square, Lattice::Hexagonal] {
+            for (grid_spacing_m, theta_rot_rad) in [(0.5, 0.0), (0.5, 0.3), (1.0, 0.0)] {
+                let frame = NeuralFrame { grid_spacing_m, theta_rot_rad, lattice };
+                let grid: Vec<[f64; 2]> =
+                    moved.iter().map(|q| lattice.wrap(frame.phase_of(q[0], q[1]))).collect();
+                let c = coherence(&hd, &grid, &at, &frame).unwrap();
+                residuals.push(c.grid_residual_m(grid_spacing_m));
+            }
+        }
+        for r in &residuals {
+            assert!((r - 0.004).abs() < 0.0001, "{residuals:?}");
+        }
     }
 
     #[test]

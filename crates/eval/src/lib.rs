@@ -411,9 +411,10 @@ impl Evaluation {
     fn fmt_modules(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
         for (k, m) in self.modules.iter().enumerate() {
-            let coh = m
-                .coherence
-                .map_or("-".into(), |c| format!("{:.3} -> {:.3} rad", c.created.grid_rad, c.corrected.grid_rad));
+            let coh = m.coherence.map_or("-".into(), |c| {
+                let mm = 1000.0 * c.corrected.grid_residual_m(m.frame.grid_spacing_m);
+                format!("{:.3} -> {:.3} rad ({mm:.1} mm)", c.created.grid_rad, c.corrected.grid_rad)
+            });
             let g = m.gridness.as_ref();
             let (gc, gg, gm) =
                 g.map_or((None, None, None), |g| (g.median_created, g.median_corrected, g.median_coherent));

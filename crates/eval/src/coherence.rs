@@ -203,8 +203,7 @@ mod tests {
         for lattice in [Lattice::Square, Lattice::Hexagonal] {
             for (grid_spacing_m, theta_rot_rad) in [(0.5, 0.0), (0.5, 0.3), (1.0, 0.0)] {
                 let frame = NeuralFrame { grid_spacing_m, theta_rot_rad, lattice };
-                let grid: Vec<[f64; 2]> =
-                    moved.iter().map(|q| lattice.wrap(frame.phase_of(q[0], q[1]))).collect();
+                let grid: Vec<[f64; 2]> = moved.iter().map(|q| lattice.wrap(frame.phase_of(q[0], q[1]))).collect();
                 let c = coherence(&hd, &grid, &at, &frame).unwrap();
                 residuals.push(c.grid_residual_m(grid_spacing_m));
             }

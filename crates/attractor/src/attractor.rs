@@ -553,6 +553,7 @@ impl Attractor {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Lattice;
     use cogmap_core::{CorrectionEntry, Pose2, Stamp};
     use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
@@ -852,6 +853,38 @@ mod tests {
         let e = a.experiences()[current as usize];
         assert_eq!(e.corrected, e.created);
         assert!(close(a.phases().grid[0], before.grid[0], 1e-9));
+    }
+
+    #[test]
+    fn both_lattices_correct_the_same_metric_displacement() {
+        // the same walk, views and correction on a square and a hexagonal torus: every experience's
+        // correction (Eq. (11) in the lattice's basis) and the network's rigid-body move are the same
+        // displacement along the neural frame's axes, so the two codes stay equally coherent
+        let mut moves = Vec::new();
+        for grid_lattice in [Lattice::Square, Lattice::Hexagonal] {
+            let params = Params { grid_lattice, theta_rot_rad: 0.4, ..Params::default() };
+            let (mut a, _) = walk(params, OdometryParams::default(), 0.1);
+            let n = a.experiences().len() as u32;
+            let entries: Vec<CorrectionEntry> = (0..n)
+                .map(|id| {
+                    let f = f64::from(id) / f64::from(n);
+                    let created = Pose2::new(0.1 * f64::from(id), 0.0, 0.1);
+                    CorrectionEntry { id, created, optimised: Pose2::new(created.x + 0.06 * f, -0.04, 0.1 - 0.3 * f) }
+                })
+                .collect();
+            let before = a.phases();
+            a.apply_correction(&MapCorrection { stamp: Stamp::default(), entries });
+            let lattice = a.modules()[0].lattice;
+            let mut m = vec![lattice.metric_delta(before.grid, a.phases().grid)];
+            m.extend(a.experiences().iter().map(|e| lattice.metric_delta(e.created.grid, e.corrected.grid)));
+            moves.push((a.experiences().len(), m));
+        }
+        let (square, hex) = (&moves[0], &moves[1]);
+        assert_eq!(square.0, hex.0, "the same decisions");
+        assert!(square.1[0][0].hypot(square.1[0][1]) > 0.3, "the network moved: {:?}", square.1[0]);
+        for (s, h) in square.1.iter().zip(&hex.1) {
+            assert!((s[0] - h[0]).abs() < 1e-9 && (s[1] - h[1]).abs() < 1e-9, "{s:?} vs {h:?}");
+        }
     }
 
     #[test]

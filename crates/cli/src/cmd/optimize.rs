@@ -34,6 +34,11 @@ pub struct Args {
     /// Write the optimised poses here as CSV (id,x,y,theta).
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Write every loop closure's verdict here as CSV (`i,j,verdict,readmitted`; verdict `accepted`,
+    /// `chi2`, `pairs`, `estimate` or `kernel`: the check that left it out, or the robust kernel that
+    /// gave it no weight at the end). Rejected closures stay in the graph (`--out` writes them).
+    #[arg(long)]
+    pub closures: Option<PathBuf>,
     /// Robust kernel, in whitened units (the residual's `rᵀΩr`, χ² with 3 degrees of freedom):
     /// `none` (plain least squares), `huber` (Huber on every edge, `--robust-param` = δ in √χ²),
     /// `dcs` (Dynamic Covariance Scaling on the loop closures, `--robust-param` = Φ in χ²), `gnc`
@@ -210,8 +215,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         params.backend,
         args.robust
     );
+    let mut check = None;
     let rejected = match params.backend {
-        Backend::HuberLm => Some(solve_lm(&mut graph, &args, &sp, closures)),
+        Backend::HuberLm => {
+            let (rejected, c) = solve_lm(&mut graph, &args, &sp, closures);
+            check = c;
+            Some(rejected)
+        }
         Backend::Relaxation => {
             let initial = graph.cost(sp.loss);
             let t = Instant::now();
@@ -227,8 +237,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             None => println!("ATE: no pose id of the graph is in the ground truth"),
         }
     }
+    let rejected = rejected.unwrap_or_else(|| rejected_closures(&graph, &sp));
     if let Some(labels) = &labels {
-        let rejected = rejected.unwrap_or_else(|| rejected_closures(&graph, &sp));
         let s = truth::ClosureScore::new(&graph, &rejected, labels);
         println!(
             "rejected closures vs labels: {} labelled ({} wrong), precision {:.3}, recall {:.3}, F1 {:.3}",
@@ -239,7 +249,39 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.f1()
         );
     }
-    write_outputs(&graph, &args)
+    write_outputs(&graph, &args)?;
+    if let Some(path) = &args.closures {
+        let mut w = create(path)?;
+        write_closures(&graph, &rejected, check.as_ref(), &mut w)
+            .and_then(|_| w.flush())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// `--closures`: one row per loop closure, the test that left it out (`check`) or the kernel that
+/// rejected it at the end (`rejected`), and whether the estimate brought it back.
+fn write_closures(
+    graph: &PoseGraph,
+    rejected: &[bool],
+    check: Option<&consistency::ClosureCheck>,
+    mut w: impl Write,
+) -> std::io::Result<()> {
+    writeln!(w, "i,j,verdict,readmitted")?;
+    let closure = graph.loop_closures();
+    for (k, e) in graph.edges.iter().enumerate().filter(|&(k, _)| closure[k]) {
+        let flag = |v: Option<&Vec<bool>>| v.is_some_and(|v| v.get(k).copied().unwrap_or(false));
+        let readmitted = flag(check.map(|c| &c.readmitted));
+        let verdict = match check {
+            Some(c) if c.excluded(k) && flag(Some(&c.by_estimate)) => "estimate",
+            Some(c) if c.excluded(k) && flag(Some(&c.by_chi2)) => "chi2",
+            Some(c) if c.excluded(k) => "pairs",
+            _ if rejected.get(k).copied().unwrap_or(false) => "kernel",
+            _ => "accepted",
+        };
+        writeln!(w, "{},{},{verdict},{}", graph.id(e.from), graph.id(e.to), u8::from(readmitted))?;
+    }
+    Ok(())
 }
 
 /// `--params` (validated), or the defaults.
@@ -254,7 +296,12 @@ fn read_params(args: &Args) -> anyhow::Result<Params> {
 
 /// The Levenberg–Marquardt back end with `--check` and `--robust`, printing its progress (on 1000
 /// poses or more) and result; returns which loop closures it rejected.
-fn solve_lm(graph: &mut PoseGraph, args: &Args, sp: &SolverParams, closures: usize) -> Vec<bool> {
+fn solve_lm(
+    graph: &mut PoseGraph,
+    args: &Args,
+    sp: &SolverParams,
+    closures: usize,
+) -> (Vec<bool>, Option<consistency::ClosureCheck>) {
     let progress = graph.poses.len() >= 1000;
     let mut observer = |p: &cogmap_expmap::Progress| {
         if progress {
@@ -296,10 +343,11 @@ fn solve_lm(graph: &mut PoseGraph, args: &Args, sp: &SolverParams, closures: usi
             "closure checks: {chi2} rejected by the χ² test against odometry, {pairs} by pairwise consistency, {back} of them brought back by the estimate, {estimate} more rejected by the estimate"
         );
     }
-    match &check {
+    let rejected = match &check {
         Some(c) => consistency::rejected(graph, sp, c),
         None => rejected_closures(graph, sp),
-    }
+    };
+    (rejected, check)
 }
 
 /// `--out` (g2o) and `--csv`.

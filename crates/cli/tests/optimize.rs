@@ -18,10 +18,10 @@ fn circle_g2o(closures: &[(usize, usize)], wrong: &[(usize, usize)]) -> String {
     let mut g = String::new();
     for k in 0..n {
         let (x, y, t) = pose(k);
-        writeln!(g, "VERTEX_SE2 {k} {x} {y} {t}").unwrap();
+        writeln!(g, "VERTEX_SE2 {k} {x} {y} {t}").expect("writing to a String");
     }
     let edge = |g: &mut String, i: usize, j: usize, (dx, dy, dt): (f64, f64, f64)| {
-        writeln!(g, "EDGE_SE2 {i} {j} {dx} {dy} {dt} 400 0 0 400 0 2500").unwrap();
+        writeln!(g, "EDGE_SE2 {i} {j} {dx} {dy} {dt} 400 0 0 400 0 2500").expect("writing to a String");
     };
     for k in 1..n {
         edge(&mut g, k - 1, k, relative(k - 1, k));
@@ -32,7 +32,7 @@ fn circle_g2o(closures: &[(usize, usize)], wrong: &[(usize, usize)]) -> String {
     for &(i, j) in wrong {
         edge(&mut g, i, j, (0.0, 0.0, 0.0));
     }
-    writeln!(g, "FIX 0").unwrap();
+    writeln!(g, "FIX 0").expect("writing to a String");
     g
 }
 

@@ -220,6 +220,18 @@ expmap:
   # stored headings made coherence worse (0.167 → 0.919 rad on the default bag), so it is not used (cogmap;
   # OpenRatSLAM has no such step) (default: true).
   calibrate_yaw_rate_bias: true
+  # With closure_keeps_odometry: derive the links' information from the optimised map's own residuals
+  # (variance-component estimation, the crate's noise module): the odometry links' along / across / heading and the
+  # loop closures' position / heading information are the constants' below divided by variance factors re-estimated as
+  # the loop closures grow. Off by default: on the five synthetic bags it made every map worse (ideal 0.018 → 0.029
+  # m, default 0.088 → 0.155 m SE(2) ATE), because a traverse's closures err alike (the robot keeps to one side of
+  # the road for the whole traverse) while the estimate assumes independent errors, so it finds the closures 2–4×
+  # more exact than they are and the odometry less; see the README (default: false).
+  estimate_link_noise: false
+  # Weight of the constants in that estimate, in pseudo-observations (ν₀): a group's variance is (Σ w e² +
+  # ν₀·σ²_constant)/(r + ν₀) with r its redundancy, so a group the data say little about stays near its
+  # constant (default: 10.0).
+  noise_prior_dof: 10.0
   # Mean position of the robot along its path relative to the matched experience at a loop closure, metres (negative:
   # short of it), with closure_keeps_odometry. Measured by cogmap evaluate (closure offsets against ground truth,
   # zero-offset model) on the five synthetic bags; see the README, "Loop closures that keep the robot where odometry

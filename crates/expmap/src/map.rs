@@ -2,6 +2,7 @@
 //! the optimisation after every loop closure.
 use crate::error::{MapError, MapWarning};
 use crate::graph::{relax_in_order, Edge, PoseGraph};
+use crate::noise::NoiseModel;
 use crate::params::{Backend, Params};
 use crate::solve::{SolveReport, Solver, Termination};
 use cogmap_core::{
@@ -117,6 +118,9 @@ pub struct ExperienceMap {
     /// With [`Params::calibrate_yaw_rate_bias`]: the odometry's yaw-rate bias taken out of every link,
     /// rad/s ([`crate::calibration`]), estimated after each optimisation.
     yaw_rate_bias: f64,
+    /// With [`Params::estimate_link_noise`]: the links' variance factors ([`crate::noise`]), estimated
+    /// from the optimised map as the loop closures grow.
+    pub(crate) noise: NoiseModel,
 }
 
 fn kind_name(kind: ActionKind) -> &'static str {
@@ -154,6 +158,7 @@ impl ExperienceMap {
             solver: Solver::new(),
             graph: PoseGraph::default(),
             yaw_rate_bias: 0.0,
+            noise: NoiseModel::default(),
         }
     }
 
@@ -411,7 +416,7 @@ impl ExperienceMap {
         PoseGraph {
             poses: self.experiences.iter().map(|e| e.pose).collect(),
             ids: Vec::new(),
-            edges: self.links.iter().map(|l| link_edge(p, l, self.yaw_rate_bias)).collect(),
+            edges: self.links.iter().map(|l| link_edge(p, l, self.yaw_rate_bias, &self.noise)).collect(),
             fixed: 0,
         }
     }
@@ -445,8 +450,8 @@ impl ExperienceMap {
             graph.edges.clear();
         }
         let known = graph.edges.len();
-        let bias = self.yaw_rate_bias;
-        graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l, bias)));
+        let (bias, noise) = (self.yaw_rate_bias, self.noise);
+        graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l, bias, &noise)));
         graph.poses.clear();
         graph.poses.extend(self.experiences.iter().map(|e| e.pose));
         graph.fixed = 0;
@@ -455,8 +460,43 @@ impl ExperienceMap {
         self.store_poses(&poses);
         self.graph.poses = poses;
         self.estimate_yaw_rate_bias();
+        let report = self.estimate_link_noise().unwrap_or(report);
         self.last_solve = Some(report);
         report
+    }
+
+    /// The links' variance factors ([`crate::noise`]; all 1 unless [`Params::estimate_link_noise`]).
+    pub fn noise(&self) -> &NoiseModel {
+        &self.noise
+    }
+
+    /// With [`Params::estimate_link_noise`], when the loop closures have grown enough since the last
+    /// estimate ([`crate::noise::due`]): re-estimates the variance factors from the optimised map,
+    /// re-weights every link and optimises again; returns that solve's report.
+    fn estimate_link_noise(&mut self) -> Option<SolveReport> {
+        if !(self.params.estimate_link_noise && self.odometry.closure_keeps_odometry) {
+            return None;
+        }
+        let closures = self.links.iter().filter(|l| l.loop_closure).count();
+        if !crate::noise::due(self.noise.closures, closures) {
+            return None;
+        }
+        self.noise.closures = closures;
+        let axes: Vec<f64> = self.links.iter().map(|l| l.heading_rad).collect();
+        let flags: Vec<bool> = self.links.iter().map(|l| l.loop_closure).collect();
+        let solver = self.params.solver();
+        let c = crate::noise::components(&self.graph, &axes, &flags, (solver.loss, solver.dcs_phi), crate::noise::PROBES)?;
+        self.noise.update(&c, &crate::noise::reference_variances(&self.params), self.params.noise_prior_dof);
+        let (p, bias, noise) = (&self.params, self.yaw_rate_bias, self.noise);
+        for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {
+            *e = link_edge(p, l, bias, &noise);
+        }
+        let report = self.solver.solve(&mut self.graph, &solver);
+        let poses = std::mem::take(&mut self.graph.poses);
+        self.store_poses(&poses);
+        self.graph.poses = poses;
+        self.estimate_yaw_rate_bias();
+        Some(report)
     }
 
     /// OpenRatSLAM's `iterate()`: `exp_loops` relaxation passes over every link, in experience order.
@@ -564,14 +604,17 @@ impl PartialEq for ExperienceMap {
             && self.accum == other.accum
             && self.clock == other.clock
             && self.last_action == other.last_action
+            && self.noise == other.noise
     }
 }
 
 /// A link as a pose-graph constraint with the yaw-rate bias `bias` taken out
-/// ([`crate::calibration::calibrated_delta`]), weighted by [`Link::information_in_from_frame`].
-fn link_edge(p: &Params, l: &Link, bias: f64) -> Edge {
+/// ([`crate::calibration::calibrated_delta`]), weighted by [`Link::information_in_from_frame`] with the
+/// variance factors of `noise` ([`NoiseModel::scale`], in the frame of the link's displacement).
+fn link_edge(p: &Params, l: &Link, bias: f64, noise: &NoiseModel) -> Edge {
     let delta = crate::calibration::calibrated_delta(l, bias);
-    Edge { from: l.from as usize, to: l.to as usize, delta, information: l.information_in_from_frame(p) }
+    let information = noise.scale(&l.information_in_from_frame(p), l.heading_rad, l.loop_closure);
+    Edge { from: l.from as usize, to: l.to as usize, delta, information }
 }
 
 /// `R Ω Rᵀ`, `R` the rotation by `theta` of the `(x, y)` block: an information matrix given in a frame at

@@ -167,6 +167,20 @@ pub struct Params {
     /// the attractor's stored headings made coherence worse (0.167 → 0.919 rad on the default bag), so
     /// it is not used (cogmap; OpenRatSLAM has no such step) (default: `true`).
     pub calibrate_yaw_rate_bias: bool,
+    /// With [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry): derive the
+    /// links' information from the optimised map's own residuals (variance-component estimation, the
+    /// crate's `noise` module): the odometry links' along / across / heading and the loop closures'
+    /// position / heading information are the constants' below divided by variance factors re-estimated
+    /// as the loop closures grow. Off by default: on the five synthetic bags it made every map worse
+    /// (ideal 0.018 → 0.029 m, default 0.088 → 0.155 m SE(2) ATE), because a traverse's closures err
+    /// alike (the robot keeps to one side of the road for the whole traverse) while the estimate assumes
+    /// independent errors, so it finds the closures 2–4× more exact than they are and the odometry less;
+    /// see the README (default: `false`).
+    pub estimate_link_noise: bool,
+    /// Weight of the constants in that estimate, in pseudo-observations (`ν₀`): a group's variance is
+    /// `(Σ w e² + ν₀·σ²_constant)/(r + ν₀)` with `r` its redundancy, so a group the data say little about
+    /// stays near its constant (default: `10.0`).
+    pub noise_prior_dof: f64,
     /// Mean position of the robot along its path relative to the matched experience at a loop closure,
     /// metres (negative: short of it), with [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry).
     /// Measured by `cogmap evaluate` (closure offsets against ground truth, zero-offset model) on the five
@@ -218,6 +232,8 @@ impl Default for Params {
             weight_theta: 10.0,
             closure_weight_xy: 0.03,
             calibrate_yaw_rate_bias: true,
+            estimate_link_noise: false,
+            noise_prior_dof: 10.0,
             closure_offset_along_m: -0.004,
             closure_sigma_along_m: 0.017,
             closure_sigma_across_m: 0.017,
@@ -259,6 +275,7 @@ impl Params {
         check("dcs_phi", self.dcs_phi, self.dcs_phi >= 0.0, non_negative)?;
         check("weight_xy", self.weight_xy, self.weight_xy > 0.0, positive)?;
         check("weight_theta", self.weight_theta, self.weight_theta > 0.0, positive)?;
+        check("noise_prior_dof", self.noise_prior_dof, self.noise_prior_dof > 0.0, positive)?;
         check("closure_weight_xy", self.closure_weight_xy, self.closure_weight_xy > 0.0, positive)?;
         check("max_iterations", self.max_iterations as f64, self.max_iterations >= 1, "≥ 1")?;
         check("max_solve_seconds", self.max_solve_seconds, self.max_solve_seconds > 0.0, positive)?;
@@ -292,7 +309,12 @@ impl Params {
     /// OpenRatSLAM's experience map: its graph relaxation (with
     /// [`OdometryParams::openratslam`](cogmap_core::OdometryParams::openratslam), its loop closures too).
     pub fn openratslam() -> Params {
-        Params { backend: Backend::Relaxation, calibrate_yaw_rate_bias: false, ..Params::default() }
+        Params {
+            backend: Backend::Relaxation,
+            calibrate_yaw_rate_bias: false,
+            estimate_link_noise: false,
+            ..Params::default()
+        }
     }
 
     /// The information of a loop closure with [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry),

@@ -2,6 +2,7 @@
 //! atomically, range-checked on load.
 use crate::error::MapError;
 use crate::map::{Accumulator, Experience, ExperienceMap, Link};
+use crate::noise::NoiseModel;
 use crate::params::Params;
 use cogmap_core::{OdometryClock, OdometryParams, Stamp};
 use serde::{Deserialize, Serialize};
@@ -41,6 +42,13 @@ struct Body {
     accumulator: Accumulator,
     clock: OdometryClock,
     last_action: Option<Stamp>,
+    /// The links' variance factors ([`crate::noise`]; absent: none estimated yet).
+    #[serde(default, skip_serializing_if = "is_default_noise")]
+    noise: NoiseModel,
+}
+
+fn is_default_noise(n: &NoiseModel) -> bool {
+    *n == NoiseModel::default()
 }
 
 /// FNV-1a (64 bit) of the body's JSON as this build writes it. Numbers are written in their shortest
@@ -87,6 +95,7 @@ impl ExperienceMap {
             accumulator: self.accum,
             clock: self.clock.clone(),
             last_action: self.last_action,
+            noise: self.noise,
         };
         let checksum = checksum(&body).map_err(|e| corrupt(path, format!("cannot encode: {e}")))?;
         let file = MapFile { format: FORMAT.to_string(), version: VERSION, checksum, body };
@@ -161,6 +170,11 @@ impl ExperienceMap {
             b.last_action,
         );
         map.anchor = b.anchor;
+        let (lo, hi) = crate::noise::FACTOR_RANGE;
+        if let Some(f) = b.noise.factors.iter().find(|f| !(lo..=hi).contains(*f)) {
+            return Err(corrupt(path, format!("noise.factors holds {f}, outside [{lo:e}, {hi:e}]")));
+        }
+        map.noise = b.noise;
         Ok(map)
     }
 

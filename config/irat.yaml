@@ -244,6 +244,19 @@ expmap:
   # σ of the heading of the matched experience relative to the robot at a closure, radians (measured as above)
   # (default: 0.05).
   closure_sigma_theta_rad: 0.05
+  # Lag-one correlation ρ of the along-track error of consecutive loop closures of one revisit (the crate's revisit
+  # module): a closure that continues a revisit keeps (1 − ρ)/(1 + ρ) of its along-track information, so the
+  # revisit's closures tell the map what an AR(1) sequence of errors knows about their common offset. cogmap evaluate
+  # measures it ("consecutive closures of one revisit"): 0.39–0.59 on the five synthetic bags (across 0.983–0.998,
+  # heading 0.54–0.67). Off by default (0: every closure independent, as before): with the measured values the maps
+  # were no better (16-minute bags within 1 mm of SE(2) ATE) and the ideal bag's worse (0.018 → 0.022 m, 0.019 with
+  # the heading's left at 0); see the README (default: 0.0).
+  closure_correlation_along: 0.0
+  # The same for the across-track error (measured 0.983–0.998: the robot keeps to one side of the old path for the
+  # whole traverse) (default: 0.0).
+  closure_correlation_across: 0.0
+  # The same for the heading (measured 0.54–0.67) (default: 0.0).
+  closure_correlation_theta: 0.0
   # σ of an odometry link's position error, metres: the scale that weight_xy stands for, so that a closure's position
   # weight is weight_xy·(link_sigma_xy_m/σ)². Measured with cogmap evaluate --truth <bag>.gt.csv (odometry links
   # against the simulator's exact ground truth; the recorded overhead pose adds its own 2 mm of noise) on the default

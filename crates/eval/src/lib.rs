@@ -21,7 +21,9 @@ pub use ate::{ate, AlignedAte, Ate, AteStats};
 pub use coherence::{circular_rms_about_mean, coherence, grid_offset, Coherence};
 pub use gridness::{RateMap, RateMapOptions};
 pub use ground_truth::GroundTruth;
-pub use links::{link_error, link_errors, LinkErrors, MeanSd, LINK_TOLERANCES_M};
+pub use links::{
+    link_error, link_errors, revisit_correlation, LinkErrors, MeanSd, RevisitCorrelation, LINK_TOLERANCES_M,
+};
 pub use modules::{ClosureCheckReport, Decoding, GridnessReport, ModuleEvaluation};
 pub use tum::to_tum;
 
@@ -115,6 +117,10 @@ pub struct LoopClosures {
     /// against.
     #[serde(default)]
     pub odometry_links: LinkErrors,
+    /// The lag-one correlation of the loop-closure links' errors between consecutive closures of one
+    /// revisit: the `ρ` that `expmap.closure_correlation_*` holds.
+    #[serde(default)]
+    pub revisit: RevisitCorrelation,
 }
 
 /// Coherence of the creation-time and the corrected phases against one set of positions.
@@ -215,6 +221,7 @@ pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
         loop_closures: LoopClosures {
             links: link_errors(&record.links, &record.experiences, &gt, |l| l.loop_closure),
             odometry_links: link_errors(&record.links, &record.experiences, &gt, |l| !l.loop_closure),
+            revisit: revisit_correlation(&record.links, &record.experiences, &gt),
             ..loop_closures(record, &gt, options.loop_closure_tolerance_m)
         },
         coherence: coherence_report(record, &matched, ate_opt.map(|a| [a.se2.transform, a.sim2.transform])),
@@ -276,6 +283,7 @@ fn loop_closures(record: &RunRecord, gt: &GroundTruth, tolerance_m: f64) -> Loop
         within,
         links: LinkErrors::default(),
         odometry_links: LinkErrors::default(),
+        revisit: RevisitCorrelation::default(),
     }
 }
 
@@ -378,6 +386,15 @@ fn fmt_loop_closures(f: &mut fmt::Formatter<'_>, l: &LoopClosures) -> fmt::Resul
                 fractions(&e.within)
             )?;
         }
+    }
+    let r = &l.revisit;
+    if r.pairs > 0 {
+        writeln!(
+            f,
+            "loop-closure links, consecutive closures of one revisit (n={} pairs): lag-1 error correlation along {:.3}, \
+             across {:.3}, heading {:.3}",
+            r.pairs, r.along, r.across, r.heading
+        )?;
     }
     Ok(())
 }

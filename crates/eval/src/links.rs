@@ -62,6 +62,57 @@ pub fn link_error(delta: &Pose2, gt_from: &Pose2, gt_to: &Pose2) -> [f64; 3] {
     [c * ex + s * ey, -s * ex + c * ey, angle::signed_delta(truth.theta, delta.theta)]
 }
 
+/// The error of every link against ground truth at its experiences' creation stamps, in link order
+/// (`None` without ground truth at both ends).
+fn errors_of(links: &[Link], experiences: &[Experience], gt: &GroundTruth) -> Vec<Option<[f64; 3]>> {
+    let at: HashMap<u32, Pose2> = experiences.iter().filter_map(|e| Some((e.id, gt.at(e.stamp)?))).collect();
+    links
+        .iter()
+        .map(|l| {
+            let (a, b) = (at.get(&l.from)?, at.get(&l.to)?);
+            let delta = Pose2::new(l.d * l.heading_rad.cos(), l.d * l.heading_rad.sin(), l.facing_rad);
+            Some(link_error(&delta, a, b))
+        })
+        .collect()
+}
+
+/// How alike the errors of consecutive loop closures of one revisit are: the pairs
+/// [`cogmap_expmap::revisit::pairs`] finds (the pairs whose information the map scales) and the Pearson
+/// correlation of their two errors on each axis, the `ρ` of `expmap.closure_correlation_*`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RevisitCorrelation {
+    /// Pairs with ground truth at every end.
+    pub pairs: usize,
+    /// Lag-one correlation of the along-track errors.
+    pub along: f64,
+    /// Of the across-track errors.
+    pub across: f64,
+    /// Of the heading errors.
+    pub heading: f64,
+}
+
+/// [`RevisitCorrelation`] of `links` against ground truth.
+pub fn revisit_correlation(links: &[Link], experiences: &[Experience], gt: &GroundTruth) -> RevisitCorrelation {
+    let errors = errors_of(links, experiences, gt);
+    let pairs: Vec<([f64; 3], [f64; 3])> =
+        cogmap_expmap::revisit::pairs(links).into_iter().filter_map(|(a, b)| Some((errors[a]?, errors[b]?))).collect();
+    let axis = |k: usize| {
+        let (x, y): (Vec<f64>, Vec<f64>) = pairs.iter().map(|(a, b)| (a[k], b[k])).unzip();
+        pearson(&x, &y)
+    };
+    RevisitCorrelation { pairs: pairs.len(), along: axis(0), across: axis(1), heading: axis(2) }
+}
+
+/// Pearson's correlation of `x` and `y` (0 when either is constant or there are fewer than 2 pairs).
+fn pearson(x: &[f64], y: &[f64]) -> f64 {
+    let (mx, my) = (MeanSd::of(x), MeanSd::of(y));
+    if x.len() < 2 || mx.sd == 0.0 || my.sd == 0.0 {
+        return 0.0;
+    }
+    let cov = x.iter().zip(y).map(|(a, b)| (a - mx.mean) * (b - my.mean)).sum::<f64>() / x.len() as f64;
+    cov / (mx.sd * my.sd)
+}
+
 /// The errors of the links `keep` selects, with ground truth at their experiences' creation stamps.
 pub fn link_errors(
     links: &[Link],
@@ -69,16 +120,8 @@ pub fn link_errors(
     gt: &GroundTruth,
     keep: impl Fn(&Link) -> bool,
 ) -> LinkErrors {
-    let at: HashMap<u32, Pose2> = experiences.iter().filter_map(|e| Some((e.id, gt.at(e.stamp)?))).collect();
-    let errors: Vec<[f64; 3]> = links
-        .iter()
-        .filter(|l| keep(l))
-        .filter_map(|l| {
-            let (a, b) = (at.get(&l.from)?, at.get(&l.to)?);
-            let delta = Pose2::new(l.d * l.heading_rad.cos(), l.d * l.heading_rad.sin(), l.facing_rad);
-            Some(link_error(&delta, a, b))
-        })
-        .collect();
+    let errors: Vec<[f64; 3]> =
+        links.iter().zip(errors_of(links, experiences, gt)).filter(|(l, _)| keep(l)).filter_map(|(_, e)| e).collect();
     let axis = |k: usize| MeanSd::of(&errors.iter().map(|e| e[k]).collect::<Vec<_>>());
     let n = errors.len();
     let within = LINK_TOLERANCES_M.map(|tol| {
@@ -136,5 +179,45 @@ mod tests {
         assert!((r.along_m.sd - sd).abs() < 1e-9, "{r:?}");
         assert_eq!(r.within, [(0.02, 1.0 / 3.0), (0.05, 2.0 / 3.0), (0.10, 2.0 / 3.0)]);
         assert_eq!(link_errors(&links, &exps, &gt, |l| !l.loop_closure).n, 1);
+    }
+
+    #[test]
+    fn revisit_correlation_on_hand_numbers() {
+        // experiences 0 … 5 a metre apart on a line; 6 … 9 revisit it at x = 1 … 4, closing onto 1 … 4
+        // with links that say "the matched experience is ahead by" +1, +2, +3, +5 cm (truth: 0)
+        let s = |t: f64, x: f64| GroundTruthSample { stamp: Stamp::from_secs_f64(t), pose: Pose2::new(x, 0.0, 0.0) };
+        let samples: Vec<GroundTruthSample> = (0..10).map(|k| s(k as f64, (k % 6 + k / 6) as f64)).collect();
+        let gt = GroundTruth::new(&samples, 2.0);
+        let e = |id: u32| Experience {
+            id,
+            stamp: Stamp::from_secs_f64(id as f64),
+            pose: Pose2::default(),
+            created: Pose2::default(),
+        };
+        let exps: Vec<Experience> = (0..10).map(e).collect();
+        let l = |from: u32, to: u32, d: f64, closure: bool| Link {
+            from,
+            to,
+            d,
+            heading_rad: 0.0,
+            facing_rad: 0.0,
+            delta_time_s: 1.0,
+            loop_closure: closure,
+            information: [[0.0; 3]; 3],
+        };
+        let mut links: Vec<Link> = (0..5).map(|k| l(k, k + 1, 1.0, false)).collect();
+        for (k, err) in [0.01, 0.02, 0.03, 0.05].into_iter().enumerate() {
+            links.push(l(6 + k as u32, 1 + k as u32, err, true));
+        }
+        let r = revisit_correlation(&links, &exps, &gt);
+        assert_eq!(r.pairs, 3);
+        // pairs (0.01, 0.02), (0.02, 0.03), (0.03, 0.05)
+        let want = pearson(&[0.01, 0.02, 0.03], &[0.02, 0.03, 0.05]);
+        assert!((r.along - want).abs() < 1e-9 && want > 0.9, "{r:?} vs {want}");
+        assert_eq!((r.across, r.heading), (0.0, 0.0), "constant errors have no correlation");
+        assert!((pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+        // a closure after three odometry links starts a new revisit: no new pair
+        links.extend([l(9, 10, 1.0, false), l(10, 11, 1.0, false), l(11, 12, 1.0, false), l(12, 4, 0.0, true)]);
+        assert_eq!(revisit_correlation(&links, &exps, &gt).pairs, 3);
     }
 }

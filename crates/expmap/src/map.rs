@@ -348,7 +348,8 @@ impl ExperienceMap {
     /// odometry since the robot was placed there) composed with the expected pose of the matched
     /// experience `to` relative to the robot, `(−closure_offset_along_m, 0, relative_rad)`: the robot is
     /// `closure_offset_along_m` along its path from `to` when the view matches. Its information is
-    /// [`Params::closure_information`] (the robot's frame), turned into the frame of `base`. Skipped
+    /// [`Params::closure_information`] (the robot's frame), or [`Params::closure_information_in_revisit`]
+    /// when it continues a revisit ([`crate::revisit::continues`]), turned into the frame of `base`. Skipped
     /// when `base` is `to` or a link between the two exists.
     fn create_closure_from(&mut self, base: u32, to: u32, relative_rad: f64) -> bool {
         if base == to || self.linked(base, to) {
@@ -359,8 +360,14 @@ impl ExperienceMap {
         let robot = from.between(&self.robot_pose());
         let z = robot.compose(&Pose2::new(-p.closure_offset_along_m, 0.0, relative_rad));
         let heading_rad = z.y.atan2(z.x);
+        // A closure that continues a revisit shares its error with the one before (crate::revisit).
+        let own = if crate::revisit::continues(&self.links, to) {
+            p.closure_information_in_revisit()
+        } else {
+            p.closure_information()
+        };
         // The robot's frame → the link's own frame (along the displacement): rotate by θ_robot − h.
-        let information = rotate_information(&p.closure_information(), robot.theta - heading_rad);
+        let information = rotate_information(&own, robot.theta - heading_rad);
         self.links.push(Link {
             from: base,
             to,
@@ -485,7 +492,8 @@ impl ExperienceMap {
         let axes: Vec<f64> = self.links.iter().map(|l| l.heading_rad).collect();
         let flags: Vec<bool> = self.links.iter().map(|l| l.loop_closure).collect();
         let solver = self.params.solver();
-        let c = crate::noise::components(&self.graph, &axes, &flags, (solver.loss, solver.dcs_phi), crate::noise::PROBES)?;
+        let c =
+            crate::noise::components(&self.graph, &axes, &flags, (solver.loss, solver.dcs_phi), crate::noise::PROBES)?;
         self.noise.update(&c, &crate::noise::reference_variances(&self.params), self.params.noise_prior_dof);
         let (p, bias, noise) = (&self.params, self.yaw_rate_bias, self.noise);
         for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {
@@ -772,6 +780,9 @@ mod tests {
             closure_sigma_theta_rad: 0.02,
             link_sigma_xy_m: 0.002,
             link_sigma_theta_rad: 0.01,
+            closure_correlation_along: 0.5,
+            closure_correlation_across: 0.98,
+            closure_correlation_theta: 0.6,
             ..Params::default()
         };
         let mut map = ExperienceMap::new(params.clone(), east());
@@ -811,7 +822,14 @@ mod tests {
         let l = *map.links().last().unwrap();
         assert_eq!((l.from, l.to), (3, 0));
         // (stored in the link's own frame, along its displacement; in the residual's frame it is the robot's
-        // information turned by the robot's heading relative to experience 3)
+        // information turned by the robot's heading relative to experience 3). It closes onto the experience
+        // the closure before did, one odometry link later: it continues that revisit, so it shares its error
+        // and carries (1 − ρ)/(1 + ρ) of the information on each axis
+        let w = params.closure_information_in_revisit();
+        let fraction = |rho: f64| (1.0 - rho) / (1.0 + rho);
+        assert!((w[0][0] - 0.01 * fraction(params.closure_correlation_along)).abs() < 1e-12, "{w:?}");
+        assert!((w[1][1] - 0.25 * fraction(params.closure_correlation_across)).abs() < 1e-12, "{w:?}");
+        assert!((w[2][2] - 2.5 * fraction(params.closure_correlation_theta)).abs() < 1e-12, "{w:?}");
         let from_frame = l.information_in_from_frame(&params);
         assert!(
             (from_frame[0][0] - w[1][1]).abs() < 1e-9 && (from_frame[1][1] - w[0][0]).abs() < 1e-9,

@@ -194,6 +194,20 @@ pub struct Params {
     /// σ of the heading of the matched experience relative to the robot at a closure, radians (measured
     /// as above) (default: `0.05`).
     pub closure_sigma_theta_rad: f64,
+    /// Lag-one correlation `ρ` of the along-track error of consecutive loop closures of one revisit (the
+    /// crate's `revisit` module): a closure that continues a revisit keeps `(1 − ρ)/(1 + ρ)` of its
+    /// along-track information, so the revisit's closures tell the map what an AR(1) sequence of errors
+    /// knows about their common offset. `cogmap evaluate` measures it ("consecutive closures of one
+    /// revisit"): 0.39–0.59 on the five synthetic bags (across 0.983–0.998, heading 0.54–0.67). Off by
+    /// default (`0`: every closure independent, as before): with the measured values the maps were no
+    /// better (16-minute bags within 1 mm of SE(2) ATE) and the ideal bag's worse (0.018 → 0.022 m, 0.019
+    /// with the heading's left at 0); see the README (default: `0.0`).
+    pub closure_correlation_along: f64,
+    /// The same for the across-track error (measured 0.983–0.998: the robot keeps to one side of the old
+    /// path for the whole traverse) (default: `0.0`).
+    pub closure_correlation_across: f64,
+    /// The same for the heading (measured 0.54–0.67) (default: `0.0`).
+    pub closure_correlation_theta: f64,
     /// σ of an odometry link's position error, metres: the scale that `weight_xy` stands for, so that a
     /// closure's position weight is `weight_xy·(link_sigma_xy_m/σ)²`. Measured with `cogmap evaluate
     /// --truth <bag>.gt.csv` (odometry links against the simulator's exact ground truth; the recorded
@@ -238,6 +252,9 @@ impl Default for Params {
             closure_sigma_along_m: 0.017,
             closure_sigma_across_m: 0.017,
             closure_sigma_theta_rad: 0.05,
+            closure_correlation_along: 0.0,
+            closure_correlation_across: 0.0,
+            closure_correlation_theta: 0.0,
             link_sigma_xy_m: 0.002,
             link_sigma_theta_rad: 0.008,
             max_iterations: 50,
@@ -297,6 +314,13 @@ impl Params {
         ] {
             check(key, value, value > 0.0, positive)?;
         }
+        for (key, value) in [
+            ("closure_correlation_along", self.closure_correlation_along),
+            ("closure_correlation_across", self.closure_correlation_across),
+            ("closure_correlation_theta", self.closure_correlation_theta),
+        ] {
+            check(key, value, (0.0..1.0).contains(&value), "in [0, 1)")?;
+        }
         check(
             "closure_offset_along_m",
             self.closure_offset_along_m,
@@ -330,6 +354,21 @@ impl Params {
         let across = self.weight_xy * ratio(self.link_sigma_xy_m, self.closure_sigma_across_m);
         let theta = self.weight_theta * ratio(self.link_sigma_theta_rad, self.closure_sigma_theta_rad);
         [[along, 0.0, 0.0], [0.0, across, 0.0], [0.0, 0.0, theta]]
+    }
+
+    /// [`closure_information`](Self::closure_information) of a loop closure that continues a revisit
+    /// (the crate's `revisit` module): each axis scaled by `(1 − ρ)/(1 + ρ)` with its lag-one correlation
+    /// `closure_correlation_*`, the effective-sample-size share of an AR(1) sequence of errors,
+    /// ```text
+    /// Ω_revisit = diag(Ω_along·(1−ρ_along)/(1+ρ_along), Ω_across·(1−ρ_across)/(1+ρ_across), Ω_θ·(1−ρ_θ)/(1+ρ_θ))
+    /// ```
+    pub fn closure_information_in_revisit(&self) -> [[f64; 3]; 3] {
+        let mut o = self.closure_information();
+        let rho = [self.closure_correlation_along, self.closure_correlation_across, self.closure_correlation_theta];
+        for (k, r) in rho.into_iter().enumerate() {
+            o[k][k] *= crate::revisit::information_fraction(r);
+        }
+        o
     }
 
     /// The solver settings these parameters imply.

@@ -141,4 +141,3 @@ fn the_prior_holds_a_group_without_redundancy_and_the_factors_scale_in_the_axis_
     assert!((o[0][0] - 1.0).abs() < 1e-12 && (o[1][1] - 0.25).abs() < 1e-12 && o[0][1].abs() < 1e-12, "{o:?}");
     assert!((o[2][2] - 40.0).abs() < 1e-9, "{o:?}");
 }
-

@@ -263,8 +263,8 @@ pub fn components(
             }
         }
     }
-    for g in 0..GROUPS {
-        out.redundancy[g] = out.rows[g] - trace[g] / probes as f64;
+    for ((r, rows), t) in out.redundancy.iter_mut().zip(&out.rows).zip(&trace) {
+        *r = rows - t / probes as f64;
     }
     Some(out)
 }
@@ -296,6 +296,8 @@ fn normal_solve(rows: &[Rows], n: usize, probes: usize) -> Option<Vec<f64>> {
                     continue;
                 }
                 let (ja, jb) = (&row.jac[bi], &row.jac[bj]);
+                // (a, b): an entry of the 3×3 block JₐᵀJ_b, a column of each Jacobian
+                #[allow(clippy::needless_range_loop)]
                 for a in 0..3 {
                     for b in 0..3 {
                         let (ra, cb) = (3 * vi + a, 3 * vj + b);

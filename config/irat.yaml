@@ -220,6 +220,18 @@ expmap:
   # stored headings made coherence worse (0.167 → 0.919 rad on the default bag), so it is not used (cogmap;
   # OpenRatSLAM has no such step) (default: true).
   calibrate_yaw_rate_bias: true
+  # With closure_keeps_odometry: derive the links' information from the optimised map's own residuals
+  # (variance-component estimation, the crate's noise module): the odometry links' along / across / heading and the
+  # loop closures' position / heading information are the constants' below divided by variance factors re-estimated as
+  # the loop closures grow. Off by default: on the five synthetic bags it made every map worse (ideal 0.018 → 0.029
+  # m, default 0.088 → 0.155 m SE(2) ATE), because a traverse's closures err alike (the robot keeps to one side of
+  # the road for the whole traverse) while the estimate assumes independent errors, so it finds the closures 2–4×
+  # more exact than they are and the odometry less; see the README (default: false).
+  estimate_link_noise: false
+  # Weight of the constants in that estimate, in pseudo-observations (ν₀): a group's variance is (Σ w e² +
+  # ν₀·σ²_constant)/(r + ν₀) with r its redundancy, so a group the data say little about stays near its
+  # constant (default: 10.0).
+  noise_prior_dof: 10.0
   # Mean position of the robot along its path relative to the matched experience at a loop closure, metres (negative:
   # short of it), with closure_keeps_odometry. Measured by cogmap evaluate (closure offsets against ground truth,
   # zero-offset model) on the five synthetic bags; see the README, "Loop closures that keep the robot where odometry
@@ -232,6 +244,19 @@ expmap:
   # σ of the heading of the matched experience relative to the robot at a closure, radians (measured as above)
   # (default: 0.05).
   closure_sigma_theta_rad: 0.05
+  # Lag-one correlation ρ of the along-track error of consecutive loop closures of one revisit (the crate's revisit
+  # module): a closure that continues a revisit keeps (1 − ρ)/(1 + ρ) of its along-track information, so the
+  # revisit's closures tell the map what an AR(1) sequence of errors knows about their common offset. cogmap evaluate
+  # measures it ("consecutive closures of one revisit"): 0.39–0.59 on the five synthetic bags (across 0.983–0.998,
+  # heading 0.54–0.67). Off by default (0: every closure independent, as before): with the measured values the maps
+  # were no better (16-minute bags within 1 mm of SE(2) ATE) and the ideal bag's worse (0.018 → 0.022 m, 0.019 with
+  # the heading's left at 0); see the README (default: 0.0).
+  closure_correlation_along: 0.0
+  # The same for the across-track error (measured 0.983–0.998: the robot keeps to one side of the old path for the
+  # whole traverse) (default: 0.0).
+  closure_correlation_across: 0.0
+  # The same for the heading (measured 0.54–0.67) (default: 0.0).
+  closure_correlation_theta: 0.0
   # σ of an odometry link's position error, metres: the scale that weight_xy stands for, so that a closure's position
   # weight is weight_xy·(link_sigma_xy_m/σ)². Measured with cogmap evaluate --truth <bag>.gt.csv (odometry links
   # against the simulator's exact ground truth; the recorded overhead pose adds its own 2 mm of noise) on the default

@@ -2,6 +2,7 @@
 //! the optimisation after every loop closure.
 use crate::error::{MapError, MapWarning};
 use crate::graph::{relax_in_order, Edge, PoseGraph};
+use crate::noise::NoiseModel;
 use crate::params::{Backend, Params};
 use crate::solve::{SolveReport, Solver, Termination};
 use cogmap_core::{
@@ -117,6 +118,9 @@ pub struct ExperienceMap {
     /// With [`Params::calibrate_yaw_rate_bias`]: the odometry's yaw-rate bias taken out of every link,
     /// rad/s ([`crate::calibration`]), estimated after each optimisation.
     yaw_rate_bias: f64,
+    /// With [`Params::estimate_link_noise`]: the links' variance factors ([`crate::noise`]), estimated
+    /// from the optimised map as the loop closures grow.
+    pub(crate) noise: NoiseModel,
 }
 
 fn kind_name(kind: ActionKind) -> &'static str {
@@ -154,6 +158,7 @@ impl ExperienceMap {
             solver: Solver::new(),
             graph: PoseGraph::default(),
             yaw_rate_bias: 0.0,
+            noise: NoiseModel::default(),
         }
     }
 
@@ -343,7 +348,8 @@ impl ExperienceMap {
     /// odometry since the robot was placed there) composed with the expected pose of the matched
     /// experience `to` relative to the robot, `(−closure_offset_along_m, 0, relative_rad)`: the robot is
     /// `closure_offset_along_m` along its path from `to` when the view matches. Its information is
-    /// [`Params::closure_information`] (the robot's frame), turned into the frame of `base`. Skipped
+    /// [`Params::closure_information`] (the robot's frame), or [`Params::closure_information_in_revisit`]
+    /// when it continues a revisit ([`crate::revisit::continues`]), turned into the frame of `base`. Skipped
     /// when `base` is `to` or a link between the two exists.
     fn create_closure_from(&mut self, base: u32, to: u32, relative_rad: f64) -> bool {
         if base == to || self.linked(base, to) {
@@ -354,8 +360,14 @@ impl ExperienceMap {
         let robot = from.between(&self.robot_pose());
         let z = robot.compose(&Pose2::new(-p.closure_offset_along_m, 0.0, relative_rad));
         let heading_rad = z.y.atan2(z.x);
+        // A closure that continues a revisit shares its error with the one before (crate::revisit).
+        let own = if crate::revisit::continues(&self.links, to) {
+            p.closure_information_in_revisit()
+        } else {
+            p.closure_information()
+        };
         // The robot's frame → the link's own frame (along the displacement): rotate by θ_robot − h.
-        let information = rotate_information(&p.closure_information(), robot.theta - heading_rad);
+        let information = rotate_information(&own, robot.theta - heading_rad);
         self.links.push(Link {
             from: base,
             to,
@@ -411,7 +423,7 @@ impl ExperienceMap {
         PoseGraph {
             poses: self.experiences.iter().map(|e| e.pose).collect(),
             ids: Vec::new(),
-            edges: self.links.iter().map(|l| link_edge(p, l, self.yaw_rate_bias)).collect(),
+            edges: self.links.iter().map(|l| link_edge(p, l, self.yaw_rate_bias, &self.noise)).collect(),
             fixed: 0,
         }
     }
@@ -445,8 +457,8 @@ impl ExperienceMap {
             graph.edges.clear();
         }
         let known = graph.edges.len();
-        let bias = self.yaw_rate_bias;
-        graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l, bias)));
+        let (bias, noise) = (self.yaw_rate_bias, self.noise);
+        graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l, bias, &noise)));
         graph.poses.clear();
         graph.poses.extend(self.experiences.iter().map(|e| e.pose));
         graph.fixed = 0;
@@ -455,8 +467,44 @@ impl ExperienceMap {
         self.store_poses(&poses);
         self.graph.poses = poses;
         self.estimate_yaw_rate_bias();
+        let report = self.estimate_link_noise().unwrap_or(report);
         self.last_solve = Some(report);
         report
+    }
+
+    /// The links' variance factors ([`crate::noise`]; all 1 unless [`Params::estimate_link_noise`]).
+    pub fn noise(&self) -> &NoiseModel {
+        &self.noise
+    }
+
+    /// With [`Params::estimate_link_noise`], when the loop closures have grown enough since the last
+    /// estimate ([`crate::noise::due`]): re-estimates the variance factors from the optimised map,
+    /// re-weights every link and optimises again; returns that solve's report.
+    fn estimate_link_noise(&mut self) -> Option<SolveReport> {
+        if !(self.params.estimate_link_noise && self.odometry.closure_keeps_odometry) {
+            return None;
+        }
+        let closures = self.links.iter().filter(|l| l.loop_closure).count();
+        if !crate::noise::due(self.noise.closures, closures) {
+            return None;
+        }
+        self.noise.closures = closures;
+        let axes: Vec<f64> = self.links.iter().map(|l| l.heading_rad).collect();
+        let flags: Vec<bool> = self.links.iter().map(|l| l.loop_closure).collect();
+        let solver = self.params.solver();
+        let c =
+            crate::noise::components(&self.graph, &axes, &flags, (solver.loss, solver.dcs_phi), crate::noise::PROBES)?;
+        self.noise.update(&c, &crate::noise::reference_variances(&self.params), self.params.noise_prior_dof);
+        let (p, bias, noise) = (&self.params, self.yaw_rate_bias, self.noise);
+        for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {
+            *e = link_edge(p, l, bias, &noise);
+        }
+        let report = self.solver.solve(&mut self.graph, &solver);
+        let poses = std::mem::take(&mut self.graph.poses);
+        self.store_poses(&poses);
+        self.graph.poses = poses;
+        self.estimate_yaw_rate_bias();
+        Some(report)
     }
 
     /// OpenRatSLAM's `iterate()`: `exp_loops` relaxation passes over every link, in experience order.
@@ -564,14 +612,17 @@ impl PartialEq for ExperienceMap {
             && self.accum == other.accum
             && self.clock == other.clock
             && self.last_action == other.last_action
+            && self.noise == other.noise
     }
 }
 
 /// A link as a pose-graph constraint with the yaw-rate bias `bias` taken out
-/// ([`crate::calibration::calibrated_delta`]), weighted by [`Link::information_in_from_frame`].
-fn link_edge(p: &Params, l: &Link, bias: f64) -> Edge {
+/// ([`crate::calibration::calibrated_delta`]), weighted by [`Link::information_in_from_frame`] with the
+/// variance factors of `noise` ([`NoiseModel::scale`], in the frame of the link's displacement).
+fn link_edge(p: &Params, l: &Link, bias: f64, noise: &NoiseModel) -> Edge {
     let delta = crate::calibration::calibrated_delta(l, bias);
-    Edge { from: l.from as usize, to: l.to as usize, delta, information: l.information_in_from_frame(p) }
+    let information = noise.scale(&l.information_in_from_frame(p), l.heading_rad, l.loop_closure);
+    Edge { from: l.from as usize, to: l.to as usize, delta, information }
 }
 
 /// `R Ω Rᵀ`, `R` the rotation by `theta` of the `(x, y)` block: an information matrix given in a frame at
@@ -729,6 +780,9 @@ mod tests {
             closure_sigma_theta_rad: 0.02,
             link_sigma_xy_m: 0.002,
             link_sigma_theta_rad: 0.01,
+            closure_correlation_along: 0.5,
+            closure_correlation_across: 0.98,
+            closure_correlation_theta: 0.6,
             ..Params::default()
         };
         let mut map = ExperienceMap::new(params.clone(), east());
@@ -768,7 +822,14 @@ mod tests {
         let l = *map.links().last().unwrap();
         assert_eq!((l.from, l.to), (3, 0));
         // (stored in the link's own frame, along its displacement; in the residual's frame it is the robot's
-        // information turned by the robot's heading relative to experience 3)
+        // information turned by the robot's heading relative to experience 3). It closes onto the experience
+        // the closure before did, one odometry link later: it continues that revisit, so it shares its error
+        // and carries (1 − ρ)/(1 + ρ) of the information on each axis
+        let w = params.closure_information_in_revisit();
+        let fraction = |rho: f64| (1.0 - rho) / (1.0 + rho);
+        assert!((w[0][0] - 0.01 * fraction(params.closure_correlation_along)).abs() < 1e-12, "{w:?}");
+        assert!((w[1][1] - 0.25 * fraction(params.closure_correlation_across)).abs() < 1e-12, "{w:?}");
+        assert!((w[2][2] - 2.5 * fraction(params.closure_correlation_theta)).abs() < 1e-12, "{w:?}");
         let from_frame = l.information_in_from_frame(&params);
         assert!(
             (from_frame[0][0] - w[1][1]).abs() < 1e-9 && (from_frame[1][1] - w[0][0]).abs() < 1e-9,

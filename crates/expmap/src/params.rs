@@ -167,6 +167,20 @@ pub struct Params {
     /// the attractor's stored headings made coherence worse (0.167 → 0.919 rad on the default bag), so
     /// it is not used (cogmap; OpenRatSLAM has no such step) (default: `true`).
     pub calibrate_yaw_rate_bias: bool,
+    /// With [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry): derive the
+    /// links' information from the optimised map's own residuals (variance-component estimation, the
+    /// crate's `noise` module): the odometry links' along / across / heading and the loop closures'
+    /// position / heading information are the constants' below divided by variance factors re-estimated
+    /// as the loop closures grow. Off by default: on the five synthetic bags it made every map worse
+    /// (ideal 0.018 → 0.029 m, default 0.088 → 0.155 m SE(2) ATE), because a traverse's closures err
+    /// alike (the robot keeps to one side of the road for the whole traverse) while the estimate assumes
+    /// independent errors, so it finds the closures 2–4× more exact than they are and the odometry less;
+    /// see the README (default: `false`).
+    pub estimate_link_noise: bool,
+    /// Weight of the constants in that estimate, in pseudo-observations (`ν₀`): a group's variance is
+    /// `(Σ w e² + ν₀·σ²_constant)/(r + ν₀)` with `r` its redundancy, so a group the data say little about
+    /// stays near its constant (default: `10.0`).
+    pub noise_prior_dof: f64,
     /// Mean position of the robot along its path relative to the matched experience at a loop closure,
     /// metres (negative: short of it), with [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry).
     /// Measured by `cogmap evaluate` (closure offsets against ground truth, zero-offset model) on the five
@@ -180,6 +194,20 @@ pub struct Params {
     /// σ of the heading of the matched experience relative to the robot at a closure, radians (measured
     /// as above) (default: `0.05`).
     pub closure_sigma_theta_rad: f64,
+    /// Lag-one correlation `ρ` of the along-track error of consecutive loop closures of one revisit (the
+    /// crate's `revisit` module): a closure that continues a revisit keeps `(1 − ρ)/(1 + ρ)` of its
+    /// along-track information, so the revisit's closures tell the map what an AR(1) sequence of errors
+    /// knows about their common offset. `cogmap evaluate` measures it ("consecutive closures of one
+    /// revisit"): 0.39–0.59 on the five synthetic bags (across 0.983–0.998, heading 0.54–0.67). Off by
+    /// default (`0`: every closure independent, as before): with the measured values the maps were no
+    /// better (16-minute bags within 1 mm of SE(2) ATE) and the ideal bag's worse (0.018 → 0.022 m, 0.019
+    /// with the heading's left at 0); see the README (default: `0.0`).
+    pub closure_correlation_along: f64,
+    /// The same for the across-track error (measured 0.983–0.998: the robot keeps to one side of the old
+    /// path for the whole traverse) (default: `0.0`).
+    pub closure_correlation_across: f64,
+    /// The same for the heading (measured 0.54–0.67) (default: `0.0`).
+    pub closure_correlation_theta: f64,
     /// σ of an odometry link's position error, metres: the scale that `weight_xy` stands for, so that a
     /// closure's position weight is `weight_xy·(link_sigma_xy_m/σ)²`. Measured with `cogmap evaluate
     /// --truth <bag>.gt.csv` (odometry links against the simulator's exact ground truth; the recorded
@@ -218,10 +246,15 @@ impl Default for Params {
             weight_theta: 10.0,
             closure_weight_xy: 0.03,
             calibrate_yaw_rate_bias: true,
+            estimate_link_noise: false,
+            noise_prior_dof: 10.0,
             closure_offset_along_m: -0.004,
             closure_sigma_along_m: 0.017,
             closure_sigma_across_m: 0.017,
             closure_sigma_theta_rad: 0.05,
+            closure_correlation_along: 0.0,
+            closure_correlation_across: 0.0,
+            closure_correlation_theta: 0.0,
             link_sigma_xy_m: 0.002,
             link_sigma_theta_rad: 0.008,
             max_iterations: 50,
@@ -259,6 +292,7 @@ impl Params {
         check("dcs_phi", self.dcs_phi, self.dcs_phi >= 0.0, non_negative)?;
         check("weight_xy", self.weight_xy, self.weight_xy > 0.0, positive)?;
         check("weight_theta", self.weight_theta, self.weight_theta > 0.0, positive)?;
+        check("noise_prior_dof", self.noise_prior_dof, self.noise_prior_dof > 0.0, positive)?;
         check("closure_weight_xy", self.closure_weight_xy, self.closure_weight_xy > 0.0, positive)?;
         check("max_iterations", self.max_iterations as f64, self.max_iterations >= 1, "≥ 1")?;
         check("max_solve_seconds", self.max_solve_seconds, self.max_solve_seconds > 0.0, positive)?;
@@ -280,6 +314,13 @@ impl Params {
         ] {
             check(key, value, value > 0.0, positive)?;
         }
+        for (key, value) in [
+            ("closure_correlation_along", self.closure_correlation_along),
+            ("closure_correlation_across", self.closure_correlation_across),
+            ("closure_correlation_theta", self.closure_correlation_theta),
+        ] {
+            check(key, value, (0.0..1.0).contains(&value), "in [0, 1)")?;
+        }
         check(
             "closure_offset_along_m",
             self.closure_offset_along_m,
@@ -292,7 +333,12 @@ impl Params {
     /// OpenRatSLAM's experience map: its graph relaxation (with
     /// [`OdometryParams::openratslam`](cogmap_core::OdometryParams::openratslam), its loop closures too).
     pub fn openratslam() -> Params {
-        Params { backend: Backend::Relaxation, calibrate_yaw_rate_bias: false, ..Params::default() }
+        Params {
+            backend: Backend::Relaxation,
+            calibrate_yaw_rate_bias: false,
+            estimate_link_noise: false,
+            ..Params::default()
+        }
     }
 
     /// The information of a loop closure with [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry),
@@ -308,6 +354,21 @@ impl Params {
         let across = self.weight_xy * ratio(self.link_sigma_xy_m, self.closure_sigma_across_m);
         let theta = self.weight_theta * ratio(self.link_sigma_theta_rad, self.closure_sigma_theta_rad);
         [[along, 0.0, 0.0], [0.0, across, 0.0], [0.0, 0.0, theta]]
+    }
+
+    /// [`closure_information`](Self::closure_information) of a loop closure that continues a revisit
+    /// (the crate's `revisit` module): each axis scaled by `(1 − ρ)/(1 + ρ)` with its lag-one correlation
+    /// `closure_correlation_*`, the effective-sample-size share of an AR(1) sequence of errors,
+    /// ```text
+    /// Ω_revisit = diag(Ω_along·(1−ρ_along)/(1+ρ_along), Ω_across·(1−ρ_across)/(1+ρ_across), Ω_θ·(1−ρ_θ)/(1+ρ_θ))
+    /// ```
+    pub fn closure_information_in_revisit(&self) -> [[f64; 3]; 3] {
+        let mut o = self.closure_information();
+        let rho = [self.closure_correlation_along, self.closure_correlation_across, self.closure_correlation_theta];
+        for (k, r) in rho.into_iter().enumerate() {
+            o[k][k] *= crate::revisit::information_fraction(r);
+        }
+        o
     }
 
     /// The solver settings these parameters imply.

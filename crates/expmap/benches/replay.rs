@@ -20,6 +20,8 @@ struct Link {
     to: usize,
     delta: Pose2,
     loop_closure: bool,
+    /// From the run's `map.g2o` (the map's own weights and yaw-rate calibrated deltas) when it has one.
+    information: Option<[[f64; 3]; 3]>,
 }
 
 /// An action of `actions.csv`: kind, `src_id`, `dest_id`.
@@ -40,9 +42,19 @@ fn read(dir: &std::path::Path) -> Result<(Vec<Link>, Vec<Action>), String> {
                 to: num(1)? as usize,
                 delta: Pose2::new(d * h.cos(), d * h.sin(), num(4)?),
                 loop_closure: v.get(6) == Some(&"true"),
+                information: None,
             })
         })
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect::<Result<Vec<Link>, String>>()?;
+    let mut links = links;
+    if let Ok(f) = std::fs::File::open(dir.join("map.g2o")) {
+        let g = cogmap_expmap::g2o::read(std::io::BufReader::new(f)).map_err(|e| format!("map.g2o: {e}"))?;
+        if g.edges.len() == links.len() {
+            for (l, e) in links.iter_mut().zip(&g.edges) {
+                (l.delta, l.information) = (e.delta, Some(e.information));
+            }
+        }
+    }
     let actions = text("actions.csv")?
         .lines()
         .skip(1)
@@ -72,7 +84,7 @@ struct Outcome {
 
 fn replay(links: &[Link], actions: &[Action], params: &Params, persistent: bool) -> Outcome {
     let information = params.information();
-    let sp = params.solver();
+    let sp = params.map_solver();
     let mut solver = Solver::new();
     let mut poses: Vec<Pose2> = Vec::new();
     let mut edges: Vec<Edge> = Vec::new();
@@ -94,7 +106,7 @@ fn replay(links: &[Link], actions: &[Action], params: &Params, persistent: bool)
         let mut take = |closure: bool| {
             if let Some(l) = links.get(next).filter(|l| l.loop_closure == closure) {
                 next += 1;
-                Some(Edge { from: l.from, to: l.to, delta: l.delta, information })
+                Some(Edge { from: l.from, to: l.to, delta: l.delta, information: l.information.unwrap_or(information) })
             } else {
                 None
             }
@@ -174,6 +186,13 @@ fn main() {
     if let Some(v) = std::env::var("EXPMAP_PHI").ok().and_then(|v| v.parse().ok()) {
         params.dcs_phi = v;
     }
+    if let Some(v) = std::env::var("EXPMAP_FTOL").ok().and_then(|v| v.parse().ok()) {
+        params.function_tolerance = v;
+    }
+    // `EXPMAP_DEFER` overrides `defer_tolerance`
+    if let Some(v) = std::env::var("EXPMAP_DEFER").ok().and_then(|v| v.parse().ok()) {
+        params.defer_tolerance = v;
+    }
     let n_edge = actions.iter().filter(|a| a.0 == "CREATE_EDGE").count();
     println!(
         "replay of {}: {} actions ({} CREATE_EDGE), {} links ({} loop closures)",
@@ -183,9 +202,29 @@ fn main() {
         links.len(),
         links.iter().filter(|l| l.loop_closure).count()
     );
-    let base = replay(&links, &actions, &params, false);
+    // `REPLAY_PERSISTENT_ONLY` (set) skips the fresh-solver baseline
     let new = replay(&links, &actions, &params, true);
+    if std::env::var_os("REPLAY_PERSISTENT_ONLY").is_some() {
+        report("persistent solver (the map's)", &new);
+        return;
+    }
+    let base = replay(&links, &actions, &params, false);
     for (name, o) in [("fresh solver per solve (baseline)", &base), ("persistent solver (the map's)", &new)] {
+        report(name, o);
+    }
+    println!("solves that stopped at once took {:.3} s in the solver", new.skipped_seconds);
+    let max_diff = base.poses.iter().zip(&new.poses).map(|(a, b)| (a.x - b.x).hypot(a.y - b.y)).fold(0.0, f64::max);
+    println!(
+        "ratio persistent/baseline {:.3}; largest position difference of the final maps {max_diff:.2e} m",
+        new.seconds / base.seconds
+    );
+    let verdict = |t: f64| if t <= 3.0 { "met" } else { "NOT met" };
+    println!("target: map stage <= 3 s: wall {}, CPU {}", verdict(new.seconds), verdict(new.cpu));
+}
+
+/// One line of a replay's totals.
+fn report(name: &str, o: &Outcome) {
+    {
         println!(
             "{name:34} {:7.3} s ({:.3} s CPU; symbolic {:.3} s, factor+solve {:.3} s)  {} solves ({} stopped at once), {} iterations, {} factorisations ({:.2} per solve), {:.3} ms per solve  {:?}",
             o.seconds,
@@ -201,12 +240,4 @@ fn main() {
             o.terminations
         );
     }
-    println!("solves that stopped at once took {:.3} s in the solver", new.skipped_seconds);
-    let max_diff = base.poses.iter().zip(&new.poses).map(|(a, b)| (a.x - b.x).hypot(a.y - b.y)).fold(0.0, f64::max);
-    println!(
-        "ratio persistent/baseline {:.3}; largest position difference of the final maps {max_diff:.2e} m",
-        new.seconds / base.seconds
-    );
-    let verdict = |t: f64| if t <= 3.0 { "met" } else { "NOT met" };
-    println!("target: map stage <= 3 s: wall {}, CPU {}", verdict(new.seconds), verdict(new.cpu));
 }

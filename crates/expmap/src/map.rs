@@ -450,7 +450,7 @@ impl ExperienceMap {
         graph.poses.clear();
         graph.poses.extend(self.experiences.iter().map(|e| e.pose));
         graph.fixed = 0;
-        let report = self.solver.solve(graph, &self.params.solver());
+        let report = self.solver.solve(graph, &self.params.map_solver());
         let poses = std::mem::take(&mut self.graph.poses);
         self.store_poses(&poses);
         self.graph.poses = poses;

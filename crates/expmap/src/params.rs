@@ -93,6 +93,11 @@ pub struct SolverParams {
     pub max_seconds: f64,
     /// Stop when `|Δcost| ≤ function_tolerance · cost` (Ceres' `function_tolerance`).
     pub function_tolerance: f64,
+    /// A graph that is this solver's last converged solution plus edges adding at most
+    /// `start_tolerance · cost` is not re-solved (0 iterations, [`Termination::FunctionTolerance`](crate::Termination::FunctionTolerance)):
+    /// re-solving could lower the cost by no more than that plus what the converged solve left. The
+    /// plain solver's is `function_tolerance`; the experience map's is [`Params::defer_tolerance`].
+    pub start_tolerance: f64,
     /// Stop when `max |∇cost| ≤ gradient_tolerance` (Ceres' `gradient_tolerance`).
     pub gradient_tolerance: f64,
     /// Stop when `‖δ‖ ≤ parameter_tolerance · (‖x‖ + parameter_tolerance)` (Ceres' `parameter_tolerance`).
@@ -198,6 +203,14 @@ pub struct Params {
     pub max_solve_seconds: f64,
     /// Relative cost change that ends the optimisation, Ceres' `function_tolerance` (default: `1e-6`).
     pub function_tolerance: f64,
+    /// A loop closure whose links add at most `defer_tolerance · cost` to the cost of the last
+    /// optimised map (their weighted squared residual at the current poses, a fraction of the whole
+    /// objective) is not optimised for at once: re-solving could lower the cost by no more than that
+    /// (plus what the last solve left), so the map stays as it is and the closure counts at the next
+    /// optimisation, where it adds to the next closure's cost. The deferred cost never exceeds this
+    /// fraction of the objective: a number decides, never time. `function_tolerance` or below: every
+    /// closure is solved for (default: `1e-3`).
+    pub defer_tolerance: f64,
     /// Gradient max-norm that ends the optimisation, Ceres' `gradient_tolerance` (default: `1e-10`).
     pub gradient_tolerance: f64,
     /// Relative step size that ends the optimisation, Ceres' `parameter_tolerance` (default: `1e-8`).
@@ -227,6 +240,7 @@ impl Default for Params {
             max_iterations: 50,
             max_solve_seconds: 30.0,
             function_tolerance: 1e-6,
+            defer_tolerance: 1e-3,
             gradient_tolerance: 1e-10,
             parameter_tolerance: 1e-8,
             initial_trust_region_radius: 1e4,
@@ -263,6 +277,7 @@ impl Params {
         check("max_iterations", self.max_iterations as f64, self.max_iterations >= 1, "≥ 1")?;
         check("max_solve_seconds", self.max_solve_seconds, self.max_solve_seconds > 0.0, positive)?;
         check("function_tolerance", self.function_tolerance, self.function_tolerance >= 0.0, non_negative)?;
+        check("defer_tolerance", self.defer_tolerance, (0.0..=0.1).contains(&self.defer_tolerance), "in [0, 0.1]")?;
         check("gradient_tolerance", self.gradient_tolerance, self.gradient_tolerance >= 0.0, non_negative)?;
         check("parameter_tolerance", self.parameter_tolerance, self.parameter_tolerance >= 0.0, non_negative)?;
         check(
@@ -318,11 +333,19 @@ impl Params {
             max_iterations: self.max_iterations,
             max_seconds: self.max_solve_seconds,
             function_tolerance: self.function_tolerance,
+            start_tolerance: self.function_tolerance,
             gradient_tolerance: self.gradient_tolerance,
             parameter_tolerance: self.parameter_tolerance,
             initial_trust_region_radius: self.initial_trust_region_radius,
             chord_steps: true,
         }
+    }
+
+    /// The solver settings of the experience map's optimisation after a loop closure: [`solver`](Self::solver)
+    /// with [`defer_tolerance`](Self::defer_tolerance) as the start tolerance (at least the function
+    /// tolerance).
+    pub fn map_solver(&self) -> SolverParams {
+        SolverParams { start_tolerance: self.defer_tolerance.max(self.function_tolerance), ..self.solver() }
     }
 
     /// The information matrix `Ω = diag(weight_xy, weight_xy, weight_theta)` of an odometry link.

@@ -61,7 +61,14 @@ pub(super) fn transpose(a: &M3) -> M3 {
 }
 
 pub(super) fn mat_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
-    [0, 1, 2].map(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2])
+    let row = |r: &[f64; 3]| r[0] * v[0] + r[1] * v[1] + r[2] * v[2];
+    [row(&a[0]), row(&a[1]), row(&a[2])]
+}
+
+/// `aᵀ v`.
+fn mat_t_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
+    let col = |c: usize| a[0][c] * v[0] + a[1][c] * v[1] + a[2][c] * v[2];
+    [col(0), col(1), col(2)]
 }
 
 /// Solves the dense column-major `m × m` system `a x = b` in place (`b` becomes `x`) by Gaussian
@@ -116,7 +123,7 @@ pub(super) fn solve_dense_columns(a: &mut [f64], b: &mut [f64], m: usize, cols: 
 /// `g_v += Jᵀ·gf` for variable block `v` (nothing for the fixed pose).
 pub(super) fn add_gradient(g: &mut [f64], v: usize, j: &M3, gf: &[f64; 3]) {
     if v != usize::MAX {
-        let gv = mat_vec(&transpose(j), gf);
+        let gv = mat_t_vec(j, gf);
         for a in 0..3 {
             g[3 * v + a] += gv[a];
         }

@@ -10,20 +10,27 @@ use std::time::Instant;
 impl Solver {
     /// Ceres' `LevenbergMarquardtStrategy` from the current poses: linearise, factor `H + D/μ`, step,
     /// accept on a gain ratio above `1e-3` (then `μ ← μ / max(1/3, 1 − (2ρ − 1)³)`, `ν ← 2`) or shrink
-    /// (`μ ← μ/ν`, `ν ← 2ν`), until a tolerance or `max_iterations`.
+    /// (`μ ← μ/ν`, `ν ← 2ν`), until a tolerance or `max_iterations`. `μ` starts at
+    /// `initial_trust_region_radius`, or (`warm`: the graph grew from the last converged solve) at the
+    /// radius of the kept factorisation when that is larger: the trust the last solve earned.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn levenberg_marquardt(
         &mut self,
         graph: &mut PoseGraph,
         params: &SolverParams,
+        warm: bool,
         kernel: Kernel,
         start: Instant,
         report: &mut SolveReport,
         observer: &mut dyn FnMut(&Progress),
     ) {
+        // a warm solve goes on with the trust region the kept factorisation was damped with
+        let initial = params.initial_trust_region_radius;
+        let radius = self.factor.filter(|_| warm).map_or(initial, |r| r.max(initial));
         let Some(mut cost) = self.start_levenberg_marquardt(graph, kernel, report) else { return };
         let Some(pat) = self.pattern.as_mut() else { return };
         let w = &mut self.work;
-        let mut region = TrustRegion::new(params.initial_trust_region_radius);
+        let mut region = TrustRegion::new(radius);
         // `stale`: `h`, `diag` and the factorisation are of earlier poses, `g` of the current ones (a
         // chord step comes next)
         let mut stale = false;

@@ -11,7 +11,8 @@
 //! residual of Eq. (9), the pose of `j` in the frame of `i` minus the measurement
 //! ([`Edge::residual`]); `Ω` is the edge's full information matrix in the from-frame, so `rᵀΩr` is in
 //! whitened (χ²) units. The fixed pose's columns are dropped. The trust radius `μ` follows Ceres'
-//! `LevenbergMarquardtStrategy`: start at `1e4`; on a step with gain ratio `ρ > 1e-3`,
+//! `LevenbergMarquardtStrategy`: start at `1e4` (a warm solve of a grown graph: at the kept
+//! factorisation's `μ` when larger); on a step with gain ratio `ρ > 1e-3`,
 //! `μ ← μ / max(1/3, 1 − (2ρ − 1)³)`, otherwise `μ ← μ / ν`, `ν ← 2ν`. Every accepted step
 //! re-linearises (no stale Jacobians: the iteration counts are Ceres'). The solve ends by Ceres'
 //! function, gradient and parameter tolerances or `max_iterations`; wall-clock time never decides a
@@ -246,7 +247,7 @@ impl Solver {
     ///
     /// Before any factorisation the solve stops ([`Termination::FunctionTolerance`], 0 iterations) when
     /// the graph is the previous converged solution of this solver plus edges that add at most
-    /// `function_tolerance · cost`, and ([`Termination::GradientTolerance`]) when the gradient at the
+    /// `start_tolerance · cost` (the map's deferred loop closures, [`Params::defer_tolerance`](crate::Params::defer_tolerance)), and ([`Termination::GradientTolerance`]) when the gradient at the
     /// start is within `gradient_tolerance`.
     ///
     /// When the graph is the last factored graph plus up to 32 poses and links touching up to 16 of its
@@ -277,7 +278,7 @@ impl Solver {
             return report;
         }
         let extension = self.extends_converged(graph, kernel);
-        if let Some(x) = extension.filter(|x| x.added <= params.function_tolerance * x.cost) {
+        if let Some(x) = extension.filter(|x| x.added <= params.start_tolerance * x.cost) {
             report.initial_cost = x.cost;
             report.final_cost = x.cost;
             report.termination = Termination::FunctionTolerance;
@@ -291,13 +292,18 @@ impl Solver {
             } else if self.low_rank(graph, params, kernel, start, &mut report, warm) {
                 with_gradient = true;
             } else {
-                self.levenberg_marquardt(graph, params, kernel, start, &mut report, observer);
+                self.levenberg_marquardt(graph, params, warm.is_some(), kernel, start, &mut report, observer);
                 with_gradient = self.pattern.as_ref().is_some_and(|p| p.matches(graph));
             }
             if report.termination.converged() {
+                // the previous record (kept only when it is a prefix of the graph, `extension`) grows
+                // into the new one: its edges are appended to, not copied again
+                let (mut poses, mut edges) = previous.map(|c| (c.poses, c.edges)).unwrap_or_default();
+                edges.extend_from_slice(&graph.edges[edges.len()..]);
+                poses.clone_from(&graph.poses);
                 self.converged = Some(Converged {
-                    poses: graph.poses.clone(),
-                    edges: graph.edges.clone(),
+                    poses,
+                    edges,
                     fixed: graph.fixed,
                     kernel,
                     cost: report.final_cost,
@@ -735,6 +741,42 @@ mod tests {
         let r2 = s.solve(&mut g, &params);
         let rc2 = solve(&mut cold, &params);
         assert!((r2.final_cost - rc2.final_cost).abs() <= 1e-4 * rc2.final_cost, "{r2:?} vs {rc2:?}");
+    }
+
+    #[test]
+    fn closures_adding_less_than_the_start_tolerance_wait_until_together_they_add_more() {
+        let (mut g, _) = chain_and_new_closure();
+        let params = SolverParams { loss: Loss::Trivial, dcs_phi: 0.0, ..Default::default() };
+        let mut s = Solver::new();
+        let c0 = s.solve(&mut g, &params).final_cost;
+        // closures the solution satisfies but for 1 mm along: each adds ½·0.001² (Ω = I)
+        let near = |g: &PoseGraph, from: usize, to: usize| {
+            let mut delta = g.poses[from].between(&g.poses[to]);
+            delta.x += 0.001;
+            Edge { from, to, delta, information: I3 }
+        };
+        let added = 0.5 * 0.001f64.powi(2);
+        assert!(added < 1e-3 * c0, "the chain's cost {c0} dwarfs a closure's");
+        let tolerant = SolverParams { start_tolerance: 1.5 * added / c0, ..params };
+        let first = near(&g, 35, 12);
+        g.edges.push(first);
+        let before = g.poses.clone();
+        let r = s.solve(&mut g, &tolerant);
+        assert_eq!((r.iterations, r.termination), (0, Termination::FunctionTolerance), "{r:?}");
+        assert_eq!(g.poses, before, "deferred: nothing moves");
+        assert!((r.final_cost - (c0 + added)).abs() <= 1e-9 * c0, "{r:?} vs {c0} + {added}");
+        // with the plain solver's start tolerance the same closure is solved for
+        let mut plain = g.clone();
+        let rp = Solver::new().solve(&mut plain, &params);
+        assert!(rp.iterations > 0 && rp.final_cost < r.final_cost, "{rp:?}");
+        // a second such closure: together they add more than the tolerance, and both are solved for
+        g.edges.push(near(&g, 38, 5));
+        let mut cold = g.clone();
+        let r2 = s.solve(&mut g, &tolerant);
+        assert!(r2.iterations > 0 && r2.termination.converged(), "{r2:?}");
+        assert!((r2.initial_cost - (c0 + 2.0 * added)).abs() <= 1e-9 * c0, "{r2:?}");
+        let rc = solve(&mut cold, &params);
+        assert!((r2.final_cost - rc.final_cost).abs() <= 1e-4 * rc.final_cost, "{r2:?} vs {rc:?}");
     }
 
     fn aligned_rmse_of(a: &[Pose2], b: &[Pose2]) -> f64 {

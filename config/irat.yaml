@@ -253,8 +253,8 @@ expmap:
   # re-solving could lower the cost by no more than that (plus what the last solve left), so the map stays as it is
   # and the closure counts at the next optimisation, where it adds to the next closure's cost. The deferred cost never
   # exceeds this fraction of the objective: a number decides, never time. function_tolerance or below: every closure
-  # is solved for (default: 1e-3).
-  defer_tolerance: 0.001
+  # is solved for (default: 3e-3).
+  defer_tolerance: 0.003
   # Gradient max-norm that ends the optimisation, Ceres' gradient_tolerance (default: 1e-10).
   gradient_tolerance: 1.0e-10
   # Relative step size that ends the optimisation, Ceres' parameter_tolerance (default: 1e-8).

@@ -209,7 +209,7 @@ pub struct Params {
     /// (plus what the last solve left), so the map stays as it is and the closure counts at the next
     /// optimisation, where it adds to the next closure's cost. The deferred cost never exceeds this
     /// fraction of the objective: a number decides, never time. `function_tolerance` or below: every
-    /// closure is solved for (default: `1e-3`).
+    /// closure is solved for (default: `3e-3`).
     pub defer_tolerance: f64,
     /// Gradient max-norm that ends the optimisation, Ceres' `gradient_tolerance` (default: `1e-10`).
     pub gradient_tolerance: f64,
@@ -240,7 +240,7 @@ impl Default for Params {
             max_iterations: 50,
             max_solve_seconds: 30.0,
             function_tolerance: 1e-6,
-            defer_tolerance: 1e-3,
+            defer_tolerance: 3e-3,
             gradient_tolerance: 1e-10,
             parameter_tolerance: 1e-8,
             initial_trust_region_radius: 1e4,

@@ -11,8 +11,9 @@ impl Solver {
     /// Ceres' `LevenbergMarquardtStrategy` from the current poses: linearise, factor `H + D/μ`, step,
     /// accept on a gain ratio above `1e-3` (then `μ ← μ / max(1/3, 1 − (2ρ − 1)³)`, `ν ← 2`) or shrink
     /// (`μ ← μ/ν`, `ν ← 2ν`), until a tolerance or `max_iterations`. `μ` starts at
-    /// `initial_trust_region_radius`, or (`warm`: the graph grew from the last converged solve) at the
-    /// radius of the kept factorisation when that is larger: the trust the last solve earned.
+    /// `initial_trust_region_radius`, or (`warm`: the objective is the last converged solve's, on a
+    /// graph that grew from it or whose measurements were re-made) at the radius of the kept
+    /// factorisation when that is larger: the trust the last solve earned.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn levenberg_marquardt(
         &mut self,

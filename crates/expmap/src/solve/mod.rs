@@ -11,8 +11,8 @@
 //! residual of Eq. (9), the pose of `j` in the frame of `i` minus the measurement
 //! ([`Edge::residual`]); `Ω` is the edge's full information matrix in the from-frame, so `rᵀΩr` is in
 //! whitened (χ²) units. The fixed pose's columns are dropped. The trust radius `μ` follows Ceres'
-//! `LevenbergMarquardtStrategy`: start at `1e4` (a warm solve of a grown graph: at the kept
-//! factorisation's `μ` when larger); on a step with gain ratio `ρ > 1e-3`,
+//! `LevenbergMarquardtStrategy`: start at `1e4` (a warm solve of the last converged objective: at the
+//! kept factorisation's `μ` when larger); on a step with gain ratio `ρ > 1e-3`,
 //! `μ ← μ / max(1/3, 1 − (2ρ − 1)³)`, otherwise `μ ← μ / ν`, `ν ← 2ν`. Every accepted step
 //! re-linearises (no stale Jacobians: the iteration counts are Ceres'). The solve ends by Ceres'
 //! function, gradient and parameter tolerances or `max_iterations`; wall-clock time never decides a
@@ -283,6 +283,9 @@ impl Solver {
             report.final_cost = x.cost;
             report.termination = Termination::FunctionTolerance;
         } else {
+            // the same objective as the last converged solve (its links possibly re-made, as after a
+            // new yaw-rate bias): a fallback to Levenberg–Marquardt keeps its trust region
+            let same_objective = self.converged.as_ref().is_some_and(|c| c.kernel == kernel && c.fixed == graph.fixed);
             let previous = self.converged.take().filter(|_| extension.is_some());
             let warm = previous.as_ref().zip(extension);
             let mut with_gradient = false;
@@ -292,7 +295,7 @@ impl Solver {
             } else if self.low_rank(graph, params, kernel, start, &mut report, warm) {
                 with_gradient = true;
             } else {
-                self.levenberg_marquardt(graph, params, warm.is_some(), kernel, start, &mut report, observer);
+                self.levenberg_marquardt(graph, params, same_objective, kernel, start, &mut report, observer);
                 with_gradient = self.pattern.as_ref().is_some_and(|p| p.matches(graph));
             }
             if report.termination.converged() {

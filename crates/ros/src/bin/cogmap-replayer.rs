@@ -1,22 +1,25 @@
 //! `replayer`: plays a bag into the pipeline with the original bytes and header stamps.
 //!
 //! Every topic of the bag is republished under its own name with the bag's type, MD5 and
-//! definition (raw bytes, never re-encoded), plus `/clock` (bag time, at most every 10 ms).
+//! definition (raw bytes, never re-encoded), plus `/clock` (bag time, at most every 10 ms of bag and of wall
+//! time: [`ClockTicks`]).
 //! Parameters: `~bag` (required), `~rate` (1 = real time, 10 = ten times, 0 = as fast as the pipeline
 //! keeps up: at most `~window` images (default 8) in flight until their `LocalView/Template`
 //! arrives), `~start` / `~duration` (s from the bag's first message; duration 0 = to the end),
 //! `~loop` (replay again; stamps then repeat, so only for viewing), `~wait_timeout` (s to wait
 //! before the first message for the pipeline's subscribers: one on the image topic, two on odometry
 //! (attractor and experience map); default 30, 0 = forever; then it plays anyway, with a warning),
-//! `~wait_clock_subscribers` (also wait for this many on `/clock`: a test node watching the replay;
-//! default 0). A missing or empty bag, or a bag without an image
-//! topic, is an error (exit 1).
+//! `~wait_for_nodes` (also wait until these nodes, names separated by spaces or commas, subscribe to
+//! `/clock`: a test node watching the replay; default none). At the end of the bag it waits until the
+//! local view has answered every image it sent (at most 10 s without an answer), so that the last
+//! images are not lost with the process. A missing or empty bag, or a bag without an image topic, is
+//! an error (exit 1).
 use anyhow::{bail, Context};
 use cogmap_bag::BagReader;
 use cogmap_core::Stamp;
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
 use cogmap_ros::node_params::ReplayerNode;
-use cogmap_ros::replay::{header_stamp, progress_line, Pace, Slice};
+use cogmap_ros::replay::{header_stamp, progress_line, ClockTicks, Pace, Slice};
 use cogmap_ros::{node, topics};
 use rosrust::{RawMessage, RawMessageDescription};
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -30,7 +33,7 @@ fn run() -> anyhow::Result<()> {
     let topics = cogmap_ros::topics::from_param()?;
     let p = ReplayerNode::read()?;
     let mut player = Player::open(&p, &topics)?;
-    if !player.wait_for_pipeline(p.wait_timeout_s, p.wait_clock_subscribers, &topics) {
+    if !player.wait_for_pipeline(p.wait_timeout_s, &p.wait_for_nodes, &topics) {
         return Ok(()); // shut down while waiting
     }
     while player.play_once()? && p.repeat && rosrust::is_ok() {}
@@ -105,15 +108,15 @@ impl Player {
         })
     }
 
-    /// Waits for the pipeline's subscribers (one on the image topic, two on odometry) and for
-    /// `clock_subscribers` on `/clock`, so that the first messages are not lost, at most `wait_timeout`
-    /// s (0 = forever). `false` on shutdown.
-    fn wait_for_pipeline(&self, wait_timeout: f64, clock_subscribers: usize, topics: &topics::Topics) -> bool {
+    /// Waits for the pipeline's subscribers (one on the image topic, two on odometry) and for the
+    /// `nodes` on `/clock`, so that the first messages are not lost, at most `wait_timeout` s (0 =
+    /// forever). `false` on shutdown.
+    fn wait_for_pipeline(&self, wait_timeout: f64, nodes: &[String], topics: &topics::Topics) -> bool {
         let wait = BTreeMap::from([(self.image_topics[0].clone(), 1), (format!("/{}", topics.odom()), 2)]);
         let timeout = if wait_timeout > 0.0 { Duration::from_secs_f64(wait_timeout) } else { Duration::MAX };
         let info = self.bag.info();
         rosrust::ros_info!(
-            "{}: {:.1} s, {} messages; waiting for subscribers {wait:?}",
+            "{}: {:.1} s, {} messages; waiting for subscribers {wait:?} and nodes {nodes:?} on /clock",
             self.path,
             info.duration_secs(),
             info.messages
@@ -121,7 +124,8 @@ impl Player {
         let pubs = &self.pubs;
         let clock = &self.clock;
         let connected = || {
-            clock.subscriber_count() >= clock_subscribers
+            let on_clock = clock.subscriber_names();
+            nodes.iter().all(|n| on_clock.contains(n))
                 && wait.iter().all(|(t, &n)| pubs.get(t.as_str()).is_none_or(|p| p.subscriber_count() >= n))
         };
         match node::wait_until(timeout, connected) {
@@ -139,7 +143,7 @@ impl Player {
     fn play_once(&mut self) -> anyhow::Result<bool> {
         let info = self.bag.info();
         let total_s = self.slice.until.unwrap_or(info.end).seconds_since(self.slice.from).max(0.0);
-        let (wall0, mut first, mut last_clock) = (Instant::now(), None, None);
+        let (wall0, mut first, mut ticks) = (Instant::now(), None, ClockTicks::default());
         let (mut in_flight, mut sent, mut last_log) = (VecDeque::new(), 0u64, Instant::now());
         for m in self.bag.messages(&[]) {
             let m = m.with_context(|| format!("reading {}", self.path))?;
@@ -154,15 +158,13 @@ impl Player {
             if !self.wait_until_due(wall0, t0, m.time, image, &mut in_flight) || !rosrust::is_ok() {
                 return Ok(false);
             }
-            if last_clock.is_none_or(|c: Stamp| m.time.seconds_since(c) >= 0.01) {
+            if ticks.due(m.time, Instant::now()) {
                 node::send(&self.clock, topics::CLOCK, Clock { clock: convert::stamp_to_ros(m.time) });
-                last_clock = Some(m.time);
             }
-            if self.pace.rate() == 0.0 && image {
-                in_flight.push_back(header_stamp(&m.data).unwrap_or(m.time));
-            }
+            let stamp = image.then(|| header_stamp(&m.data).unwrap_or(m.time));
             if let Some(p) = self.pubs.get(&*m.topic) {
                 if node::send_ros(p, &m.topic, RawMessage(m.data)) {
+                    in_flight.extend(stamp);
                     *self.counts.entry(m.topic.to_string()).or_default() += 1;
                     sent += 1;
                 }
@@ -174,7 +176,26 @@ impl Player {
             }
         }
         rosrust::ros_info!("{}", progress_line(total_s, total_s, wall0.elapsed().as_secs_f64(), sent));
-        Ok(true)
+        Ok(self.wait_for_answers(&mut in_flight))
+    }
+
+    /// At the end of the bag: waits until the local view has answered every image in flight, so that
+    /// none is still queued in a publisher when the process ends (at most 10 s without an answer, then
+    /// a warning), then lets the publishers' threads write what follows the last image. `false` on
+    /// shutdown.
+    fn wait_for_answers(&self, in_flight: &mut VecDeque<Stamp>) -> bool {
+        if self.ack.publisher_count() > 0 {
+            match wait_for_room(&self.acks, in_flight, 1, Duration::from_secs(10)) {
+                None => return false,
+                Some(false) => {
+                    let n = in_flight.len();
+                    rosrust::ros_warn!("{n} images sent were not answered by a LocalView/Template within 10 s");
+                }
+                Some(true) => {}
+            }
+        }
+        in_flight.clear();
+        node::wait_until(Duration::from_millis(500), || false).is_some()
     }
 
     /// Waits until the message of bag time `t` is due: its wall deadline at a rate, or at rate 0 (for

@@ -459,6 +459,23 @@ impl ExperienceMap {
         report
     }
 
+    /// Solves for the loop closures that the optimisations since the last converged one deferred
+    /// ([`Params::defer_tolerance`]: the latest optimisation stopped before any step): one
+    /// [`optimise`](Self::optimise) with the plain solver's start tolerance (`function_tolerance`), so
+    /// that the map is the solution of every link it has, as the end of a run needs. `None` (the map
+    /// does not move) when the latest optimisation was not deferred, with the relaxation back end, and
+    /// before any optimisation.
+    pub fn solve_deferred(&mut self) -> Option<SolveReport> {
+        if !self.last_solve.is_some_and(|r| r.stopped_at_once()) {
+            return None;
+        }
+        // `map_solver` takes the larger of the two tolerances: with 0 it is the plain solver's
+        let defer_tolerance = std::mem::replace(&mut self.params.defer_tolerance, 0.0);
+        let report = self.optimise();
+        self.params.defer_tolerance = defer_tolerance;
+        Some(report)
+    }
+
     /// OpenRatSLAM's `iterate()`: `exp_loops` relaxation passes over every link, in experience order.
     fn relax(&mut self) -> SolveReport {
         let start = Instant::now();

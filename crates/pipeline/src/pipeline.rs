@@ -354,6 +354,10 @@ impl Pipeline {
     /// Flushes the stages (end of input) and returns everything the run produced.
     pub fn finish(mut self) -> RunResult {
         self.drain();
+        // the loop closures the map deferred, solved for now that no more will come
+        let t0 = Instant::now();
+        self.map.solve_deferred();
+        self.timings.map_s += t0.elapsed().as_secs_f64();
         if let Some((_, end)) = self.span {
             while self.snapshots.len() < 3 {
                 let k = self.snapshots.len() as f64 + 1.0;

@@ -122,6 +122,14 @@ impl SolveReport {
             rejected_closures: 0,
         }
     }
+
+    /// Whether the solve stopped before any step because the graph was the solver's last converged
+    /// solution plus links adding at most `start_tolerance` of its cost: with the experience map's
+    /// [`Params::map_solver`](crate::Params::map_solver), a deferred loop closure
+    /// ([`Params::defer_tolerance`](crate::Params::defer_tolerance)).
+    pub fn stopped_at_once(&self) -> bool {
+        self.backend == Backend::HuberLm && self.iterations == 0 && self.termination == Termination::FunctionTolerance
+    }
 }
 
 impl Termination {

@@ -2,7 +2,7 @@
 use super::queue::{StampMerge, Turn};
 use super::StageCounts;
 use cogmap_core::{ActionKind, MapCorrection, Odometry, OdometryParams, Stamp, TopologicalAction};
-use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params};
+use cogmap_expmap::{ExperienceMap, MapError, MapWarning, Params, SolveReport};
 
 /// The experience map behind the stamp-ordering rule (`docs/ARCHITECTURE.md`): an action at `t` is applied after
 /// all odometry `≤ t`, once odometry with stamp `≥ t` has arrived (or on [`MapStage::flush`]), so
@@ -177,6 +177,15 @@ impl MapStage {
         let mut out = Vec::new();
         while self.step(true, &mut out) {}
         out
+    }
+
+    /// End of the run, after the last [`flush`](Self::flush): solves for the loop closures the map
+    /// deferred ([`ExperienceMap::solve_deferred`]), so that the map it ends with is the solution of
+    /// every link. No correction goes to the attractor (no CREATE_EDGE asked for one). The offline
+    /// pipeline calls it once everything is drained, the experience-map node at its idle flush (the end
+    /// of a bag) and at shutdown.
+    pub fn solve_deferred(&mut self) -> Option<SolveReport> {
+        self.map.solve_deferred()
     }
 
     /// The experience map.

@@ -11,7 +11,8 @@
 //! `cogmap_ros::restart`): it applies nothing until the attractor has answered, or `~sync_wait` s
 //! (default 2) pass with no attractor, or twice `~idle_flush` with no answer. After `~idle_flush` s without input (default 5,
 //! longer than the attractor's, whose last actions come only after its own flush) the buffered
-//! odometry is integrated. Parameters of the map: the `~expmap` section of `config/irat.yaml`.
+//! odometry is integrated and the loop closures the map deferred are solved for (as the offline run does at its
+//! end: `expmap.defer_tolerance`). Parameters of the map: the `~expmap` section of `config/irat.yaml`.
 use anyhow::Context;
 use cogmap_core::{MapCorrection, Stamp};
 use cogmap_expmap::ExperienceMap;
@@ -176,6 +177,8 @@ impl Node {
         }
         if self.timing.flush(Instant::now()) {
             self.out.corrections(self.stage.flush());
+            // idle: the end of a bag, where the offline run solves for the deferred loop closures too
+            self.stage.solve_deferred();
         }
         if self.stage.take_sync_request() {
             self.timing.hold_again(Instant::now()); // the stage holds again until the attractor answers
@@ -260,6 +263,7 @@ impl Node {
         let stage = &mut self.stage;
         stage.release();
         self.out.corrections(stage.flush());
+        stage.solve_deferred();
         log_problems(stage);
         self.out.map(stage.map());
         let received: Vec<String> = self.inputs.iter().map(|i| format!("{} on {}", i.received(), i.topic())).collect();

@@ -4,11 +4,13 @@
 //!
 //! It records every `LocalView/Template`, `Attractor/TopologicalAction`, `ExperienceMap/Correction`
 //! and the latest `ExperienceMap/Map` and `Attractor/Phases`; the run is over when the replayer has
-//! left (its `/clock` publisher is gone) and nothing has arrived for `~quiet` s (default 4). Then
+//! left (its `/clock` publisher is gone) and nothing has arrived for `~quiet` s (default 8). Then
 //! each assertion is one JUnit case: counts, map, phases and actions equal to the offline run, and
 //! the map's ATE against `/overhead/pose` under `~max_ate_m`.
 //! Parameters: `~bag` (required), `~max_ate_m` (default 0.35), `~min_templates` (default 20),
-//! `~timeout` (s for the whole run, default 500), `~quiet`.
+//! `~timeout` (s for the whole run, default 500), `~quiet` (default 8: longer than the experience map's
+//! `~idle_flush` of 5 s plus a publish period, so that the map compared is the one after the map's own
+//! end-of-input flush, where it solves for its deferred loop closures as the offline run does at its end).
 use cogmap_core::{ActionKind, TopologicalAction};
 use cogmap_msgs::{cogmap, convert, rosgraph_msgs::Clock};
 use cogmap_pipeline::RunRecord;
@@ -71,7 +73,7 @@ fn run(report: &mut TestReport) -> anyhow::Result<()> {
     let max_ate: f64 = params::get_or("~max_ate_m", 0.35)?;
     let min_templates: u64 = params::get_or("~min_templates", 20)?;
     let timeout = Duration::from_secs_f64(params::get_or("~timeout", 500.0)?);
-    let quiet = Duration::from_secs_f64(params::get_or("~quiet", 4.0)?);
+    let quiet = Duration::from_secs_f64(params::get_or("~quiet", 8.0)?);
 
     let (tx, rx) = mpsc::channel();
     let _inputs = [

@@ -240,6 +240,23 @@ expmap:
   # σ of an odometry link's heading error, radians: the scale that weight_theta stands for (measured as above, 8
   # mrad; with calibrate_yaw_rate_bias the part of it that grows with a loop's length is taken out) (default: 0.008).
   link_sigma_theta_rad: 0.008
+  # The arrival test of a loop closure (with closure_keeps_odometry and the huber_lm back end; the crate's arrival
+  # module): a new closure whose χ² against the current map, in the whitened units of the measured σ above (3
+  # degrees of freedom), exceeds this is rejected — kept in the map, marked Link::rejected, with no weight in the
+  # optimisation — and comes back when a later estimate agrees with it or when two later rejected closures agree
+  # with it and each other. 0 turns the test off. Off by default: on the five synthetic bags it rejected only correct
+  # closures (all within 0.10 m of the truth), the first ones after a long exploration, where the map's estimate is
+  # off by more than the measured σ allow (decimetres to metres, from the yaw-rate bias and distance scale), and on
+  # the hard bag the delayed corrections broke the run (ATE 0.165 → 1.228 m); see the README, "The back end on the
+  # field's pose graphs" (default: 0; CHI2_3_999 = 16.266 is the value measured).
+  closure_check_chi2: 0.0
+  # σ of the odometry's yaw-rate bias that the arrival test allows beyond what calibrate_yaw_rate_bias has taken out,
+  # rad/s: a heading error δb·Δt shared by every link of a path (the crate's arrival module). Before the first loop
+  # closures the calibration knows nothing, and the iRat-like odometry's bias is 0.01 rad/s (0.6°/s; the irat preset
+  # of cogmap simulate, 0.02 for hard): without it, every first closure after more than a minute of exploration was
+  # rejected (49 of 1 372 on seed 2, all right within 0.10 m), its heading residual ~1 rad where independent 8 mrad
+  # link errors allow 0.17; with it 3 (default: 0.01).
+  closure_check_yaw_rate_sigma_rad_s: 0.01
   # Most LM iterations per optimisation (default: 50).
   max_iterations: 50
   # Wall-clock safety net of one optimisation, seconds: results are decided by max_iterations and the tolerances, and

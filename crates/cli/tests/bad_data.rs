@@ -189,7 +189,7 @@ fn evaluate_refuses_nan_poses_missing_link_ends_and_duplicate_ids() {
     });
     let err = fails(&["evaluate", s(&dup)]);
     assert!(err.contains("experiences.csv") && err.contains("experience 0 already defined on line 2"), "{err}");
-    let missing = edit("missing", "links.csv", &|t| format!("{t}0,99999,0.1,0,0,0.1,false\n"));
+    let missing = edit("missing", "links.csv", &|t| format!("{t}0,99999,0.1,0,0,0.1,false,false\n"));
     let err = fails(&["evaluate", s(&missing)]);
     assert!(err.contains("links.csv") && err.contains("names experience 99999"), "{err}");
 }

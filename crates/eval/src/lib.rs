@@ -115,6 +115,16 @@ pub struct LoopClosures {
     /// against.
     #[serde(default)]
     pub odometry_links: LinkErrors,
+    /// Loop-closure links the experience map's arrival test left rejected at the end (in the map, with no
+    /// weight; `Link::rejected`).
+    #[serde(default)]
+    pub rejected_links: usize,
+    /// The errors of the loop-closure links the map took (not rejected): the precision of what moved it.
+    #[serde(default)]
+    pub accepted_links: LinkErrors,
+    /// The errors of the rejected ones.
+    #[serde(default)]
+    pub rejected_link_errors: LinkErrors,
 }
 
 /// Coherence of the creation-time and the corrected phases against one set of positions.
@@ -215,6 +225,11 @@ pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
         loop_closures: LoopClosures {
             links: link_errors(&record.links, &record.experiences, &gt, |l| l.loop_closure),
             odometry_links: link_errors(&record.links, &record.experiences, &gt, |l| !l.loop_closure),
+            rejected_links: record.links.iter().filter(|l| l.loop_closure && l.rejected).count(),
+            accepted_links: link_errors(&record.links, &record.experiences, &gt, |l| l.loop_closure && !l.rejected),
+            rejected_link_errors: link_errors(&record.links, &record.experiences, &gt, |l| {
+                l.loop_closure && l.rejected
+            }),
             ..loop_closures(record, &gt, options.loop_closure_tolerance_m)
         },
         coherence: coherence_report(record, &matched, ate_opt.map(|a| [a.se2.transform, a.sim2.transform])),
@@ -276,6 +291,9 @@ fn loop_closures(record: &RunRecord, gt: &GroundTruth, tolerance_m: f64) -> Loop
         within,
         links: LinkErrors::default(),
         odometry_links: LinkErrors::default(),
+        rejected_links: 0,
+        accepted_links: LinkErrors::default(),
+        rejected_link_errors: LinkErrors::default(),
     }
 }
 
@@ -363,7 +381,14 @@ fn fmt_loop_closures(f: &mut fmt::Formatter<'_>, l: &LoopClosures) -> fmt::Resul
     if l.evaluated > 0 {
         writeln!(f, "place recognition (robot within tolerance of the matched experience): {}", fractions(&l.within))?;
     }
-    for (name, e) in [("loop-closure links", &l.links), ("odometry links", &l.odometry_links)] {
+    let checked: [(&str, &LinkErrors); 2] = if l.rejected_links > 0 {
+        [("  of them taken", &l.accepted_links), ("  of them rejected on arrival", &l.rejected_link_errors)]
+    } else {
+        [("", &LinkErrors::default()), ("", &LinkErrors::default())]
+    };
+    let rows =
+        [("loop-closure links", &l.links)].into_iter().chain(checked).chain([("odometry links", &l.odometry_links)]);
+    for (name, e) in rows {
         if e.n > 0 {
             writeln!(
                 f,

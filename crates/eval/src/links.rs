@@ -126,6 +126,7 @@ mod tests {
             delta_time_s: 1.0,
             loop_closure: closure,
             information: [[0.0; 3]; 3],
+            rejected: false,
         };
         // true distances 1 m: errors +0.01, −0.03, +0.2 along
         let links = [l(0, 1, 1.01, true), l(1, 2, 0.97, true), l(2, 3, 1.2, true), l(0, 2, 2.0, false)];

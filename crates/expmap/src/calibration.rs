@@ -55,7 +55,17 @@ mod tests {
 
     fn link(from: u32, facing_rad: f64, delta_time_s: f64, loop_closure: bool) -> Link {
         let information = [[0.0; 3]; 3];
-        Link { from, to: from + 1, d: 0.1, heading_rad: 0.0, facing_rad, delta_time_s, loop_closure, information }
+        Link {
+            from,
+            to: from + 1,
+            d: 0.1,
+            heading_rad: 0.0,
+            facing_rad,
+            delta_time_s,
+            loop_closure,
+            information,
+            rejected: false,
+        }
     }
 
     #[test]

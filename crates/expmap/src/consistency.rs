@@ -34,15 +34,16 @@
 //!   factorisation ([`Solver::solve_checked`]); a rejected closure with `χ² ≤ chi2` comes back, an
 //!   accepted one above it is rejected, and the graph is solved again (at most [`ESTIMATE_ROUNDS`]).
 //!
-//! Rejected closures stay in the graph, marked ([`ClosureCheck`]). The experience map does not run
-//! these checks (its links' information is not a measured covariance; `huber_delta` and `dcs_phi` guard it).
+//! Rejected closures stay in the graph, marked ([`ClosureCheck`]). The experience map runs the same χ²
+//! and pairwise test on each closure as it arrives, in its measured units ([`crate::arrival`]; off by
+//! default).
 use crate::graph::{Edge, PoseGraph};
 use crate::params::SolverParams;
 use crate::solve::{rejected_closures, SolveReport, Solver};
 use crate::Progress;
 use cogmap_core::Pose2;
 
-type M3 = [[f64; 3]; 3];
+pub(crate) type M3 = [[f64; 3]; 3];
 
 /// Thresholds of the closure checks, χ² with 3 degrees of freedom.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -491,7 +492,7 @@ pub fn rejected(graph: &PoseGraph, params: &SolverParams, check: &ClosureCheck) 
     (0..graph.edges.len()).map(|k| kernel[k] || (k < check.by_chi2.len() && check.excluded(k))).collect()
 }
 
-fn mul(a: &M3, b: &M3) -> M3 {
+pub(crate) fn mul(a: &M3, b: &M3) -> M3 {
     let mut r = [[0.0; 3]; 3];
     for (i, row) in r.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
@@ -501,29 +502,29 @@ fn mul(a: &M3, b: &M3) -> M3 {
     r
 }
 
-fn transpose(a: &M3) -> M3 {
+pub(crate) fn transpose(a: &M3) -> M3 {
     [0, 1, 2].map(|i| [0, 1, 2].map(|j| a[j][i]))
 }
 
-fn add3(a: &M3, b: &M3, sign: f64) -> M3 {
+pub(crate) fn add3(a: &M3, b: &M3, sign: f64) -> M3 {
     [0, 1, 2].map(|i| [0, 1, 2].map(|j| a[i][j] + sign * b[i][j]))
 }
 
-fn m_of(p: &Pose2) -> M3 {
+pub(crate) fn m_of(p: &Pose2) -> M3 {
     [[1.0, 0.0, -p.y], [0.0, 1.0, p.x], [0.0, 0.0, 1.0]]
 }
 
-fn m_inv(p: &Pose2) -> M3 {
+pub(crate) fn m_inv(p: &Pose2) -> M3 {
     [[1.0, 0.0, p.y], [0.0, 1.0, -p.x], [0.0, 0.0, 1.0]]
 }
 
-fn b_rot(theta: f64) -> M3 {
+pub(crate) fn b_rot(theta: f64) -> M3 {
     let (s, c) = theta.sin_cos();
     [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
 }
 
 /// The inverse of a 3×3 information matrix (the covariance); a singular one gets a tiny ridge first.
-fn inverse(a: &M3) -> M3 {
+pub(crate) fn inverse(a: &M3) -> M3 {
     let det = |m: &M3| {
         m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
             + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])

@@ -50,6 +50,11 @@ pub struct Link {
     /// uncertainty of [`Params::closure_information`] here.
     #[serde(default)]
     pub information: [[f64; 3]; 3],
+    /// A loop closure the arrival test rejected ([`Params::closure_check_chi2`], the crate's `arrival`
+    /// module): it stays in the map, is left out of the optimisation, and is taken back (`false` again)
+    /// when a later estimate agrees with it. `false` for every other link (and what older map files load as).
+    #[serde(default, skip_serializing_if = "crate::arrival::is_false")]
+    pub rejected: bool,
 }
 
 impl Link {
@@ -93,8 +98,8 @@ pub struct Accumulator {
 /// after every loop closure by Huber-robust least squares (or OpenRatSLAM's relaxation).
 #[derive(Debug)]
 pub struct ExperienceMap {
-    params: Params,
-    odometry: OdometryParams,
+    pub(crate) params: Params,
+    pub(crate) odometry: OdometryParams,
     pub(crate) experiences: Vec<Experience>,
     pub(crate) links: Vec<Link>,
     /// Outgoing links of each experience (indices into `links`), OpenRatSLAM's `links_from`.
@@ -113,10 +118,12 @@ pub struct ExperienceMap {
     solver: Solver,
     /// The graph last optimised ([`pose_graph`](ExperienceMap::pose_graph) kept between optimisations:
     /// links are only appended, so each optimisation appends the new ones instead of rebuilding it).
-    graph: PoseGraph,
+    pub(crate) graph: PoseGraph,
     /// With [`Params::calibrate_yaw_rate_bias`]: the odometry's yaw-rate bias taken out of every link,
     /// rad/s ([`crate::calibration`]), estimated after each optimisation.
-    yaw_rate_bias: f64,
+    pub(crate) yaw_rate_bias: f64,
+    /// The arrival test of loop closures ([`crate::arrival`]).
+    pub(crate) arrival: crate::arrival::Arrival,
 }
 
 fn kind_name(kind: ActionKind) -> &'static str {
@@ -154,6 +161,7 @@ impl ExperienceMap {
             solver: Solver::new(),
             graph: PoseGraph::default(),
             yaw_rate_bias: 0.0,
+            arrival: crate::arrival::Arrival::default(),
         }
     }
 
@@ -304,9 +312,12 @@ impl ExperienceMap {
                 if self.current != Some(action.src_id) {
                     self.warnings.push(MapWarning::SourceNotCurrent { src_id: action.src_id, current: self.current });
                 }
+                // a closure the arrival test rejects stays in the map with no weight: the map does not move
+                let mut taken = false;
                 if self.odometry.closure_keeps_odometry {
                     if let Some(base) = self.odometry_base() {
-                        self.create_closure_from(base, action.dest_id, action.relative_rad);
+                        taken =
+                            self.create_closure_from(base, action.dest_id, action.relative_rad) && self.test_arrival();
                         self.anchor = Some(base).filter(|_| base != action.dest_id);
                         self.current = Some(action.dest_id);
                     }
@@ -315,6 +326,9 @@ impl ExperienceMap {
                     self.set_experience(action.dest_id, action.relative_rad);
                 }
                 self.optimise();
+                if taken && self.readmit_closures() > 0 {
+                    self.optimise();
+                }
                 Ok(Some(self.correction(action.stamp)))
             }
             ActionKind::SetNode => {
@@ -365,6 +379,7 @@ impl ExperienceMap {
             delta_time_s: self.accum.time_s,
             loop_closure: true,
             information,
+            rejected: false,
         });
         self.links_from[base as usize].push(self.links.len() - 1);
         true
@@ -387,6 +402,7 @@ impl ExperienceMap {
             delta_time_s: a.time_s,
             loop_closure,
             information: [[0.0; 3]; 3],
+            rejected: false,
         });
         self.links_from[from as usize].push(self.links.len() - 1);
         true
@@ -485,12 +501,14 @@ impl ExperienceMap {
         report
     }
 
-    /// Per link (in [`links`](Self::links) order): whether the loop closure is rejected by the robust
-    /// guard at the current poses ([`rejected_closures`](crate::rejected_closures): DCS weight below
-    /// 1/4). A rejected closure stays in the map and is judged again at every optimisation, so it comes
-    /// back when later evidence agrees with it.
+    /// Per link (in [`links`](Self::links) order): whether the loop closure is rejected, by the arrival
+    /// test ([`Link::rejected`]) or by the robust guard at the current poses
+    /// ([`rejected_closures`](crate::rejected_closures): DCS weight below 1/4). A rejected closure stays
+    /// in the map and is judged again (the arrival test after every optimisation that took a new closure,
+    /// the guard at every optimisation), so it comes back when later evidence agrees with it.
     pub fn rejected_links(&self) -> Vec<bool> {
-        crate::solve::rejected_closures(&self.pose_graph(), &self.params.solver())
+        let kernel = crate::solve::rejected_closures(&self.pose_graph(), &self.params.solver());
+        kernel.iter().zip(&self.links).map(|(&k, l)| k || l.rejected).collect()
     }
 
     /// All experiences, in id order.
@@ -568,10 +586,12 @@ impl PartialEq for ExperienceMap {
 }
 
 /// A link as a pose-graph constraint with the yaw-rate bias `bias` taken out
-/// ([`crate::calibration::calibrated_delta`]), weighted by [`Link::information_in_from_frame`].
-fn link_edge(p: &Params, l: &Link, bias: f64) -> Edge {
+/// ([`crate::calibration::calibrated_delta`]), weighted by [`Link::information_in_from_frame`] (no weight
+/// for a closure the arrival test [`rejected`](Link::rejected)).
+pub(crate) fn link_edge(p: &Params, l: &Link, bias: f64) -> Edge {
     let delta = crate::calibration::calibrated_delta(l, bias);
-    Edge { from: l.from as usize, to: l.to as usize, delta, information: l.information_in_from_frame(p) }
+    let information = if l.rejected { [[0.0; 3]; 3] } else { l.information_in_from_frame(p) };
+    Edge { from: l.from as usize, to: l.to as usize, delta, information }
 }
 
 /// `R Ω Rᵀ`, `R` the rotation by `theta` of the `(x, y)` block: an information matrix given in a frame at

@@ -190,6 +190,28 @@ pub struct Params {
     /// as above, 8 mrad; with [`calibrate_yaw_rate_bias`](Self::calibrate_yaw_rate_bias) the part of it
     /// that grows with a loop's length is taken out) (default: `0.008`).
     pub link_sigma_theta_rad: f64,
+    /// The arrival test of a loop closure (with
+    /// [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry) and the
+    /// `huber_lm` back end; the crate's `arrival` module): a new closure whose χ² against the current
+    /// map, in the whitened units of the measured σ above (3 degrees of freedom), exceeds this is
+    /// rejected — kept in the map, marked [`Link::rejected`](crate::Link::rejected), with no weight in
+    /// the optimisation — and comes back when a later estimate agrees with it or when two later rejected
+    /// closures agree with it and each other. `0` turns the test off. Off by default: on the five
+    /// synthetic bags it rejected only correct closures (all within 0.10 m of the truth), the first ones
+    /// after a long exploration, where the map's estimate is off by more than the measured σ allow
+    /// (decimetres to metres, from the yaw-rate bias and distance scale), and on the `hard` bag the
+    /// delayed corrections broke the run (ATE 0.165 → 1.228 m); see the README, "The back end on the
+    /// field's pose graphs" (default: `0`; [`CHI2_3_999`](crate::consistency::CHI2_3_999) = 16.266 is the
+    /// value measured).
+    pub closure_check_chi2: f64,
+    /// σ of the odometry's yaw-rate bias that the arrival test allows beyond what
+    /// [`calibrate_yaw_rate_bias`](Self::calibrate_yaw_rate_bias) has taken out, rad/s: a heading error
+    /// `δb·Δt` shared by every link of a path (the crate's `arrival` module). Before the first loop closures
+    /// the calibration knows nothing, and the iRat-like odometry's bias is 0.01 rad/s (0.6°/s; the `irat`
+    /// preset of `cogmap simulate`, 0.02 for `hard`): without it, every first closure after more than a
+    /// minute of exploration was rejected (49 of 1 372 on seed 2, all right within 0.10 m), its heading
+    /// residual ~1 rad where independent 8 mrad link errors allow 0.17; with it 3 (default: `0.01`).
+    pub closure_check_yaw_rate_sigma_rad_s: f64,
     /// Most LM iterations per optimisation (default: `50`).
     pub max_iterations: usize,
     /// Wall-clock safety net of one optimisation, seconds: results are decided by `max_iterations` and
@@ -224,6 +246,8 @@ impl Default for Params {
             closure_sigma_theta_rad: 0.05,
             link_sigma_xy_m: 0.002,
             link_sigma_theta_rad: 0.008,
+            closure_check_chi2: 0.0,
+            closure_check_yaw_rate_sigma_rad_s: 0.01,
             max_iterations: 50,
             max_solve_seconds: 30.0,
             function_tolerance: 1e-6,
@@ -260,6 +284,13 @@ impl Params {
         check("weight_xy", self.weight_xy, self.weight_xy > 0.0, positive)?;
         check("weight_theta", self.weight_theta, self.weight_theta > 0.0, positive)?;
         check("closure_weight_xy", self.closure_weight_xy, self.closure_weight_xy > 0.0, positive)?;
+        check("closure_check_chi2", self.closure_check_chi2, self.closure_check_chi2 >= 0.0, non_negative)?;
+        check(
+            "closure_check_yaw_rate_sigma_rad_s",
+            self.closure_check_yaw_rate_sigma_rad_s,
+            self.closure_check_yaw_rate_sigma_rad_s >= 0.0,
+            non_negative,
+        )?;
         check("max_iterations", self.max_iterations as f64, self.max_iterations >= 1, "≥ 1")?;
         check("max_solve_seconds", self.max_solve_seconds, self.max_solve_seconds > 0.0, positive)?;
         check("function_tolerance", self.function_tolerance, self.function_tolerance >= 0.0, non_negative)?;
@@ -290,9 +321,28 @@ impl Params {
     }
 
     /// OpenRatSLAM's experience map: its graph relaxation (with
-    /// [`OdometryParams::openratslam`](cogmap_core::OdometryParams::openratslam), its loop closures too).
+    /// [`OdometryParams::openratslam`](cogmap_core::OdometryParams::openratslam), its loop closures too),
+    /// every loop closure taken.
     pub fn openratslam() -> Params {
-        Params { backend: Backend::Relaxation, calibrate_yaw_rate_bias: false, ..Params::default() }
+        Params {
+            backend: Backend::Relaxation,
+            calibrate_yaw_rate_bias: false,
+            closure_check_chi2: 0.0,
+            ..Params::default()
+        }
+    }
+
+    /// The per-axis factors `(s_xy, s_θ)` that turn the map's information matrices into whitened units
+    /// of the measured σ: an odometry link's `Ω = diag(w_xy, w_xy, w_θ)` stands for
+    /// `diag(1/σ_link,xy², 1/σ_link,xy², 1/σ_link,θ²)`, so `s_xy = 1/(w_xy·σ_link,xy²)` and
+    /// `s_θ = 1/(w_θ·σ_link,θ²)`, and a link's measured information is `D Ω D` with
+    /// `D = diag(√s_xy, √s_xy, √s_θ)` (a loop closure's [`closure_information`](Self::closure_information)
+    /// becomes `diag(1/σ_along², 1/σ_across², 1/σ_θ²)`).
+    pub fn whitening(&self) -> (f64, f64) {
+        (
+            1.0 / (self.weight_xy * self.link_sigma_xy_m.powi(2)),
+            1.0 / (self.weight_theta * self.link_sigma_theta_rad.powi(2)),
+        )
     }
 
     /// The information of a loop closure with [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry),

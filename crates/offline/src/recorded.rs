@@ -70,6 +70,7 @@ impl MapEdge {
             loop_closure,
             // A recorded map's edges carry no information matrix.
             information: [[0.0; 3]; 3],
+            rejected: false,
         }
     }
 }

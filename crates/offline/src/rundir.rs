@@ -44,7 +44,9 @@ pub enum RecordError {
 }
 
 const EXPERIENCES: &str = "id,stamp,x,y,theta,created_x,created_y,created_theta";
-const LINKS: &str = "from,to,d,heading_rad,facing_rad,delta_time_s,loop_closure";
+const LINKS: &str = "from,to,d,heading_rad,facing_rad,delta_time_s,loop_closure,rejected";
+/// The header of `links.csv` before the arrival test's `rejected` column (read as all `false`).
+const LINKS_WITHOUT_REJECTED: &str = "from,to,d,heading_rad,facing_rad,delta_time_s,loop_closure";
 const ACTIONS: &str = "stamp,action,src_id,dest_id,relative_rad";
 const PHASES: &str = "id,hd_created,grid_x_created,grid_y_created,hd_corrected,grid_x_corrected,grid_y_corrected";
 const GROUND_TRUTH: &str = "stamp,x,y,theta";
@@ -162,8 +164,8 @@ pub fn to_csv(record: &RunRecord) -> Vec<(&'static str, String)> {
     for x in &record.links {
         let _ = writeln!(
             l,
-            "{},{},{},{},{},{},{}",
-            x.from, x.to, x.d, x.heading_rad, x.facing_rad, x.delta_time_s, x.loop_closure
+            "{},{},{},{},{},{},{},{}",
+            x.from, x.to, x.d, x.heading_rad, x.facing_rad, x.delta_time_s, x.loop_closure, x.rejected
         );
     }
     let mut a = format!("{ACTIONS}\n");
@@ -223,7 +225,12 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
             created: Pose2::new(f.f64(5)?, f.f64(6)?, f.f64(7)?),
         })
     })?;
-    let links = read_csv(&dir.join("links.csv"), LINKS, true, |f| {
+    let links_path = dir.join("links.csv");
+    let links_text =
+        std::fs::read_to_string(&links_path).map_err(|source| RecordError::Io { path: links_path.clone(), source })?;
+    let old_links = links_text.lines().next().is_some_and(|h| h.trim() == LINKS_WITHOUT_REJECTED);
+    let links_header = if old_links { LINKS_WITHOUT_REJECTED } else { LINKS };
+    let links = parse_csv(&links_path, &links_text, links_header, |f| {
         Ok(Link {
             from: f.u32(0)?,
             to: f.u32(1)?,
@@ -234,6 +241,7 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
             loop_closure: f.get(6)?.parse().map_err(|_| "loop_closure is not true/false".to_string())?,
             // links.csv has no information matrix (map.g2o has it).
             information: [[0.0; 3]; 3],
+            rejected: !old_links && f.get(7)?.parse().map_err(|_| "rejected is not true/false".to_string())?,
         })
     })?;
     let actions = read_actions(dir)?;

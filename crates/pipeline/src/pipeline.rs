@@ -68,6 +68,9 @@ pub struct Summary {
     pub real_time_factor: f64,
     /// The last optimisation.
     pub last_solve: Option<SolveReport>,
+    /// The experience map's arrival test of loop closures: tested, rejected, taken back, its cost.
+    #[serde(default)]
+    pub closure_arrival: cogmap_expmap::ArrivalCounts,
     /// The grid frame the phases are in.
     pub neural: NeuralFrame,
     /// The frames of the further grid modules (`attractor.grid_modules`), in order.
@@ -406,6 +409,7 @@ impl Pipeline {
             bag_duration_s,
             real_time_factor: if self.timings.total_s > 0.0 { bag_duration_s / self.timings.total_s } else { 0.0 },
             last_solve: map.last_solve().copied(),
+            closure_arrival: map.arrival_counts(),
             neural,
             grid_modules,
             params: self.params.clone(),

@@ -203,6 +203,14 @@ pub fn human_summary(run: &RunResult) -> String {
         t.attractor_s,
         t.map_s
     );
+    let a = &s.closure_arrival;
+    if a.tested > 0 {
+        let rejected_now = run.record.links.iter().filter(|l| l.rejected).count();
+        out.push_str(&format!(
+            "loop closures tested on arrival: {}, rejected {} ({} came back later, {} rejected at the end); the test took {:.3} s ({} χ², {} links searched)\n",
+            a.tested, a.rejected, a.readmitted, rejected_now, a.seconds, a.evaluations, a.visited
+        ));
+    }
     out.push_str(&eval::evaluate(&run.record, &eval::EvalOptions::default()).to_string());
     out
 }

@@ -593,6 +593,13 @@ mod tests {
         assert!(corr.entries.iter().all(|e| e.optimised == before[e.id as usize]));
         assert_eq!(w.map.arrival_counts().rejected, 1);
         assert!(w.map.rejected_links()[links], "reported as rejected");
+        // the mark is part of the map: saved and loaded with it
+        let file = std::env::temp_dir().join(format!("cogmap-arrival-{}.json", std::process::id()));
+        w.map.save(&file).expect("saves");
+        let loaded =
+            ExperienceMap::load(&file, w.map.params().clone(), w.map.odometry_params().clone()).expect("loads");
+        let _ = std::fs::remove_file(&file);
+        assert!(loaded.links()[links].rejected && loaded == w.map);
         // the wrong closure's χ² against the map is far beyond the threshold; what it would have done
         let model = w.map.closure_model(links).expect("joined");
         println!("wrong closure 1.1 m off: χ² {:.0} (threshold {:.2})", model.chi2, CHI2_3_999);

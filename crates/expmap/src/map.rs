@@ -421,7 +421,8 @@ impl ExperienceMap {
     }
 
     /// The map as a pose graph: experience poses, link constraints with [`Params::link_information`]
-    /// (`Ω = diag(w_xy, w_xy, w_θ)`, loop closures with `closure_weight_xy`), experience 0 fixed.
+    /// (`Ω = diag(w_xy, w_xy, w_θ)`, loop closures with `closure_weight_xy`), experience 0 fixed; a closure
+    /// the arrival test [`rejected`](Link::rejected) has `Ω = 0` (in `map.g2o` too).
     pub fn pose_graph(&self) -> PoseGraph {
         let p = &self.params;
         PoseGraph {

@@ -31,7 +31,7 @@
 //!
 //! **Coming back.** After every optimisation that took a new closure, the rejected ones are tested
 //! again against the new estimate. And a closure rejected on arrival is checked against the last
-//! [`SUPPORT_WINDOW`] rejected ones by PCM's pairwise test ([`ClosureModel::pair_chi2`]: do the two
+//! [`SUPPORT_WINDOW`] rejected ones by PCM's pairwise test (`ClosureModel::pair_chi2`: do the two
 //! agree up to one common error of the map between their ends?); when it and at least two of them agree
 //! pairwise ([`SUPPORT_GROUP`]), all come back at once: several closures that see the same error of the
 //! map (a slip, a drift beyond the σ) are evidence against the map, not against themselves.

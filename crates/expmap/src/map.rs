@@ -51,6 +51,11 @@ pub struct Link {
     /// uncertainty of [`Params::closure_information`] here.
     #[serde(default)]
     pub information: [[f64; 3]; 3],
+    /// A loop closure the arrival test rejected ([`Params::closure_check_chi2`], the crate's `arrival`
+    /// module): it stays in the map, is left out of the optimisation, and is taken back (`false` again)
+    /// when a later estimate agrees with it. `false` for every other link (and what older map files load as).
+    #[serde(default, skip_serializing_if = "crate::arrival::is_false")]
+    pub rejected: bool,
 }
 
 impl Link {
@@ -94,8 +99,8 @@ pub struct Accumulator {
 /// after every loop closure by Huber-robust least squares (or OpenRatSLAM's relaxation).
 #[derive(Debug)]
 pub struct ExperienceMap {
-    params: Params,
-    odometry: OdometryParams,
+    pub(crate) params: Params,
+    pub(crate) odometry: OdometryParams,
     pub(crate) experiences: Vec<Experience>,
     pub(crate) links: Vec<Link>,
     /// Outgoing links of each experience (indices into `links`), OpenRatSLAM's `links_from`.
@@ -114,10 +119,12 @@ pub struct ExperienceMap {
     solver: Solver,
     /// The graph last optimised ([`pose_graph`](ExperienceMap::pose_graph) kept between optimisations:
     /// links are only appended, so each optimisation appends the new ones instead of rebuilding it).
-    graph: PoseGraph,
+    pub(crate) graph: PoseGraph,
     /// With [`Params::calibrate_yaw_rate_bias`]: the odometry's yaw-rate bias taken out of every link,
     /// rad/s ([`crate::calibration`]), estimated after each optimisation.
-    yaw_rate_bias: f64,
+    pub(crate) yaw_rate_bias: f64,
+    /// The arrival test of loop closures ([`crate::arrival`]).
+    pub(crate) arrival: crate::arrival::Arrival,
     /// With [`Params::estimate_link_noise`]: the links' variance factors ([`crate::noise`]), estimated
     /// from the optimised map as the loop closures grow.
     pub(crate) noise: NoiseModel,
@@ -159,6 +166,7 @@ impl ExperienceMap {
             graph: PoseGraph::default(),
             yaw_rate_bias: 0.0,
             noise: NoiseModel::default(),
+            arrival: crate::arrival::Arrival::default(),
         }
     }
 
@@ -309,9 +317,12 @@ impl ExperienceMap {
                 if self.current != Some(action.src_id) {
                     self.warnings.push(MapWarning::SourceNotCurrent { src_id: action.src_id, current: self.current });
                 }
+                // a closure the arrival test rejects stays in the map with no weight: the map does not move
+                let mut taken = false;
                 if self.odometry.closure_keeps_odometry {
                     if let Some(base) = self.odometry_base() {
-                        self.create_closure_from(base, action.dest_id, action.relative_rad);
+                        taken =
+                            self.create_closure_from(base, action.dest_id, action.relative_rad) && self.test_arrival();
                         self.anchor = Some(base).filter(|_| base != action.dest_id);
                         self.current = Some(action.dest_id);
                     }
@@ -320,6 +331,9 @@ impl ExperienceMap {
                     self.set_experience(action.dest_id, action.relative_rad);
                 }
                 self.optimise();
+                if taken && self.readmit_closures() > 0 {
+                    self.optimise();
+                }
                 Ok(Some(self.correction(action.stamp)))
             }
             ActionKind::SetNode => {
@@ -377,6 +391,7 @@ impl ExperienceMap {
             delta_time_s: self.accum.time_s,
             loop_closure: true,
             information,
+            rejected: false,
         });
         self.links_from[base as usize].push(self.links.len() - 1);
         true
@@ -399,6 +414,7 @@ impl ExperienceMap {
             delta_time_s: a.time_s,
             loop_closure,
             information: [[0.0; 3]; 3],
+            rejected: false,
         });
         self.links_from[from as usize].push(self.links.len() - 1);
         true
@@ -417,7 +433,8 @@ impl ExperienceMap {
     }
 
     /// The map as a pose graph: experience poses, link constraints with [`Params::link_information`]
-    /// (`Ω = diag(w_xy, w_xy, w_θ)`, loop closures with `closure_weight_xy`), experience 0 fixed.
+    /// (`Ω = diag(w_xy, w_xy, w_θ)`, loop closures with `closure_weight_xy`), experience 0 fixed; a closure
+    /// the arrival test [`rejected`](Link::rejected) has `Ω = 0` (in `map.g2o` too).
     pub fn pose_graph(&self) -> PoseGraph {
         let p = &self.params;
         PoseGraph {
@@ -550,12 +567,14 @@ impl ExperienceMap {
         report
     }
 
-    /// Per link (in [`links`](Self::links) order): whether the loop closure is rejected by the robust
-    /// guard at the current poses ([`rejected_closures`](crate::rejected_closures): DCS weight below
-    /// 1/4). A rejected closure stays in the map and is judged again at every optimisation, so it comes
-    /// back when later evidence agrees with it.
+    /// Per link (in [`links`](Self::links) order): whether the loop closure is rejected, by the arrival
+    /// test ([`Link::rejected`]) or by the robust guard at the current poses
+    /// ([`rejected_closures`](crate::rejected_closures): DCS weight below 1/4). A rejected closure stays
+    /// in the map and is judged again (the arrival test after every optimisation that took a new closure,
+    /// the guard at every optimisation), so it comes back when later evidence agrees with it.
     pub fn rejected_links(&self) -> Vec<bool> {
-        crate::solve::rejected_closures(&self.pose_graph(), &self.params.solver())
+        let kernel = crate::solve::rejected_closures(&self.pose_graph(), &self.params.solver());
+        kernel.iter().zip(&self.links).map(|(&k, l)| k || l.rejected).collect()
     }
 
     /// All experiences, in id order.
@@ -635,10 +654,15 @@ impl PartialEq for ExperienceMap {
 
 /// A link as a pose-graph constraint with the yaw-rate bias `bias` taken out
 /// ([`crate::calibration::calibrated_delta`]), weighted by [`Link::information_in_from_frame`] with the
-/// variance factors of `noise` ([`NoiseModel::scale`], in the frame of the link's displacement).
-fn link_edge(p: &Params, l: &Link, bias: f64, noise: &NoiseModel) -> Edge {
+/// variance factors of `noise` ([`NoiseModel::scale`], in the frame of the link's displacement); no weight
+/// for a closure the arrival test [`rejected`](Link::rejected).
+pub(crate) fn link_edge(p: &Params, l: &Link, bias: f64, noise: &NoiseModel) -> Edge {
     let delta = crate::calibration::calibrated_delta(l, bias);
-    let information = noise.scale(&l.information_in_from_frame(p), l.heading_rad, l.loop_closure);
+    let information = if l.rejected {
+        [[0.0; 3]; 3]
+    } else {
+        noise.scale(&l.information_in_from_frame(p), l.heading_rad, l.loop_closure)
+    };
     Edge { from: l.from as usize, to: l.to as usize, delta, information }
 }
 

@@ -205,6 +205,7 @@ mod tests {
             delta_time_s: 1.0,
             loop_closure: closure,
             information: [[0.0; 3]; 3],
+            rejected: false,
         };
         let mut links: Vec<Link> = (0..5).map(|k| l(k, k + 1, 1.0, false)).collect();
         for (k, err) in [0.01, 0.02, 0.03, 0.05].into_iter().enumerate() {

@@ -85,6 +85,7 @@ mod tests {
             delta_time_s: 0.1,
             loop_closure,
             information: [[0.0; 3]; 3],
+            rejected: false,
         }
     }
 

@@ -22,7 +22,8 @@ pub use coherence::{circular_rms_about_mean, coherence, grid_offset, Coherence};
 pub use gridness::{RateMap, RateMapOptions};
 pub use ground_truth::GroundTruth;
 pub use links::{
-    link_error, link_errors, revisit_correlation, LinkErrors, MeanSd, RevisitCorrelation, LINK_TOLERANCES_M,
+    errors_vs_truth, link_error, link_errors, revisit_correlation, LinkErrors, MeanSd, RevisitCorrelation,
+    LINK_TOLERANCES_M,
 };
 pub use modules::{ClosureCheckReport, Decoding, GridnessReport, ModuleEvaluation};
 pub use tum::to_tum;
@@ -224,19 +225,18 @@ pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
         ground_truth_samples: gt.len(),
         matched_ground_truth: matched.len(),
     };
+    let link_truth_errors = errors_vs_truth(&record.links, &record.experiences, &gt);
     Evaluation {
         counts,
         ate: ate_opt,
         ate_created: ate(&created_xy, &gt_xy),
         loop_closures: LoopClosures {
-            links: link_errors(&record.links, &record.experiences, &gt, |l| l.loop_closure),
-            odometry_links: link_errors(&record.links, &record.experiences, &gt, |l| !l.loop_closure),
-            revisit: revisit_correlation(&record.links, &record.experiences, &gt),
+            links: link_errors(&record.links, &link_truth_errors, |l| l.loop_closure),
+            odometry_links: link_errors(&record.links, &link_truth_errors, |l| !l.loop_closure),
+            revisit: revisit_correlation(&record.links, &link_truth_errors),
             rejected_links: record.links.iter().filter(|l| l.loop_closure && l.rejected).count(),
-            accepted_links: link_errors(&record.links, &record.experiences, &gt, |l| l.loop_closure && !l.rejected),
-            rejected_link_errors: link_errors(&record.links, &record.experiences, &gt, |l| {
-                l.loop_closure && l.rejected
-            }),
+            accepted_links: link_errors(&record.links, &link_truth_errors, |l| l.loop_closure && !l.rejected),
+            rejected_link_errors: link_errors(&record.links, &link_truth_errors, |l| l.loop_closure && l.rejected),
             ..loop_closures(record, &gt, options.loop_closure_tolerance_m)
         },
         coherence: coherence_report(record, &matched, ate_opt.map(|a| [a.se2.transform, a.sim2.transform])),

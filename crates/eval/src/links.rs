@@ -62,9 +62,10 @@ pub fn link_error(delta: &Pose2, gt_from: &Pose2, gt_to: &Pose2) -> [f64; 3] {
     [c * ex + s * ey, -s * ex + c * ey, angle::signed_delta(truth.theta, delta.theta)]
 }
 
-/// The error of every link against ground truth at its experiences' creation stamps, in link order
-/// (`None` without ground truth at both ends).
-fn errors_of(links: &[Link], experiences: &[Experience], gt: &GroundTruth) -> Vec<Option<[f64; 3]>> {
+/// The error of every link against ground truth at its experiences' creation stamps ([`link_error`]), in
+/// link order (`None` without ground truth at both ends): the input of [`link_errors`] and
+/// [`revisit_correlation`], computed once per evaluation.
+pub fn errors_vs_truth(links: &[Link], experiences: &[Experience], gt: &GroundTruth) -> Vec<Option<[f64; 3]>> {
     let at: HashMap<u32, Pose2> = experiences.iter().filter_map(|e| Some((e.id, gt.at(e.stamp)?))).collect();
     links
         .iter()
@@ -91,9 +92,8 @@ pub struct RevisitCorrelation {
     pub heading: f64,
 }
 
-/// [`RevisitCorrelation`] of `links` against ground truth.
-pub fn revisit_correlation(links: &[Link], experiences: &[Experience], gt: &GroundTruth) -> RevisitCorrelation {
-    let errors = errors_of(links, experiences, gt);
+/// [`RevisitCorrelation`] of `links`, whose errors against ground truth are `errors` ([`errors_vs_truth`]).
+pub fn revisit_correlation(links: &[Link], errors: &[Option<[f64; 3]>]) -> RevisitCorrelation {
     let pairs: Vec<([f64; 3], [f64; 3])> =
         cogmap_expmap::revisit::pairs(links).into_iter().filter_map(|(a, b)| Some((errors[a]?, errors[b]?))).collect();
     let axis = |k: usize| {
@@ -113,15 +113,10 @@ fn pearson(x: &[f64], y: &[f64]) -> f64 {
     cov / (mx.sd * my.sd)
 }
 
-/// The errors of the links `keep` selects, with ground truth at their experiences' creation stamps.
-pub fn link_errors(
-    links: &[Link],
-    experiences: &[Experience],
-    gt: &GroundTruth,
-    keep: impl Fn(&Link) -> bool,
-) -> LinkErrors {
-    let errors: Vec<[f64; 3]> =
-        links.iter().zip(errors_of(links, experiences, gt)).filter(|(l, _)| keep(l)).filter_map(|(_, e)| e).collect();
+/// The statistics of the errors of the links `keep` selects, `errors` being every link's error against
+/// ground truth ([`errors_vs_truth`]).
+pub fn link_errors(links: &[Link], errors: &[Option<[f64; 3]>], keep: impl Fn(&Link) -> bool) -> LinkErrors {
+    let errors: Vec<[f64; 3]> = links.iter().zip(errors).filter(|(l, _)| keep(l)).filter_map(|(_, e)| *e).collect();
     let axis = |k: usize| MeanSd::of(&errors.iter().map(|e| e[k]).collect::<Vec<_>>());
     let n = errors.len();
     let within = LINK_TOLERANCES_M.map(|tol| {
@@ -137,6 +132,21 @@ mod tests {
     use cogmap_core::Stamp;
     use cogmap_pipeline::GroundTruthSample;
     use std::f64::consts::FRAC_PI_2;
+
+    /// A link of `d` metres straight ahead (heading and turn 0), 1 s long.
+    fn l(from: u32, to: u32, d: f64, loop_closure: bool) -> Link {
+        Link {
+            from,
+            to,
+            d,
+            heading_rad: 0.0,
+            facing_rad: 0.0,
+            delta_time_s: 1.0,
+            loop_closure,
+            information: [[0.0; 3]; 3],
+            rejected: false,
+        }
+    }
 
     #[test]
     fn error_is_taken_in_the_frame_of_the_link_end() {
@@ -160,26 +170,16 @@ mod tests {
             created: Pose2::default(),
         };
         let exps = [e(0, 0.0), e(1, 1.0), e(2, 2.0), e(3, 3.0)];
-        let l = |from: u32, to: u32, d: f64, closure: bool| Link {
-            from,
-            to,
-            d,
-            heading_rad: 0.0,
-            facing_rad: 0.0,
-            delta_time_s: 1.0,
-            loop_closure: closure,
-            information: [[0.0; 3]; 3],
-            rejected: false,
-        };
         // true distances 1 m: errors +0.01, −0.03, +0.2 along
         let links = [l(0, 1, 1.01, true), l(1, 2, 0.97, true), l(2, 3, 1.2, true), l(0, 2, 2.0, false)];
-        let r = link_errors(&links, &exps, &gt, |l| l.loop_closure);
+        let errors = errors_vs_truth(&links, &exps, &gt);
+        let r = link_errors(&links, &errors, |l| l.loop_closure);
         assert_eq!(r.n, 3);
         assert!((r.along_m.mean - 0.06).abs() < 1e-9, "{r:?}");
         let sd = ((0.05f64.powi(2) + 0.09f64.powi(2) + 0.14f64.powi(2)) / 3.0).sqrt();
         assert!((r.along_m.sd - sd).abs() < 1e-9, "{r:?}");
         assert_eq!(r.within, [(0.02, 1.0 / 3.0), (0.05, 2.0 / 3.0), (0.10, 2.0 / 3.0)]);
-        assert_eq!(link_errors(&links, &exps, &gt, |l| !l.loop_closure).n, 1);
+        assert_eq!(link_errors(&links, &errors, |l| !l.loop_closure).n, 1);
     }
 
     #[test]
@@ -196,22 +196,11 @@ mod tests {
             created: Pose2::default(),
         };
         let exps: Vec<Experience> = (0..10).map(e).collect();
-        let l = |from: u32, to: u32, d: f64, closure: bool| Link {
-            from,
-            to,
-            d,
-            heading_rad: 0.0,
-            facing_rad: 0.0,
-            delta_time_s: 1.0,
-            loop_closure: closure,
-            information: [[0.0; 3]; 3],
-            rejected: false,
-        };
         let mut links: Vec<Link> = (0..5).map(|k| l(k, k + 1, 1.0, false)).collect();
         for (k, err) in [0.01, 0.02, 0.03, 0.05].into_iter().enumerate() {
             links.push(l(6 + k as u32, 1 + k as u32, err, true));
         }
-        let r = revisit_correlation(&links, &exps, &gt);
+        let r = revisit_correlation(&links, &errors_vs_truth(&links, &exps, &gt));
         assert_eq!(r.pairs, 3);
         // pairs (0.01, 0.02), (0.02, 0.03), (0.03, 0.05)
         let want = pearson(&[0.01, 0.02, 0.03], &[0.02, 0.03, 0.05]);
@@ -220,6 +209,6 @@ mod tests {
         assert!((pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
         // a closure after three odometry links starts a new revisit: no new pair
         links.extend([l(9, 10, 1.0, false), l(10, 11, 1.0, false), l(11, 12, 1.0, false), l(12, 4, 0.0, true)]);
-        assert_eq!(revisit_correlation(&links, &exps, &gt).pairs, 3);
+        assert_eq!(revisit_correlation(&links, &errors_vs_truth(&links, &exps, &gt)).pairs, 3);
     }
 }

@@ -522,6 +522,14 @@ mod tests {
                 as u32
         }
 
+        /// `n` times: 0.1 m straight ahead with exact odometry, then a new experience.
+        fn straight(&mut self, n: usize) {
+            for _ in 0..n {
+                self.advance(1.0, false);
+                self.act(ActionKind::CreateNode, 0);
+            }
+        }
+
         /// A left turn by 90° on the spot (5 samples).
         fn turn(&mut self) {
             for _ in 0..5 {
@@ -574,15 +582,9 @@ mod tests {
     fn a_wrong_closure_is_rejected_on_arrival_and_does_not_move_the_map_and_a_correct_one_is_taken() {
         let mut w = Walk::new(Params::default());
         // most of a lap: the robot at (1.0, 0.5), 1.1 m from experience 0 along no odometry error at all
-        for _ in 0..10 {
-            w.advance(1.0, false);
-            w.act(ActionKind::CreateNode, 0);
-        }
+        w.straight(10);
         w.turn();
-        for _ in 0..5 {
-            w.advance(1.0, false);
-            w.act(ActionKind::CreateNode, 0);
-        }
+        w.straight(5);
         let before = w.poses();
         let links = w.map.links().len();
         let corr = w.act(ActionKind::CreateEdge, 0).expect("a correction");
@@ -605,20 +607,11 @@ mod tests {
         println!("wrong closure 1.1 m off: χ² {:.0} (threshold {:.2})", model.chi2, CHI2_3_999);
         assert!(model.chi2 > 10.0 * CHI2_3_999, "{}", model.chi2);
         // on to the end of the lap; the closure at the start is right and is taken
-        for _ in 0..5 {
-            w.advance(1.0, false);
-            w.act(ActionKind::CreateNode, 0);
-        }
+        w.straight(5);
         w.turn();
-        for _ in 0..10 {
-            w.advance(1.0, false);
-            w.act(ActionKind::CreateNode, 0);
-        }
+        w.straight(10);
         w.turn();
-        for _ in 0..9 {
-            w.advance(1.0, false);
-            w.act(ActionKind::CreateNode, 0);
-        }
+        w.straight(9);
         w.advance(1.0, false);
         w.turn();
         let k = w.map.links().len();
@@ -691,10 +684,7 @@ mod tests {
         let mut w = Walk::new(Params { backend: Backend::HuberLm, ..Params::openratslam() });
         w.map.params.closure_check_chi2 = Params::openratslam().closure_check_chi2;
         assert!(!w.map.checks_closures());
-        for _ in 0..10 {
-            w.advance(1.0, false);
-            w.act(ActionKind::CreateNode, 0);
-        }
+        w.straight(10);
         w.act(ActionKind::CreateEdge, 0);
         assert!(!w.map.links().last().unwrap().rejected);
         assert_eq!(w.map.arrival_counts(), ArrivalCounts::default());

@@ -1,42 +1,35 @@
 //! A loop closure the map defers (`Params::defer_tolerance`) is solved for at the next optimisation
 //! that is not deferred or by `ExperienceMap::solve_deferred` at the end, and the map then is the
 //! map of solving every closure at once, within the solver's own tolerances.
-use cogmap_core::{ActionKind, Odometry, OdometryParams, Pose2, Stamp, TopologicalAction};
-use cogmap_expmap::{ExperienceMap, Params, SolveReport};
-use std::f64::consts::TAU;
+mod circle;
 
-/// `seconds` s of laps of a circle (20 s a lap at 0.2 m/s) with odometry noise (a fixed pseudo-random
+use circle::{SPEED, YAW_RATE};
+use cogmap_core::{OdometryParams, Pose2};
+use cogmap_expmap::{ExperienceMap, Params, SolveReport};
+
+/// `seconds` s of laps of a circle ([`circle::laps`]) with odometry noise (a fixed pseudo-random
 /// sequence): an experience every second, and from the second lap on a loop closure to the first lap's
 /// experience at every second second. Returns the map and the report of every closure's optimisation.
 fn laps(params: Params, seconds: u32) -> (ExperienceMap, Vec<SolveReport>) {
-    let (v, omega) = (0.2, TAU / 20.0);
     let mut map = ExperienceMap::new(params, OdometryParams::default());
-    let mut t = 0.0;
-    let stamp = |t: f64| Stamp::from_secs_f64(100.0 + t);
-    let action =
-        |t: f64, kind, src_id, dest_id| TopologicalAction { stamp: stamp(t), kind, src_id, dest_id, relative_rad: 0.0 };
-    map.on_odometry(&Odometry::new(stamp(t), 0.0, 0.0));
-    map.on_action(&action(t, ActionKind::CreateNode, 0, 0)).expect("first");
     let mut seed = 12345u64;
     let mut noise = move || {
         seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     };
+    let twist = move || (SPEED * (1.0 + 0.2 * noise()), YAW_RATE + 0.2 * noise());
     let mut reports = Vec::new();
-    for second in 1..=seconds {
-        for _ in 0..10 {
-            t += 0.1;
-            map.on_odometry(&Odometry::new(stamp(t), v * (1.0 + 0.2 * noise()), omega + 0.2 * noise()));
-        }
-        let current = map.current_experience().expect("current");
-        if second > 20 && second % 2 == 0 {
-            map.on_action(&action(t, ActionKind::CreateEdge, current, second % 20)).expect("closure");
-            reports.push(*map.last_solve().expect("a closure optimises"));
-        } else {
-            let id = map.experiences().len() as u32;
-            map.on_action(&action(t, ActionKind::CreateNode, current, id)).expect("node");
-        }
-    }
+    circle::laps(
+        &mut map,
+        seconds,
+        twist,
+        |second| second % 2 == 0,
+        |map, _, closed| {
+            if closed {
+                reports.push(*map.last_solve().expect("a closure optimises"));
+            }
+        },
+    );
     (map, reports)
 }
 

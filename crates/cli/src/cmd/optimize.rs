@@ -215,12 +215,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         params.backend,
         args.robust
     );
-    let mut check = None;
-    let rejected = match params.backend {
+    let (rejected, check) = match params.backend {
         Backend::HuberLm => {
-            let (rejected, c) = solve_lm(&mut graph, &args, &sp, closures);
-            check = c;
-            Some(rejected)
+            let (rejected, check) = solve_lm(&mut graph, &args, &sp, closures);
+            (Some(rejected), check)
         }
         Backend::Relaxation => {
             let initial = graph.cost(sp.loss);
@@ -228,7 +226,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             relax(&mut graph, params.exp_loops, params.exp_correction);
             let ms = t.elapsed().as_secs_f64() * 1e3;
             println!("cost {initial:.6e} -> {:.6e} in {} passes, {ms:.2} ms", graph.cost(sp.loss), params.exp_loops);
-            None
+            (None, None)
         }
     };
     if let Some(gt) = &gt {
@@ -270,14 +268,14 @@ fn write_closures(
     writeln!(w, "i,j,verdict,readmitted")?;
     let closure = graph.loop_closures();
     for (k, e) in graph.edges.iter().enumerate().filter(|&(k, _)| closure[k]) {
-        let flag = |v: Option<&Vec<bool>>| v.is_some_and(|v| v.get(k).copied().unwrap_or(false));
-        let readmitted = flag(check.map(|c| &c.readmitted));
-        let verdict = match check {
-            Some(c) if c.excluded(k) && flag(Some(&c.by_estimate)) => "estimate",
-            Some(c) if c.excluded(k) && flag(Some(&c.by_chi2)) => "chi2",
-            Some(c) if c.excluded(k) => "pairs",
-            _ if rejected.get(k).copied().unwrap_or(false) => "kernel",
-            _ => "accepted",
+        let at = |v: &[bool]| v.get(k).copied().unwrap_or(false);
+        let readmitted = check.is_some_and(|c| at(&c.readmitted));
+        let verdict = match check.filter(|c| c.excluded(k)) {
+            Some(c) if at(&c.by_estimate) => "estimate",
+            Some(c) if at(&c.by_chi2) => "chi2",
+            Some(_) => "pairs",
+            None if at(rejected) => "kernel",
+            None => "accepted",
         };
         writeln!(w, "{},{},{verdict},{}", graph.id(e.from), graph.id(e.to), u8::from(readmitted))?;
     }

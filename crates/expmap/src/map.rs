@@ -3,7 +3,7 @@
 use crate::error::{MapError, MapWarning};
 use crate::graph::{relax_in_order, Edge, PoseGraph};
 use crate::noise::NoiseModel;
-use crate::params::{Backend, Params};
+use crate::params::{Backend, Params, SolverParams};
 use crate::solve::{SolveReport, Solver, Termination};
 use cogmap_core::{
     angle, ActionKind, CorrectionEntry, MapCorrection, OdomStep, Odometry, OdometryClock, OdometryParams, Pose2, Stamp,
@@ -463,8 +463,14 @@ impl ExperienceMap {
 
     /// Optimises Eq. (8) of Zeng et al. over all experiences (experience 0 fixed), warm-started from
     /// the current poses, with the configured back end. Returns the report (also kept as
-    /// [`last_solve`](Self::last_solve)).
+    /// [`last_solve`](Self::last_solve)). A loop closure that adds at most
+    /// [`defer_tolerance`](Params::defer_tolerance) of the cost may wait ([`Params::map_solver`]).
     pub fn optimise(&mut self) -> SolveReport {
+        self.optimise_with(self.params.map_solver())
+    }
+
+    /// [`optimise`](Self::optimise) with the solver settings `solver`.
+    fn optimise_with(&mut self, solver: SolverParams) -> SolveReport {
         if self.params.backend == Backend::Relaxation {
             return self.relax();
         }
@@ -479,7 +485,7 @@ impl ExperienceMap {
         graph.poses.clear();
         graph.poses.extend(self.experiences.iter().map(|e| e.pose));
         graph.fixed = 0;
-        let report = self.solver.solve(graph, &self.params.map_solver());
+        let report = self.solver.solve(graph, &solver);
         let poses = std::mem::take(&mut self.graph.poses);
         self.store_poses(&poses);
         self.graph.poses = poses;
@@ -526,7 +532,7 @@ impl ExperienceMap {
 
     /// Solves for the loop closures that the optimisations since the last converged one deferred
     /// ([`Params::defer_tolerance`]: the latest optimisation stopped before any step): one
-    /// [`optimise`](Self::optimise) with the plain solver's start tolerance (`function_tolerance`), so
+    /// optimisation with the plain solver ([`Params::solver`]: start tolerance `function_tolerance`), so
     /// that the map is the solution of every link it has, as the end of a run needs. `None` (the map
     /// does not move) when the latest optimisation was not deferred, with the relaxation back end, and
     /// before any optimisation.
@@ -534,11 +540,7 @@ impl ExperienceMap {
         if !self.last_solve.is_some_and(|r| r.stopped_at_once()) {
             return None;
         }
-        // `map_solver` takes the larger of the two tolerances: with 0 it is the plain solver's
-        let defer_tolerance = std::mem::replace(&mut self.params.defer_tolerance, 0.0);
-        let report = self.optimise();
-        self.params.defer_tolerance = defer_tolerance;
-        Some(report)
+        Some(self.optimise_with(self.params.solver()))
     }
 
     /// OpenRatSLAM's `iterate()`: `exp_loops` relaxation passes over every link, in experience order.

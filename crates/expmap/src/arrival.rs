@@ -47,7 +47,7 @@
 //! estimate (weighted in the map's units and held by Huber) is still decimetres off. The support groups
 //! bring them back two closures later, but on `hard` the delays broke the run (ATE 0.165 → 1.228 m),
 //! so the test is off by default.
-use crate::consistency::{add3, b_rot, chi2_3, inverse, m_inv, m_of, mul, transpose, M3};
+use crate::consistency::{add3, b_rot, chi2_3, inverse, m_inv, m_of, mat_vec, mul, transpose, M3};
 use crate::graph::Edge;
 use crate::map::{Experience, ExperienceMap, Link};
 use crate::params::{Backend, Params};
@@ -327,10 +327,6 @@ impl ClosureModel {
 /// `K V Kᵀ + Σ_c`, symmetrised.
 fn innovation(k: &M3, v: &M3, sigma: &M3) -> M3 {
     symmetric(&add3(&mul(&mul(k, v), &transpose(k)), sigma, 1.0))
-}
-
-fn mat_vec(m: &M3, x: &[f64; 3]) -> [f64; 3] {
-    [0, 1, 2].map(|i| (0..3).map(|j| m[i][j] * x[j]).sum())
 }
 
 fn symmetric(s: &M3) -> M3 {

@@ -502,6 +502,12 @@ pub(crate) fn mul(a: &M3, b: &M3) -> M3 {
     r
 }
 
+/// `a v`.
+pub(crate) fn mat_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
+    let row = |r: &[f64; 3]| r[0] * v[0] + r[1] * v[1] + r[2] * v[2];
+    [row(&a[0]), row(&a[1]), row(&a[2])]
+}
+
 pub(crate) fn transpose(a: &M3) -> M3 {
     [0, 1, 2].map(|i| [0, 1, 2].map(|j| a[j][i]))
 }

@@ -25,6 +25,7 @@
 //! ```
 //! so a group with little redundancy stays near its constant, and [`FACTOR_RANGE`] bounds the factor
 //! where the map's arithmetic ends.
+use crate::consistency::mat_vec;
 use crate::graph::PoseGraph;
 use crate::params::{dcs, Loss, Params};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
@@ -365,8 +366,4 @@ fn mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
         }
     }
     r
-}
-
-fn mat_vec(a: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
-    [0, 1, 2].map(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2])
 }

@@ -60,10 +60,7 @@ pub(super) fn transpose(a: &M3) -> M3 {
     r
 }
 
-pub(super) fn mat_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
-    let row = |r: &[f64; 3]| r[0] * v[0] + r[1] * v[1] + r[2] * v[2];
-    [row(&a[0]), row(&a[1]), row(&a[2])]
-}
+pub(super) use crate::consistency::mat_vec;
 
 /// `aᵀ v`.
 fn mat_t_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {

@@ -25,7 +25,9 @@
 //! bit buffer is refilled eight bytes at a time where they hold no `FF`, blocks outside the crop are only
 //! entropy-decoded, and each coefficient of a block inside is multiply-added into independent per-cell sums,
 //! several crop columns at a time ([`accumulate`]), in the same floating-point order as the plain
-//! `Σ_k F_k·a_u·b_v`, so that the sums are bit for bit those of the straightforward loop.
+//! `Σ_k F_k·a_u·b_v`, so that the sums are bit for bit those of the straightforward loop. A block that
+//! overlaps one group of columns and at most four crop rows (nearly all of them) keeps those sums in
+//! registers ([`accumulate_rows`]): through memory, every coefficient waited for the store of the one before.
 use std::f64::consts::PI;
 
 /// Why a JPEG could not be decoded (its message names what is wrong and where).
@@ -478,6 +480,28 @@ fn accumulate(
         }
         return;
     }
+    if let [cols] = xs {
+        match ys {
+            [y0] => return accumulate_rows(block, quant, cols, [y0], nx, sums),
+            [y0, y1] => return accumulate_rows(block, quant, cols, [y0, y1], nx, sums),
+            [y0, y1, y2] => return accumulate_rows(block, quant, cols, [y0, y1, y2], nx, sums),
+            [y0, y1, y2, y3] => return accumulate_rows(block, quant, cols, [y0, y1, y2, y3], nx, sums),
+            _ => {}
+        }
+    }
+    accumulate_groups(block, quant, xs, ys, nx, acc, sums);
+}
+
+/// [`accumulate`] for any number of column groups and crop rows, the partial sums in `acc`.
+fn accumulate_groups(
+    block: &Block,
+    quant: &[f64; 64],
+    xs: &[Columns],
+    ys: &[(usize, [f64; 8])],
+    nx: usize,
+    acc: &mut [[f64; LANES]],
+    sums: &mut [f64],
+) {
     let acc = &mut acc[..xs.len() * ys.len()];
     acc.fill([0.0; LANES]);
     for &(k, value) in &block.coefs[..block.len] {
@@ -501,6 +525,39 @@ fn accumulate(
             for (s, a) in sums[start..start + cols.len].iter_mut().zip(a) {
                 *s += a;
             }
+        }
+    }
+}
+
+/// [`accumulate`] for a block that overlaps one column group and `NY` crop rows (nearly every block of the
+/// iRat crop): the same products in the same order, with the `NY` partial sums in registers instead of
+/// memory, so that no coefficient waits for the previous one's store.
+#[inline(always)]
+fn accumulate_rows<const NY: usize>(
+    block: &Block,
+    quant: &[f64; 64],
+    cols: &Columns,
+    ys: [&(usize, [f64; 8]); NY],
+    nx: usize,
+    sums: &mut [f64],
+) {
+    let mut acc = [[0.0f64; LANES]; NY];
+    for &(k, value) in &block.coefs[..block.len] {
+        let f = f64::from(value) * quant[usize::from(k)];
+        let nat = usize::from(ZIGZAG[usize::from(k)]);
+        let (u, v) = (nat & 7, (nat >> 3) & 7);
+        let w = cols.w[u];
+        for (a, (_, b)) in acc.iter_mut().zip(ys) {
+            let bv = b[v];
+            for (a, w) in a.iter_mut().zip(w) {
+                *a += f * w * bv;
+            }
+        }
+    }
+    for (a, &&(cy, _)) in acc.iter().zip(&ys) {
+        let start = cy * nx + cols.cell;
+        for (s, a) in sums[start..start + cols.len].iter_mut().zip(a) {
+            *s += a;
         }
     }
 }
@@ -1065,6 +1122,45 @@ mod tests {
         assert!(matches!(block_sums(&prog, whole_blocks(4), &mut None), Ok(Outcome::Unsupported(_))));
         // a segment longer than the data
         assert!(block_sums(&data[..30], whole_blocks(4), &mut None).is_err());
+    }
+
+    #[test]
+    fn register_sums_are_bit_for_bit_the_general_ones() {
+        // a few thousand random blocks, weights and row counts: the register path must give the very
+        // same f64 sums as the general one (same products, same order)
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut unit = || (next() >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        let mut quant = [0.0; 64];
+        quant.iter_mut().for_each(|q| *q = 1.0 + 40.0 * (unit() + 0.5));
+        for trial in 0..2000 {
+            let mut block = Block { coefs: [(0, 0); 64], len: 1 + trial % 40 };
+            for (i, c) in block.coefs[..block.len].iter_mut().enumerate() {
+                *c = ((i * 63 / block.len) as u8, (unit() * 600.0) as i32);
+            }
+            let lanes = 1 + trial % LANES;
+            let mut w = [[0.0; LANES]; 8];
+            w.iter_mut().flatten().take(8 * LANES).for_each(|x| *x = unit() * 9.0);
+            let cols = Columns { cell: trial % 3, len: lanes, w };
+            let ny = 1 + trial % 4;
+            let ys: Vec<(usize, [f64; 8])> = (0..ny).map(|r| (r, std::array::from_fn(|_| unit() * 7.0))).collect();
+            let nx = 8;
+            let (mut general, mut fast) = (vec![0.0; nx * ny], vec![0.0; nx * ny]);
+            let mut acc = vec![[0.0; LANES]; ny];
+            accumulate_groups(&block, &quant, std::slice::from_ref(&cols), &ys, nx, &mut acc, &mut general);
+            accumulate(&block, &quant, std::slice::from_ref(&cols), &ys, nx, &mut acc, &mut fast);
+            assert!(general.iter().any(|&s| s != 0.0), "trial {trial}: nothing summed");
+            assert_eq!(
+                general.iter().map(|s| s.to_bits()).collect::<Vec<_>>(),
+                fast.iter().map(|s| s.to_bits()).collect::<Vec<_>>(),
+                "trial {trial}"
+            );
+        }
     }
 
     #[test]

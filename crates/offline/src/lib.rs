@@ -15,10 +15,11 @@
 //! Decoding a camera image and building its view template (about 0.6 ms per iRat frame, OpenRatSLAM steps
 //! 1–3) depend only on the parameters, not on the templates learned so far, so [`run_bag`] does them on
 //! worker threads, ahead of the pipeline, which matches, integrates and maps in bag order on the calling
-//! thread. One reader thread reads the bag and deals message `k` to worker `k mod W`; the calling thread takes
-//! the results back from worker `k mod W` in the same order, so the pipeline sees exactly the sequence the
-//! single-threaded loop produces, and the run is bit-identical to it (`tests/parallel.rs`). Channels are
-//! bounded: at most [`RunOptions::look_ahead`] messages are in flight.
+//! thread. One reader thread reads the bag and deals the messages in batches of [`RunOptions::batch`], batch
+//! `k` to worker `k mod W`; the calling thread takes the results back from worker `k mod W` in the same order,
+//! so the pipeline sees exactly the sequence the single-threaded loop produces, and the run is bit-identical
+//! to it (`tests/parallel.rs`). Channels are bounded: at most [`RunOptions::look_ahead`] messages are in
+//! flight.
 //!
 //! ```no_run
 //! use cogmap_offline::{run_bag, RunOptions};

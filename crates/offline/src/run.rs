@@ -39,9 +39,12 @@ pub struct RunOptions {
     /// Worker threads that decode messages and prepare views ahead of the pipeline; 0 does everything on the
     /// calling thread (default: one less than the available cores, at least 1, at most 4).
     pub workers: usize,
-    /// Messages in flight between the reader, the workers and the pipeline, at least one per worker
+    /// Messages in flight between the reader, the workers and the pipeline, at least one batch per worker
     /// (default: `64`).
     pub look_ahead: usize,
+    /// Messages handed from one thread to the next at once: a batch costs one wake-up of the receiving
+    /// thread instead of one per message (default: `16`; the run is the same for any batch size).
+    pub batch: usize,
     /// With workers: match views on a thread of their own, between the workers and the pipeline, so that
     /// matching overlaps the attractor and map stages (the view stage's answers depend only on the images,
     /// in order: the run is the same either way) (default: `true`).
@@ -61,6 +64,7 @@ impl Default for RunOptions {
             topics: BagTopics::default(),
             workers: cores.saturating_sub(1).clamp(1, 4),
             look_ahead: 64,
+            batch: 16,
             match_thread: true,
             max_clock_offset_s: 1.0,
             max_dropped_fraction: 0.01,
@@ -416,24 +420,25 @@ fn feed_parallel(
     let topics = &options.topics;
     let mut read_error = None;
     let workers = options.workers;
-    let depth = (options.look_ahead / (2 * workers)).max(1);
+    let batch = options.batch.max(1);
+    let depth = (options.look_ahead / (2 * workers * batch)).max(1);
     let view =
         if options.match_thread { Some(feeder.pipeline.take_view_stage().map_err(PipelineError::from)?) } else { None };
     let view = thread::scope(|s| -> Result<Option<ViewStage>, IoError> {
         let (mut jobs, mut results) = (Vec::new(), Vec::new());
         let mut handles = Vec::new();
         for _ in 0..workers {
-            let (job_tx, job_rx) = sync_channel::<Result<BagMessage, BagError>>(depth);
-            let (item_tx, item_rx) = sync_channel::<Item>(depth);
+            let (job_tx, job_rx) = sync_channel::<Vec<Result<BagMessage, BagError>>>(depth);
+            let (item_tx, item_rx) = sync_channel::<Vec<Item>>(depth);
             let mut preparer = preparer.clone();
             handles.push(s.spawn(move || work(topics, &mut preparer, job_rx, item_tx)));
             jobs.push(job_tx);
             results.push(item_rx);
         }
-        let dealer = s.spawn(move || deal(reader.messages(wanted), jobs));
+        let dealer = s.spawn(move || deal(reader.messages(wanted), jobs, batch));
         let (source, matcher) = match view {
             Some(view) => {
-                let (matched_tx, matched) = sync_channel::<Item>(options.look_ahead.max(1));
+                let (matched_tx, matched) = sync_channel::<Vec<Item>>((options.look_ahead / batch).max(1));
                 (Source::Matcher(matched), Some(s.spawn(move || match_views(view, results, matched_tx))))
             }
             None => (Source::Workers(results), None),
@@ -470,19 +475,28 @@ fn feed_parallel(
     Ok(read_error)
 }
 
-/// The reader thread: deals message `k` to worker `k mod W`; returns how many it dealt. Stops after an
-/// error (dealt like a message, so that it reaches the pipeline in order) or when the pipeline hangs up.
+/// The reader thread: deals the messages in batches of `batch`, batch `k` to worker `k mod W`; returns how
+/// many messages it dealt. Stops after an error (dealt like a message, last in its batch, so that it reaches
+/// the pipeline in order) or when the pipeline hangs up.
 fn deal(
     messages: impl Iterator<Item = Result<BagMessage, BagError>>,
-    jobs: Vec<SyncSender<Result<BagMessage, BagError>>>,
+    jobs: Vec<SyncSender<Vec<Result<BagMessage, BagError>>>>,
+    batch: usize,
 ) -> u64 {
-    let mut sent = 0u64;
-    for (k, m) in messages.enumerate() {
+    let (mut sent, mut k) = (0u64, 0usize);
+    let mut pending = Vec::with_capacity(batch);
+    let mut messages = messages.peekable();
+    while let Some(m) = messages.next() {
         let failed = m.is_err();
-        if jobs[k % jobs.len()].send(m).is_err() {
+        pending.push(m);
+        if pending.len() < batch && !failed && messages.peek().is_some() {
+            continue;
+        }
+        let n = pending.len() as u64;
+        if jobs[k % jobs.len()].send(std::mem::replace(&mut pending, Vec::with_capacity(batch))).is_err() {
             break;
         }
-        sent += 1;
+        (sent, k) = (sent + n, k + 1);
         if failed {
             break;
         }
@@ -490,31 +504,34 @@ fn deal(
     sent
 }
 
-/// A worker thread: prepares the messages it is dealt, in the order dealt.
+/// A worker thread: prepares the batches it is dealt, in the order dealt.
 fn work(
     topics: &BagTopics,
     preparer: &mut ViewPreparer,
-    jobs: Receiver<Result<BagMessage, BagError>>,
-    items: SyncSender<Item>,
+    jobs: Receiver<Vec<Result<BagMessage, BagError>>>,
+    items: SyncSender<Vec<Item>>,
 ) {
-    for m in jobs {
-        if items.send(prepare(topics, preparer, m)).is_err() {
+    for batch in jobs {
+        if items.send(batch.into_iter().map(|m| prepare(topics, preparer, m)).collect()).is_err() {
             return;
         }
     }
 }
 
-/// The matcher thread: item `k` from worker `k mod W`, in order, until every worker has finished; images are
-/// matched by `view` (the view stage's answers depend only on the images, in order, so this overlaps the
+/// The matcher thread: batch `k` from worker `k mod W`, in order, until every worker has finished; images
+/// are matched by `view` (the view stage's answers depend only on the images, in order, so this overlaps the
 /// attractor and map stages without changing anything), the rest passed on. Returns the stage.
-fn match_views(mut view: ViewStage, results: Vec<Receiver<Item>>, matched: SyncSender<Item>) -> ViewStage {
+fn match_views(mut view: ViewStage, results: Vec<Receiver<Vec<Item>>>, matched: SyncSender<Vec<Item>>) -> ViewStage {
     for k in 0.. {
-        let Ok(item) = results[k % results.len()].recv() else { break };
-        let item = match item {
-            Item::Image(stamp, prepared) => Item::Matched(stamp, view.handle_prepared(stamp, prepared)),
-            other => other,
-        };
-        if matched.send(item).is_err() {
+        let Ok(batch) = results[k % results.len()].recv() else { break };
+        let batch = batch
+            .into_iter()
+            .map(|item| match item {
+                Item::Image(stamp, prepared) => Item::Matched(stamp, view.handle_prepared(stamp, prepared)),
+                other => other,
+            })
+            .collect();
+        if matched.send(batch).is_err() {
             break;
         }
     }
@@ -524,9 +541,9 @@ fn match_views(mut view: ViewStage, results: Vec<Receiver<Item>>, matched: SyncS
 /// Where the calling thread takes its items from, in bag order.
 enum Source {
     /// The matcher thread.
-    Matcher(Receiver<Item>),
-    /// Item `k` from worker `k mod W` (images still to be matched).
-    Workers(Vec<Receiver<Item>>),
+    Matcher(Receiver<Vec<Item>>),
+    /// Batch `k` from worker `k mod W` (images still to be matched).
+    Workers(Vec<Receiver<Vec<Item>>>),
 }
 
 /// The calling thread: the items, fed in order, until the threads have finished.
@@ -537,14 +554,16 @@ fn collect(
     report: &mut impl FnMut(u64),
 ) -> Result<(), BagError> {
     for k in 0.. {
-        let item = match source {
+        let batch = match source {
             Source::Matcher(m) => m.recv(),
             Source::Workers(w) => w[k % w.len()].recv(),
         };
-        let Ok(item) = item else { break };
-        feeder.feed(item)?;
-        *done += 1;
-        report(*done);
+        let Ok(batch) = batch else { break };
+        for item in batch {
+            feeder.feed(item)?;
+            *done += 1;
+            report(*done);
+        }
     }
     Ok(())
 }

@@ -14,8 +14,8 @@ fn bag(dir: &Path, seconds: f64) -> std::path::PathBuf {
     path
 }
 
-fn run(path: &Path, workers: usize, look_ahead: usize) -> BagRun {
-    let options = RunOptions { workers, look_ahead, ..RunOptions::default() };
+fn run(path: &Path, workers: usize, look_ahead: usize, batch: usize) -> BagRun {
+    let options = RunOptions { workers, look_ahead, batch, ..RunOptions::default() };
     let mut reports = 0;
     let run = run_bag(path, SlamParams::default(), &options, |_| reports += 1).unwrap();
     assert!(reports >= 1);
@@ -26,13 +26,14 @@ fn run(path: &Path, workers: usize, look_ahead: usize) -> BagRun {
 fn parallel_preparation_is_bit_identical_to_sequential() {
     let dir = tempfile::tempdir().unwrap();
     let path = bag(dir.path(), 60.0);
-    let sequential = run(&path, 0, 1);
+    let sequential = run(&path, 0, 1, 1);
     let s = &sequential.result;
     assert!(s.summary.counts.images > 500, "{:?}", s.summary.counts);
     assert!(s.summary.counts.templates > 10 && s.summary.counts.experiences > 10, "{:?}", s.summary.counts);
     assert_eq!(sequential.skipped, 0, "{:?}", sequential.first_skipped);
-    for (workers, look_ahead) in [(1, 64), (2, 3), (3, 1)] {
-        let p = run(&path, workers, look_ahead);
+    // batches of 1, of the default 16, and of 7 (which do not divide the message count)
+    for (workers, look_ahead, batch) in [(1, 64, 16), (2, 3, 1), (3, 1, 7), (2, 64, 7)] {
+        let p = run(&path, workers, look_ahead, batch);
         let r = &p.result;
         assert_eq!(r.summary.counts, s.summary.counts, "{workers} workers");
         assert_eq!(r.summary.view, s.summary.view, "{workers} workers");

@@ -22,7 +22,8 @@
 //! MCU, a wrong restart marker) is an error, never silently padded.
 //!
 //! Speed: a short Huffman code and the magnitude bits after it are one table lookup ([`Huffman::fast`]), the
-//! bit buffer is refilled eight bytes at a time where they hold no `FF`, blocks outside the crop are only
+//! entropy data is unstuffed once ahead of decoding and split at its restart markers ([`Entropy`]), so that
+//! the bit buffer is refilled with one unaligned load and no marker check, blocks outside the crop are only
 //! entropy-decoded, and each coefficient of a block inside is multiply-added into independent per-cell sums,
 //! several crop columns at a time ([`accumulate`]), in the same floating-point order as the plain
 //! `Σ_k F_k·a_u·b_v`, so that the sums are bit for bit those of the straightforward loop. A block that
@@ -143,55 +144,118 @@ fn fast_entries(fast: &mut [u32], code: u32, len: u32, symbol: u8, dc: bool) {
     }
 }
 
-/// The entropy-coded bits of a scan: byte stuffing (`FF 00`) removed, stopping at a marker. Bits past the
-/// real data read as zeros but are counted, so that using them is detected as truncation.
-///
-/// The bit buffer is kept apart from its byte [`Source`], which alone the out-of-line slow paths see, so that
-/// the buffer can stay in registers through the MCU loop.
+/// The entropy-coded data of a scan, read ahead once: byte stuffing (`FF 00`) removed, fill bytes dropped,
+/// and split at the restart markers into intervals, each followed by eight zero bytes, so that the bit
+/// reader ([`Bits`]) refills with one unaligned load and never meets a marker.
+struct Entropy {
+    /// The unstuffed intervals one after another, each followed by [`PAD`] zero bytes.
+    data: Vec<u8>,
+    /// The intervals in order.
+    intervals: Vec<Interval>,
+}
+
+/// Zero bytes after every interval in [`Entropy::data`].
+const PAD: usize = 8;
+
+/// One restart interval of [`Entropy`].
+#[derive(Debug, Clone, Copy)]
+struct Interval {
+    /// Its bytes in [`Entropy::data`]: `start..end`.
+    start: usize,
+    end: usize,
+    /// Where it began in the JPEG (for messages).
+    origin: usize,
+    /// The restart marker after it (`n` of `RSTn`), or `None` when another marker or the end of the data
+    /// ends it.
+    rst: Option<u8>,
+    /// Where that marker is in the JPEG.
+    marker_at: usize,
+}
+
+impl Entropy {
+    /// Reads the scan data of `jpeg` from `pos` up to the first marker that is not a restart marker (or the
+    /// end of the data).
+    fn read(jpeg: &[u8], mut pos: usize) -> Entropy {
+        let mut data = Vec::with_capacity(jpeg.len().saturating_sub(pos) + 4 * PAD);
+        let mut intervals = Vec::new();
+        let (mut start, mut origin) = (0, pos);
+        loop {
+            let rest = jpeg.get(pos..).unwrap_or_default();
+            let Some(i) = memchr::memchr(0xFF, rest) else {
+                data.extend_from_slice(rest);
+                let end = data.len();
+                intervals.push(Interval { start, end, origin, rst: None, marker_at: jpeg.len() });
+                break;
+            };
+            data.extend_from_slice(&rest[..i]);
+            pos += i;
+            if jpeg.get(pos + 1) == Some(&0x00) {
+                data.push(0xFF);
+                pos += 2;
+                continue;
+            }
+            // fill bytes, then the marker
+            while jpeg.get(pos + 1) == Some(&0xFF) {
+                pos += 1;
+            }
+            let end = data.len();
+            let rst = match jpeg.get(pos + 1) {
+                Some(&m @ 0xD0..=0xD7) => Some(m - 0xD0),
+                _ => None,
+            };
+            intervals.push(Interval { start, end, origin, rst, marker_at: pos });
+            data.extend_from_slice(&[0; PAD]);
+            if rst.is_none() {
+                break;
+            }
+            pos += 2;
+            (start, origin) = (data.len(), pos);
+        }
+        data.extend_from_slice(&[0; PAD]);
+        Entropy { data, intervals }
+    }
+}
+
+/// The bit reader over one interval of [`Entropy`] at a time. Bits past the interval read as zeros but are
+/// counted ([`Bits::overrun`]), so that using them is detected as truncation.
+#[derive(Debug, Clone, Copy)]
 struct Bits {
+    /// The next bits, from the top; the bits below the `n` counted ones are the data that follows (or zero).
     buf: u64,
-    /// Bits in `buf` (from the top); below them `buf` is zero.
+    /// Bits in `buf` counted as read.
     n: u32,
-}
-
-/// Where [`Bits`] reads its bytes.
-struct Source<'a> {
-    data: &'a [u8],
+    /// The next byte of [`Entropy::data`] to load.
     pos: usize,
-    /// Padding bits appended since the marker (or the end of data) was reached: they sit at the bottom of
-    /// `buf`, so some were consumed exactly when `n < pad`.
-    pad: u32,
-    /// A marker (or the end of data) was reached at `pos`.
-    at_marker: bool,
-}
-
-/// Whether a big-endian 8-byte word holds an `FF` byte (a marker or a stuffed `FF 00`).
-#[inline]
-fn has_ff(word: u64) -> bool {
-    let inv = !word;
-    inv.wrapping_sub(0x0101_0101_0101_0101) & !inv & 0x8080_8080_8080_8080 != 0
+    /// Zero bits made up past the interval's padding (see [`Bits::refill`]).
+    extra: usize,
+    /// The interval being read (index into [`Entropy::intervals`]).
+    interval: usize,
+    /// Its end in [`Entropy::data`].
+    end: usize,
 }
 
 impl Bits {
-    /// Tops `buf` up to at least 56 bits: whole bytes in one go where the next eight hold no `FF`, else byte
-    /// by byte with unstuffing, and zero padding once a marker is reached.
+    /// At the start of interval `interval`.
+    fn at(entropy: &Entropy, interval: usize) -> Bits {
+        let (pos, end) = entropy.intervals.get(interval).map_or((0, 0), |i| (i.start, i.end));
+        Bits { buf: 0, n: 0, pos, extra: 0, interval, end }
+    }
+
+    /// Tops `buf` up to at least 56 bits with one big-endian load of the eight bytes at `pos` (the data is
+    /// contiguous, so the bits loaded below the `n` counted are the right ones too, and loading them again
+    /// changes nothing); past the interval's padding, with zeros.
     #[inline(always)]
-    fn refill(&mut self, src: &mut Source<'_>) {
-        if !src.at_marker {
-            if let Some(chunk) = src.data.get(src.pos..src.pos + 8) {
-                let mut word = [0u8; 8];
-                word.copy_from_slice(chunk);
-                let word = u64::from_be_bytes(word);
-                if !has_ff(word) {
-                    let k = (63 - self.n) / 8;
-                    self.buf |= (word >> (64 - 8 * k)) << (64 - self.n - 8 * k);
-                    src.pos += k as usize;
-                    self.n += 8 * k;
-                    return;
-                }
-            }
+    fn refill(&mut self, data: &[u8]) {
+        let k = (63 - self.n) / 8;
+        if let Some(chunk) = data.get(self.pos..self.pos + 8).filter(|_| self.pos <= self.end) {
+            let mut word = [0u8; 8];
+            word.copy_from_slice(chunk);
+            self.buf |= u64::from_be_bytes(word) >> self.n;
+            self.pos += k as usize;
+        } else {
+            self.extra += 8 * k as usize;
         }
-        (self.buf, self.n) = src.bytes(self.buf, self.n);
+        self.n += 8 * k;
     }
 
     #[inline(always)]
@@ -200,18 +264,29 @@ impl Bits {
         self.n -= k;
     }
 
-    /// Some padding bit (past the data) was consumed.
+    /// Bits read so far, counted from the interval's start in [`Entropy::data`].
     #[inline(always)]
-    fn overrun(&self, src: &Source<'_>) -> bool {
-        self.n < src.pad
+    fn read(&self) -> usize {
+        8 * self.pos + self.extra - self.n as usize
+    }
+
+    /// Some bit past the interval's data was read.
+    #[inline(always)]
+    fn overrun(&self) -> bool {
+        self.read() > 8 * self.end
+    }
+
+    /// Roughly where in the JPEG the reader is (for messages).
+    fn jpeg_pos(&self, entropy: &Entropy) -> usize {
+        entropy.intervals.get(self.interval).map_or(0, |i| i.origin + (self.read() / 8).saturating_sub(i.start))
     }
 
     /// The next Huffman symbol of `h` and the value `EXTEND`ed from its magnitude bits (0 and the bits left
     /// unread if the magnitude is longer than `max_size`, which the caller reports).
     #[inline(always)]
-    fn symbol_value(&mut self, src: &mut Source<'_>, h: &Huffman, max_size: u32) -> Result<(u8, i32)> {
+    fn symbol_value(&mut self, entropy: &Entropy, h: &Huffman, max_size: u32) -> Result<(u8, i32)> {
         if self.n < 32 {
-            self.refill(src);
+            self.refill(&entropy.data);
         }
         let e = h.fast[(self.buf >> (64 - FAST_BITS)) as usize];
         let total = (e >> 5) & 31;
@@ -223,7 +298,7 @@ impl Bits {
             self.consume(e & 31);
             (e >> 10) as u8
         } else {
-            let (symbol, len) = long_code(h, self.buf, src.pos)?;
+            let (symbol, len) = long_code(h, self.buf, self.jpeg_pos(entropy))?;
             self.consume(len);
             symbol
         };
@@ -237,66 +312,20 @@ impl Bits {
         Ok((symbol, extend(v, size)))
     }
 
-    /// A restart: the interval's last byte is done (fewer than 8 real bits may remain: its padding), and the
-    /// next bytes must be (fill bytes and) marker `RSTn`.
-    #[inline(always)]
-    fn restart(&mut self, src: &mut Source<'_>, n: u8) -> Result<()> {
-        src.restart(n, self.n.saturating_sub(src.pad))?;
-        (self.buf, self.n) = (0, 0);
-        Ok(())
-    }
-}
-
-impl Source<'_> {
-    /// [`Bits::refill`] byte by byte: `(buf, n)` topped up to more than 56 bits.
-    #[cold]
+    /// A restart: the interval's last byte is done (fewer than 8 real bits may remain: its padding), and
+    /// marker `RSTn` must follow it; the reader moves to the next interval.
     #[inline(never)]
-    fn bytes(&mut self, mut buf: u64, mut n: u32) -> (u64, u32) {
-        while n <= 56 {
-            let mut byte = 0u8;
-            if !self.at_marker {
-                match self.data.get(self.pos) {
-                    Some(&0xFF) => {
-                        if self.data.get(self.pos + 1) == Some(&0x00) {
-                            byte = 0xFF;
-                            self.pos += 2;
-                        } else {
-                            self.at_marker = true;
-                        }
-                    }
-                    Some(&b) => {
-                        byte = b;
-                        self.pos += 1;
-                    }
-                    None => self.at_marker = true,
-                }
-            }
-            if self.at_marker {
-                self.pad += 8;
-            }
-            buf |= u64::from(byte) << (56 - n);
-            n += 8;
-        }
-        (buf, n)
-    }
-
-    /// [`Bits::restart`] with `real` data bits left in the buffer.
-    #[inline(never)]
-    fn restart(&mut self, n: u8, real: u32) -> Result<()> {
-        if real >= 8 {
+    fn restart(&mut self, entropy: &Entropy, n: u8) -> Result<()> {
+        let Some(interval) = entropy.intervals.get(self.interval) else {
+            return bad(format!("entropy data: expected restart marker RST{n}"));
+        };
+        if !self.overrun() && 8 * self.end - self.read() >= 8 {
             return bad(format!("entropy data: extra data before restart marker RST{n}"));
         }
-        if !self.at_marker && self.data.get(self.pos) != Some(&0xFF) {
-            return bad(format!("entropy data: extra data before restart marker RST{n}"));
+        if interval.rst != Some(n) {
+            return bad(format!("entropy data: expected restart marker RST{n} at byte {}", interval.marker_at));
         }
-        while self.data.get(self.pos) == Some(&0xFF) && self.data.get(self.pos + 1) == Some(&0xFF) {
-            self.pos += 1;
-        }
-        if self.data.get(self.pos) != Some(&0xFF) || self.data.get(self.pos + 1) != Some(&(0xD0 + n)) {
-            return bad(format!("entropy data: expected restart marker RST{n} at byte {}", self.pos));
-        }
-        self.pos += 2;
-        (self.pad, self.at_marker) = (0, false);
+        *self = Bits::at(entropy, self.interval + 1);
         Ok(())
     }
 }
@@ -333,12 +362,12 @@ struct Block {
 #[inline(always)]
 fn decode_block(
     bits: &mut Bits,
-    src: &mut Source<'_>,
+    entropy: &Entropy,
     (dc, ac): (&Huffman, &Huffman),
     pred: &mut i32,
     out: &mut Block,
 ) -> Result<()> {
-    let (t, diff) = bits.symbol_value(src, dc, 11)?;
+    let (t, diff) = bits.symbol_value(entropy, dc, 11)?;
     if t > 11 {
         return bad(format!("entropy data: DC difference of {t} bits"));
     }
@@ -347,7 +376,7 @@ fn decode_block(
     let mut len = 1;
     let mut k = 1usize;
     while k < 64 {
-        let (rs, value) = bits.symbol_value(src, ac, 10)?;
+        let (rs, value) = bits.symbol_value(entropy, ac, 10)?;
         let (r, s) = (usize::from(rs >> 4), rs & 15);
         if s == 0 {
             if r == 15 {
@@ -368,11 +397,9 @@ fn decode_block(
         k += 1;
     }
     out.len = len;
-    if bits.overrun(src) {
-        return bad(format!(
-            "entropy data ends (or meets a marker) at byte {} before the crop's last MCU row",
-            src.pos
-        ));
+    if bits.overrun() {
+        let at = entropy.intervals.get(bits.interval).map_or(0, |i| i.marker_at);
+        return bad(format!("entropy data ends (or meets a marker) at byte {at} before the crop's last MCU row"));
     }
     Ok(())
 }
@@ -902,8 +929,8 @@ fn scan(
     let (mcus_x, mcus_y) = frame.mcus();
     let rows = last_row.unwrap_or(0).min(mcus_y - 1) + 1;
     let mut sums = vec![vec![0.0f64; cells.nx * cells.ny]; comps.len()];
-    let src = Source { data, pos, pad: 0, at_marker: false };
-    decode_mcus(src, &comps, (mcus_x, rows), frame.restart_interval, cells.nx, &mut sums)?;
+    let entropy = Entropy::read(data, pos);
+    decode_mcus(&entropy, &comps, (mcus_x, rows), frame.restart_interval, cells.nx, &mut sums)?;
     let area = f64::from(cells.bx) * f64::from(cells.by);
     let out = if frame.single() {
         sums[0].iter().map(|&y| 3.0 * (y + 128.0 * area)).collect()
@@ -919,14 +946,14 @@ fn scan(
 /// The MCU loop over `mcus = (columns, rows)`: entropy-decodes every block, restart intervals included, and
 /// adds the blocks that overlap the crop into `sums` (per component, row-major cells `nx` wide).
 fn decode_mcus(
-    mut src: Source<'_>,
+    entropy: &Entropy,
     comps: &[ScanComponent<'_>],
     (mcus_x, mcus_y): (usize, usize),
     restart_interval: u32,
     nx: usize,
     sums: &mut [Vec<f64>],
 ) -> Result<()> {
-    let mut bits = Bits { buf: 0, n: 0 };
+    let mut bits = Bits::at(entropy, 0);
     let mut pred = vec![0i32; comps.len()];
     let mut block = Block { coefs: [(0, 0); 64], len: 0 };
     let most = comps.iter().flat_map(|c| c.xs.iter()).map(Vec::len).max().unwrap_or(0)
@@ -937,7 +964,7 @@ fn decode_mcus(
         for mx in 0..mcus_x {
             if restart_interval > 0 {
                 if to_restart == 0 {
-                    bits.restart(&mut src, next_rst)?;
+                    bits.restart(entropy, next_rst)?;
                     next_rst = (next_rst + 1) & 7;
                     to_restart = restart_interval;
                     pred.fill(0);
@@ -948,7 +975,7 @@ fn decode_mcus(
                 for by in 0..c.bv {
                     let ys = &c.ys[my * c.bv + by];
                     for bx in 0..c.bh {
-                        decode_block(&mut bits, &mut src, (c.dc, c.ac), pred, &mut block)?;
+                        decode_block(&mut bits, entropy, (c.dc, c.ac), pred, &mut block)?;
                         let xs = &c.xs[mx * c.bh + bx];
                         if !xs.is_empty() && !ys.is_empty() {
                             accumulate(&block, &c.quant, xs, ys, nx, &mut acc, sums);
@@ -1122,6 +1149,34 @@ mod tests {
         assert!(matches!(block_sums(&prog, whole_blocks(4), &mut None), Ok(Outcome::Unsupported(_))));
         // a segment longer than the data
         assert!(block_sums(&data[..30], whole_blocks(4), &mut None).is_err());
+    }
+
+    #[test]
+    fn entropy_data_is_unstuffed_and_split_at_restart_markers() {
+        // 0x12, a stuffed FF, 0x34, fill bytes, RST0, 0x56, EOI: two intervals, each followed by zeros
+        let jpeg = [0xAA, 0x12, 0xFF, 0x00, 0x34, 0xFF, 0xFF, 0xFF, 0xD0, 0x56, 0xFF, 0xD9];
+        let e = Entropy::read(&jpeg, 1);
+        let [a, b] = e.intervals[..] else { panic!("{:?}", e.intervals) };
+        assert_eq!(&e.data[a.start..a.end], &[0x12, 0xFF, 0x34]);
+        assert_eq!((a.rst, a.marker_at, a.origin), (Some(0), 7, 1));
+        assert_eq!(&e.data[b.start..b.end], &[0x56]);
+        assert_eq!((b.rst, b.marker_at, b.origin), (None, 10, 9));
+        assert!(e.data[a.end..b.start].iter().chain(&e.data[b.end..]).all(|&x| x == 0));
+        assert!(e.data.len() >= b.end + PAD);
+        // reading past an interval is counted, and a restart then moves to the next one
+        let mut bits = Bits::at(&e, 0);
+        bits.refill(&e.data);
+        assert_eq!(bits.buf >> 40, 0x12FF34);
+        bits.consume(24);
+        assert!(!bits.overrun());
+        bits.restart(&e, 0).unwrap();
+        bits.refill(&e.data);
+        assert_eq!(bits.buf >> 56, 0x56);
+        bits.consume(9);
+        assert!(bits.overrun());
+        // data without any marker is one interval to its end
+        let e = Entropy::read(&[1, 2, 3], 0);
+        assert_eq!((e.intervals.len(), e.intervals[0].end, e.intervals[0].rst), (1, 3, None));
     }
 
     #[test]

@@ -4,9 +4,25 @@
 //! [`wrap_2pi`] is `clip_rad_360` (into `[0, 2π)`), [`signed_delta`] is `get_signed_delta_rad`.
 use std::f64::consts::{PI, TAU};
 
+/// `a.rem_euclid(2π)`, bit for bit, without the division of `fmod` for the angles met in practice:
+/// within one turn below or above `[0, 2π)` the remainder is `a`, `a + 2π` or `a − 2π` (exact for
+/// `a ∈ [2π, 4π)` by Sterbenz' lemma, and what `rem_euclid` computes below zero).
+#[inline]
+fn rem_tau(a: f64) -> f64 {
+    if (0.0..TAU).contains(&a) {
+        a
+    } else if a > -TAU && a < 0.0 {
+        a + TAU
+    } else if (TAU..2.0 * TAU).contains(&a) {
+        a - TAU
+    } else {
+        a.rem_euclid(TAU)
+    }
+}
+
 /// Wraps an angle into `(−π, π]` (OpenRatSLAM `clip_rad_180`).
 pub fn wrap_pi(a: f64) -> f64 {
-    let mut r = a.rem_euclid(TAU); // [0, 2π)
+    let mut r = rem_tau(a); // [0, 2π)
     if r > PI {
         r -= TAU;
     }
@@ -15,7 +31,7 @@ pub fn wrap_pi(a: f64) -> f64 {
 
 /// Wraps an angle into `[0, 2π)` (OpenRatSLAM `clip_rad_360`; the paper's `mod(·, 2π)`).
 pub fn wrap_2pi(a: f64) -> f64 {
-    let r = a.rem_euclid(TAU);
+    let r = rem_tau(a);
     // rem_euclid can return exactly TAU for tiny negative inputs
     if r >= TAU {
         0.0
@@ -68,6 +84,19 @@ mod tests {
         assert_eq!(wrap_2pi(-1e-18), 0.0);
         assert!(wrap_2pi(-1e-18) < TAU);
         assert!((signed_delta(0.1, TAU - 0.1) + 0.2).abs() < 1e-12);
+    }
+    #[test]
+    fn the_fast_remainder_is_rem_euclid_bit_for_bit() {
+        // edges of every range, tiny and huge values, signed zeros, and a dense sweep over ±3 turns
+        let mut cases = vec![0.0, -0.0, TAU, -TAU, 2.0 * TAU, -2.0 * TAU, 1e-300, -1e-300, 1e300, -1e300];
+        for x in [TAU, 2.0 * TAU, PI] {
+            cases.extend([x.next_up(), x.next_down(), -x.next_up(), -x.next_down()]);
+        }
+        cases.extend((-60_000..60_000).map(|k| f64::from(k) * 3.0e-4 * PI + 1e-9 * f64::from(k % 7)));
+        for a in cases {
+            assert_eq!(rem_tau(a).to_bits(), a.rem_euclid(TAU).to_bits(), "{a:e}");
+        }
+        assert!(rem_tau(f64::NAN).is_nan() && rem_tau(f64::INFINITY).is_nan());
     }
     #[test]
     fn circular_mean_across_the_wrap() {

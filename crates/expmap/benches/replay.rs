@@ -106,7 +106,13 @@ fn replay(links: &[Link], actions: &[Action], params: &Params, persistent: bool)
         let mut take = |closure: bool| {
             if let Some(l) = links.get(next).filter(|l| l.loop_closure == closure) {
                 next += 1;
-                Some(Edge { from: l.from, to: l.to, delta: l.delta, information: l.information.unwrap_or(information) })
+                Some(Edge {
+                    from: l.from,
+                    to: l.to,
+                    delta: l.delta,
+                    information: l.information.unwrap_or(information),
+                    offset: None,
+                })
             } else {
                 None
             }

@@ -265,7 +265,7 @@ impl ClosureModel {
             u = [0, 1, 2].map(|a| u[a] + sign * b[a]);
         }
         let pose = |id: u32| experiences[id as usize].pose;
-        let edge = Edge { from: c.from as usize, to: c.to as usize, delta, information: [[0.0; 3]; 3] };
+        let edge = Edge { from: c.from as usize, to: c.to as usize, delta, information: [[0.0; 3]; 3], offset: None };
         let (r, (_, jj)) = edge.linearize(&pose(c.from), &pose(c.to));
         let k = mul(&jj, &m_of(&pose(c.to)));
         let sb = p.closure_check_yaw_rate_sigma_rad_s;

@@ -150,7 +150,13 @@ pub fn read(r: impl BufRead) -> Result<PoseGraph, MapError> {
             line,
             reason: format!("EDGE_SE2 {i} {j}: information matrix {reason}"),
         })?;
-        edges.push(Edge { from: find(i, line)?, to: find(j, line)?, delta: Pose2::new(v[0], v[1], v[2]), information });
+        edges.push(Edge {
+            from: find(i, line)?,
+            to: find(j, line)?,
+            delta: Pose2::new(v[0], v[1], v[2]),
+            information,
+            offset: None,
+        });
     }
     let fixed = match fix {
         Some((id, line)) => find(id, line)?,
@@ -179,12 +185,14 @@ mod tests {
                     to: 1,
                     delta: Pose2::new(0.25, 0.1, 0.7),
                     information: [[2.0, 0.1, 0.0], [0.1, 3.0, 0.2], [0.0, 0.2, 5.0]],
+                    offset: None,
                 },
                 Edge {
                     from: 2,
                     to: 0,
                     delta: Pose2::new(-1.0, 0.0, std::f64::consts::PI),
                     information: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                    offset: None,
                 },
             ],
             fixed: 1,

@@ -18,10 +18,60 @@ pub struct Edge {
     /// `from` (g2o's and Ceres' convention): `rᵀ Ω r` is the whitened squared error, χ²-distributed with
     /// 3 degrees of freedom when `Ω` is the measurement's inverse covariance.
     pub information: [[f64; 3]; 3],
+    /// A loop closure of one revisit measured through the revisit's offset vertex ([`Offset`]): the
+    /// constraint ends at `e_j ⊕ o` instead of `e_j`. `None` for every other edge.
+    pub offset: Option<Offset>,
+}
+
+/// The per-revisit offset unknown of a loop closure (the map's `closure_revisit_offset`): a vertex of the
+/// graph, shared by every closure of one revisit, that holds `o = (along, across, θ)` — where the robot
+/// stands relative to the matched experience, in that experience's frame — so the closure's residual is
+/// measured from `e_j ⊕ o`,
+///
+/// ```text
+/// q = e_j ⊕ o = (t_j + R(θ_j)·t_o, θ_j + θ_o),   r = [R(θ_i)ᵀ (t_q − t_i) − (δx, δy), wrap(θ_q − θ_i − δθ)]
+/// ```
+///
+/// and the edge that starts the revisit carries the offset's prior `½ Σ_a prior_a·o_a²` (zero
+/// `prior` on the others). With the offset marginalised, the `N` closures of one revisit have the
+/// covariance `σ_i²·I + σ_c²·11ᵀ` per axis (`σ_i` each closure's own, `σ_c² = 1/prior` the revisit's
+/// common one), which is what the offset vertex models exactly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Offset {
+    /// Index (into [`PoseGraph::poses`]) of the offset vertex; its pose is `o`, not a world pose.
+    pub vertex: usize,
+    /// Diagonal information of the offset's prior `o ~ N(0, diag(1/prior))` (along, across, heading),
+    /// counted once per revisit: on its first closure, zero on the others.
+    pub prior: [f64; 3],
 }
 
 /// The 3×3 Jacobians `(∂r/∂e_i, ∂r/∂e_j)` of [`Edge::residual`].
 pub(crate) type Jacobians = ([[f64; 3]; 3], [[f64; 3]; 3]);
+
+/// `e_j ⊕ o` ([`Offset`]) and the Jacobians `(∂q/∂e_j, ∂q/∂o)`:
+///
+/// ```text
+/// ∂q/∂e_j = [[1, 0, −s·o_x − c·o_y], [0, 1, c·o_x − s·o_y], [0, 0, 1]],   ∂q/∂o = [[c, −s, 0], [s, c, 0], [0, 0, 1]]
+/// ```
+///
+/// (`c, s` of `θ_j`).
+pub(crate) fn through_offset(pj: &Pose2, po: &Pose2) -> (Pose2, Jacobians) {
+    let (s, c) = pj.theta.sin_cos();
+    let q = Pose2 { x: pj.x + c * po.x - s * po.y, y: pj.y + s * po.x + c * po.y, theta: pj.theta + po.theta };
+    let qj = [[1.0, 0.0, -s * po.x - c * po.y], [0.0, 1.0, c * po.x - s * po.y], [0.0, 0.0, 1.0]];
+    let qo = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+    (q, (qj, qo))
+}
+
+fn mul3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut r = [[0.0; 3]; 3];
+    for (i, row) in r.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    r
+}
 
 impl Edge {
     /// The residual of Eq. (9) of Zeng et al. in the standard SE(2) form: the pose of `j` seen from
@@ -64,6 +114,40 @@ impl Edge {
             jj = ji;
         }
         (r, (ji, jj))
+    }
+
+    /// [`residual`](Self::residual) at `poses`: from `poses[from]` to `poses[to]`, or to
+    /// `poses[to] ⊕ poses[o]` for an edge measured through a revisit's [`Offset`].
+    pub fn residual_at(&self, poses: &[Pose2]) -> [f64; 3] {
+        match self.offset {
+            None => self.residual(&poses[self.from], &poses[self.to]),
+            Some(o) => self.residual(&poses[self.from], &through_offset(&poses[self.to], &poses[o.vertex]).0),
+        }
+    }
+
+    /// [`linearize`](Self::linearize) at `poses`, with `∂r/∂o` for an edge through an [`Offset`]
+    /// (the chain rule through [`through_offset`]: `∂r/∂e_j = J_q·∂q/∂e_j`, `∂r/∂o = J_q·∂q/∂o`).
+    pub(crate) fn linearize_at(&self, poses: &[Pose2]) -> ([f64; 3], Jacobians, Option<[[f64; 3]; 3]>) {
+        match self.offset {
+            None => {
+                let (r, j) = self.linearize(&poses[self.from], &poses[self.to]);
+                (r, j, None)
+            }
+            Some(o) => {
+                let (q, (qj, qo)) = through_offset(&poses[self.to], &poses[o.vertex]);
+                let (r, (ji, jq)) = self.linearize(&poses[self.from], &q);
+                (r, (ji, mul3(&jq, &qj)), Some(mul3(&jq, &qo)))
+            }
+        }
+    }
+
+    /// The offset prior's cost term `Σ_a prior_a·o_a²` at `poses` (0 without an [`Offset`]): added to
+    /// the edge's `ρ(s)` outside the robust kernel.
+    pub fn prior_term(&self, poses: &[Pose2]) -> f64 {
+        self.offset.map_or(0.0, |o| {
+            let p = &poses[o.vertex];
+            o.prior[0] * p.x * p.x + o.prior[1] * p.y * p.y + o.prior[2] * p.theta * p.theta
+        })
     }
 
     /// The squared weighted residual norm `s = fᵀ Ω f`.
@@ -120,7 +204,7 @@ impl PoseGraph {
         };
         let edges = edges
             .into_iter()
-            .map(|(a, b, delta)| Ok(Edge { from: index(a)?, to: index(b)?, delta, information }))
+            .map(|(a, b, delta)| Ok(Edge { from: index(a)?, to: index(b)?, delta, information, offset: None }))
             .collect::<Result<Vec<_>, MapError>>()?;
         let graph =
             PoseGraph { ids: v.iter().map(|p| p.0).collect(), poses: v.iter().map(|p| p.1).collect(), edges, fixed: 0 };
@@ -164,8 +248,15 @@ impl PoseGraph {
                     e.from, e.to
                 )));
             }
+            if let Some(o) = e.offset.filter(|o| o.vertex >= n || o.vertex == e.to || o.vertex == e.from) {
+                return Err(MapError::Graph(format!(
+                    "edge {k} ({} → {}) is measured through offset vertex {}, which is not another of the {n} poses",
+                    e.from, e.to, o.vertex
+                )));
+            }
             let finite = [e.delta.x, e.delta.y, e.delta.theta].iter().all(|v| v.is_finite())
-                && e.information.iter().flatten().all(|v| v.is_finite());
+                && e.information.iter().flatten().all(|v| v.is_finite())
+                && e.offset.is_none_or(|o| o.prior.iter().all(|v| v.is_finite() && *v >= 0.0));
             if !finite {
                 return Err(MapError::Graph(format!("edge {k} ({} → {}) has a non-finite value", e.from, e.to)));
             }
@@ -234,8 +325,8 @@ pub(crate) fn cost_of(poses: &[Pose2], edges: &[Edge], loss: Loss) -> f64 {
     0.5 * edges
         .iter()
         .map(|e| {
-            let f = e.residual(&poses[e.from], &poses[e.to]);
-            loss.eval(e.squared_norm(&f)).0
+            let f = e.residual_at(poses);
+            loss.eval(e.squared_norm(&f)).0 + e.prior_term(poses)
         })
         .sum::<f64>()
 }
@@ -325,14 +416,16 @@ mod tests {
         let (s, c) = 0.5f64.sin_cos();
         // move 0.3 forward and 0.1 left in i's frame, turn by 0.2
         let pj = Pose2::new(1.0 + 0.3 * c - 0.1 * s, 2.0 + 0.3 * s + 0.1 * c, 0.7);
-        let e = Edge { from: 0, to: 1, delta: Pose2::new(0.3, 0.1, 0.2), information: [[1.0, 0.0, 0.0]; 3] };
+        let e =
+            Edge { from: 0, to: 1, delta: Pose2::new(0.3, 0.1, 0.2), information: [[1.0, 0.0, 0.0]; 3], offset: None };
         let f = e.residual(&pi, &pj);
         assert!(f.iter().all(|v| v.abs() < 1e-12), "{f:?}");
     }
 
     #[test]
     fn jacobians_match_finite_differences() {
-        let e = Edge { from: 0, to: 1, delta: Pose2::new(0.4, -0.2, 0.3), information: [[1.0, 0.0, 0.0]; 3] };
+        let e =
+            Edge { from: 0, to: 1, delta: Pose2::new(0.4, -0.2, 0.3), information: [[1.0, 0.0, 0.0]; 3], offset: None };
         for (pi, pj) in [
             (Pose2::new(1.0, 2.0, 0.5), Pose2::new(1.7, 2.4, 1.1)),
             (Pose2::new(-3.0, 0.2, -2.9), Pose2::new(-2.1, -1.0, 2.8)),
@@ -367,12 +460,47 @@ mod tests {
     }
 
     #[test]
+    fn jacobians_through_an_offset_match_finite_differences() {
+        let o = Offset { vertex: 2, prior: [1.0; 3] };
+        let e = Edge {
+            from: 0,
+            to: 1,
+            delta: Pose2::new(0.4, -0.2, 0.3),
+            information: [[1.0, 0.0, 0.0]; 3],
+            offset: Some(o),
+        };
+        let poses = [Pose2::new(1.0, 2.0, 0.5), Pose2::new(1.7, 2.4, 2.9), Pose2::new(0.03, -0.02, 0.4)];
+        let (r0, (ji, jj), jo) = e.linearize_at(&poses);
+        let jo = jo.expect("∂r/∂o");
+        assert_eq!(r0, e.residual_at(&poses));
+        let h = 1e-6;
+        for (k, j) in [(0, ji), (1, jj), (2, jo)] {
+            for c in 0..3 {
+                let bump = |s: f64| {
+                    let mut p = poses;
+                    match c {
+                        0 => p[k].x += s,
+                        1 => p[k].y += s,
+                        _ => p[k].theta += s,
+                    }
+                    e.residual_at(&p)
+                };
+                let (rp, rm) = (bump(h), bump(-h));
+                for a in 0..3 {
+                    let fd = angle::signed_delta(rm[a], rp[a]) / (2.0 * h);
+                    assert!((fd - j[a][c]).abs() < 1e-6, "vertex {k}: J[{a}][{c}] = {} vs {fd}", j[a][c]);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn residual_is_in_the_from_frame() {
         // j is 1 m ahead of i, i facing north: the residual of a "1 m ahead" measurement is zero, of
         // "1 m to the left" is (1, −1) in i's frame
         let pi = Pose2::new(0.0, 0.0, std::f64::consts::FRAC_PI_2);
         let pj = Pose2::new(0.0, 1.0, std::f64::consts::FRAC_PI_2);
-        let ahead = Edge { from: 0, to: 1, delta: Pose2::new(1.0, 0.0, 0.0), information: [[0.0; 3]; 3] };
+        let ahead = Edge { from: 0, to: 1, delta: Pose2::new(1.0, 0.0, 0.0), information: [[0.0; 3]; 3], offset: None };
         assert!(ahead.residual(&pi, &pj).iter().all(|v| v.abs() < 1e-12));
         let left = Edge { delta: Pose2::new(0.0, 1.0, 0.0), ..ahead };
         let r = left.residual(&pi, &pj);
@@ -383,7 +511,13 @@ mod tests {
     fn relaxation_satisfies_a_single_link_in_one_step() {
         let mut g = PoseGraph {
             poses: vec![Pose2::new(0.0, 0.0, 0.0), Pose2::new(2.0, 0.0, 0.4)],
-            edges: vec![Edge { from: 0, to: 1, delta: Pose2::new(1.0, 0.0, 0.0), information: [[0.0; 3]; 3] }],
+            edges: vec![Edge {
+                from: 0,
+                to: 1,
+                delta: Pose2::new(1.0, 0.0, 0.0),
+                information: [[0.0; 3]; 3],
+                offset: None,
+            }],
             ..Default::default()
         };
         relax(&mut g, 1, 0.5);

@@ -128,6 +128,9 @@ pub struct ExperienceMap {
     /// With [`Params::estimate_link_noise`]: the links' variance factors ([`crate::noise`]), estimated
     /// from the optimised map as the loop closures grow.
     pub(crate) noise: NoiseModel,
+    /// With [`Params::closure_revisit_offset`]: the revisits, their offset vertices and the graph's
+    /// vertex order ([`crate::revisit::Revisits`]).
+    pub(crate) revisits: crate::revisit::Revisits,
 }
 
 fn kind_name(kind: ActionKind) -> &'static str {
@@ -167,6 +170,7 @@ impl ExperienceMap {
             yaw_rate_bias: 0.0,
             noise: NoiseModel::default(),
             arrival: crate::arrival::Arrival::default(),
+            revisits: crate::revisit::Revisits::default(),
         }
     }
 
@@ -352,6 +356,17 @@ impl ExperienceMap {
         self.anchor.or(self.current)
     }
 
+    /// Whether loop closures are measured through their revisit's offset vertex
+    /// ([`Params::closure_revisit_offset`], where it applies).
+    fn revisit_offsets(&self) -> bool {
+        let p = &self.params;
+        p.closure_revisit_offset
+            && self.odometry.closure_keeps_odometry
+            && p.backend == Backend::HuberLm
+            && !p.estimate_link_noise
+            && p.closure_check_chi2 <= 0.0
+    }
+
     /// Whether a link between `a` and `b` exists in either direction.
     fn linked(&self, a: u32, b: u32) -> bool {
         let from = |a: u32, b: u32| self.links_from[a as usize].iter().any(|&k| self.links[k].to == b);
@@ -374,8 +389,11 @@ impl ExperienceMap {
         let robot = from.between(&self.robot_pose());
         let z = robot.compose(&Pose2::new(-p.closure_offset_along_m, 0.0, relative_rad));
         let heading_rad = z.y.atan2(z.x);
-        // A closure that continues a revisit shares its error with the one before (crate::revisit).
-        let own = if crate::revisit::continues(&self.links, to) {
+        // A closure that continues a revisit shares its error with the one before (crate::revisit):
+        // measured through the revisit's offset, it keeps its own share of the variance
+        let own = if self.revisit_offsets() {
+            p.closure_information_with_revisit_offset()
+        } else if crate::revisit::continues(&self.links, to) {
             p.closure_information_in_revisit()
         } else {
             p.closure_information()
@@ -474,6 +492,7 @@ impl ExperienceMap {
         if self.params.backend == Backend::Relaxation {
             return self.relax();
         }
+        let offsets = self.revisit_offsets();
         let p = &self.params;
         let graph = &mut self.graph;
         if graph.edges.len() > self.links.len() {
@@ -483,11 +502,40 @@ impl ExperienceMap {
         let (bias, noise) = (self.yaw_rate_bias, self.noise);
         graph.edges.extend(self.links[known..].iter().map(|l| link_edge(p, l, bias, &noise)));
         graph.poses.clear();
-        graph.poses.extend(self.experiences.iter().map(|e| e.pose));
+        if offsets {
+            // experiences and the revisits' offset vertices in the order they arrived; the closures
+            // measured through their revisit's offset (the first of a revisit carries its prior)
+            let r = &mut self.revisits;
+            r.extend(&self.links, self.experiences.len());
+            let prior = p.revisit_offset_prior();
+            for (k, e) in graph.edges.iter_mut().enumerate() {
+                let l = &self.links[k];
+                e.from = r.experience_vertex[l.from as usize];
+                e.to = r.experience_vertex[l.to as usize];
+                e.offset = r.offset(k, prior);
+            }
+            graph.poses.extend(r.vertices.iter().map(|v| match *v {
+                crate::revisit::Vertex::Experience(id) => self.experiences[id].pose,
+                crate::revisit::Vertex::Offset(o) => r.offsets[o].2,
+            }));
+        } else {
+            graph.poses.extend(self.experiences.iter().map(|e| e.pose));
+        }
         graph.fixed = 0;
         let report = self.solver.solve(graph, &solver);
         let poses = std::mem::take(&mut self.graph.poses);
-        self.store_poses(&poses);
+        if offsets {
+            let mut experiences = vec![Pose2::default(); self.experiences.len()];
+            for (v, q) in self.revisits.vertices.iter().zip(&poses) {
+                match *v {
+                    crate::revisit::Vertex::Experience(id) => experiences[id] = *q,
+                    crate::revisit::Vertex::Offset(o) => self.revisits.offsets[o].2 = *q,
+                }
+            }
+            self.store_poses(&experiences);
+        } else {
+            self.store_poses(&poses);
+        }
         self.graph.poses = poses;
         self.estimate_yaw_rate_bias();
         let report = self.estimate_link_noise().unwrap_or(report);
@@ -575,7 +623,13 @@ impl ExperienceMap {
     /// in the map and is judged again (the arrival test after every optimisation that took a new closure,
     /// the guard at every optimisation), so it comes back when later evidence agrees with it.
     pub fn rejected_links(&self) -> Vec<bool> {
-        let kernel = crate::solve::rejected_closures(&self.pose_graph(), &self.params.solver());
+        // through the revisits' offsets the closures are judged as the solver sees them
+        let solver = self.params.solver();
+        let kernel = if self.revisit_offsets() && self.graph.edges.len() == self.links.len() {
+            crate::solve::rejected_closures(&self.graph, &solver)
+        } else {
+            crate::solve::rejected_closures(&self.pose_graph(), &solver)
+        };
         kernel.iter().zip(&self.links).map(|(&k, l)| k || l.rejected).collect()
     }
 
@@ -665,7 +719,7 @@ pub(crate) fn link_edge(p: &Params, l: &Link, bias: f64, noise: &NoiseModel) -> 
     } else {
         noise.scale(&l.information_in_from_frame(p), l.heading_rad, l.loop_closure)
     };
-    Edge { from: l.from as usize, to: l.to as usize, delta, information }
+    Edge { from: l.from as usize, to: l.to as usize, delta, information, offset: None }
 }
 
 /// `R Ω Rᵀ`, `R` the rotation by `theta` of the `(x, y)` block: an information matrix given in a frame at
@@ -963,10 +1017,10 @@ mod tests {
         let mut edges: Vec<Edge> = (0..n)
             .map(|k| {
                 let j = (k + 1) % n;
-                Edge { from: k, to: j, delta: truth[k].between(&truth[j]), information: info }
+                Edge { from: k, to: j, delta: truth[k].between(&truth[j]), information: info, offset: None }
             })
             .collect();
-        edges.push(Edge { from: 15, to: 45, delta: Pose2::default(), information: info });
+        edges.push(Edge { from: 15, to: 45, delta: Pose2::default(), information: info, offset: None });
         (PoseGraph { poses: truth.clone(), edges, ..Default::default() }, truth)
     }
 
@@ -1017,15 +1071,27 @@ mod tests {
             let p = poses[k - 1];
             let (s, c) = p.theta.sin_cos();
             poses.push(Pose2::new(p.x + c * d.x - s * d.y, p.y + s * d.x + c * d.y, angle::wrap_pi(p.theta + d.theta)));
-            edges.push(Edge { from: k - 1, to: k, delta: d, information: info });
+            edges.push(Edge { from: k - 1, to: k, delta: d, information: info, offset: None });
             if k >= per_lap && k % 6 == 0 {
                 let j = k - per_lap;
-                edges.push(Edge { from: k, to: j, delta: truth[k].between(&truth[j]), information: info });
+                edges.push(Edge {
+                    from: k,
+                    to: j,
+                    delta: truth[k].between(&truth[j]),
+                    information: info,
+                    offset: None,
+                });
             }
         }
         for w in 0..wrong {
             let k = per_lap + 7 + 13 * w;
-            edges.push(Edge { from: k, to: k - per_lap + 15 + 5 * w, delta: Pose2::default(), information: info });
+            edges.push(Edge {
+                from: k,
+                to: k - per_lap + 15 + 5 * w,
+                delta: Pose2::default(),
+                information: info,
+                offset: None,
+            });
         }
         (PoseGraph { poses, edges, ..Default::default() }, truth)
     }
@@ -1078,7 +1144,7 @@ mod tests {
         let (s, c) = pa.theta.sin_cos();
         let (dx, dy) = (pb.x - pa.x, pb.y - pa.y);
         let delta = Pose2::new(c * dx + s * dy + 0.05, -s * dx + c * dy, angle::wrap_pi(pb.theta - pa.theta));
-        warm.edges.push(Edge { from: 40, to: 10, delta, information: Params::default().information() });
+        warm.edges.push(Edge { from: 40, to: 10, delta, information: Params::default().information(), offset: None });
         let mut cold2 = warm.clone();
         cold2.poses = graph.poses.clone();
         let rw = solve(&mut warm, &params);

@@ -213,6 +213,31 @@ pub struct Params {
     pub closure_correlation_across: f64,
     /// The same for the heading (measured 0.54–0.67) (default: `0.0`).
     pub closure_correlation_theta: f64,
+    /// A per-revisit offset unknown (the crate's `revisit` module, [`Offset`](crate::Offset)): every loop
+    /// closure of one revisit (a run of closures onto neighbouring old experiences,
+    /// [`revisit::previous`](crate::revisit::previous)) is measured from `e_j ⊕ o_r`, the matched
+    /// experience displaced by the revisit's offset `o_r` (along, across, heading in the matched
+    /// experience's frame), a vertex of the map's graph with the prior
+    /// `o_r ~ N(0, diag(σ_c,along², σ_c,across², σ_c,θ²))` (`closure_revisit_sigma_*`); each closure then
+    /// keeps its own σ_i² = σ_closure² − σ_c² per axis, so one closure alone weighs as before and the `N`
+    /// closures of a revisit have the covariance `σ_i²·I + σ_c²·11ᵀ`, modelled exactly instead of as
+    /// independent. Replaces the AR(1) scaling (`closure_correlation_*` are then not used). With
+    /// [`closure_keeps_odometry`](cogmap_core::OdometryParams::closure_keeps_odometry) and the `huber_lm`
+    /// back end only, and not together with [`estimate_link_noise`](Self::estimate_link_noise) or the
+    /// arrival test ([`closure_check_chi2`](Self::closure_check_chi2)), whose statistics know no offset
+    /// vertex (then it is not used). Off by default: see the README, issue #13 (default: `false`).
+    pub closure_revisit_offset: bool,
+    /// σ_c of a revisit's common along-track offset, metres: the part of [`closure_sigma_along_m`](Self::closure_sigma_along_m)
+    /// that consecutive closures share. Measured with `cogmap evaluate` (lag correlations of the along-track
+    /// error on the default bag: 0.46, 0.37, 0.30, 0.27, 0.19 at lags 1, 2, 3, 5, 8; the long-lag 0.19 is
+    /// the shared share of the variance, `√0.19·0.017` = 0.007); `0` holds the axis at zero (default: `0.007`).
+    pub closure_revisit_sigma_along_m: f64,
+    /// σ_c of a revisit's common across-track offset, metres: measured between revisits 16–23 mm (within
+    /// one revisit 3–5 mm, lag-one correlation 0.983–0.998); below `closure_sigma_across_m` (default: `0.016`).
+    pub closure_revisit_sigma_across_m: f64,
+    /// σ_c of a revisit's common heading offset, radians; `0` (not modelled: the heading's decay with the
+    /// lag was not measured) holds it at zero (default: `0.0`).
+    pub closure_revisit_sigma_theta_rad: f64,
     /// σ of an odometry link's position error, metres: the scale that `weight_xy` stands for, so that a
     /// closure's position weight is `weight_xy·(link_sigma_xy_m/σ)²`. Measured with `cogmap evaluate
     /// --truth <bag>.gt.csv` (odometry links against the simulator's exact ground truth; the recorded
@@ -290,6 +315,10 @@ impl Default for Params {
             closure_correlation_along: 0.0,
             closure_correlation_across: 0.0,
             closure_correlation_theta: 0.0,
+            closure_revisit_offset: false,
+            closure_revisit_sigma_along_m: 0.007,
+            closure_revisit_sigma_across_m: 0.016,
+            closure_revisit_sigma_theta_rad: 0.0,
             link_sigma_xy_m: 0.002,
             link_sigma_theta_rad: 0.008,
             closure_check_chi2: 0.0,
@@ -367,6 +396,13 @@ impl Params {
         ] {
             check(key, value, (0.0..1.0).contains(&value), "in [0, 1)")?;
         }
+        for (key, value, total) in [
+            ("closure_revisit_sigma_along_m", self.closure_revisit_sigma_along_m, self.closure_sigma_along_m),
+            ("closure_revisit_sigma_across_m", self.closure_revisit_sigma_across_m, self.closure_sigma_across_m),
+            ("closure_revisit_sigma_theta_rad", self.closure_revisit_sigma_theta_rad, self.closure_sigma_theta_rad),
+        ] {
+            check(key, value, (0.0..total).contains(&value), "in [0, the closure's σ on that axis)")?;
+        }
         check(
             "closure_offset_along_m",
             self.closure_offset_along_m,
@@ -431,6 +467,40 @@ impl Params {
         }
         o
     }
+
+    /// [`closure_information`](Self::closure_information) of a closure measured through its revisit's
+    /// offset ([`closure_revisit_offset`](Self::closure_revisit_offset)): the closure's own share of the
+    /// variance, `σ_i² = σ_closure² − σ_c²` per axis,
+    /// ```text
+    /// Ω_i = diag(w_xy·σ_link,xy²/(σ_along² − σ_c,along²), w_xy·σ_link,xy²/(σ_across² − σ_c,across²), w_θ·σ_link,θ²/(σ_θ² − σ_c,θ²))
+    /// ```
+    pub fn closure_information_with_revisit_offset(&self) -> [[f64; 3]; 3] {
+        let own = |link: f64, total: f64, common: f64| link * link / (total * total - common * common);
+        let along =
+            self.weight_xy * own(self.link_sigma_xy_m, self.closure_sigma_along_m, self.closure_revisit_sigma_along_m);
+        let across = self.weight_xy
+            * own(self.link_sigma_xy_m, self.closure_sigma_across_m, self.closure_revisit_sigma_across_m);
+        let theta = self.weight_theta
+            * own(self.link_sigma_theta_rad, self.closure_sigma_theta_rad, self.closure_revisit_sigma_theta_rad);
+        [[along, 0.0, 0.0], [0.0, across, 0.0], [0.0, 0.0, theta]]
+    }
+
+    /// The diagonal information of a revisit offset's prior, in the map's weights,
+    /// `(w_xy·(σ_link,xy/σ_c,along)², w_xy·(σ_link,xy/σ_c,across)², w_θ·(σ_link,θ/σ_c,θ)²)`; an axis with
+    /// `σ_c = 0` gets [`HELD`](Self::HELD) (the offset stays at zero on it).
+    pub fn revisit_offset_prior(&self) -> [f64; 3] {
+        let prior =
+            |w: f64, link: f64, common: f64| if common > 0.0 { w * (link / common).powi(2) } else { Self::HELD };
+        [
+            prior(self.weight_xy, self.link_sigma_xy_m, self.closure_revisit_sigma_along_m),
+            prior(self.weight_xy, self.link_sigma_xy_m, self.closure_revisit_sigma_across_m),
+            prior(self.weight_theta, self.link_sigma_theta_rad, self.closure_revisit_sigma_theta_rad),
+        ]
+    }
+
+    /// The prior information that holds an offset axis with `σ_c = 0` at zero (`1e12`: a step of
+    /// `1e-12` of the gradient).
+    pub const HELD: f64 = 1e12;
 
     /// The solver settings these parameters imply.
     pub fn solver(&self) -> SolverParams {

@@ -27,7 +27,9 @@
 //!
 //! The rule is on the links alone, so a reloaded map continues as the original would and `cogmap
 //! evaluate` measures `ρ` on exactly the pairs the map scales.
+use crate::graph::Offset;
 use crate::map::Link;
+use cogmap_core::Pose2;
 
 /// Links back (in creation order) in which a new closure looks for the closure it continues: up to two
 /// odometry links between two closures of one revisit (the traverse made a new experience or two where
@@ -69,6 +71,65 @@ pub fn pairs(links: &[Link]) -> Vec<(usize, usize)> {
 pub fn information_fraction(rho: f64) -> f64 {
     let r = rho.clamp(0.0, 1.0);
     (1.0 - r) / (1.0 + r)
+}
+
+/// A vertex of the map's graph with [`Params::closure_revisit_offset`](crate::Params::closure_revisit_offset):
+/// an experience (by id) or a revisit's offset (by revisit number).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Vertex {
+    Experience(usize),
+    Offset(usize),
+}
+
+/// The map's revisits and their offset vertices ([`Offset`]): a pure function of the links in their
+/// order, so a reloaded map groups its closures as the original did. A closure that does not continue
+/// a revisit ([`previous`]) starts one, and its offset vertex enters the graph then, after the
+/// experiences its links name so far: vertices only append, so the solver's kept ordering, its low-rank
+/// updates and its deferral of a cheap closure work as without offsets.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct Revisits {
+    /// The graph's vertices in order.
+    pub(crate) vertices: Vec<Vertex>,
+    /// The vertex of each experience.
+    pub(crate) experience_vertex: Vec<usize>,
+    /// Per revisit: its offset vertex, the link that started it, and the offset's current estimate.
+    pub(crate) offsets: Vec<(usize, usize, Pose2)>,
+    /// Per link grouped so far: the revisit of a loop closure, `None` for odometry.
+    pub(crate) of_link: Vec<Option<usize>>,
+}
+
+impl Revisits {
+    fn add_experiences(&mut self, up_to: usize) {
+        while self.experience_vertex.len() < up_to {
+            self.experience_vertex.push(self.vertices.len());
+            self.vertices.push(Vertex::Experience(self.experience_vertex.len() - 1));
+        }
+    }
+
+    /// Groups the links not grouped yet and gives vertices to `experiences` experiences.
+    pub(crate) fn extend(&mut self, links: &[Link], experiences: usize) {
+        for k in self.of_link.len()..links.len() {
+            let l = &links[k];
+            self.add_experiences(l.from.max(l.to) as usize + 1);
+            let revisit = l.loop_closure.then(|| {
+                previous(&links[..k], l.to).and_then(|j| self.of_link[j]).unwrap_or_else(|| {
+                    self.offsets.push((self.vertices.len(), k, Pose2::default()));
+                    self.vertices.push(Vertex::Offset(self.offsets.len() - 1));
+                    self.offsets.len() - 1
+                })
+            });
+            self.of_link.push(revisit);
+        }
+        self.add_experiences(experiences);
+    }
+
+    /// The offset of link `k` (grouped): its revisit's vertex, with `prior` when it started the revisit.
+    pub(crate) fn offset(&self, k: usize, prior: [f64; 3]) -> Option<Offset> {
+        self.of_link[k].map(|r| {
+            let (vertex, first, _) = self.offsets[r];
+            Offset { vertex, prior: if first == k { prior } else { [0.0; 3] } }
+        })
+    }
 }
 
 #[cfg(test)]

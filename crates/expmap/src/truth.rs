@@ -167,8 +167,8 @@ mod tests {
         let g = PoseGraph {
             poses: vec![Pose2::default(); 7],
             edges: vec![
-                crate::Edge { from: 1, to: 5, delta: Pose2::default(), information: [[1.0; 3]; 3] },
-                crate::Edge { from: 6, to: 2, delta: Pose2::default(), information: [[1.0; 3]; 3] },
+                crate::Edge { from: 1, to: 5, delta: Pose2::default(), information: [[1.0; 3]; 3], offset: None },
+                crate::Edge { from: 6, to: 2, delta: Pose2::default(), information: [[1.0; 3]; 3], offset: None },
             ],
             ..Default::default()
         };

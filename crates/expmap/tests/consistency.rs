@@ -41,11 +41,11 @@ fn laps_with(laps: usize, seed: u64, sigma_odo: f64) -> (PoseGraph, Vec<Pose2>) 
         let m = noisy(truth[k - 1].between(&truth[k]), sigma_odo, &mut rng);
         let p = g.poses[k - 1].compose(&m);
         g.poses.push(p);
-        g.edges.push(Edge { from: k - 1, to: k, delta: m, information: info(sigma_odo) });
+        g.edges.push(Edge { from: k - 1, to: k, delta: m, information: info(sigma_odo), offset: None });
         if k >= PER_LAP && k % 10 == 5 {
             let j = k - PER_LAP;
             let delta = noisy(truth[k].between(&truth[j]), SIGMA_LC, &mut rng);
-            g.edges.push(Edge { from: k, to: j, delta, information: info(SIGMA_LC) });
+            g.edges.push(Edge { from: k, to: j, delta, information: info(SIGMA_LC), offset: None });
         }
     }
     (g, truth)
@@ -55,7 +55,13 @@ fn laps_with(laps: usize, seed: u64, sigma_odo: f64) -> (PoseGraph, Vec<Pose2>) 
 /// poses are `shift` apart), and all of them the same claim, so they agree with each other.
 fn wrong_group(g: &mut PoseGraph, ks: std::ops::Range<usize>, shift: usize) -> Vec<usize> {
     ks.map(|k| {
-        g.edges.push(Edge { from: k, to: k - PER_LAP + shift, delta: Pose2::default(), information: info(SIGMA_LC) });
+        g.edges.push(Edge {
+            from: k,
+            to: k - PER_LAP + shift,
+            delta: Pose2::default(),
+            information: info(SIGMA_LC),
+            offset: None,
+        });
         g.edges.len() - 1
     })
     .collect()
@@ -76,7 +82,13 @@ fn gnc() -> SolverParams {
 fn the_arrival_test_rejects_a_single_gross_closure_and_keeps_the_correct_ones() {
     let (mut g, _) = laps(2, 1);
     // one closure 30 poses (~1.9 m) off what it claims, on a 40-pose loop of ~4 mm odometry drift
-    g.edges.push(Edge { from: 160, to: 120, delta: Pose2::new(0.0, 0.0, 0.0), information: info(SIGMA_LC) });
+    g.edges.push(Edge {
+        from: 160,
+        to: 120,
+        delta: Pose2::new(0.0, 0.0, 0.0),
+        information: info(SIGMA_LC),
+        offset: None,
+    });
     let c = check_closures(&g, &CheckParams { chi2: consistency::CHI2_3_999, pair_chi2: 0.0 });
     let gross = g.edges.len() - 1;
     assert!(c.by_chi2[gross], "the gross closure passes the χ² test");

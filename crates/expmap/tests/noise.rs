@@ -35,7 +35,7 @@ fn graph(params: &Params, seed: u64) -> (PoseGraph, Vec<f64>, Vec<bool>) {
         d.y += along * h.sin() + across * h.cos();
         d.theta += noise(SIGMA[2]);
         poses.push(poses[k - 1].compose(&d));
-        edges.push(Edge { from: k - 1, to: k, delta: d, information: odometry });
+        edges.push(Edge { from: k - 1, to: k, delta: d, information: odometry, offset: None });
         axes.push(h);
         flags.push(false);
         if k >= per_lap && k % 3 == 0 {
@@ -44,7 +44,7 @@ fn graph(params: &Params, seed: u64) -> (PoseGraph, Vec<f64>, Vec<bool>) {
             d.x += noise(SIGMA[3]);
             d.y += noise(SIGMA[3]);
             d.theta += noise(SIGMA[4]);
-            edges.push(Edge { from: k, to: j, delta: d, information: closure });
+            edges.push(Edge { from: k, to: j, delta: d, information: closure, offset: None });
             axes.push(d.y.atan2(d.x));
             flags.push(true);
         }

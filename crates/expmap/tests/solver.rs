@@ -36,13 +36,13 @@ fn random_graph(rng: &mut ChaCha8Rng, n: usize, exact: bool) -> (PoseGraph, Vec<
     let mut edges = Vec::new();
     for k in 1..n {
         let d = noise(rng, truth[k - 1].between(&truth[k]));
-        edges.push(Edge { from: k - 1, to: k, delta: d, information: info(rng) });
+        edges.push(Edge { from: k - 1, to: k, delta: d, information: info(rng), offset: None });
     }
     for _ in 0..n / 3 {
         let (i, j) = (rng.gen_range(0..n), rng.gen_range(0..n));
         if i.abs_diff(j) > 1 {
             let d = noise(rng, truth[i].between(&truth[j]));
-            edges.push(Edge { from: i, to: j, delta: d, information: info(rng) });
+            edges.push(Edge { from: i, to: j, delta: d, information: info(rng), offset: None });
         }
     }
     let poses = truth

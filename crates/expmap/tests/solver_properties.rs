@@ -43,7 +43,13 @@ fn graph(n: usize, steps: &[(f64, f64)], loops: &[(usize, usize)], weights: &[f6
     let edges = pairs
         .iter()
         .enumerate()
-        .map(|(k, &(i, j))| Edge { from: i, to: j, delta: poses[i].between(&poses[j]), information: info(k) })
+        .map(|(k, &(i, j))| Edge {
+            from: i,
+            to: j,
+            delta: poses[i].between(&poses[j]),
+            information: info(k),
+            offset: None,
+        })
         .collect();
     PoseGraph { poses, ids: Vec::new(), edges, fixed: 0 }
 }
@@ -118,7 +124,7 @@ proptest! {
                 *v = (0..3).map(|u| (0..3).map(|w| b[u][r] * e.information[u][w] * b[w][q]).sum::<f64>()).sum();
             }
         }
-        reversed.edges[k] = Edge { from: e.to, to: e.from, delta: inv, information: info };
+        reversed.edges[k] = Edge { from: e.to, to: e.from, delta: inv, information: info, offset: None };
         let start = perturbed(&g, &noise, 0.02);
         let (mut one, mut other) = (start.clone(), start);
         other.edges = reversed.edges.clone();
@@ -132,7 +138,7 @@ proptest! {
         let mut exact = perturbed(&truth, &noise, 0.05);
         let t = truth.edges[k];
         let inv = t.delta.between(&Pose2::new(0.0, 0.0, 0.0));
-        exact.edges[k] = Edge { from: t.to, to: t.from, delta: inv, information: info };
+        exact.edges[k] = Edge { from: t.to, to: t.from, delta: inv, information: info, offset: None };
         let r = solve(&mut exact, &least_squares());
         let e = max_pose_error(&exact.poses, &truth.poses);
         prop_assert!(r.final_cost < 1e-12 && e < 1e-6, "{e} from the truth with edge {k} reversed: {r:?}");

@@ -48,17 +48,23 @@ pub fn laps(n: usize, seed: u64, n_wrong: usize, information: impl Fn(f64) -> [[
     for k in 1..n {
         let m = noisy(truth[k - 1].between(&truth[k]), &n_odo, &mut rng);
         poses.push(poses[k - 1].compose(&m));
-        edges.push(Edge { from: k - 1, to: k, delta: m, information: information(SIGMA_ODOMETRY) });
+        edges.push(Edge { from: k - 1, to: k, delta: m, information: information(SIGMA_ODOMETRY), offset: None });
         if k >= PER_LAP && rng.gen_bool(p_closure.min(1.0)) {
             let j = k - PER_LAP;
             let delta = noisy(truth[k].between(&truth[j]), &n_lc, &mut rng);
             closures.push((edges.len(), true));
-            edges.push(Edge { from: k, to: j, delta, information: information(SIGMA_CLOSURE) });
+            edges.push(Edge { from: k, to: j, delta, information: information(SIGMA_CLOSURE), offset: None });
         }
         for _ in wrong_at.iter().filter(|&&w| w == k) {
             let j = rng.gen_range(0..k - PER_LAP / 2);
             closures.push((edges.len(), false));
-            edges.push(Edge { from: k, to: j, delta: Pose2::default(), information: information(SIGMA_CLOSURE) });
+            edges.push(Edge {
+                from: k,
+                to: j,
+                delta: Pose2::default(),
+                information: information(SIGMA_CLOSURE),
+                offset: None,
+            });
         }
     }
     Laps { truth, graph: PoseGraph { poses, edges, ..Default::default() }, closures }

@@ -33,7 +33,7 @@ impl Kernel {
         0.5 * edges
             .iter()
             .zip(closure)
-            .map(|(e, &lc)| self.eval(e.squared_norm(&e.residual(&poses[e.from], &poses[e.to])), lc).0)
+            .map(|(e, &lc)| self.eval(e.squared_norm(&e.residual_at(poses)), lc).0 + e.prior_term(poses))
             .sum::<f64>()
     }
 }
@@ -127,6 +127,15 @@ pub(super) fn add_gradient(g: &mut [f64], v: usize, j: &M3, gf: &[f64; 3]) {
     }
 }
 
+/// `g_v += diag(prior)·o`: the gradient of an offset prior `½ Σ prior_a·o_a²` ([`Offset`](crate::graph::Offset)).
+fn add_prior_gradient(g: &mut [f64], v: usize, prior: &[f64; 3], o: &Pose2) {
+    if v != usize::MAX {
+        for (a, x) in [o.x, o.y, o.theta].into_iter().enumerate() {
+            g[3 * v + a] += prior[a] * x;
+        }
+    }
+}
+
 /// The cost and gradient `g` at `poses`, without `H`; `var` is each pose's variable block
 /// (`usize::MAX` for the fixed one), [`Pattern::var`] or that extended by appended poses.
 pub(super) fn gradient(
@@ -152,14 +161,18 @@ pub(super) fn add_gradient_of(
 ) -> f64 {
     let mut cost = 0.0;
     for (e, &lc) in edges.iter().zip(closure) {
-        let (f, (ji, jj)) = e.linearize(&poses[e.from], &poses[e.to]);
+        let (f, (ji, jj), jo) = e.linearize_at(poses);
         let (rho, w) = kernel.eval(e.squared_norm(&f), lc);
-        cost += 0.5 * rho;
+        cost += 0.5 * (rho + e.prior_term(poses));
         let of = mat_vec(&e.information, &f);
         let gf = [w * of[0], w * of[1], w * of[2]];
         add_gradient(g, var[e.from], &ji, &gf);
         if e.from != e.to {
             add_gradient(g, var[e.to], &jj, &gf);
+        }
+        if let (Some(o), Some(jo)) = (e.offset, jo) {
+            add_gradient(g, var[o.vertex], &jo, &gf);
+            add_prior_gradient(g, var[o.vertex], &o.prior, &poses[o.vertex]);
         }
     }
     cost
@@ -179,10 +192,12 @@ pub(super) fn linearize(
     g.iter_mut().for_each(|v| *v = 0.0);
     let mut cost = 0.0;
     let poses = &graph.poses;
-    for ((e, &(sii, sjj, sij)), &lc) in graph.edges.iter().zip(&pat.slots).zip(&pat.closure) {
-        let (f, (ji, jj)) = e.linearize(&poses[e.from], &poses[e.to]);
+    for (((e, &(sii, sjj, sij)), &lc), offset_slots) in
+        graph.edges.iter().zip(&pat.slots).zip(&pat.closure).zip(&pat.offset_slots)
+    {
+        let (f, (ji, jj), jo) = e.linearize_at(poses);
         let (rho, w) = kernel.eval(e.squared_norm(&f), lc);
-        cost += 0.5 * rho;
+        cost += 0.5 * (rho + e.prior_term(poses));
         // IRLS (Ceres' choice for ρ'' < 0): gradient ρ'·JᵀΩf, Hessian ρ'·JᵀΩJ
         let om = e.information.map(|row| row.map(|v| v * w));
         let gf = mat_vec(&om, &f);
@@ -193,6 +208,19 @@ pub(super) fn linearize(
             pat.add_block(h, sjj, &mul(&mul(&transpose(&jj), &om), &jj));
             pat.add_block(h, sij, &mul(&jit_om, &jj));
             add_gradient(g, pat.var[e.to], &jj, &gf);
+        }
+        // through a revisit's offset: the blocks of o with itself (plus its prior) and with both ends
+        if let (Some(o), Some(jo), Some([soo, sio, sjo])) = (e.offset, jo, offset_slots) {
+            let jot_om = mul(&transpose(&jo), &om);
+            let mut hoo = mul(&jot_om, &jo);
+            for (a, p) in o.prior.iter().enumerate() {
+                hoo[a][a] += p;
+            }
+            pat.add_block(h, *soo, &hoo);
+            pat.add_block(h, *sio, &mul(&jit_om, &jo));
+            pat.add_block(h, *sjo, &mul(&mul(&transpose(&jj), &om), &jo));
+            add_gradient(g, pat.var[o.vertex], &jo, &gf);
+            add_prior_gradient(g, pat.var[o.vertex], &o.prior, &poses[o.vertex]);
         }
     }
     for (k, d) in diag.iter_mut().enumerate() {

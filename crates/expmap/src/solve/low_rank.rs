@@ -138,6 +138,7 @@ fn low_rank_applies(pat: &Pattern, graph: &PoseGraph) -> bool {
         && pat.fixed == graph.fixed
         && graph.edges.len() > ne
         && pat.endpoints.iter().zip(&graph.edges).all(|(&(a, b), e)| a == e.from && b == e.to)
+        && pat.offsets_match(graph)
         && graph.edges[ne..].iter().all(|e| e.from != e.to)
 }
 
@@ -164,7 +165,7 @@ impl Growth {
         var.extend(nv..nv + k);
         let mut touched = Vec::new();
         for e in &graph.edges[pat.endpoints.len()..] {
-            for v in [var[e.from], var[e.to]] {
+            for v in [var[e.from], var[e.to]].into_iter().chain(e.offset.map(|o| var[o.vertex])) {
                 if v < nv && !touched.contains(&v) {
                     touched.push(v);
                 }
@@ -268,10 +269,20 @@ impl Growth {
         let dim = 3 * (self.touched.len() + self.k);
         let mut e_mat = vec![0.0; dim * dim];
         for (e, &lc) in graph.edges[pat.endpoints.len()..].iter().zip(closure) {
-            let (f, (ji, jj)) = e.linearize(&graph.poses[e.from], &graph.poses[e.to]);
+            let (f, (ji, jj), jo) = e.linearize_at(&graph.poses);
             let (_, wt) = kernel.eval(e.squared_norm(&f), lc);
             let om: M3 = e.information.map(|row| row.map(|v| v * wt));
-            let blocks = [(self.local(self.var[e.from]), ji), (self.local(self.var[e.to]), jj)];
+            let mut blocks = vec![(self.local(self.var[e.from]), ji), (self.local(self.var[e.to]), jj)];
+            if let (Some(o), Some(jo)) = (e.offset, jo) {
+                // the revisit's offset vertex: a third block, and its prior on its diagonal
+                let lo = self.local(self.var[o.vertex]);
+                blocks.push((lo, jo));
+                if let Some(lo) = lo {
+                    for (a, p) in o.prior.iter().enumerate() {
+                        e_mat[(3 * lo + a) * dim + 3 * lo + a] += p;
+                    }
+                }
+            }
             for &(la, ja) in &blocks {
                 let Some(la) = la else { continue };
                 let jat_om = mul(&transpose(&ja), &om);

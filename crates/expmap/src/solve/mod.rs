@@ -350,7 +350,7 @@ impl Solver {
             .iter()
             .zip(&closure)
             .filter(|(_, &c)| c)
-            .map(|(e, _)| e.squared_norm(&e.residual(&graph.poses[e.from], &graph.poses[e.to])))
+            .map(|(e, _)| e.squared_norm(&e.residual_at(&graph.poses)))
             .fold(0.0f64, f64::max);
         let initial_cost = Kernel::new(params).cost(&graph.poses, &graph.edges, &closure);
         let mut phi = largest.max(params.dcs_phi);
@@ -412,10 +412,14 @@ pub fn rejected_closures(graph: &PoseGraph, params: &SolverParams) -> Vec<bool> 
         .iter()
         .zip(&closure)
         .map(|(e, &lc)| {
-            if !lc || e.from >= graph.poses.len() || e.to >= graph.poses.len() {
+            if !lc
+                || e.from >= graph.poses.len()
+                || e.to >= graph.poses.len()
+                || e.offset.is_some_and(|o| o.vertex >= graph.poses.len())
+            {
                 return false;
             }
-            let s = e.squared_norm(&e.residual(&graph.poses[e.from], &graph.poses[e.to]));
+            let s = e.squared_norm(&e.residual_at(&graph.poses));
             kernel.eval(s, true).1 < REJECTED_WEIGHT
         })
         .collect()
@@ -444,12 +448,14 @@ mod tests {
     fn square(closure_error: Pose2) -> PoseGraph {
         use std::f64::consts::FRAC_PI_2;
         let step = Pose2::new(1.0, 0.0, FRAC_PI_2);
-        let mut edges: Vec<Edge> = (0..3).map(|k| Edge { from: k, to: k + 1, delta: step, information: I3 }).collect();
+        let mut edges: Vec<Edge> =
+            (0..3).map(|k| Edge { from: k, to: k + 1, delta: step, information: I3, offset: None }).collect();
         edges.push(Edge {
             from: 3,
             to: 0,
             delta: Pose2::new(1.0 + closure_error.x, closure_error.y, FRAC_PI_2 + closure_error.theta),
             information: I3,
+            offset: None,
         });
         let poses = vec![
             Pose2::new(0.0, 0.0, 0.0),
@@ -495,7 +501,13 @@ mod tests {
         assert_eq!(s.pattern.as_ref().map(|p| p.structure.row_idx().len()), before);
         assert!(r.final_cost < 1e-12, "{r:?}");
         // a new edge changes the pattern
-        g.edges.push(Edge { from: 1, to: 3, delta: Pose2::new(1.0, 1.0, std::f64::consts::PI), information: I3 });
+        g.edges.push(Edge {
+            from: 1,
+            to: 3,
+            delta: Pose2::new(1.0, 1.0, std::f64::consts::PI),
+            information: I3,
+            offset: None,
+        });
         let r = s.solve(&mut g, &SolverParams::default());
         assert!(r.final_cost < 1e-10, "{r:?}");
     }
@@ -512,14 +524,14 @@ mod tests {
         let p2 = g.poses[2];
         let (sn, cs) = p2.theta.sin_cos();
         g.poses.push(Pose2::new(p2.x + cs * d.x - sn * d.y, p2.y + sn * d.x + cs * d.y, p2.theta));
-        g.edges.push(Edge { from: 2, to: 4, delta: d, information: I3 });
+        g.edges.push(Edge { from: 2, to: 4, delta: d, information: I3, offset: None });
         let before = g.poses.clone();
         let r = s.solve(&mut g, &params);
         assert_eq!((r.iterations, r.termination), (0, Termination::FunctionTolerance), "{r:?}");
         assert_eq!(g.poses, before);
         assert!((r.final_cost - first.final_cost).abs() < 1e-12);
         // a closure 4 → 0 that disagrees by 0.3 m is solved
-        g.edges.push(Edge { from: 4, to: 0, delta: Pose2::new(0.3, 0.0, 0.0), information: I3 });
+        g.edges.push(Edge { from: 4, to: 0, delta: Pose2::new(0.3, 0.0, 0.0), information: I3, offset: None });
         let r = s.solve(&mut g, &params);
         assert!(r.iterations > 0 && r.final_cost < r.initial_cost, "{r:?}");
         // and gives what a fresh solver gives
@@ -546,10 +558,16 @@ mod tests {
                 angle::wrap_pi(p.theta + step.theta),
             );
             if k + 1 < n {
-                full.edges.push(Edge { from: k, to: k + 1, delta: step, information: I3 });
+                full.edges.push(Edge { from: k, to: k + 1, delta: step, information: I3, offset: None });
             }
             if k >= 20 && k % 20 == 0 {
-                full.edges.push(Edge { from: k, to: k - 20, delta: Pose2::new(0.05, 0.02, 0.01), information: I3 });
+                full.edges.push(Edge {
+                    from: k,
+                    to: k - 20,
+                    delta: Pose2::new(0.05, 0.02, 0.01),
+                    information: I3,
+                    offset: None,
+                });
             }
         }
         let mut s = Solver::new();
@@ -608,13 +626,20 @@ mod tests {
                     to: k + 1,
                     delta: step,
                     information: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 10.0]],
+                    offset: None,
                 });
             }
             if k >= 10 && k % 10 == 0 {
-                g.edges.push(Edge { from: k, to: k - 10, delta: Pose2::new(0.03, -0.02, 0.01), information: I3 });
+                g.edges.push(Edge {
+                    from: k,
+                    to: k - 10,
+                    delta: Pose2::new(0.03, -0.02, 0.01),
+                    information: I3,
+                    offset: None,
+                });
             }
         }
-        let closure = Edge { from: 35, to: 22, delta: Pose2::new(0.05, 0.04, -0.02), information: I3 };
+        let closure = Edge { from: 35, to: 22, delta: Pose2::new(0.05, 0.04, -0.02), information: I3, offset: None };
         (g, closure)
     }
 
@@ -708,9 +733,9 @@ mod tests {
             let p = g.poses[k];
             let (sn, cs) = p.theta.sin_cos();
             g.poses.push(Pose2::new(p.x + cs * 0.2 + 0.01, p.y + sn * 0.2, angle::wrap_pi(p.theta + 0.15)));
-            g.edges.push(Edge { from: k, to: k + 1, delta: step, information });
+            g.edges.push(Edge { from: k, to: k + 1, delta: step, information, offset: None });
         }
-        g.edges.push(Edge { from: 42, to: 20, delta: Pose2::new(0.05, -0.03, 0.02), information: I3 });
+        g.edges.push(Edge { from: 42, to: 20, delta: Pose2::new(0.05, -0.03, 0.02), information: I3, offset: None });
         (s, g)
     }
 
@@ -746,7 +771,7 @@ mod tests {
         let rmse = aligned_rmse_of(&g.poses, &cold.poses);
         assert!(rmse < 1e-3, "warm and cold optima differ by {rmse}");
         // a second new closure adds to the same kept factorisation
-        let second = Edge { from: 38, to: 12, delta: Pose2::new(0.0, 0.02, 0.0), information: I3 };
+        let second = Edge { from: 38, to: 12, delta: Pose2::new(0.0, 0.02, 0.0), information: I3, offset: None };
         g.edges.push(second);
         cold.edges.push(second);
         let r2 = s.solve(&mut g, &params);
@@ -764,7 +789,7 @@ mod tests {
         let near = |g: &PoseGraph, from: usize, to: usize| {
             let mut delta = g.poses[from].between(&g.poses[to]);
             delta.x += 0.001;
-            Edge { from, to, delta, information: I3 }
+            Edge { from, to, delta, information: I3, offset: None }
         };
         let added = 0.5 * 0.001f64.powi(2);
         assert!(added < 1e-3 * c0, "the chain's cost {c0} dwarfs a closure's");

@@ -32,6 +32,11 @@ pub(super) struct Pattern {
     pub(super) n_above: Vec<usize>,
     /// Per edge: `(ii, jj, ij)` slots.
     pub(super) slots: Vec<(Slot, Slot, Slot)>,
+    /// Per edge measured through a revisit's offset vertex `o` ([`Offset`](crate::graph::Offset)): the
+    /// `(oo, io, jo)` slots (`i` = `from`, `j` = `to`); `None` for the others.
+    pub(super) offset_slots: Vec<Option<[Slot; 3]>>,
+    /// Per edge: its offset vertex, if any.
+    pub(super) offset_vertices: Vec<Option<usize>>,
     /// Per edge: a loop closure ([`PoseGraph::loop_closures`]), guarded by DCS.
     pub(super) closure: Vec<bool>,
     /// Elimination order of the variable blocks (`order[k]` is eliminated `k`-th).
@@ -57,6 +62,14 @@ impl Pattern {
             && self.fixed == graph.fixed
             && self.endpoints.len() == graph.edges.len()
             && self.endpoints.iter().zip(&graph.edges).all(|(&(a, b), e)| a == e.from && b == e.to)
+            && self.offsets_match(graph)
+    }
+
+    /// Whether every edge of `graph` goes through the offset vertex its slots were made for.
+    pub(super) fn offsets_match(&self, graph: &PoseGraph) -> bool {
+        self.offset_slots.len() <= graph.edges.len()
+            && self.offset_slots.iter().zip(&graph.edges).all(|(s, e)| s.is_some() == e.offset.is_some())
+            && self.offset_vertices.iter().zip(&graph.edges).all(|(v, e)| *v == e.offset.map(|o| o.vertex))
     }
 
     /// The pattern of `graph`, ordered by AMD, or by `reuse` (a previous pattern's [`order`](Self::order),
@@ -90,6 +103,17 @@ impl Pattern {
         let (col_ptr, row_idx) = upper_triangle(&above);
         let n = col_ptr.len() - 1;
         let slots = graph.edges.iter().map(|e| edge_slots(var[e.from], var[e.to], &above)).collect();
+        let offset_slots = graph
+            .edges
+            .iter()
+            .map(|e| {
+                e.offset.map(|o| {
+                    let (_, soo, sio) = edge_slots(var[e.from], var[o.vertex], &above);
+                    let (_, _, sjo) = edge_slots(var[e.to], var[o.vertex], &above);
+                    [soo, sio, sjo]
+                })
+            })
+            .collect();
         let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
         let symbolic = factorize_symbolic_cholesky(
             structure.as_ref(),
@@ -112,6 +136,8 @@ impl Pattern {
             structure,
             n_above: above.iter().map(Vec::len).collect(),
             slots,
+            offset_slots,
+            offset_vertices: graph.edges.iter().map(|e| e.offset.map(|o| o.vertex)).collect(),
             closure: loop_closures(n_poses, &graph.edges),
             order: fwd,
             symbolic,
@@ -166,9 +192,15 @@ fn variables(graph: &PoseGraph) -> (Vec<usize>, usize) {
 fn blocks_above(graph: &PoseGraph, var: &[usize], nv: usize) -> Vec<Vec<usize>> {
     let mut above: Vec<Vec<usize>> = vec![Vec::new(); nv];
     for e in &graph.edges {
-        let (a, b) = (var[e.from], var[e.to]);
-        if a != usize::MAX && b != usize::MAX && a != b {
-            above[a.max(b)].push(a.min(b));
+        let mut pair = |a: usize, b: usize| {
+            if a != usize::MAX && b != usize::MAX && a != b {
+                above[a.max(b)].push(a.min(b));
+            }
+        };
+        pair(var[e.from], var[e.to]);
+        if let Some(o) = e.offset {
+            pair(var[e.from], var[o.vertex]);
+            pair(var[e.to], var[o.vertex]);
         }
     }
     for list in &mut above {

@@ -257,6 +257,29 @@ expmap:
   closure_correlation_across: 0.0
   # The same for the heading (measured 0.54–0.67) (default: 0.0).
   closure_correlation_theta: 0.0
+  # A per-revisit offset unknown (the crate's revisit module, Offset): every loop closure of one revisit (a run of
+  # closures onto neighbouring old experiences, revisit::previous) is measured from e_j ⊕ o_r, the matched
+  # experience displaced by the revisit's offset o_r (along, across, heading in the matched experience's frame), a
+  # vertex of the map's graph with the prior o_r ~ N(0, diag(σ_c,along², σ_c,across², σ_c,θ²))
+  # (closure_revisit_sigma_*); each closure then keeps its own σ_i² = σ_closure² − σ_c² per axis, so one
+  # closure alone weighs as before and the N closures of a revisit have the covariance σ_i²·I + σ_c²·11ᵀ,
+  # modelled exactly instead of as independent. Replaces the AR(1) scaling (closure_correlation_* are then not used).
+  # With closure_keeps_odometry and the huber_lm back end only, and not together with estimate_link_noise or the
+  # arrival test (closure_check_chi2), whose statistics know no offset vertex (then it is not used). Off by default:
+  # see the README, issue #13 (default: false).
+  closure_revisit_offset: false
+  # σ_c of a revisit's common along-track offset, metres: the part of closure_sigma_along_m that the closures of one
+  # revisit share. Measured with cogmap evaluate --truth ("revisits' variance components", a one-way random-effects
+  # analysis of variance of the closure errors grouped by revisit) at the default parameters on the five synthetic
+  # bags: 0.0071–0.0114, median 0.0083 (each closure's own σ_i 0.012–0.017); 0 holds the axis at zero (default:
+  # 0.008).
+  closure_revisit_sigma_along_m: 0.008
+  # σ_c of a revisit's common across-track offset, metres (measured as above: 0.0127–0.0189, median 0.0145; σ_i
+  # 0.003–0.005: the robot keeps to one side of the old path) (default: 0.014).
+  closure_revisit_sigma_across_m: 0.014
+  # σ_c of a revisit's common heading offset, radians (measured as above: 0.016–0.028, median 0.026; σ_i
+  # 0.036–0.039) (default: 0.026).
+  closure_revisit_sigma_theta_rad: 0.026
   # σ of an odometry link's position error, metres: the scale that weight_xy stands for, so that a closure's position
   # weight is weight_xy·(link_sigma_xy_m/σ)². Measured with cogmap evaluate --truth <bag>.gt.csv (odometry links
   # against the simulator's exact ground truth; the recorded overhead pose adds its own 2 mm of noise) on the default

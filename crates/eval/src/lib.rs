@@ -22,8 +22,8 @@ pub use coherence::{circular_rms_about_mean, coherence, grid_offset, Coherence};
 pub use gridness::{RateMap, RateMapOptions};
 pub use ground_truth::GroundTruth;
 pub use links::{
-    errors_vs_truth, link_error, link_errors, revisit_correlation, LinkErrors, MeanSd, RevisitCorrelation,
-    LINK_TOLERANCES_M,
+    errors_vs_truth, link_error, link_errors, revisit_components, revisit_correlation, LinkErrors, MeanSd,
+    RevisitComponents, RevisitCorrelation, LINK_TOLERANCES_M,
 };
 pub use modules::{ClosureCheckReport, Decoding, GridnessReport, ModuleEvaluation};
 pub use tum::to_tum;
@@ -122,6 +122,10 @@ pub struct LoopClosures {
     /// revisit: the `ρ` that `expmap.closure_correlation_*` holds.
     #[serde(default)]
     pub revisit: RevisitCorrelation,
+    /// The loop-closure links' errors split into a revisit's common part and each closure's own: the
+    /// `σ_c` that `expmap.closure_revisit_sigma_*` holds.
+    #[serde(default)]
+    pub revisit_components: RevisitComponents,
     /// Loop-closure links the experience map's arrival test left rejected at the end (in the map, with no
     /// weight; `Link::rejected`).
     #[serde(default)]
@@ -234,6 +238,7 @@ pub fn evaluate(record: &RunRecord, options: &EvalOptions) -> Evaluation {
             links: link_errors(&record.links, &link_truth_errors, |l| l.loop_closure),
             odometry_links: link_errors(&record.links, &link_truth_errors, |l| !l.loop_closure),
             revisit: revisit_correlation(&record.links, &link_truth_errors),
+            revisit_components: revisit_components(&record.links, &link_truth_errors),
             rejected_links: record.links.iter().filter(|l| l.loop_closure && l.rejected).count(),
             accepted_links: link_errors(&record.links, &link_truth_errors, |l| l.loop_closure && !l.rejected),
             rejected_link_errors: link_errors(&record.links, &link_truth_errors, |l| l.loop_closure && l.rejected),
@@ -299,6 +304,7 @@ fn loop_closures(record: &RunRecord, gt: &GroundTruth, tolerance_m: f64) -> Loop
         links: LinkErrors::default(),
         odometry_links: LinkErrors::default(),
         revisit: RevisitCorrelation::default(),
+        revisit_components: RevisitComponents::default(),
         rejected_links: 0,
         accepted_links: LinkErrors::default(),
         rejected_link_errors: LinkErrors::default(),
@@ -419,6 +425,15 @@ fn fmt_loop_closures(f: &mut fmt::Formatter<'_>, l: &LoopClosures) -> fmt::Resul
             "loop-closure links, consecutive closures of one revisit (n={} pairs): lag-1 error correlation along {:.3}, \
              across {:.3}, heading {:.3}",
             r.pairs, r.along, r.across, r.heading
+        )?;
+    }
+    let c = &l.revisit_components;
+    if c.revisits >= 2 {
+        writeln!(
+            f,
+            "loop-closure links, revisits' variance components ({} revisits of ≥ 2 closures, n={}): common σ_c along \
+             {:.4} m, across {:.4} m, heading {:.4} rad; own σ_i {:.4} m, {:.4} m, {:.4} rad",
+            c.revisits, c.closures, c.common[0], c.common[1], c.common[2], c.own[0], c.own[1], c.own[2]
         )?;
     }
     Ok(())

@@ -103,6 +103,59 @@ pub fn revisit_correlation(links: &[Link], errors: &[Option<[f64; 3]>]) -> Revis
     RevisitCorrelation { pairs: pairs.len(), along: axis(0), across: axis(1), heading: axis(2) }
 }
 
+/// How much of the loop closures' error one revisit shares: the one-way random-effects analysis of
+/// variance of the errors grouped by revisit ([`cogmap_expmap::revisit::revisits`], the grouping of the
+/// map's offset vertices), per axis. With `k` revisits of at least two closures, `N` closures in them,
+///
+/// ```text
+/// MS_within = Σ_r Σ_i (e_ri − ē_r)² / (N − k),   MS_between = Σ_r n_r (ē_r − ē)² / (k − 1)
+/// σ_i² = MS_within,   σ_c² = max(0, MS_between − MS_within) / n₀,   n₀ = (N − Σ n_r²/N) / (k − 1)
+/// ```
+///
+/// `σ_c` is the `closure_revisit_sigma_*` of `expmap.closure_revisit_offset`, `σ_i` a closure's own.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RevisitComponents {
+    /// Revisits with at least two closures with ground truth (`k`).
+    pub revisits: usize,
+    /// Closures in them (`N`).
+    pub closures: usize,
+    /// `σ_c` along, across, heading (metres, metres, radians).
+    pub common: [f64; 3],
+    /// `σ_i` along, across, heading.
+    pub own: [f64; 3],
+}
+
+/// [`RevisitComponents`] of `links`, whose errors against ground truth are `errors` ([`errors_vs_truth`]).
+pub fn revisit_components(links: &[Link], errors: &[Option<[f64; 3]>]) -> RevisitComponents {
+    let mut groups: Vec<Vec<[f64; 3]>> = Vec::new();
+    for (r, e) in cogmap_expmap::revisit::revisits(links).into_iter().zip(errors) {
+        if let (Some(r), Some(e)) = (r, e) {
+            if groups.len() <= r {
+                groups.resize(r + 1, Vec::new());
+            }
+            groups[r].push(*e);
+        }
+    }
+    groups.retain(|g| g.len() >= 2);
+    let k = groups.len();
+    let n: usize = groups.iter().map(Vec::len).sum();
+    if k < 2 {
+        return RevisitComponents { revisits: k, closures: n, ..Default::default() };
+    }
+    let (kf, nf) = (k as f64, n as f64);
+    let n0 = (nf - groups.iter().map(|g| (g.len() as f64).powi(2)).sum::<f64>() / nf) / (kf - 1.0);
+    let axis = |a: usize| {
+        let mean = |g: &[[f64; 3]]| g.iter().map(|e| e[a]).sum::<f64>() / g.len() as f64;
+        let grand = groups.iter().flatten().map(|e| e[a]).sum::<f64>() / nf;
+        let within: f64 = groups.iter().map(|g| g.iter().map(|e| (e[a] - mean(g)).powi(2)).sum::<f64>()).sum();
+        let between: f64 = groups.iter().map(|g| g.len() as f64 * (mean(g) - grand).powi(2)).sum();
+        let (msw, msb) = (within / (nf - kf), between / (kf - 1.0));
+        (((msb - msw).max(0.0) / n0).sqrt(), msw.sqrt())
+    };
+    let c = [axis(0), axis(1), axis(2)];
+    RevisitComponents { revisits: k, closures: n, common: c.map(|x| x.0), own: c.map(|x| x.1) }
+}
+
 /// Pearson's correlation of `x` and `y` (0 when either is constant or there are fewer than 2 pairs).
 fn pearson(x: &[f64], y: &[f64]) -> f64 {
     let (mx, my) = (MeanSd::of(x), MeanSd::of(y));
@@ -210,5 +263,33 @@ mod tests {
         // a closure after three odometry links starts a new revisit: no new pair
         links.extend([l(9, 10, 1.0, false), l(10, 11, 1.0, false), l(11, 12, 1.0, false), l(12, 4, 0.0, true)]);
         assert_eq!(revisit_correlation(&links, &errors_vs_truth(&links, &exps, &gt)).pairs, 3);
+    }
+
+    #[test]
+    fn revisit_components_on_hand_numbers() {
+        // two revisits of a line 0 … 5: 6, 7 close onto 1, 2 with along errors +1, +3 cm; after three
+        // odometry links 10, 11 onto 3, 4 with −1, −3 cm (truth: 0). Within: ±1 cm around each mean, so
+        // σ_i² = 4·1e-4 / (4 − 2) = 2e-4; between: means ±2 cm, MS_between = 2·2·4e-4 / 1 = 1.6e-3,
+        // n₀ = 2, σ_c² = (1.6e-3 − 2e-4) / 2 = 7e-4
+        let s = |t: f64, x: f64| GroundTruthSample { stamp: Stamp::from_secs_f64(t), pose: Pose2::new(x, 0.0, 0.0) };
+        let xs = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 1.0, 2.0, 2.5, 2.8, 3.0, 4.0];
+        let samples: Vec<GroundTruthSample> = xs.iter().enumerate().map(|(k, &x)| s(k as f64, x)).collect();
+        let gt = GroundTruth::new(&samples, 2.0);
+        let e = |id: u32| Experience {
+            id,
+            stamp: Stamp::from_secs_f64(id as f64),
+            pose: Pose2::default(),
+            created: Pose2::default(),
+        };
+        let exps: Vec<Experience> = (0..12).map(e).collect();
+        let mut links: Vec<Link> = (0..5).map(|k| l(k, k + 1, 1.0, false)).collect();
+        links.extend([l(6, 1, 0.01, true), l(7, 2, 0.03, true)]);
+        links.extend([l(7, 8, 0.5, false), l(8, 9, 0.3, false), l(9, 10, 0.2, false)]);
+        links.extend([l(10, 3, -0.01, true), l(11, 4, -0.03, true)]);
+        let r = revisit_components(&links, &errors_vs_truth(&links, &exps, &gt));
+        assert_eq!((r.revisits, r.closures), (2, 4), "{r:?}");
+        assert!((r.own[0] - 2e-4f64.sqrt()).abs() < 1e-9, "{r:?}");
+        assert!((r.common[0] - 7e-4f64.sqrt()).abs() < 1e-9, "{r:?}");
+        assert_eq!((r.common[1], r.own[1]), (0.0, 0.0));
     }
 }

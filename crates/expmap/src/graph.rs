@@ -475,6 +475,7 @@ mod tests {
         assert_eq!(r0, e.residual_at(&poses));
         let h = 1e-6;
         for (k, j) in [(0, ji), (1, jj), (2, jo)] {
+            #[allow(clippy::needless_range_loop)] // c picks the coordinate to bump and J's column
             for c in 0..3 {
                 let bump = |s: f64| {
                     let mut p = poses;

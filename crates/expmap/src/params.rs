@@ -227,16 +227,18 @@ pub struct Params {
     /// arrival test ([`closure_check_chi2`](Self::closure_check_chi2)), whose statistics know no offset
     /// vertex (then it is not used). Off by default: see the README, issue #13 (default: `false`).
     pub closure_revisit_offset: bool,
-    /// σ_c of a revisit's common along-track offset, metres: the part of [`closure_sigma_along_m`](Self::closure_sigma_along_m)
-    /// that consecutive closures share. Measured with `cogmap evaluate` (lag correlations of the along-track
-    /// error on the default bag: 0.46, 0.37, 0.30, 0.27, 0.19 at lags 1, 2, 3, 5, 8; the long-lag 0.19 is
-    /// the shared share of the variance, `√0.19·0.017` = 0.007); `0` holds the axis at zero (default: `0.007`).
+    /// σ_c of a revisit's common along-track offset, metres: the part of
+    /// [`closure_sigma_along_m`](Self::closure_sigma_along_m) that the closures of one revisit share.
+    /// Measured with `cogmap evaluate --truth` ("revisits' variance components", a one-way random-effects
+    /// analysis of variance of the closure errors grouped by revisit) at the default parameters on the
+    /// five synthetic bags: 0.0071–0.0114, median 0.0083 (each closure's own σ_i 0.012–0.017); `0` holds
+    /// the axis at zero (default: `0.008`).
     pub closure_revisit_sigma_along_m: f64,
-    /// σ_c of a revisit's common across-track offset, metres: measured between revisits 16–23 mm (within
-    /// one revisit 3–5 mm, lag-one correlation 0.983–0.998); below `closure_sigma_across_m` (default: `0.016`).
+    /// σ_c of a revisit's common across-track offset, metres (measured as above: 0.0127–0.0189, median
+    /// 0.0145; σ_i 0.003–0.005: the robot keeps to one side of the old path) (default: `0.014`).
     pub closure_revisit_sigma_across_m: f64,
-    /// σ_c of a revisit's common heading offset, radians; `0` (not modelled: the heading's decay with the
-    /// lag was not measured) holds it at zero (default: `0.0`).
+    /// σ_c of a revisit's common heading offset, radians (measured as above: 0.016–0.028, median 0.026;
+    /// σ_i 0.036–0.039) (default: `0.026`).
     pub closure_revisit_sigma_theta_rad: f64,
     /// σ of an odometry link's position error, metres: the scale that `weight_xy` stands for, so that a
     /// closure's position weight is `weight_xy·(link_sigma_xy_m/σ)²`. Measured with `cogmap evaluate
@@ -316,9 +318,9 @@ impl Default for Params {
             closure_correlation_across: 0.0,
             closure_correlation_theta: 0.0,
             closure_revisit_offset: false,
-            closure_revisit_sigma_along_m: 0.007,
-            closure_revisit_sigma_across_m: 0.016,
-            closure_revisit_sigma_theta_rad: 0.0,
+            closure_revisit_sigma_along_m: 0.008,
+            closure_revisit_sigma_across_m: 0.014,
+            closure_revisit_sigma_theta_rad: 0.026,
             link_sigma_xy_m: 0.002,
             link_sigma_theta_rad: 0.008,
             closure_check_chi2: 0.0,

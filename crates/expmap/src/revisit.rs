@@ -66,6 +66,24 @@ pub fn pairs(links: &[Link]) -> Vec<(usize, usize)> {
         .collect()
 }
 
+/// The revisit of every link (`None` for odometry), numbered in order of their first closures: a closure
+/// that continues an earlier one's revisit ([`previous`]) joins it, any other starts a new one. The
+/// grouping of the map's offset vertices ([`Params::closure_revisit_offset`](crate::Params::closure_revisit_offset)).
+pub fn revisits(links: &[Link]) -> Vec<Option<usize>> {
+    let mut of: Vec<Option<usize>> = Vec::with_capacity(links.len());
+    let mut count = 0;
+    for (k, l) in links.iter().enumerate() {
+        let r = l.loop_closure.then(|| {
+            previous(&links[..k], l.to).and_then(|j| of[j]).unwrap_or_else(|| {
+                count += 1;
+                count - 1
+            })
+        });
+        of.push(r);
+    }
+    of
+}
+
 /// The fraction of its information a closure that continues a revisit keeps on an axis whose errors
 /// have lag-one correlation `rho`: `(1 − ρ)/(1 + ρ)` (1 at `ρ = 0`, 0 at `ρ = 1`), `ρ` clamped to `[0, 1]`.
 pub fn information_fraction(rho: f64) -> f64 {
@@ -166,6 +184,18 @@ mod tests {
         assert_eq!(previous(&links[..18], 9), None, "three odometry links between: a new revisit");
         assert_eq!(pairs(&links), vec![(10, 11), (11, 13), (13, 14)]);
         assert!(continues(&links[..11], 4) && !continues(&links[..10], 3));
+        let mut want = vec![None; 10];
+        want.extend([Some(0), Some(0), None, Some(0), Some(0), None, None, None, Some(1)]);
+        assert_eq!(revisits(&links), want);
+        let mut grouped = Revisits::default();
+        grouped.extend(&links[..12], 13);
+        grouped.extend(&links, 15);
+        assert_eq!(grouped.of_link, want, "the map's offsets group as revisits() does");
+        // the offset vertices enter after the experiences their first closure's links name: 0 … 10, then o₀
+        assert_eq!(grouped.offsets.iter().map(|o| (o.0, o.1)).collect::<Vec<_>>(), vec![(11, 10), (16, 18)]);
+        assert_eq!(grouped.vertices[11], Vertex::Offset(0));
+        assert_eq!(grouped.experience_vertex[11], 12);
+        assert_eq!(grouped.vertices.len(), 15 + 2);
     }
 
     #[test]

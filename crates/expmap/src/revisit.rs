@@ -27,6 +27,14 @@
 //!
 //! The rule is on the links alone, so a reloaded map continues as the original would and `cogmap
 //! evaluate` measures `ρ` on exactly the pairs the map scales.
+//!
+//! The exact model of a revisit's shared error is an unknown for it: with
+//! [`Params::closure_revisit_offset`](crate::Params::closure_revisit_offset) every closure of revisit `r`
+//! ([`revisits`]) is measured from the matched experience displaced by the revisit's offset `o_r`, a vertex
+//! of the map's graph ([`Offset`]) with the prior `o_r ~ N(0, diag(σ_c²))`, each closure
+//! keeping its own `σ_i² = σ² − σ_c²`: the closures' covariance within a revisit is `σ_i²·I + σ_c²·11ᵀ`.
+//! Also off by default (ideal bag 0.018 → 0.015 m, the 16-minute bags within ±2 mm, one of them worse; see
+//! the README).
 use crate::graph::Offset;
 use crate::map::Link;
 use cogmap_core::Pose2;

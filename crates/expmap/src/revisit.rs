@@ -27,7 +27,17 @@
 //!
 //! The rule is on the links alone, so a reloaded map continues as the original would and `cogmap
 //! evaluate` measures `ρ` on exactly the pairs the map scales.
+//!
+//! The exact model of a revisit's shared error is an unknown for it: with
+//! [`Params::closure_revisit_offset`](crate::Params::closure_revisit_offset) every closure of revisit `r`
+//! ([`revisits`]) is measured from the matched experience displaced by the revisit's offset `o_r`, a vertex
+//! of the map's graph ([`Offset`]) with the prior `o_r ~ N(0, diag(σ_c²))`, each closure
+//! keeping its own `σ_i² = σ² − σ_c²`: the closures' covariance within a revisit is `σ_i²·I + σ_c²·11ᵀ`.
+//! Also off by default (ideal bag 0.018 → 0.015 m, the 16-minute bags within ±2 mm, one of them worse; see
+//! the README).
+use crate::graph::Offset;
 use crate::map::Link;
+use cogmap_core::Pose2;
 
 /// Links back (in creation order) in which a new closure looks for the closure it continues: up to two
 /// odometry links between two closures of one revisit (the traverse made a new experience or two where
@@ -64,11 +74,88 @@ pub fn pairs(links: &[Link]) -> Vec<(usize, usize)> {
         .collect()
 }
 
+/// The revisit of every link (`None` for odometry), numbered in order of their first closures: a closure
+/// that continues an earlier one's revisit ([`previous`]) joins it, any other starts a new one. The
+/// grouping of the map's offset vertices ([`Params::closure_revisit_offset`](crate::Params::closure_revisit_offset)).
+pub fn revisits(links: &[Link]) -> Vec<Option<usize>> {
+    let mut of: Vec<Option<usize>> = Vec::with_capacity(links.len());
+    let mut count = 0;
+    for (k, l) in links.iter().enumerate() {
+        let r = l.loop_closure.then(|| {
+            previous(&links[..k], l.to).and_then(|j| of[j]).unwrap_or_else(|| {
+                count += 1;
+                count - 1
+            })
+        });
+        of.push(r);
+    }
+    of
+}
+
 /// The fraction of its information a closure that continues a revisit keeps on an axis whose errors
 /// have lag-one correlation `rho`: `(1 − ρ)/(1 + ρ)` (1 at `ρ = 0`, 0 at `ρ = 1`), `ρ` clamped to `[0, 1]`.
 pub fn information_fraction(rho: f64) -> f64 {
     let r = rho.clamp(0.0, 1.0);
     (1.0 - r) / (1.0 + r)
+}
+
+/// A vertex of the map's graph with [`Params::closure_revisit_offset`](crate::Params::closure_revisit_offset):
+/// an experience (by id) or a revisit's offset (by revisit number).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Vertex {
+    Experience(usize),
+    Offset(usize),
+}
+
+/// The map's revisits and their offset vertices ([`Offset`]): a pure function of the links in their
+/// order, so a reloaded map groups its closures as the original did. A closure that does not continue
+/// a revisit ([`previous`]) starts one, and its offset vertex enters the graph then, after the
+/// experiences its links name so far: vertices only append, so the solver's kept ordering, its low-rank
+/// updates and its deferral of a cheap closure work as without offsets.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct Revisits {
+    /// The graph's vertices in order.
+    pub(crate) vertices: Vec<Vertex>,
+    /// The vertex of each experience.
+    pub(crate) experience_vertex: Vec<usize>,
+    /// Per revisit: its offset vertex, the link that started it, and the offset's current estimate.
+    pub(crate) offsets: Vec<(usize, usize, Pose2)>,
+    /// Per link grouped so far: the revisit of a loop closure, `None` for odometry.
+    pub(crate) of_link: Vec<Option<usize>>,
+}
+
+impl Revisits {
+    fn add_experiences(&mut self, up_to: usize) {
+        while self.experience_vertex.len() < up_to {
+            self.experience_vertex.push(self.vertices.len());
+            self.vertices.push(Vertex::Experience(self.experience_vertex.len() - 1));
+        }
+    }
+
+    /// Groups the links not grouped yet and gives vertices to `experiences` experiences.
+    pub(crate) fn extend(&mut self, links: &[Link], experiences: usize) {
+        for k in self.of_link.len()..links.len() {
+            let l = &links[k];
+            self.add_experiences(l.from.max(l.to) as usize + 1);
+            let revisit = l.loop_closure.then(|| {
+                previous(&links[..k], l.to).and_then(|j| self.of_link[j]).unwrap_or_else(|| {
+                    self.offsets.push((self.vertices.len(), k, Pose2::default()));
+                    self.vertices.push(Vertex::Offset(self.offsets.len() - 1));
+                    self.offsets.len() - 1
+                })
+            });
+            self.of_link.push(revisit);
+        }
+        self.add_experiences(experiences);
+    }
+
+    /// The offset of link `k` (grouped): its revisit's vertex, with `prior` when it started the revisit.
+    pub(crate) fn offset(&self, k: usize, prior: [f64; 3]) -> Option<Offset> {
+        self.of_link[k].map(|r| {
+            let (vertex, first, _) = self.offsets[r];
+            Offset { vertex, prior: if first == k { prior } else { [0.0; 3] } }
+        })
+    }
 }
 
 #[cfg(test)]
@@ -105,6 +192,18 @@ mod tests {
         assert_eq!(previous(&links[..18], 9), None, "three odometry links between: a new revisit");
         assert_eq!(pairs(&links), vec![(10, 11), (11, 13), (13, 14)]);
         assert!(continues(&links[..11], 4) && !continues(&links[..10], 3));
+        let mut want = vec![None; 10];
+        want.extend([Some(0), Some(0), None, Some(0), Some(0), None, None, None, Some(1)]);
+        assert_eq!(revisits(&links), want);
+        let mut grouped = Revisits::default();
+        grouped.extend(&links[..12], 13);
+        grouped.extend(&links, 15);
+        assert_eq!(grouped.of_link, want, "the map's offsets group as revisits() does");
+        // the offset vertices enter after the experiences their first closure's links name: 0 … 10, then o₀
+        assert_eq!(grouped.offsets.iter().map(|o| (o.0, o.1)).collect::<Vec<_>>(), vec![(11, 10), (16, 18)]);
+        assert_eq!(grouped.vertices[11], Vertex::Offset(0));
+        assert_eq!(grouped.experience_vertex[11], 12);
+        assert_eq!(grouped.vertices.len(), 15 + 2);
     }
 
     #[test]

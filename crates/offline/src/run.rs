@@ -37,7 +37,8 @@ pub struct RunOptions {
     /// The topics (default: the iRat bag's, [`BagTopics::default`]).
     pub topics: BagTopics,
     /// Worker threads that decode messages and prepare views ahead of the pipeline; 0 does everything on the
-    /// calling thread (default: one less than the available cores, at least 1, at most 4).
+    /// calling thread (default: the available cores, at most 4: the reader, the matcher and the pipeline
+    /// wait often enough that on two cores two workers finish the 16-minute bag sooner than one).
     pub workers: usize,
     /// Messages in flight between the reader, the workers and the pipeline, at least one batch per worker
     /// (default: `64`).
@@ -62,7 +63,7 @@ impl Default for RunOptions {
         let cores = thread::available_parallelism().map_or(1, |n| n.get());
         RunOptions {
             topics: BagTopics::default(),
-            workers: cores.saturating_sub(1).clamp(1, 4),
+            workers: cores.clamp(1, 4),
             look_ahead: 64,
             batch: 16,
             match_thread: true,

@@ -261,7 +261,16 @@ impl BagReader {
                 self.chunks[i].counts.iter().any(|&(conn, _)| self.by_id.get(&conn).is_some_and(|&k| wanted[k]))
             })
             .collect();
-        Messages { reader: self, wanted, order, next: 0, heap: BinaryHeap::new(), seq: 0, done: false }
+        Messages {
+            reader: self,
+            wanted,
+            order,
+            next: 0,
+            heap: BinaryHeap::new(),
+            seq: 0,
+            done: false,
+            scratch: Scratch::default(),
+        }
     }
 
     /// Reads every chunk (decompressing it and parsing every record), as [`messages`](Self::messages) would:
@@ -503,14 +512,27 @@ impl BagReader {
     }
 
     fn read_at(&self, pos: u64, len: u64) -> Result<Vec<u8>, String> {
-        let len = usize::try_from(len).map_err(|_| format!("record of {len} bytes does not fit in memory"))?;
-        let mut buf = vec![0u8; len];
-        self.file.read_exact_at(&mut buf, pos).map_err(|e| format!("read of {len} bytes at offset {pos}: {e}"))?;
+        let mut buf = Vec::new();
+        self.read_into(pos, len, &mut buf)?;
         Ok(buf)
     }
 
-    /// Decompresses chunk `c` and pushes its wanted messages.
-    fn load(&self, c: &Chunk, wanted: &[bool], mut push: impl FnMut(usize, i64, Vec<u8>)) -> Result<(), BagError> {
+    /// [`Self::read_at`] into `buf` (its old contents overwritten; only growth is zero-filled first).
+    fn read_into(&self, pos: u64, len: u64, buf: &mut Vec<u8>) -> Result<(), String> {
+        let len = usize::try_from(len).map_err(|_| format!("record of {len} bytes does not fit in memory"))?;
+        buf.truncate(len);
+        buf.resize(len, 0);
+        self.file.read_exact_at(buf, pos).map_err(|e| format!("read of {len} bytes at offset {pos}: {e}"))
+    }
+
+    /// Decompresses chunk `c` (through `scratch`, reused from chunk to chunk) and pushes its wanted messages.
+    fn load(
+        &self,
+        c: &Chunk,
+        wanted: &[bool],
+        scratch: &mut Scratch,
+        mut push: impl FnMut(usize, i64, Vec<u8>),
+    ) -> Result<(), BagError> {
         let mut accept = |conn: u32, time: i64, data: &[u8]| -> Result<(), BagError> {
             let k = *self
                 .by_id
@@ -541,8 +563,9 @@ impl BagReader {
         }
         // Indexed or scanned: read the chunk with this crate's parser.
         let ch = self.chunk_header(c.pos, self.size).map_err(|what| self.corrupt(c.pos, what))?;
-        let data = self.read_at(ch.data_pos, ch.data_len).map_err(|what| self.corrupt(c.pos, what))?;
-        let plain = decompress(ch.compression, &data, ch.size).map_err(|what| BagError::Decompress {
+        let Scratch { raw, plain } = scratch;
+        self.read_into(ch.data_pos, ch.data_len, raw).map_err(|what| self.corrupt(c.pos, what))?;
+        let plain = decompress_into(ch.compression, raw, ch.size, plain).map_err(|what| BagError::Decompress {
             path: self.path.clone(),
             offset: c.pos,
             compression: ch.compression.as_str(),
@@ -720,6 +743,41 @@ fn parse_chunk(
     Ok(())
 }
 
+/// The buffers [`BagReader::load`] reads and decompresses chunks into: kept by the [`Messages`] iterator,
+/// so that a run does not allocate (and fault in) two fresh chunk-sized buffers per chunk.
+#[derive(Debug, Default)]
+struct Scratch {
+    /// A chunk's bytes as stored.
+    raw: Vec<u8>,
+    /// The chunk decompressed.
+    plain: Vec<u8>,
+}
+
+/// [`decompress`] into `out` (cleared first): the chunk's records, `data` itself when it is not compressed.
+fn decompress_into<'a>(
+    compression: Compression,
+    data: &'a [u8],
+    size: u64,
+    out: &'a mut Vec<u8>,
+) -> Result<&'a [u8], String> {
+    out.clear();
+    let plain: &[u8] = match compression {
+        Compression::None => data,
+        Compression::Bz2 => {
+            bzip2::read::BzDecoder::new(data).take(size + 1).read_to_end(out).map_err(|e| e.to_string())?;
+            out
+        }
+        Compression::Lz4 => {
+            lz4_flex::frame::FrameDecoder::new(data).take(size + 1).read_to_end(out).map_err(|e| e.to_string())?;
+            out
+        }
+    };
+    if plain.len() as u64 != size {
+        return Err(format!("{} bytes after decompression, the chunk header says {size}", plain.len()));
+    }
+    Ok(plain)
+}
+
 /// Decompresses a whole chunk, which must come out at exactly `size` bytes.
 fn decompress(compression: Compression, data: &[u8], size: u64) -> Result<Cow<'_, [u8]>, String> {
     let out: Cow<'_, [u8]> = match compression {
@@ -800,6 +858,7 @@ pub struct Messages<'a> {
     heap: BinaryHeap<Pending>,
     seq: u64,
     done: bool,
+    scratch: Scratch,
 }
 
 impl fmt::Debug for Messages<'_> {
@@ -833,7 +892,7 @@ impl Iterator for Messages<'_> {
             }
             self.next += 1;
             let (heap, seq) = (&mut self.heap, &mut self.seq);
-            if let Err(e) = self.reader.load(chunk, &self.wanted, |conn, time, data| {
+            if let Err(e) = self.reader.load(chunk, &self.wanted, &mut self.scratch, |conn, time, data| {
                 heap.push(Pending { time, seq: *seq, conn, data });
                 *seq += 1;
             }) {

@@ -573,7 +573,7 @@ impl BagReader {
         })?;
         let mut pos = 0;
         while pos < plain.len() {
-            let (rec, next) = parse_record(&plain, pos).map_err(|e| {
+            let (rec, next) = parse_record(plain, pos).map_err(|e| {
                 self.corrupt(c.pos, format!("record at offset {pos} inside the chunk: {}", record_error_text(&e)))
             })?;
             if rec.op == format::OP_MSG_DATA {

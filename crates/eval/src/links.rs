@@ -201,6 +201,23 @@ mod tests {
         }
     }
 
+    /// Ground truth along the x axis: the robot at `xs[k]` (m) at `k` s.
+    fn truth_on_x(xs: &[f64]) -> GroundTruth {
+        let samples: Vec<GroundTruthSample> = (0..)
+            .zip(xs)
+            .map(|(k, &x)| GroundTruthSample {
+                stamp: Stamp::from_secs_f64(f64::from(k)),
+                pose: Pose2::new(x, 0.0, 0.0),
+            })
+            .collect();
+        GroundTruth::new(&samples, 2.0)
+    }
+
+    /// Experience `id` made at `id` s (its poses do not matter: the errors are measured against the truth).
+    fn experience(id: u32) -> Experience {
+        Experience { id, stamp: Stamp::from_secs_f64(f64::from(id)), pose: Pose2::default(), created: Pose2::default() }
+    }
+
     #[test]
     fn error_is_taken_in_the_frame_of_the_link_end() {
         // from at the origin facing +y; to 1 m ahead (at (0, 1)), turned to face −x
@@ -214,15 +231,8 @@ mod tests {
 
     #[test]
     fn statistics_and_tolerances_on_hand_numbers() {
-        let s = |t: f64, x: f64| GroundTruthSample { stamp: Stamp::from_secs_f64(t), pose: Pose2::new(x, 0.0, 0.0) };
-        let gt = GroundTruth::new(&[s(0.0, 0.0), s(1.0, 1.0), s(2.0, 2.0), s(3.0, 3.0)], 2.0);
-        let e = |id: u32, t: f64| Experience {
-            id,
-            stamp: Stamp::from_secs_f64(t),
-            pose: Pose2::default(),
-            created: Pose2::default(),
-        };
-        let exps = [e(0, 0.0), e(1, 1.0), e(2, 2.0), e(3, 3.0)];
+        let gt = truth_on_x(&[0.0, 1.0, 2.0, 3.0]);
+        let exps: Vec<Experience> = (0..4).map(experience).collect();
         // true distances 1 m: errors +0.01, −0.03, +0.2 along
         let links = [l(0, 1, 1.01, true), l(1, 2, 0.97, true), l(2, 3, 1.2, true), l(0, 2, 2.0, false)];
         let errors = errors_vs_truth(&links, &exps, &gt);
@@ -239,16 +249,9 @@ mod tests {
     fn revisit_correlation_on_hand_numbers() {
         // experiences 0 … 5 a metre apart on a line; 6 … 9 revisit it at x = 1 … 4, closing onto 1 … 4
         // with links that say "the matched experience is ahead by" +1, +2, +3, +5 cm (truth: 0)
-        let s = |t: f64, x: f64| GroundTruthSample { stamp: Stamp::from_secs_f64(t), pose: Pose2::new(x, 0.0, 0.0) };
-        let samples: Vec<GroundTruthSample> = (0..10).map(|k| s(k as f64, (k % 6 + k / 6) as f64)).collect();
-        let gt = GroundTruth::new(&samples, 2.0);
-        let e = |id: u32| Experience {
-            id,
-            stamp: Stamp::from_secs_f64(id as f64),
-            pose: Pose2::default(),
-            created: Pose2::default(),
-        };
-        let exps: Vec<Experience> = (0..10).map(e).collect();
+        let xs: Vec<f64> = (0..10).map(|k| f64::from(k % 6 + k / 6)).collect();
+        let gt = truth_on_x(&xs);
+        let exps: Vec<Experience> = (0..10).map(experience).collect();
         let mut links: Vec<Link> = (0..5).map(|k| l(k, k + 1, 1.0, false)).collect();
         for (k, err) in [0.01, 0.02, 0.03, 0.05].into_iter().enumerate() {
             links.push(l(6 + k as u32, 1 + k as u32, err, true));
@@ -271,17 +274,8 @@ mod tests {
         // odometry links 10, 11 onto 3, 4 with −1, −3 cm (truth: 0). Within: ±1 cm around each mean, so
         // σ_i² = 4·1e-4 / (4 − 2) = 2e-4; between: means ±2 cm, MS_between = 2·2·4e-4 / 1 = 1.6e-3,
         // n₀ = 2, σ_c² = (1.6e-3 − 2e-4) / 2 = 7e-4
-        let s = |t: f64, x: f64| GroundTruthSample { stamp: Stamp::from_secs_f64(t), pose: Pose2::new(x, 0.0, 0.0) };
-        let xs = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 1.0, 2.0, 2.5, 2.8, 3.0, 4.0];
-        let samples: Vec<GroundTruthSample> = xs.iter().enumerate().map(|(k, &x)| s(k as f64, x)).collect();
-        let gt = GroundTruth::new(&samples, 2.0);
-        let e = |id: u32| Experience {
-            id,
-            stamp: Stamp::from_secs_f64(id as f64),
-            pose: Pose2::default(),
-            created: Pose2::default(),
-        };
-        let exps: Vec<Experience> = (0..12).map(e).collect();
+        let gt = truth_on_x(&[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 1.0, 2.0, 2.5, 2.8, 3.0, 4.0]);
+        let exps: Vec<Experience> = (0..12).map(experience).collect();
         let mut links: Vec<Link> = (0..5).map(|k| l(k, k + 1, 1.0, false)).collect();
         links.extend([l(6, 1, 0.01, true), l(7, 2, 0.03, true)]);
         links.extend([l(7, 8, 0.5, false), l(8, 9, 0.3, false), l(9, 10, 0.2, false)]);

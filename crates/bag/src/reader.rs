@@ -753,7 +753,9 @@ struct Scratch {
     plain: Vec<u8>,
 }
 
-/// [`decompress`] into `out` (cleared first): the chunk's records, `data` itself when it is not compressed.
+/// Decompresses a whole chunk into `out` (cleared first), which must come out at exactly `size` bytes: the
+/// chunk's records, `data` itself when it is not compressed. At most `size + 1` bytes are read (one more
+/// shows a size mismatch without reading a bomb to the end).
 fn decompress_into<'a>(
     compression: Compression,
     data: &'a [u8],
@@ -761,41 +763,27 @@ fn decompress_into<'a>(
     out: &'a mut Vec<u8>,
 ) -> Result<&'a [u8], String> {
     out.clear();
-    let plain: &[u8] = match compression {
-        Compression::None => data,
-        Compression::Bz2 => {
-            bzip2::read::BzDecoder::new(data).take(size + 1).read_to_end(out).map_err(|e| e.to_string())?;
-            out
-        }
-        Compression::Lz4 => {
-            lz4_flex::frame::FrameDecoder::new(data).take(size + 1).read_to_end(out).map_err(|e| e.to_string())?;
-            out
-        }
+    let mut read = |r: &mut dyn Read| -> Result<(), String> {
+        out.reserve(size.min(64 << 20) as usize);
+        r.take(size + 1).read_to_end(out).map(drop).map_err(|e| e.to_string())
     };
+    match compression {
+        Compression::None => {}
+        Compression::Bz2 => read(&mut bzip2::read::BzDecoder::new(data))?,
+        Compression::Lz4 => read(&mut lz4_flex::frame::FrameDecoder::new(data))?,
+    }
+    let plain: &[u8] = if compression == Compression::None { data } else { out };
     if plain.len() as u64 != size {
         return Err(format!("{} bytes after decompression, the chunk header says {size}", plain.len()));
     }
     Ok(plain)
 }
 
-/// Decompresses a whole chunk, which must come out at exactly `size` bytes.
+/// [`decompress_into`] a buffer of its own.
 fn decompress(compression: Compression, data: &[u8], size: u64) -> Result<Cow<'_, [u8]>, String> {
-    let out: Cow<'_, [u8]> = match compression {
-        Compression::None => Cow::Borrowed(data),
-        Compression::Bz2 => Cow::Owned(read_limited(bzip2::read::BzDecoder::new(data), size)?),
-        Compression::Lz4 => Cow::Owned(read_limited(lz4_flex::frame::FrameDecoder::new(data), size)?),
-    };
-    if out.len() as u64 != size {
-        return Err(format!("{} bytes after decompression, the chunk header says {size}", out.len()));
-    }
-    Ok(out)
-}
-
-/// Reads at most `size + 1` bytes (one more shows a size mismatch without reading a bomb to the end).
-fn read_limited(r: impl Read, size: u64) -> Result<Vec<u8>, String> {
-    let mut out = Vec::with_capacity(size.min(64 << 20) as usize);
-    r.take(size + 1).read_to_end(&mut out).map_err(|e| e.to_string())?;
-    Ok(out)
+    let mut out = Vec::new();
+    decompress_into(compression, data, size, &mut out)?;
+    Ok(if compression == Compression::None { Cow::Borrowed(data) } else { Cow::Owned(out) })
 }
 
 /// Decompresses as much of a cut chunk as possible.

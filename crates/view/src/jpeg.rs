@@ -28,7 +28,8 @@
 //! several crop columns at a time ([`accumulate`]), in the same floating-point order as the plain
 //! `Σ_k F_k·a_u·b_v`, so that the sums are bit for bit those of the straightforward loop. A block that
 //! overlaps one group of columns and at most four crop rows (nearly all of them) keeps those sums in
-//! registers ([`accumulate_rows`]): through memory, every coefficient waited for the store of the one before.
+//! registers and adds each coefficient as it is decoded ([`RowSums`]), so that the arithmetic runs beside the
+//! entropy decoding's chain of dependent loads instead of after it.
 use std::f64::consts::PI;
 
 /// Why a JPEG could not be decoded (its message names what is wrong and where).
@@ -351,29 +352,56 @@ fn long_code(h: &Huffman, buf: u64, pos: usize) -> Result<(u8, u32)> {
     }
 }
 
-/// One block's coefficients as decoded: `(zigzag index, quantised value)`, the DC (absolute, after
+/// Where [`decode_block`] puts a block's coefficients as it decodes them: the DC (absolute, after
 /// prediction) first, then the nonzero AC coefficients in zigzag order.
+trait Coefficients {
+    /// The coefficient at zigzag index `k` (0: the DC) with quantised value `value`.
+    fn put(&mut self, k: usize, value: i32);
+}
+
+/// One block's coefficients as decoded: `(zigzag index, quantised value)`, for [`accumulate`].
 struct Block {
     coefs: [(u8, i32); 64],
     len: usize,
 }
 
-/// Entropy-decodes one block (JPEG F.2.2): the DC difference updates `pred`.
+impl Coefficients for Block {
+    #[inline(always)]
+    fn put(&mut self, k: usize, value: i32) {
+        if k == 0 {
+            self.len = 0;
+        }
+        // at most 64 coefficients: the DC and one per zigzag index 1..=63 (decode_block checks k ≤ 63)
+        if let Some(c) = self.coefs.get_mut(self.len) {
+            *c = (k as u8, value);
+            self.len += 1;
+        }
+    }
+}
+
+/// A block outside the crop: entropy-decoded for its bits and the DC prediction only.
+struct Discard;
+
+impl Coefficients for Discard {
+    #[inline(always)]
+    fn put(&mut self, _: usize, _: i32) {}
+}
+
+/// Entropy-decodes one block (JPEG F.2.2) into `out`: the DC difference updates `pred`.
 #[inline(always)]
 fn decode_block(
     bits: &mut Bits,
     entropy: &Entropy,
     (dc, ac): (&Huffman, &Huffman),
     pred: &mut i32,
-    out: &mut Block,
+    out: &mut impl Coefficients,
 ) -> Result<()> {
     let (t, diff) = bits.symbol_value(entropy, dc, 11)?;
     if t > 11 {
         return bad(format!("entropy data: DC difference of {t} bits"));
     }
     *pred += diff;
-    out.coefs[0] = (0, *pred);
-    let mut len = 1;
+    out.put(0, *pred);
     let mut k = 1usize;
     while k < 64 {
         let (rs, value) = bits.symbol_value(entropy, ac, 10)?;
@@ -392,11 +420,9 @@ fn decode_block(
         if k > 63 || s > 10 {
             return bad(format!("entropy data: coefficient {k} of {s} bits"));
         }
-        out.coefs[len] = (k as u8, value);
-        len += 1;
+        out.put(k, value);
         k += 1;
     }
-    out.len = len;
     if bits.overrun() {
         let at = entropy.intervals.get(bits.interval).map_or(0, |i| i.marker_at);
         return bad(format!("entropy data ends (or meets a marker) at byte {at} before the crop's last MCU row"));
@@ -507,15 +533,6 @@ fn accumulate(
         }
         return;
     }
-    if let [cols] = xs {
-        match ys {
-            [y0] => return accumulate_rows(block, quant, cols, [y0], nx, sums),
-            [y0, y1] => return accumulate_rows(block, quant, cols, [y0, y1], nx, sums),
-            [y0, y1, y2] => return accumulate_rows(block, quant, cols, [y0, y1, y2], nx, sums),
-            [y0, y1, y2, y3] => return accumulate_rows(block, quant, cols, [y0, y1, y2, y3], nx, sums),
-            _ => {}
-        }
-    }
     accumulate_groups(block, quant, xs, ys, nx, acc, sums);
 }
 
@@ -556,37 +573,68 @@ fn accumulate_groups(
     }
 }
 
-/// [`accumulate`] for a block that overlaps one column group and `NY` crop rows (nearly every block of the
-/// iRat crop): the same products in the same order, with the `NY` partial sums in registers instead of
-/// memory, so that no coefficient waits for the previous one's store.
-#[inline(always)]
-fn accumulate_rows<const NY: usize>(
-    block: &Block,
-    quant: &[f64; 64],
-    cols: &Columns,
-    ys: [&(usize, [f64; 8]); NY],
-    nx: usize,
-    sums: &mut [f64],
-) {
-    let mut acc = [[0.0f64; LANES]; NY];
-    for &(k, value) in &block.coefs[..block.len] {
-        let f = f64::from(value) * quant[usize::from(k)];
-        let nat = usize::from(ZIGZAG[usize::from(k)]);
+/// The sums of a block that overlaps one column group and `NY` crop rows (nearly every block of the iRat
+/// crop), multiply-added as [`decode_block`] decodes each coefficient: the products and their order of
+/// [`accumulate_groups`], with the `NY` partial sums in registers, so that the arithmetic runs beside the
+/// entropy decoding instead of after it, and no coefficient waits for the store of the one before.
+struct RowSums<'a, const NY: usize> {
+    acc: [[f64; LANES]; NY],
+    quant: &'a [f64; 64],
+    cols: &'a Columns,
+    ys: [&'a (usize, [f64; 8]); NY],
+}
+
+impl<'a, const NY: usize> RowSums<'a, NY> {
+    #[inline(always)]
+    fn new(quant: &'a [f64; 64], cols: &'a Columns, ys: [&'a (usize, [f64; 8]); NY]) -> Self {
+        RowSums { acc: [[0.0; LANES]; NY], quant, cols, ys }
+    }
+
+    /// Adds the block's partial sums to the component's cell sums (`nx` cells a row).
+    #[inline(always)]
+    fn finish(&self, nx: usize, sums: &mut [f64]) {
+        for (a, &&(cy, _)) in self.acc.iter().zip(&self.ys) {
+            let start = cy * nx + self.cols.cell;
+            for (s, a) in sums[start..start + self.cols.len].iter_mut().zip(a) {
+                *s += a;
+            }
+        }
+    }
+}
+
+impl<const NY: usize> Coefficients for RowSums<'_, NY> {
+    #[inline(always)]
+    fn put(&mut self, k: usize, value: i32) {
+        let f = f64::from(value) * self.quant[k & 63];
+        let nat = usize::from(ZIGZAG[k & 63]);
         let (u, v) = (nat & 7, (nat >> 3) & 7);
-        let w = cols.w[u];
-        for (a, (_, b)) in acc.iter_mut().zip(ys) {
+        let w = self.cols.w[u];
+        for (a, (_, b)) in self.acc.iter_mut().zip(self.ys) {
             let bv = b[v];
             for (a, w) in a.iter_mut().zip(w) {
                 *a += f * w * bv;
             }
         }
     }
-    for (a, &&(cy, _)) in acc.iter().zip(&ys) {
-        let start = cy * nx + cols.cell;
-        for (s, a) in sums[start..start + cols.len].iter_mut().zip(a) {
-            *s += a;
-        }
-    }
+}
+
+/// Decodes one block into a [`RowSums`] and adds it to `sums`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn decode_rows<const NY: usize>(
+    bits: &mut Bits,
+    entropy: &Entropy,
+    c: &ScanComponent<'_>,
+    pred: &mut i32,
+    cols: &Columns,
+    ys: [&(usize, [f64; 8]); NY],
+    nx: usize,
+    sums: &mut [f64],
+) -> Result<()> {
+    let mut rows = RowSums::new(&c.quant, cols, ys);
+    decode_block(bits, entropy, (c.dc, c.ac), pred, &mut rows)?;
+    rows.finish(nx, sums);
+    Ok(())
 }
 
 fn u16_at(data: &[u8], pos: usize) -> Result<u16> {
@@ -975,10 +1023,18 @@ fn decode_mcus(
                 for by in 0..c.bv {
                     let ys = &c.ys[my * c.bv + by];
                     for bx in 0..c.bh {
-                        decode_block(&mut bits, entropy, (c.dc, c.ac), pred, &mut block)?;
                         let xs = &c.xs[mx * c.bh + bx];
-                        if !xs.is_empty() && !ys.is_empty() {
-                            accumulate(&block, &c.quant, xs, ys, nx, &mut acc, sums);
+                        let (b, tables) = (&mut bits, (c.dc, c.ac));
+                        match (&xs[..], &ys[..]) {
+                            ([], _) | (_, []) => decode_block(b, entropy, tables, pred, &mut Discard)?,
+                            ([g], [y0]) => decode_rows(b, entropy, c, pred, g, [y0], nx, sums)?,
+                            ([g], [y0, y1]) => decode_rows(b, entropy, c, pred, g, [y0, y1], nx, sums)?,
+                            ([g], [y0, y1, y2]) => decode_rows(b, entropy, c, pred, g, [y0, y1, y2], nx, sums)?,
+                            ([g], [y0, y1, y2, y3]) => decode_rows(b, entropy, c, pred, g, [y0, y1, y2, y3], nx, sums)?,
+                            _ => {
+                                decode_block(b, entropy, tables, pred, &mut block)?;
+                                accumulate(&block, &c.quant, xs, ys, nx, &mut acc, sums);
+                            }
                         }
                     }
                 }
@@ -1181,8 +1237,8 @@ mod tests {
 
     #[test]
     fn register_sums_are_bit_for_bit_the_general_ones() {
-        // a few thousand random blocks, weights and row counts: the register path must give the very
-        // same f64 sums as the general one (same products, same order)
+        // a few thousand random blocks, weights and row counts: the sums kept in registers while decoding
+        // (RowSums) must be the very same f64 sums as the general path's (same products, same order)
         let mut state = 0x9E37_79B9_7F4A_7C15u64;
         let mut next = move || {
             state ^= state << 13;
@@ -1208,7 +1264,17 @@ mod tests {
             let (mut general, mut fast) = (vec![0.0; nx * ny], vec![0.0; nx * ny]);
             let mut acc = vec![[0.0; LANES]; ny];
             accumulate_groups(&block, &quant, std::slice::from_ref(&cols), &ys, nx, &mut acc, &mut general);
-            accumulate(&block, &quant, std::slice::from_ref(&cols), &ys, nx, &mut acc, &mut fast);
+            fn rows<const NY: usize>(block: &Block, rows: &mut RowSums<'_, NY>, nx: usize, sums: &mut [f64]) {
+                block.coefs[..block.len].iter().for_each(|&(k, value)| rows.put(usize::from(k), value));
+                rows.finish(nx, sums);
+            }
+            match &ys[..] {
+                [y0] => rows(&block, &mut RowSums::new(&quant, &cols, [y0]), nx, &mut fast),
+                [y0, y1] => rows(&block, &mut RowSums::new(&quant, &cols, [y0, y1]), nx, &mut fast),
+                [y0, y1, y2] => rows(&block, &mut RowSums::new(&quant, &cols, [y0, y1, y2]), nx, &mut fast),
+                [y0, y1, y2, y3] => rows(&block, &mut RowSums::new(&quant, &cols, [y0, y1, y2, y3]), nx, &mut fast),
+                _ => unreachable!("1 to 4 rows"),
+            }
             assert!(general.iter().any(|&s| s != 0.0), "trial {trial}: nothing summed");
             assert_eq!(
                 general.iter().map(|s| s.to_bits()).collect::<Vec<_>>(),

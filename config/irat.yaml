@@ -15,9 +15,9 @@ view:
   image_crop_y_min: 0
   # One past the last image row of the crop, pixels; -1 means the image height (default: 150).
   image_crop_y_max: 150
-  # Template width X, template pixels (blocks) (default: 60).
+  # Template width X, template pixels (blocks); X·Y at most 32 768 (default: 60).
   template_x_size: 60
-  # Template height Y, template pixels (blocks) (default: 20).
+  # Template height Y, template pixels (blocks); X·Y at most 32 768 (default: 20).
   template_y_size: 20
   # Largest horizontal shift tried when matching, template pixels; non-panoramic only (default: 4).
   vt_shift_match: 4

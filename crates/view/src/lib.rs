@@ -114,5 +114,5 @@ pub use input::{
     check_compressed, check_size, decode_compressed, from_raw, DecodeError, ScaledImage, MAX_IMAGE_PIXELS,
     MAX_IMAGE_SIDE,
 };
-pub use params::{DecodeScale, Params};
+pub use params::{DecodeScale, Params, MAX_TEMPLATE_PIXELS};
 pub use prepare::{PreparedView, ViewPreparer};

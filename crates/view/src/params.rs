@@ -3,6 +3,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::ViewError;
 
+/// The most pixels a template may have (`template_x_size · template_y_size`): every sum of a template's
+/// values (`round(65535·v)` each) and every sum of absolute differences of two templates then stays below
+/// 2³¹, which the matcher's integer lower bounds rely on. 32 768 is a 256 × 128 template; OpenRatSLAM's are
+/// a few thousand pixels at most.
+pub const MAX_TEMPLATE_PIXELS: u32 = 32_768;
+
 /// Parameters of the local view match, named exactly as OpenRatSLAM's config keys.
 ///
 /// `Default` is the iRat configuration (`config_irataus.txt.in`) plus the code defaults it leaves in force
@@ -20,9 +26,9 @@ pub struct Params {
     pub image_crop_y_min: i32,
     /// One past the last image row of the crop, pixels; `-1` means the image height (default: `150`).
     pub image_crop_y_max: i32,
-    /// Template width `X`, template pixels (blocks) (default: `60`).
+    /// Template width `X`, template pixels (blocks); `X·Y` at most 32 768 (default: `60`).
     pub template_x_size: u32,
-    /// Template height `Y`, template pixels (blocks) (default: `20`).
+    /// Template height `Y`, template pixels (blocks); `X·Y` at most 32 768 (default: `20`).
     pub template_y_size: u32,
     /// Largest horizontal shift tried when matching, template pixels; non-panoramic only (default: `4`).
     pub vt_shift_match: u32,
@@ -130,6 +136,16 @@ impl Params {
         if self.template_y_size == 0 {
             return bad("template_y_size", "must be at least 1".into());
         }
+        let pixels = u64::from(self.template_x_size) * u64::from(self.template_y_size);
+        if pixels > MAX_TEMPLATE_PIXELS as u64 {
+            return bad(
+                "template_x_size",
+                format!(
+                    "a {}×{} template has {pixels} pixels, more than the {MAX_TEMPLATE_PIXELS} the matcher takes",
+                    self.template_x_size, self.template_y_size
+                ),
+            );
+        }
         if self.vt_step_match == 0 {
             return bad("vt_step_match", "must be at least 1".into());
         }
@@ -182,5 +198,10 @@ mod tests {
         assert!(p.validate().unwrap_err().to_string().contains("image_crop_y_max"));
         // panoramic ignores the shift
         assert!(Params { vt_shift_match: 30, vt_panoramic: true, ..Params::default() }.validate().is_ok());
+        // the matcher's integer bounds take templates up to MAX_TEMPLATE_PIXELS
+        assert!(Params { template_x_size: 256, template_y_size: 128, ..Params::default() }.validate().is_ok());
+        let p = Params { template_x_size: 256, template_y_size: 129, ..Params::default() };
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("template_x_size") && e.contains("33024 pixels"), "{e}");
     }
 }

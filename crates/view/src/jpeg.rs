@@ -77,9 +77,11 @@ const FAST_BITS: u32 = 10;
 /// One Huffman table (JPEG Annex C): a `FAST_BITS` lookup for short codes, canonical limits for the rest.
 #[derive(Debug, Clone)]
 struct Huffman {
-    /// For every `FAST_BITS` prefix that starts with a code of ≤ `FAST_BITS` bits, packed: bits 0–4 the code's
-    /// length, 5–9 the code's length plus its magnitude bits if they fit in the prefix too (else 0), 10–17 the
-    /// symbol, 18–31 the signed value `EXTEND`ed from the magnitude bits (if they fit). 0: a longer code.
+    /// For every `FAST_BITS` prefix that starts with a code of ≤ `FAST_BITS` bits, packed: bits 0–5 the code's
+    /// length plus its magnitude bits if they fit in the prefix too (else 0), 6–10 the code's length, 11–18
+    /// the symbol, 19–31 the signed value `EXTEND`ed from the magnitude bits (if they fit). 0: a longer code.
+    /// The bits to consume come first, so that the shift of the bit buffer takes the entry as it is (a shift
+    /// counts modulo 64): one operation fewer on the decoder's chain of dependent operations.
     fast: Box<[u32; 1 << FAST_BITS]>,
     /// Largest code of each length (index 1..=16), -1 if none.
     max_code: [i32; 18],
@@ -135,11 +137,11 @@ fn fast_entries(fast: &mut [u32], code: u32, len: u32, symbol: u8, dc: bool) {
     let size = if dc { u32::from(symbol) } else { u32::from(symbol & 15) };
     let shift = FAST_BITS - len;
     for p in (code << shift)..((code + 1) << shift) {
-        let mut e = len | (u32::from(symbol) << 10);
+        let mut e = (len << 6) | (u32::from(symbol) << 11);
         if size <= shift {
             let bits = (p >> (shift - size)) & ((1 << size) - 1);
-            e |= (len + size) << 5;
-            e |= (extend(bits, size) as u32) << 18;
+            e |= len + size;
+            e |= (extend(bits, size) as u32) << 19;
         }
         fast[p as usize] = e;
     }
@@ -290,14 +292,14 @@ impl Bits {
             self.refill(&entropy.data);
         }
         let e = h.fast[(self.buf >> (64 - FAST_BITS)) as usize];
-        let total = (e >> 5) & 31;
+        let total = e & 63;
         if total != 0 {
             self.consume(total);
-            return Ok(((e >> 10) as u8, (e as i32) >> 18));
+            return Ok(((e >> 11) as u8, (e as i32) >> 19));
         }
         let symbol = if e != 0 {
-            self.consume(e & 31);
-            (e >> 10) as u8
+            self.consume((e >> 6) & 31);
+            (e >> 11) as u8
         } else {
             let (symbol, len) = long_code(h, self.buf, self.jpeg_pos(entropy))?;
             self.consume(len);

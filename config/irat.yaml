@@ -72,6 +72,14 @@ odometry:
   max_speed_mps: 5.0
   # Largest plausible yaw rate |ω|; faster odometry is rejected as corrupt and counted. Unit: rad/s (default: 20.0).
   max_yaw_rate_rad_s: 20.0
+  # The odometry's distance calibration: every forward speed is multiplied by it before the attractor and the
+  # experience map integrate it (a wheel-diameter correction). Wheel odometry misreads distance by a constant factor
+  # (the real iRat by 5–12 %, the synthetic irat preset reads 8 % short), which no loop closure can observe, so the
+  # map comes out uniformly scaled and the grid phases do not tile the real space. Measure it once with ground truth:
+  # the Sim(2) scale cogmap evaluate --truth prints, times the value the run used (with the first 218 s of the
+  # synthetic bag's truth, as much as the real bag's overhead camera covers: 1.085). Within [0.5, 2] (default: 1.0:
+  # odometry as it is, as OpenRatSLAM).
+  distance_scale: 1.0
   # A loop closure keeps the robot where odometry puts it instead of moving it onto the matched experience (default:
   # true; OpenRatSLAM: false). OpenRatSLAM restarts the odometry *at* the matched experience, which asserts that the
   # robot stands exactly there; it stands wherever the view first matched, so that error enters both the closure link

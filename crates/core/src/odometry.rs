@@ -58,7 +58,7 @@ pub enum OdomStep {
     Move {
         /// Seconds since the previous accepted sample, `> 0`.
         dt: f64,
-        /// Forward speed, m/s.
+        /// Forward speed, m/s: the sample's, times [`OdometryClock::distance_scale`].
         v: f64,
         /// Yaw rate, rad/s.
         omega: f64,
@@ -84,6 +84,14 @@ pub struct OdometryClock {
     /// [`OdometryRejection::TooFast`].
     #[serde(default = "default_max_yaw_rate")]
     pub max_yaw_rate_rad_s: f64,
+    /// The factor every accepted forward speed is multiplied by (default: `1`): the odometry's distance
+    /// calibration ([`OdometryParams::distance_scale`]). The speed limit applies to the speed as measured.
+    #[serde(default = "default_distance_scale")]
+    pub distance_scale: f64,
+}
+
+fn default_distance_scale() -> f64 {
+    1.0
 }
 
 fn default_max_speed() -> f64 {
@@ -113,6 +121,7 @@ impl OdometryClock {
             previous: None,
             max_speed_mps: Self::MAX_SPEED_MPS,
             max_yaw_rate_rad_s: Self::MAX_YAW_RATE_RAD_S,
+            distance_scale: 1.0,
         }
     }
 
@@ -148,7 +157,7 @@ impl OdometryClock {
         if dt > self.max_gap_s {
             return OdomStep::Rejected(OdometryRejection::Gap { seconds: dt });
         }
-        OdomStep::Move { dt, v: odo.v, omega: odo.omega }
+        OdomStep::Move { dt, v: odo.v * self.distance_scale, omega: odo.omega }
     }
 }
 
@@ -173,6 +182,15 @@ pub struct OdometryParams {
     /// Largest plausible yaw rate `|ω|`; faster odometry is rejected as corrupt and counted. Unit: rad/s
     /// (default: `20.0`).
     pub max_yaw_rate_rad_s: f64,
+    /// The odometry's distance calibration: every forward speed is multiplied by it before the attractor
+    /// and the experience map integrate it (a wheel-diameter correction). Wheel odometry misreads distance
+    /// by a constant factor (the real iRat by 5–12 %, the synthetic `irat` preset reads 8 % short), which
+    /// no loop closure can observe, so the map comes out uniformly scaled and the grid phases do not tile
+    /// the real space. Measure it once with ground truth: the `Sim(2)` scale `cogmap evaluate --truth`
+    /// prints, times the value the run used (with the first 218 s of the synthetic bag's truth, as much as
+    /// the real bag's overhead camera covers: 1.085). Within `[0.5, 2]` (default: `1.0`: odometry as it
+    /// is, as OpenRatSLAM).
+    pub distance_scale: f64,
     /// A loop closure keeps the robot where odometry puts it instead of moving it onto the matched
     /// experience (default: `true`; OpenRatSLAM: `false`). OpenRatSLAM restarts the odometry *at* the
     /// matched experience, which asserts that the robot stands exactly there; it stands wherever the view
@@ -194,6 +212,7 @@ impl Default for OdometryParams {
             max_odometry_gap_s: 2.0,
             max_speed_mps: OdometryClock::MAX_SPEED_MPS,
             max_yaw_rate_rad_s: OdometryClock::MAX_YAW_RATE_RAD_S,
+            distance_scale: 1.0,
             closure_keeps_odometry: true,
         }
     }
@@ -227,7 +246,9 @@ impl OdometryParams {
 
     /// The clock that applies these limits.
     pub fn clock(&self) -> OdometryClock {
-        OdometryClock::new(self.max_odometry_gap_s).with_limits(self.max_speed_mps, self.max_yaw_rate_rad_s)
+        let clock =
+            OdometryClock::new(self.max_odometry_gap_s).with_limits(self.max_speed_mps, self.max_yaw_rate_rad_s);
+        OdometryClock { distance_scale: self.distance_scale, ..clock }
     }
 
     /// Checks every value.
@@ -241,6 +262,7 @@ impl OdometryParams {
             ("max_odometry_gap_s", self.max_odometry_gap_s, self.max_odometry_gap_s > 0.0, positive),
             ("max_speed_mps", self.max_speed_mps, self.max_speed_mps > 0.0, positive),
             ("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, self.max_yaw_rate_rad_s > 0.0, positive),
+            ("distance_scale", self.distance_scale, (0.5..=2.0).contains(&self.distance_scale), "in [0.5, 2]"),
         ] {
             if !(ok && value.is_finite()) {
                 return Err(InvalidOdometryParam { key, value, bound });
@@ -286,5 +308,22 @@ mod tests {
             OdometryParams { max_odometry_gap_s: 0.5, max_yaw_rate_rad_s: 1.5, ..OdometryParams::default() }.clock();
         assert_eq!((c.max_gap_s, c.max_speed_mps, c.max_yaw_rate_rad_s), (0.5, 5.0, 1.5));
         assert!(!OdometryParams::openratslam().closure_keeps_odometry);
+        for bad in [0.4, 2.5, f64::NAN] {
+            let e = OdometryParams { distance_scale: bad, ..OdometryParams::default() }.validate().unwrap_err();
+            assert_eq!(e.key, "distance_scale", "{bad}");
+        }
+    }
+
+    #[test]
+    fn the_distance_scale_multiplies_the_speed_after_the_speed_limit() {
+        let mut c = OdometryParams { distance_scale: 1.085, max_speed_mps: 1.0, ..OdometryParams::default() }.clock();
+        c.step(&o(0.0, 0.0));
+        assert!(matches!(c.step(&o(0.1, 0.2)), OdomStep::Move { v, .. } if (v - 0.217).abs() < 1e-12));
+        // 0.95 m/s is within the limit as measured, though 1.03 m/s after the scale
+        assert!(matches!(c.step(&o(0.2, 0.95)), OdomStep::Move { v, .. } if (v - 1.03075).abs() < 1e-12));
+        assert!(matches!(c.step(&o(0.3, 1.01)), OdomStep::Rejected(OdometryRejection::TooFast { v, .. }) if v == 1.01));
+        // a clock saved before the scale existed reads back with the scale 1
+        let json = r#"{"max_gap_s": 2.0, "previous": null}"#;
+        assert_eq!(serde_json::from_str::<OdometryClock>(json).unwrap().distance_scale, 1.0);
     }
 }

@@ -191,6 +191,7 @@ impl ExperienceMap {
         clock.max_gap_s = odometry.max_odometry_gap_s;
         clock.max_speed_mps = odometry.max_speed_mps;
         clock.max_yaw_rate_rad_s = odometry.max_yaw_rate_rad_s;
+        clock.distance_scale = odometry.distance_scale;
         let mut map = ExperienceMap {
             experiences,
             links,

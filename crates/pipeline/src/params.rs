@@ -267,6 +267,22 @@ mod config_files {
         assert!(n >= 1, "config/irat.yaml at least");
     }
 
+    /// The calibrations in `config/calibration/` load on top of the defaults and set what they say.
+    #[test]
+    fn every_calibration_file_loads_over_the_defaults() {
+        let dir = config_dir().join("calibration");
+        let load = |name: &str| SlamParams::from_yaml_file(&dir.join(name)).unwrap_or_else(|e| panic!("{e}"));
+        let ideal = load("ideal.yaml");
+        assert_eq!((ideal.expmap.link_sigma_xy_m, ideal.expmap.closure_sigma_across_m), (0.000077, 0.0184));
+        assert!(ideal.expmap.closure_revisit_offset);
+        assert_eq!(ideal.view, cogmap_view::Params::default());
+        let irat = load("irat-distance.yaml");
+        assert_eq!(irat.odometry.distance_scale, 1.085);
+        assert_eq!(irat.expmap, SlamParams::default().expmap);
+        let n = std::fs::read_dir(&dir).unwrap().filter(|e| e.as_ref().is_ok_and(|e| e.path().is_file())).count();
+        assert_eq!(n, 2, "a new calibration file: check it here too");
+    }
+
     /// One source for every default (issue #12): the file is the code's documented defaults, to the byte,
     /// so a changed default, key or doc comment fails here until `cogmap params > config/irat.yaml` is run.
     #[test]

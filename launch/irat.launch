@@ -12,6 +12,7 @@
   <arg name="rviz" default="false" doc="true starts rviz with config/cogmap.rviz"/>
   <arg name="topic_root" default="irat_red" doc="topic root of the robot's topics"/>
   <arg name="config" default="$(find cogmap)/config/irat.yaml" doc="parameter file (sections view, odometry, attractor, expmap)"/>
+  <arg name="calibration" default="" doc="a calibration loaded over the parameter file (config/calibration/*.yaml; only the keys it has change)"/>
   <arg name="map_file" default="" doc="experience map file: loaded at start if it exists, saved while it changes and at shutdown (the attractor and local view keep MAP.attractor, MAP.templates beside it)"/>
   <arg name="respawn" default="false" doc="true: roslaunch restarts a pipeline node that dies"/>
   <arg name="idle_flush" default="2.0" doc="seconds without input after which the attractor flushes"/>
@@ -23,6 +24,7 @@
   <include file="$(find cogmap)/launch/slam.launch">
     <arg name="topic_root" value="$(arg topic_root)"/>
     <arg name="config" value="$(arg config)"/>
+    <arg name="calibration" value="$(arg calibration)"/>
     <arg name="map_file" value="$(arg map_file)"/>
     <arg name="respawn" value="$(arg respawn)"/>
     <arg name="idle_flush" value="$(arg idle_flush)"/>

@@ -55,4 +55,23 @@ fn run_writes_the_map_the_run_files_and_the_figures() {
     let bare = dir.path().join("bare");
     cogmap(&["run", bag_s, "--out", bare.to_str().unwrap(), "--no-figures"]);
     assert!(bare.join("map.g2o").exists() && !bare.join("fig2_local_vs_global.png").exists());
+
+    // `cogmap evaluate` writes the calibration it measured against the run's overhead pose: the irat
+    // preset's odometry reads distance 8 % short (1/0.92 = 1.087), and the file loads over the defaults.
+    cogmap(&["evaluate", out_s]);
+    let calibration = out.join("calibration.yaml");
+    let text = std::fs::read_to_string(&calibration).unwrap();
+    let scale: f64 = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("distance_scale: "))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no distance_scale in {text}"));
+    assert!((1.06..=1.11).contains(&scale), "distance scale {scale}");
+    assert!(text.contains("link_sigma_xy_m: 0.00"), "{text}");
+    let calibrated = dir.path().join("calibrated");
+    let args = ["run", bag_s, "--config", calibration.to_str().unwrap(), "--no-figures", "--out"];
+    cogmap(&[&args[..], &[calibrated.to_str().unwrap()]].concat());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(calibrated.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["params"]["odometry"]["distance_scale"].as_f64(), Some(scale));
 }

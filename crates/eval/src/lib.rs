@@ -4,11 +4,13 @@
 //! and grid phases (the measures are defined in `docs/ARCHITECTURE.md`, "Evaluation").
 //!
 //! Every metric reads a [`RunRecord`]; [`evaluate`] computes all of them at once into an
-//! [`Evaluation`], which prints as text (`Display`) and serialises as JSON.
+//! [`Evaluation`], which prints as text (`Display`) and serialises as JSON. [`Calibration::of`] turns an
+//! evaluation into the robot's measured parameters (distance scale, the map's σ) as a parameter file.
 #![deny(missing_docs)]
 
 mod align;
 mod ate;
+mod calibration;
 mod coherence;
 pub mod gridness;
 mod ground_truth;
@@ -18,6 +20,7 @@ mod tum;
 
 pub use align::{umeyama, Alignment, Similarity2};
 pub use ate::{ate, AlignedAte, Ate, AteStats};
+pub use calibration::Calibration;
 pub use coherence::{circular_rms_about_mean, coherence, grid_offset, Coherence};
 pub use gridness::{RateMap, RateMapOptions};
 pub use ground_truth::GroundTruth;

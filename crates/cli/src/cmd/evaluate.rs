@@ -53,11 +53,12 @@ pub struct Args {
 
 /// Runs `cogmap evaluate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let (record, out) = match (&args.dir, &args.bag) {
+    let (record, out, distance_scale) = match (&args.dir, &args.bag) {
         (Some(dir), _) => (
             cogmap_offline::rundir::read_dir(dir)
                 .with_context(|| format!("reading the run directory {}", dir.display()))?,
             Some(args.out.clone().unwrap_or_else(|| dir.clone())),
+            run_distance_scale(dir)?,
         ),
         (None, Some(bag)) => {
             let cfg = args.config.clone().unwrap_or_else(|| PathBuf::from(super::run::DEFAULT_CONFIG));
@@ -68,7 +69,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             };
             // The Phases message carries the first grid module only (README, "Grid cells beyond the paper").
             let frame = NeuralFrame::of_params(&params.attractor)[0];
-            (record_from_bag(bag, frame)?, args.out.clone())
+            (record_from_bag(bag, frame)?, args.out.clone(), params.odometry.distance_scale)
         }
         (None, None) => anyhow::bail!("give a run directory or --bag"),
     };
@@ -83,15 +84,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.rate_bin > 0.0 && args.rate_bin.is_finite(), "--rate-bin must be > 0 (got {})", args.rate_bin);
     let e = eval::evaluate(&record, &options);
     print!("{e}");
+    let calibration = eval::Calibration::of(&e, distance_scale).to_yaml();
+    println!("calibration measured against this ground truth (README, \"Calibrating the noise model\"):");
+    print!(
+        "{}",
+        calibration
+            .lines()
+            .filter(|l| !l.trim_start().starts_with('#'))
+            .map(|l| format!("  {l}\n"))
+            .collect::<String>()
+    );
     if let Some(out) = out {
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
         let json = serde_json::to_string_pretty(&e)?;
         let (est, gt) = eval::tum_trajectories(&record, &options);
-        for (name, text) in [("evaluation.json", json), ("est.tum", est), ("gt.tum", gt)] {
+        for (name, text) in
+            [("evaluation.json", json), ("est.tum", est), ("gt.tum", gt), ("calibration.yaml", calibration)]
+        {
             cogmap_offline::rundir::write_atomic(&out.join(name), text.as_bytes())?;
         }
         println!(
-            "wrote {}/{{evaluation.json, est.tum, gt.tum}} (check: evo_ape tum gt.tum est.tum --align)",
+            "wrote {}/{{evaluation.json, est.tum, gt.tum, calibration.yaml}} (check: evo_ape tum gt.tum est.tum --align)",
             out.display()
         );
     }
@@ -132,4 +145,22 @@ fn record_from_bag(bag: &Path, frame: NeuralFrame) -> anyhow::Result<RunRecord> 
     let (record, report) = rec.finish().with_context(|| format!("{} has no {MAP_TOPIC} message", bag.display()))?;
     println!("{}: {report}", bag.display());
     Ok(record)
+}
+
+/// The `odometry.distance_scale` a run directory's run used (its `summary.json`); 1 for a run of a version
+/// before the parameter or a directory without the file.
+fn run_distance_scale(dir: &Path) -> anyhow::Result<f64> {
+    let path = dir.join("summary.json");
+    if !path.exists() {
+        return Ok(1.0); // the run directory may lack it (cogmap_offline::rundir): the default
+    }
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let summary: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    match &summary["params"]["odometry"]["distance_scale"] {
+        serde_json::Value::Null => Ok(1.0),
+        v => v.as_f64().filter(|s| s.is_finite() && *s > 0.0).ok_or_else(|| {
+            anyhow::anyhow!("{}: params.odometry.distance_scale is {v}, not a positive number", path.display())
+        }),
+    }
 }

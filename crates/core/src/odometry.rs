@@ -246,9 +246,17 @@ impl OdometryParams {
 
     /// The clock that applies these limits.
     pub fn clock(&self) -> OdometryClock {
-        let clock =
-            OdometryClock::new(self.max_odometry_gap_s).with_limits(self.max_speed_mps, self.max_yaw_rate_rad_s);
-        OdometryClock { distance_scale: self.distance_scale, ..clock }
+        self.apply_to(OdometryClock::default())
+    }
+
+    /// `clock` (its last stamp kept, e.g. a saved one) with these limits and distance scale: the one place
+    /// that says which of the parameters a clock carries.
+    pub fn apply_to(&self, clock: OdometryClock) -> OdometryClock {
+        OdometryClock {
+            max_gap_s: self.max_odometry_gap_s,
+            distance_scale: self.distance_scale,
+            ..clock.with_limits(self.max_speed_mps, self.max_yaw_rate_rad_s)
+        }
     }
 
     /// Checks every value.
@@ -322,6 +330,9 @@ mod tests {
         // 0.95 m/s is within the limit as measured, though 1.03 m/s after the scale
         assert!(matches!(c.step(&o(0.2, 0.95)), OdomStep::Move { v, .. } if (v - 1.03075).abs() < 1e-12));
         assert!(matches!(c.step(&o(0.3, 1.01)), OdomStep::Rejected(OdometryRejection::TooFast { v, .. }) if v == 1.01));
+        // a saved clock takes the current parameters and keeps its last stamp
+        let restored = OdometryParams::default().apply_to(c.clone());
+        assert_eq!((restored.previous(), restored.distance_scale, restored.max_speed_mps), (c.previous(), 1.0, 5.0));
         // a clock saved before the scale existed reads back with the scale 1
         let json = r#"{"max_gap_s": 2.0, "previous": null}"#;
         assert_eq!(serde_json::from_str::<OdometryClock>(json).unwrap().distance_scale, 1.0);

@@ -181,17 +181,14 @@ impl ExperienceMap {
         links: Vec<Link>,
         current: Option<u32>,
         accum: Accumulator,
-        mut clock: OdometryClock,
+        clock: OdometryClock,
         last_action: Option<Stamp>,
     ) -> ExperienceMap {
         let mut links_from = vec![Vec::new(); experiences.len()];
         for (k, l) in links.iter().enumerate() {
             links_from[l.from as usize].push(k);
         }
-        clock.max_gap_s = odometry.max_odometry_gap_s;
-        clock.max_speed_mps = odometry.max_speed_mps;
-        clock.max_yaw_rate_rad_s = odometry.max_yaw_rate_rad_s;
-        clock.distance_scale = odometry.distance_scale;
+        let clock = odometry.apply_to(clock);
         let mut map = ExperienceMap {
             experiences,
             links,

@@ -4,8 +4,7 @@
 //! round-trip form, so reading gives back the same values.
 use cogmap_core::{ActionKind, Pose2, Stamp, TopologicalAction};
 use cogmap_pipeline::{
-    ClosureCheck, Experience, GroundTruthSample, Link, ModulePhases, NeuralFrame, PhaseRecord, RunRecord, RunResult,
-    Summary,
+    ClosureCheck, Experience, GroundTruthSample, Link, ModulePhases, PhaseRecord, RunRecord, RunResult, Summary,
 };
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -209,14 +208,15 @@ pub fn to_csv(record: &RunRecord) -> Vec<(&'static str, String)> {
     files
 }
 
-/// Reads a run directory written by [`write()`]. `phases.csv` and `ground_truth.csv` may be
-/// missing (empty), `summary.json` too (then [`RunRecord::neural`](cogmap_pipeline::RunRecord::neural) is `None`).
+/// Reads a run directory written by [`write()`]: the record, and its `summary.json` (the parameters the run
+/// used among it). `phases.csv` and `ground_truth.csv` may be missing (empty), `summary.json` too (then
+/// it is `None` and so is [`RunRecord::neural`](cogmap_pipeline::RunRecord::neural)).
 ///
 /// # Errors
 /// [`RecordError::Io`] for a missing `experiences.csv`, `links.csv` or `actions.csv`;
 /// [`RecordError::Parse`] naming file and line, also for a NaN or infinite number, a duplicate experience
 /// or phase id, and a link to an experience that `experiences.csv` does not have.
-pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
+pub fn read_dir(dir: &Path) -> Result<(RunRecord, Option<Summary>), RecordError> {
     let experiences = read_csv(&dir.join("experiences.csv"), EXPERIENCES, true, |f| {
         Ok(Experience {
             id: f.u32(0)?,
@@ -247,11 +247,12 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
     let actions = read_actions(dir)?;
     let phases = read_phases(dir)?;
     let ground_truth = read_csv(&dir.join("ground_truth.csv"), GROUND_TRUTH, false, ground_truth_row)?;
-    let neural = read_summary(dir)?;
-    let (neural, grid_modules) = neural.map_or((None, Vec::new()), |(n, m)| (Some(n), m));
+    let summary = read_summary(dir)?;
+    let (neural, grid_modules) =
+        summary.as_ref().map_or((None, Vec::new()), |s| (Some(s.neural), s.grid_modules.clone()));
     let closure_checks = read_closure_checks(dir)?;
     check_rows(dir, &experiences, &links, &phases)?;
-    Ok(RunRecord {
+    let record = RunRecord {
         experiences: values(experiences),
         links: values(links),
         phases: values(phases),
@@ -260,7 +261,8 @@ pub fn read_dir(dir: &Path) -> Result<RunRecord, RecordError> {
         neural,
         grid_modules,
         closure_checks: values(closure_checks),
-    })
+    };
+    Ok((record, summary))
 }
 
 /// `actions.csv` (required).
@@ -319,8 +321,8 @@ fn read_phases(dir: &Path) -> Result<Vec<(usize, PhaseRecord)>, RecordError> {
     })
 }
 
-/// `summary.json` (may be missing): the neural frame and the grid modules.
-fn read_summary(dir: &Path) -> Result<Option<(NeuralFrame, Vec<NeuralFrame>)>, RecordError> {
+/// `summary.json` (may be missing).
+fn read_summary(dir: &Path) -> Result<Option<Summary>, RecordError> {
     let summary_path = dir.join("summary.json");
     Ok(match std::fs::read_to_string(&summary_path) {
         Ok(text) => {
@@ -329,7 +331,7 @@ fn read_summary(dir: &Path) -> Result<Option<(NeuralFrame, Vec<NeuralFrame>)>, R
                 line: e.line(),
                 message: e.to_string(),
             })?;
-            Some((s.neural, s.grid_modules))
+            Some(s)
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
         Err(source) => return Err(RecordError::Io { path: summary_path, source }),

@@ -54,12 +54,18 @@ pub struct Args {
 /// Runs `cogmap evaluate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (record, out, distance_scale) = match (&args.dir, &args.bag) {
-        (Some(dir), _) => (
-            cogmap_offline::rundir::read_dir(dir)
-                .with_context(|| format!("reading the run directory {}", dir.display()))?,
-            Some(args.out.clone().unwrap_or_else(|| dir.clone())),
-            run_distance_scale(dir)?,
-        ),
+        (Some(dir), _) => {
+            let (record, summary) = cogmap_offline::rundir::read_dir(dir)
+                .with_context(|| format!("reading the run directory {}", dir.display()))?;
+            // a run directory without summary.json: the default
+            let distance_scale = summary.map_or(1.0, |s| s.params.odometry.distance_scale);
+            anyhow::ensure!(
+                distance_scale.is_finite() && distance_scale > 0.0,
+                "{}: params.odometry.distance_scale is {distance_scale}, not a positive number",
+                dir.join("summary.json").display()
+            );
+            (record, Some(args.out.clone().unwrap_or_else(|| dir.clone())), distance_scale)
+        }
         (None, Some(bag)) => {
             let cfg = args.config.clone().unwrap_or_else(|| PathBuf::from(super::run::DEFAULT_CONFIG));
             let params = if cfg.exists() || args.config.is_some() {
@@ -145,22 +151,4 @@ fn record_from_bag(bag: &Path, frame: NeuralFrame) -> anyhow::Result<RunRecord> 
     let (record, report) = rec.finish().with_context(|| format!("{} has no {MAP_TOPIC} message", bag.display()))?;
     println!("{}: {report}", bag.display());
     Ok(record)
-}
-
-/// The `odometry.distance_scale` a run directory's run used (its `summary.json`); 1 for a run of a version
-/// before the parameter or a directory without the file.
-fn run_distance_scale(dir: &Path) -> anyhow::Result<f64> {
-    let path = dir.join("summary.json");
-    if !path.exists() {
-        return Ok(1.0); // the run directory may lack it (cogmap_offline::rundir): the default
-    }
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let summary: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    match &summary["params"]["odometry"]["distance_scale"] {
-        serde_json::Value::Null => Ok(1.0),
-        v => v.as_f64().filter(|s| s.is_finite() && *s > 0.0).ok_or_else(|| {
-            anyhow::anyhow!("{}: params.odometry.distance_scale is {v}, not a positive number", path.display())
-        }),
-    }
 }

@@ -371,6 +371,7 @@ impl Coefficients for Block {
     #[inline(always)]
     fn put(&mut self, k: usize, value: i32) {
         if k == 0 {
+            // the DC comes first: a new block
             self.len = 0;
         }
         // at most 64 coefficients: the DC and one per zigzag index 1..=63 (decode_block checks k ≤ 63)

@@ -123,6 +123,8 @@ pub struct ExperienceMap {
     /// With [`Params::calibrate_yaw_rate_bias`]: the odometry's yaw-rate bias taken out of every link,
     /// rad/s ([`crate::calibration`]), estimated after each optimisation.
     pub(crate) yaw_rate_bias: f64,
+    /// Loop closures whose winding [`choose_winding`](Self::choose_winding) turned.
+    windings: usize,
     /// The arrival test of loop closures ([`crate::arrival`]).
     pub(crate) arrival: crate::arrival::Arrival,
     /// With [`Params::estimate_link_noise`]: the links' variance factors ([`crate::noise`]), estimated
@@ -168,6 +170,7 @@ impl ExperienceMap {
             solver: Solver::new(),
             graph: PoseGraph::default(),
             yaw_rate_bias: 0.0,
+            windings: 0,
             noise: NoiseModel::default(),
             arrival: crate::arrival::Arrival::default(),
             revisits: crate::revisit::Revisits::default(),
@@ -201,6 +204,14 @@ impl ExperienceMap {
         };
         map.estimate_yaw_rate_bias();
         map
+    }
+
+    /// How many loop closures the map closed the other way round than their wrapped heading said: a
+    /// first long loop whose odometry had turned by more than π, which only another winding closes in
+    /// position (with [`Params::calibrate_yaw_rate_bias`]; see the README, "Calibrating the noise model
+    /// and the distance to the robot").
+    pub fn closure_windings(&self) -> usize {
+        self.windings
     }
 
     /// The odometry's yaw-rate bias the links are corrected by, rad/s (0 unless
@@ -325,6 +336,9 @@ impl ExperienceMap {
                     if let Some(base) = self.odometry_base() {
                         taken =
                             self.create_closure_from(base, action.dest_id, action.relative_rad) && self.test_arrival();
+                        if taken {
+                            self.choose_winding();
+                        }
                         self.anchor = Some(base).filter(|_| base != action.dest_id);
                         self.current = Some(action.dest_id);
                     }
@@ -411,6 +425,79 @@ impl ExperienceMap {
         });
         self.links_from[base as usize].push(self.links.len() - 1);
         true
+    }
+
+    /// The winding of the newest link, a loop closure, when its heading disagrees with the map by more
+    /// than [`WINDING_CHECK_RAD`] (with [`Params::calibrate_yaw_rate_bias`]): a yaw-rate bias the
+    /// calibration has not seen yet (before a first long loop) may have turned the odometry by more than
+    /// π around the loop, and the wrapped residual would then close it the other way round. Each winding
+    /// `m ∈ {−1, 0, 1}` is tried as a bias spread evenly over the loop's time, `δb = (r + 2πm)/T`: the
+    /// chain of odometry links from the matched experience `t` to the closure's start `f` (the creation
+    /// chain, every link `i − 1 → i`) is dead-reckoned from `t` with it, and the closure then returns to
+    /// `t` up to a position misclosure `e_m` (a wrong distance scale leaves a closed loop closed, a wrong
+    /// turn does not). When `m = 0` leaves the loop open by more than [`WINDING_MISCLOSURE`] of its
+    /// length and another winding closes it within that and in less than half the misclosure, the map
+    /// takes that winding: its bias moves by `δb` and the loop's experiences are set where that dead
+    /// reckoning puts them, so that the optimisation starts in its basin; otherwise nothing changes.
+    fn choose_winding(&mut self) {
+        if !(self.params.calibrate_yaw_rate_bias && self.odometry.closure_keeps_odometry)
+            || self.params.backend != Backend::HuberLm
+        {
+            return;
+        }
+        let Some(closure) = self.links.last().copied().filter(|l| l.loop_closure) else { return };
+        let (f, t) = (closure.from as usize, closure.to as usize);
+        if t >= f || f + 1 != self.experiences.len() {
+            return;
+        }
+        let bias = self.yaw_rate_bias;
+        let (pf, pt) = (self.experiences[f].pose, self.experiences[t].pose);
+        let r = angle::wrap_pi(pt.theta - pf.theta - crate::calibration::calibrated_delta(&closure, bias).theta);
+        if r.abs() <= WINDING_CHECK_RAD {
+            return;
+        }
+        // the chain's links t → t+1 → … → f
+        let mut chain = vec![None; f - t];
+        for l in self.links.iter().filter(|l| !l.loop_closure && l.to as usize > t && l.to as usize <= f) {
+            if l.from + 1 != l.to {
+                return;
+            }
+            chain[l.to as usize - t - 1] = Some(*l);
+        }
+        let Some(chain) = chain.into_iter().collect::<Option<Vec<Link>>>() else { return };
+        let span = self.experiences[f].stamp.seconds_since(self.experiences[t].stamp) + closure.delta_time_s;
+        if span <= 0.0 {
+            return;
+        }
+        let reckon = |b: f64| -> (Vec<Pose2>, f64) {
+            let mut poses = Vec::with_capacity(chain.len());
+            let mut p = pt;
+            for l in &chain {
+                p = p.compose(&crate::calibration::calibrated_delta(l, b));
+                poses.push(p);
+            }
+            let back = p.compose(&crate::calibration::calibrated_delta(&closure, b));
+            (poses, (back.x - pt.x).hypot(back.y - pt.y))
+        };
+        let shift = |m: f64| bias + (r + std::f64::consts::TAU * m) / span;
+        let (_, e0) = reckon(shift(0.0));
+        let length: f64 = chain.iter().map(|l| l.d).sum::<f64>() + closure.d;
+        let best =
+            [-1.0, 1.0].into_iter().map(|m| (m, reckon(shift(m)))).min_by(|a, b| a.1 .1.total_cmp(&b.1 .1)).filter(
+                |(_, (_, e))| {
+                    let bound = WINDING_MISCLOSURE * length;
+                    e0 > bound && *e <= bound && *e < 0.5 * e0
+                },
+            );
+        let Some((m, (poses, _))) = best else { return };
+        self.yaw_rate_bias = shift(m);
+        for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {
+            e.delta = crate::calibration::calibrated_delta(l, self.yaw_rate_bias);
+        }
+        let mut all: Vec<Pose2> = self.experiences.iter().map(|e| e.pose).collect();
+        all[t + 1..=f].copy_from_slice(&poses);
+        self.store_poses(&all);
+        self.windings += 1;
     }
 
     /// OpenRatSLAM `on_create_link`: a link from `from` to `to` from the accumulators; skipped when a
@@ -705,6 +792,17 @@ impl PartialEq for ExperienceMap {
             && self.noise == other.noise
     }
 }
+
+/// A loop closure's heading residual beyond which [`ExperienceMap::choose_winding`] looks at its winding,
+/// radians.
+pub(crate) const WINDING_CHECK_RAD: f64 = std::f64::consts::FRAC_PI_2;
+
+/// The position misclosure, as a fraction of the loop's length, that tells a closed loop from an open
+/// one in [`ExperienceMap::choose_winding`]: the wrapped winding must leave the loop open by more, and
+/// another must close it within it, about as well as odometry closes a loop (which a wrong place's
+/// closure does at no winding). On the `hard` bag the first
+/// long loop (85 s, 7–8 m) closes within 0.27–0.85 m at its right winding and 5.6–7.7 m at the wrong one.
+pub(crate) const WINDING_MISCLOSURE: f64 = 0.25;
 
 /// A link as a pose-graph constraint with the yaw-rate bias `bias` taken out
 /// ([`crate::calibration::calibrated_delta`]), weighted by [`Link::information_in_from_frame`] with the

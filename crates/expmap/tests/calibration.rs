@@ -41,3 +41,18 @@ fn loop_closures_reveal_the_yaw_rate_bias_and_the_map_loses_it() {
     let (clean, _) = laps(Params::default(), 0.0);
     assert!(clean.yaw_rate_bias().abs() < 0.05 * bias, "{}", clean.yaw_rate_bias());
 }
+
+#[test]
+fn a_first_loop_whose_heading_drifted_past_half_a_turn_is_closed_the_way_the_odometry_turned() {
+    // 0.2 rad/s: 4 rad over the first 20 s lap, more than π. Wrapped, the first closure's heading says
+    // 2.3 rad the other way; only the loop's shape (which winding closes it in position) tells them apart
+    let bias = 0.2;
+    let (map, worst) = laps(Params::default(), bias);
+    let found = map.yaw_rate_bias();
+    assert!((found - bias).abs() < 0.1 * bias, "estimated bias {found} rad/s, true {bias}");
+    assert!(worst < 0.05, "worst heading error {worst} rad");
+    assert_eq!(map.closure_windings(), 1, "the first closure only");
+    // below half a turn the wrapped heading is right and nothing is turned
+    let (map, worst) = laps(Params::default(), 0.1);
+    assert_eq!(map.closure_windings(), 0, "bias {} worst {worst}", map.yaw_rate_bias());
+}

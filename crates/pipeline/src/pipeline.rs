@@ -71,6 +71,10 @@ pub struct Summary {
     /// The experience map's arrival test of loop closures: tested, rejected, taken back, its cost.
     #[serde(default)]
     pub closure_arrival: cogmap_expmap::ArrivalCounts,
+    /// Loop closures the experience map closed the other way round than their wrapped heading said (a
+    /// first long loop whose odometry turned by more than π; `ExperienceMap::closure_windings`).
+    #[serde(default)]
+    pub closure_windings: usize,
     /// The grid frame the phases are in.
     pub neural: NeuralFrame,
     /// The frames of the further grid modules (`attractor.grid_modules`), in order.
@@ -414,6 +418,7 @@ impl Pipeline {
             real_time_factor: if self.timings.total_s > 0.0 { bag_duration_s / self.timings.total_s } else { 0.0 },
             last_solve: map.last_solve().copied(),
             closure_arrival: map.arrival_counts(),
+            closure_windings: map.closure_windings(),
             neural,
             grid_modules,
             params: self.params.clone(),

@@ -279,8 +279,11 @@ mod config_files {
         let irat = load("irat-distance.yaml");
         assert_eq!(irat.odometry.distance_scale, 1.085);
         assert_eq!(irat.expmap, SlamParams::default().expmap);
+        let hard = load("hard.yaml");
+        assert_eq!((hard.odometry.distance_scale, hard.expmap.closure_sigma_theta_rad), (1.175, 0.0483));
+        assert!(!hard.expmap.closure_revisit_offset);
         let n = std::fs::read_dir(&dir).unwrap().filter(|e| e.as_ref().is_ok_and(|e| e.path().is_file())).count();
-        assert_eq!(n, 2, "a new calibration file: check it here too");
+        assert_eq!(n, 3, "a new calibration file: check it here too");
     }
 
     /// One source for every default (issue #12): the file is the code's documented defaults, to the byte,

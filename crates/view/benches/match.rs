@@ -158,7 +158,11 @@ fn main() {
     let query_jpegs = queries.iter().map(jpeg).collect();
     let input = Inputs { frames, jpegs, params: Params::default(), pool, queries, query_jpegs };
     let avg = input.jpegs.iter().map(Vec::len).sum::<usize>() / n;
+    let q = &input.query_jpegs;
+    let query_avg = q.iter().map(Vec::len).sum::<usize>() / q.len();
     println!("local view cells, iRat params, {n} real 416×240 frames as JPEG q90 ({avg} bytes avg)");
+    // the queries carry pixel noise, so more (short) AC symbols: the whole-frame rows decode more per frame
+    println!("{} perturbed queries (shifted, re-lit, pixel noise) as JPEG q90 ({query_avg} bytes avg)", q.len());
     println!("figures: wall / CPU µs per frame (CPU = this thread's user+system time)");
     let decode_ref = decode_section(&input);
     let (build, build_ref) = build_section(&input);
@@ -187,6 +191,10 @@ fn decode_section(input: &Inputs) -> (f64, f64) {
         let t = time_process(1.0, |i| preparer.compressed("jpeg", &jpegs[i % n]).unwrap());
         println!("prepare, {name}  {}", cell(t));
     }
+    let (queries, q) = (&input.query_jpegs, input.query_jpegs.len());
+    let mut preparer = LocalViewCells::new(input.params.clone()).unwrap().preparer();
+    let t = time_process(1.0, |i| preparer.compressed("jpeg", &queries[i % q]).unwrap());
+    println!("prepare, auto, the queries  {}  (the whole-frame rows' decode)", cell(t));
     let pngs: Vec<Vec<u8>> = input
         .frames
         .iter()

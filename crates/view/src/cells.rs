@@ -284,14 +284,18 @@ impl LocalViewCells {
     /// error = min cdiff / (65535 · X · Y)                                relative_rad = wrap_pi(o/X · 2π)
     /// ```
     ///
-    /// The answer is OpenRatSLAM's: the smallest `cdiff`, ties going to the earlier template and offset. Three
-    /// exact shortcuts find it faster, none of which can drop the winner:
+    /// The answer is OpenRatSLAM's: the smallest `cdiff`, ties going to the earlier template and offset, so
+    /// the order in which the templates are tried does not change it. Four exact shortcuts find it faster,
+    /// none of which can drop the winner:
     /// - the template that matched the previous view is tried first, so the best-so-far is small early;
     /// - (non-panoramic) a candidate is skipped when a lower bound of its `cdiff` already exceeds the best so
     ///   far: first `Σ_r dist(Σ_c view, [min_o Σ_c T, max_o Σ_c T])` over whole rows for all offsets at once
     ///   (one contiguous read per template), then per offset `Σ_r |Σ_c view − Σ_c T|` over whole rows, then
     ///   the same over column segments of about 8 (`|Σ a − Σ b| ≤ Σ |a − b|`, the "successive elimination"
     ///   of block matching);
+    /// - (non-panoramic) after the previous match, the templates are tried best first, in increasing order
+    ///   of that first bound: the likeliest winners come early, so the best so far falls fast, and once the
+    ///   next template's bound exceeds it no later one can win;
     /// - the sum over rows stops as soon as it exceeds the best so far (OpenRatSLAM's early exit).
     ///
     /// With [`Params::vt_keep_match`], the previous view's template is compared alone first, and if it still
@@ -340,10 +344,22 @@ impl LocalViewCells {
             let seg = &self.segments;
             let mut view_sums = Vec::with_capacity(seg.per_offset);
             seg.sums(view, x, s, &mut view_sums);
-            for index in order.filter(|&i| (mean - self.means[i]).abs() <= prefilter) {
-                let ranges = &self.row_ranges[index * 2 * y..(index + 1) * 2 * y];
-                if range_bound(&view_sums[..y], ranges) > best.sad {
-                    continue;
+            // every candidate's first bound, then best first (see `compare`); the previous match goes before.
+            // Sorted as `bound · 2³² + index` (the bound is below 2³¹, see `bound`; ids are `u32`): one `u64`
+            // a candidate sorts faster than a pair.
+            let first_bound = |i: usize| range_bound(&view_sums[..y], &self.row_ranges[i * 2 * y..(i + 1) * 2 * y]);
+            let passes = |i: usize| (mean - self.means[i]).abs() <= prefilter;
+            let mut rest: Vec<u64> = (0..count)
+                .filter(|&i| all && Some(i) != seed && passes(i))
+                .map(|i| first_bound(i) << 32 | i as u64)
+                .collect();
+            rest.sort_unstable();
+            let rest = rest.into_iter().map(|key| (key >> 32, (key & 0xFFFF_FFFF) as usize));
+            let seed = seed.filter(|&i| passes(i)).map(|i| (first_bound(i), i));
+            for (lower, index) in seed.into_iter().chain(rest) {
+                if lower > best.sad {
+                    // not the seed (nothing is found before it); the rest, in increasing order, are past it too
+                    break;
                 }
                 let t = &self.templates[index * n..(index + 1) * n];
                 let bounds = &self.segment_sums[index * seg.per_template..(index + 1) * seg.per_template];
@@ -682,6 +698,21 @@ mod tests {
         let m = lv.observe(&image(12, 2, |_, _| 105)).unwrap(); // 5/255 from both
         assert_eq!((m.id, m.is_new), (0, false));
         assert!((m.error - 5.0 / 255.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ties_go_to_the_earlier_template_when_a_later_one_is_tried_first_for_its_bound() {
+        // template 0 flat at 110, template 1 alternating 100 / 110: against a view flat at 105 both differ
+        // by 5 at every pixel and offset, but only template 1's row sums equal the view's (first bound 0),
+        // so the best-first order tries it first; the tie still goes to template 0
+        let mut lv = LocalViewCells::new(small(2, false)).unwrap();
+        let scaled =
+            |f: fn(u32, u32) -> u8| ScaledImage { image: image(12, 2, f), scale: 1, full_width: 12, full_height: 2 };
+        lv.add_template(&scaled(|_, _| 110)).unwrap();
+        lv.add_template(&scaled(|c, _| if c % 2 == 0 { 100 } else { 110 })).unwrap();
+        let m = lv.recognise(&scaled(|_, _| 105)).unwrap();
+        assert_eq!((m.id, m.is_new), (0, false));
+        assert!((m.error - 5.0 / 255.0).abs() < 1e-12, "{}", m.error);
     }
 
     #[test]

@@ -437,7 +437,8 @@ impl ExperienceMap {
     /// `t` up to a position misclosure `e_m` (a wrong distance scale leaves a closed loop closed, a wrong
     /// turn does not). When `m = 0` leaves the loop open by more than [`WINDING_MISCLOSURE`] of its
     /// length and another winding closes it within that and in less than half the misclosure, the map
-    /// takes that winding: its bias moves by `δb` and the loop's experiences are set where that dead
+    /// takes that winding (of two that do, the one with the smaller bias: a symmetric loop, such as a
+    /// circle, closes at more than one): its bias moves by `δb` and the loop's experiences are set where that dead
     /// reckoning puts them, so that the optimisation starts in its basin; otherwise nothing changes.
     fn choose_winding(&mut self) {
         if !(self.params.calibrate_yaw_rate_bias && self.odometry.closure_keeps_odometry)
@@ -482,13 +483,12 @@ impl ExperienceMap {
         let shift = |m: f64| bias + (r + std::f64::consts::TAU * m) / span;
         let (_, e0) = reckon(shift(0.0));
         let length: f64 = chain.iter().map(|l| l.d).sum::<f64>() + closure.d;
-        let best =
-            [-1.0, 1.0].into_iter().map(|m| (m, reckon(shift(m)))).min_by(|a, b| a.1 .1.total_cmp(&b.1 .1)).filter(
-                |(_, (_, e))| {
-                    let bound = WINDING_MISCLOSURE * length;
-                    e0 > bound && *e <= bound && *e < 0.5 * e0
-                },
-            );
+        let bound = WINDING_MISCLOSURE * length;
+        let best = [-1.0, 1.0]
+            .into_iter()
+            .map(|m| (m, reckon(shift(m))))
+            .filter(|(_, (_, e))| e0 > bound && *e <= bound && *e < 0.5 * e0)
+            .min_by(|a, b| shift(a.0).abs().total_cmp(&shift(b.0).abs()));
         let Some((m, (poses, _))) = best else { return };
         self.yaw_rate_bias = shift(m);
         for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {

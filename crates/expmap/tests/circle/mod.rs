@@ -15,8 +15,21 @@ pub const YAW_RATE: f64 = TAU / 20.0;
 pub fn laps(
     map: &mut ExperienceMap,
     seconds: u32,
+    twist: impl FnMut() -> (f64, f64),
+    closes: impl Fn(u32) -> bool,
+    after: impl FnMut(&ExperienceMap, u32, bool),
+) {
+    laps_to(map, seconds, twist, closes, |second| second % 20, after);
+}
+
+/// [`laps`] with the loop closure of second `s` made to experience `dest(s)` instead of `s % 20`.
+#[allow(dead_code)] // not every test binary that includes this module uses it
+pub fn laps_to(
+    map: &mut ExperienceMap,
+    seconds: u32,
     mut twist: impl FnMut() -> (f64, f64),
     closes: impl Fn(u32) -> bool,
+    dest: impl Fn(u32) -> u32,
     mut after: impl FnMut(&ExperienceMap, u32, bool),
 ) {
     let mut t = 0.0;
@@ -34,7 +47,7 @@ pub fn laps(
         let current = map.current_experience().expect("current");
         let closed = second > 20 && closes(second);
         if closed {
-            map.on_action(&action(t, ActionKind::CreateEdge, current, second % 20)).expect("closure");
+            map.on_action(&action(t, ActionKind::CreateEdge, current, dest(second))).expect("closure");
         } else {
             let id = map.experiences().len() as u32;
             map.on_action(&action(t, ActionKind::CreateNode, current, id)).expect("node");

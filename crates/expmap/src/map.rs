@@ -228,10 +228,16 @@ impl ExperienceMap {
         }
         let Some(b) = crate::calibration::yaw_rate_bias(&self.links, &self.experiences) else { return };
         if (b - self.yaw_rate_bias).abs() > crate::calibration::BIAS_STEP {
-            self.yaw_rate_bias = b;
-            for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {
-                e.delta = crate::calibration::calibrated_delta(l, b);
-            }
+            self.set_yaw_rate_bias(b);
+        }
+    }
+
+    /// Takes the yaw-rate bias `b` (rad/s) out of every link and re-makes the kept graph's constraints
+    /// with it.
+    fn set_yaw_rate_bias(&mut self, b: f64) {
+        self.yaw_rate_bias = b;
+        for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {
+            e.delta = crate::calibration::calibrated_delta(l, b);
         }
     }
 
@@ -484,16 +490,17 @@ impl ExperienceMap {
         let (_, e0) = reckon(shift(0.0));
         let length: f64 = chain.iter().map(|l| l.d).sum::<f64>() + closure.d;
         let bound = WINDING_MISCLOSURE * length;
+        if e0 <= bound {
+            // the wrapped winding closes the loop: nothing to turn
+            return;
+        }
         let best = [-1.0, 1.0]
             .into_iter()
             .map(|m| (m, reckon(shift(m))))
-            .filter(|(_, (_, e))| e0 > bound && *e <= bound && *e < 0.5 * e0)
+            .filter(|(_, (_, e))| *e <= bound && *e < 0.5 * e0)
             .min_by(|a, b| shift(a.0).abs().total_cmp(&shift(b.0).abs()));
         let Some((m, (poses, _))) = best else { return };
-        self.yaw_rate_bias = shift(m);
-        for (e, l) in self.graph.edges.iter_mut().zip(&self.links) {
-            e.delta = crate::calibration::calibrated_delta(l, self.yaw_rate_bias);
-        }
+        self.set_yaw_rate_bias(shift(m));
         let mut all: Vec<Pose2> = self.experiences.iter().map(|e| e.pose).collect();
         all[t + 1..=f].copy_from_slice(&poses);
         self.store_poses(&all);
